@@ -1,0 +1,57 @@
+cmake_minimum_required(VERSION 3.18)
+project(sirvdb VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_C_FLAGS_RELEASE "-O2 -g")
+set(CMAKE_CXX_FLAGS_RELEASE "-O2 -g")
+
+add_compile_options(-Wall -Wextra -Werror)
+add_compile_definitions(_POSIX_C_SOURCE=200809L SIRVDB_VERSION="${PROJECT_VERSION}")
+
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OPENMESH REQUIRED IMPORTED_TARGET openmesh)
+pkg_check_modules(TBB REQUIRED IMPORTED_TARGET tbb)
+pkg_check_modules(IMATH REQUIRED IMPORTED_TARGET Imath)
+pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
+find_library(OPENVDB_LIB openvdb REQUIRED)
+find_path(OPENVDB_INCLUDE openvdb/openvdb.h REQUIRED)
+
+# libsirvdb: the C11 core, the OpenMesh shim and the OpenVDB shim.
+add_library(sirvdb_core STATIC
+  src/error.c
+  src/path_util.c
+  src/mesh.c
+  src/mesh_io.cpp
+  src/mesh_write.c
+  src/parallel.c
+  src/bvh.c
+  src/sdf.c
+  src/sir.c
+  src/smc.c
+  vdb/sirvdb_vdb.cpp
+)
+set_target_properties(sirvdb_core PROPERTIES OUTPUT_NAME sirvdb)
+target_include_directories(sirvdb_core PUBLIC src vdb)
+target_include_directories(sirvdb_core SYSTEM PRIVATE ${OPENVDB_INCLUDE})
+# OpenMesh templates trip -Wextra (inside its headers and the std ones they instantiate).
+set_source_files_properties(src/mesh_io.cpp PROPERTIES COMPILE_OPTIONS "-Wno-deprecated-copy;-Wno-unused-parameter;-Wno-maybe-uninitialized")
+target_link_libraries(sirvdb_core PRIVATE PkgConfig::OPENMESH ${OPENVDB_LIB} PkgConfig::TBB
+  PkgConfig::IMATH PkgConfig::BLOSC PUBLIC Threads::Threads m)
+
+add_executable(sirvdb
+  src/main.c
+  src/cmd_sir.c
+)
+target_link_libraries(sirvdb PRIVATE sirvdb_core)
+
+enable_testing()
+add_subdirectory(tests)
+add_subdirectory(benchmarks)

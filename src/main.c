@@ -1,0 +1,109 @@
+/* sirvdb: the command-line entry point and the helpers every command shares. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "cli.h"
+#include "error.h"
+
+typedef struct {
+    const char *name;
+    int (*run)(int argc, char **argv);
+    const char *summary;
+} command;
+
+static const command commands[] = {
+    {"mesh2vdb", cmd_mesh2vdb, "mesh -> narrow-band signed distance field (.vdb level set)"},
+    {"vdb2mesh", cmd_vdb2mesh, "level set (.vdb) -> mesh, by sparse marching cubes"},
+#ifdef SIRVDB_HAVE_EVAL
+    {"eval", cmd_eval, "geometric error between two meshes or level sets"},
+    {"info", cmd_info, "describe a mesh, .vdb or sirvdb file"},
+#endif
+};
+
+static void usage(FILE *f)
+{
+    fprintf(f, "sirvdb %s - neural compression of 3D surfaces through sparse SDFs\n\n"
+               "usage: sirvdb COMMAND [ARGS...]   (sirvdb COMMAND --help for details)\n\ncommands:\n",
+            SIRVDB_VERSION);
+    for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
+        fprintf(f, "  %-10s %s\n", commands[i].name, commands[i].summary);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    if (cli_is_help(argv[1]) || strcmp(argv[1], "help") == 0) {
+        if (argc > 2) {
+            char *sub[] = {argv[2], "--help", NULL};
+            for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
+                if (strcmp(argv[2], commands[i].name) == 0) return commands[i].run(2, sub);
+        }
+        usage(stdout);
+        return 0;
+    }
+    if (strcmp(argv[1], "--version") == 0) {
+        printf("sirvdb %s\n", SIRVDB_VERSION);
+        return 0;
+    }
+    for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
+        if (strcmp(argv[1], commands[i].name) == 0) return commands[i].run(argc - 1, argv + 1);
+    fprintf(stderr, "sirvdb: error: unknown command '%s' (try sirvdb --help)\n", argv[1]);
+    return 2;
+}
+
+int cli_report(const char *cmd)
+{
+    fprintf(stderr, "sirvdb %s: error: %s\n", cmd, sv_last_error());
+    return 1;
+}
+
+int cli_usage_error(const char *cmd, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "sirvdb %s: error: ", cmd);
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, " (see sirvdb %s --help)\n", cmd);
+    va_end(ap);
+    return 2;
+}
+
+int cli_is_help(const char *arg) { return strcmp(arg, "-h") == 0 || strcmp(arg, "--help") == 0; }
+
+int cli_int(const char *cmd, const char *opt, const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    long v = s ? strtol(s, &end, 10) : 0;
+    if (!s || end == s || *end || v < lo || v > hi) {
+        cli_usage_error(cmd, "%s needs an integer in [%ld, %ld], got '%s'", opt, lo, hi, s ? s : "");
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+int cli_double(const char *cmd, const char *opt, const char *s, double lo, double hi, double *out)
+{
+    char *end;
+    double v = s ? strtod(s, &end) : 0;
+    if (!s || end == s || *end || !isfinite(v) || v < lo || v > hi) {
+        cli_usage_error(cmd, "%s needs a number in [%g, %g], got '%s'", opt, lo, hi, s ? s : "");
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+double cli_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}

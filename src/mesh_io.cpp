@@ -1,0 +1,80 @@
+// The OpenMesh shim: the only file that includes OpenMesh. Reads any format
+// OpenMesh knows into the plain C sv_mesh.
+#include "mesh_io.h"
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <sstream>
+
+#include "error.h"
+#include "path_util.h"
+
+namespace {
+struct Traits : OpenMesh::DefaultTraits {
+    // Geometry only: no normals, colours or texture coordinates.
+    VertexAttributes(OpenMesh::Attributes::None);
+    FaceAttributes(OpenMesh::Attributes::None);
+    HalfedgeAttributes(OpenMesh::Attributes::None);
+    EdgeAttributes(OpenMesh::Attributes::None);
+};
+typedef OpenMesh::TriMesh_ArrayKernelT<Traits> TriMesh;
+
+// OpenMesh reports problems on std::cerr; keep them out of our one-line errors.
+struct QuietCerr {
+    std::streambuf *old;
+    std::ostringstream sink;
+    QuietCerr() : old(std::cerr.rdbuf(sink.rdbuf())) {}
+    ~QuietCerr() { std::cerr.rdbuf(old); }
+};
+} // namespace
+
+extern "C" int sv_mesh_readable_ext(const char *path)
+{
+    return sv_path_has_ext(path, ".obj") || sv_path_has_ext(path, ".ply") ||
+           sv_path_has_ext(path, ".off") || sv_path_has_ext(path, ".stl");
+}
+
+extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
+{
+    std::memset(out, 0, sizeof *out);
+    if (!sv_mesh_readable_ext(path))
+        return sv_fail("%s: unknown mesh format (expected .obj, .ply, .off or .stl)", path);
+    FILE *f = std::fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, std::strerror(errno));
+    int c = std::fgetc(f);
+    std::fclose(f);
+    if (c == EOF) return sv_fail("%s: the file is empty", path);
+
+    TriMesh mesh;
+    bool ok;
+    try {
+        QuietCerr quiet;
+        OpenMesh::IO::Options opt;
+        ok = OpenMesh::IO::read_mesh(mesh, path, opt);
+    } catch (const std::exception &e) {
+        return sv_fail("%s: cannot read mesh: %s", path, e.what());
+    }
+    if (!ok) return sv_fail("%s: cannot read mesh (malformed file?)", path);
+
+    if (sv_mesh_alloc(out, mesh.n_vertices(), mesh.n_faces())) return -1;
+    for (auto v : mesh.vertices()) {
+        const auto &p = mesh.point(v);
+        for (int k = 0; k < 3; k++) out->verts[3 * (size_t)v.idx() + k] = p[k];
+    }
+    size_t nf = 0;
+    for (auto fh : mesh.faces()) {
+        int k = 0;
+        for (auto v : mesh.fv_range(fh)) {
+            if (k < 3) out->faces[3 * nf + k] = (uint32_t)v.idx();
+            k++;
+        }
+        if (k == 3) nf++;
+    }
+    out->nfaces = nf;
+    return 0;
+}

@@ -1,0 +1,68 @@
+/* Streaming mesh writers (OBJ, binary little-endian PLY). */
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "error.h"
+#include "mesh_io.h"
+#include "path_util.h"
+
+int sv_mesh_writable_ext(const char *path)
+{
+    return sv_path_has_ext(path, ".obj") || sv_path_has_ext(path, ".ply");
+}
+
+static int write_obj(FILE *f, const sv_mesh *m)
+{
+    fprintf(f, "# written by sirvdb\n");
+    for (size_t v = 0; v < m->nverts; v++)
+        fprintf(f, "v %.9g %.9g %.9g\n", m->verts[3 * v], m->verts[3 * v + 1], m->verts[3 * v + 2]);
+    for (size_t t = 0; t < m->nfaces; t++)
+        fprintf(f, "f %u %u %u\n", m->faces[3 * t] + 1, m->faces[3 * t + 1] + 1,
+                m->faces[3 * t + 2] + 1);
+    return 0;
+}
+
+static int write_ply(FILE *f, const sv_mesh *m)
+{
+    fprintf(f,
+            "ply\nformat binary_little_endian 1.0\ncomment written by sirvdb\n"
+            "element vertex %zu\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face %zu\nproperty list uchar int vertex_indices\nend_header\n",
+            m->nverts, m->nfaces);
+    /* x86 and ARM are little-endian, as the format asks; floats are written as-is. */
+    fwrite(m->verts, sizeof(float), 3 * m->nverts, f);
+    enum { CHUNK = 4096 };
+    unsigned char buf[CHUNK * 13];
+    for (size_t t = 0; t < m->nfaces; t += CHUNK) {
+        size_t n = m->nfaces - t < CHUNK ? m->nfaces - t : CHUNK;
+        for (size_t i = 0; i < n; i++) {
+            unsigned char *p = buf + 13 * i;
+            p[0] = 3;
+            memcpy(p + 1, m->faces + 3 * (t + i), 12);
+        }
+        fwrite(buf, 13, n, f);
+    }
+    return 0;
+}
+
+int sv_mesh_write(const char *path, const sv_mesh *m)
+{
+    if (!sv_mesh_writable_ext(path))
+        return sv_fail("%s: unknown output mesh format (expected .obj or .ply)", path);
+    char tmp[4096];
+    if (sv_tmp_path(path, tmp, sizeof tmp)) return -1;
+    FILE *f = fopen(tmp, "wb");
+    if (!f) return sv_fail("%s: cannot create: %s", path, strerror(errno));
+    if (sv_path_has_ext(path, ".obj"))
+        write_obj(f, m);
+    else
+        write_ply(f, m);
+    int bad = ferror(f);
+    if (fclose(f) != 0 || bad) {
+        remove(tmp);
+        return sv_fail("%s: write failed (disk full?)", path);
+    }
+    return sv_commit_tmp(tmp, path);
+}

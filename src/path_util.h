@@ -1,0 +1,30 @@
+/* File paths: extensions, and atomic output through a temporary file. */
+#ifndef SIRVDB_PATH_UTIL_H
+#define SIRVDB_PATH_UTIL_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* 1 if path ends in ext (e.g. ".vdb"), compared without case. */
+int sv_path_has_ext(const char *path, const char *ext);
+
+/* Writes into tmp (size n) a hidden temporary name in the same folder as path that keeps
+ * path's extension, so a writer choosing the format by extension still works. */
+int sv_tmp_path(const char *path, char *tmp, size_t n);
+
+/* Renames tmp onto path (removing tmp on failure). */
+int sv_commit_tmp(const char *tmp, const char *path);
+
+/* 1 if a file exists at path. */
+int sv_file_exists(const char *path);
+
+/* Size of a file in bytes, or -1. */
+long long sv_file_size(const char *path);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

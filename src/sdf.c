@@ -1,0 +1,471 @@
+/* Coarse-to-fine sparse SDF.
+ *
+ * Cells of stride s (s^3 fine grid points) are refined depth first from s = 16 down to
+ * single points. Each cell carries the list of triangles that can be closest to any of
+ * its points with distance < tau: with c the cell centre and r = sqrt(3) (s - 1) / 2 h
+ * the radius of its points around c, those are the triangles within tau + r of c (triangle
+ * inequality). A child's list is a filter of its parent's (r' + |c - c'| = r), so the exact
+ * distance of a fine point is the minimum over a short list, and the result equals the
+ * brute-force narrow band exactly. */
+#include "sdf.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "bvh.h"
+#include "error.h"
+#include "geom.h"
+#include "parallel.h"
+
+#define ROOT_STRIDE 16 /* the coarsest level is K / 16 (appendix A.1) */
+#define MARGIN 1e-7    /* slack on pruning radii so float rounding never drops a point */
+#define SQRT3 1.7320508075688772
+
+static const char *const sign_names[SV_SIGN_COUNT] = {"pseudonormal", "rays", "winding"};
+
+const char *sv_sign_name(sv_sign_method m) { return m < SV_SIGN_COUNT ? sign_names[m] : "?"; }
+
+int sv_sign_parse(const char *name)
+{
+    for (int i = 0; i < SV_SIGN_COUNT; i++)
+        if (strcmp(name, sign_names[i]) == 0) return i;
+    return -1;
+}
+
+void sv_sdf_defaults(sv_sdf_opts *o)
+{
+    o->res = 256;
+    o->band = 1.0;
+    o->sign = SV_SIGN_PSEUDONORMAL;
+    o->threads = 0;
+}
+
+int sv_mesh_normalised(const sv_mesh *m, const sv_norm *n, sv_mesh *out)
+{
+    if (sv_mesh_alloc(out, m->nverts, m->nfaces)) return -1;
+    for (size_t v = 0; v < m->nverts; v++) {
+        double p[3] = {m->verts[3 * v], m->verts[3 * v + 1], m->verts[3 * v + 2]}, q[3];
+        sv_norm_apply(n, p, q);
+        for (int k = 0; k < 3; k++) out->verts[3 * v + k] = (float)q[k];
+    }
+    memcpy(out->faces, m->faces, m->nfaces * 3 * sizeof(uint32_t));
+    return 0;
+}
+
+/* ---- per-face data: bounds for quick rejection, pseudo-normals for the sign ---- */
+
+typedef struct {
+    double lo[3], hi[3];
+    double v[9];
+    double fn[3];    /* unit face normal */
+    double en[9];    /* pseudo-normals of edges ab, bc, ca (sum of adjacent unit normals) */
+    uint32_t vw[3];  /* welded vertex ids, for vertex pseudo-normals */
+} face_data;
+
+typedef struct {
+    uint64_t key;
+    uint32_t face;
+    int edge;
+} edge_ref;
+
+static int cmp_u64_ref(const void *a, const void *b)
+{
+    uint64_t x = ((const edge_ref *)a)->key, y = ((const edge_ref *)b)->key;
+    return x < y ? -1 : x > y;
+}
+
+typedef struct {
+    float p[3];
+    uint32_t v;
+} vert_ref;
+
+static int cmp_pos(const void *a, const void *b)
+{
+    const vert_ref *x = a, *y = b;
+    for (int k = 0; k < 3; k++)
+        if (x->p[k] != y->p[k]) return x->p[k] < y->p[k] ? -1 : 1;
+    return x->v < y->v ? -1 : x->v > y->v;
+}
+
+/* Maps each vertex to the lowest-index vertex with exactly the same position, so
+ * topology survives readers that split vertices. */
+static int weld(const sv_mesh *m, uint32_t *id)
+{
+    vert_ref *r = malloc((m->nverts ? m->nverts : 1) * sizeof *r);
+    if (!r) return sv_fail("out of memory");
+    for (size_t i = 0; i < m->nverts; i++) {
+        memcpy(r[i].p, m->verts + 3 * i, sizeof r[i].p);
+        r[i].v = (uint32_t)i;
+    }
+    qsort(r, m->nverts, sizeof *r, cmp_pos);
+    for (size_t i = 0; i < m->nverts; i++)
+        id[r[i].v] = (i > 0 && memcmp(r[i - 1].p, r[i].p, sizeof r[i].p) == 0) ? id[r[i - 1].v] : r[i].v;
+    free(r);
+    return 0;
+}
+
+static void face_normal(const double *v, double n[3], double *area)
+{
+    double e1[3], e2[3];
+    for (int k = 0; k < 3; k++) {
+        e1[k] = v[3 + k] - v[k];
+        e2[k] = v[6 + k] - v[k];
+    }
+    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    double l = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    *area = 0.5 * l;
+    for (int k = 0; k < 3; k++) n[k] = l > 0 ? n[k] / l : 0;
+}
+
+static double corner_angle(const double *p, const double *a, const double *b)
+{
+    double u[3], w[3], uu = 0, ww = 0, uw = 0;
+    for (int k = 0; k < 3; k++) {
+        u[k] = a[k] - p[k];
+        w[k] = b[k] - p[k];
+        uu += u[k] * u[k];
+        ww += w[k] * w[k];
+        uw += u[k] * w[k];
+    }
+    if (!(uu > 0 && ww > 0)) return 0;
+    double c = uw / sqrt(uu * ww);
+    return acos(c > 1 ? 1 : (c < -1 ? -1 : c));
+}
+
+/* Fills per-face data and the angle-weighted vertex pseudo-normals (3 per vertex). */
+static int prepare_faces(const sv_mesh *nm, face_data *fd, double *vn)
+{
+    uint32_t *wid = malloc((nm->nverts ? nm->nverts : 1) * sizeof *wid);
+    edge_ref *er = malloc(3 * nm->nfaces * sizeof *er);
+    if (!wid || !er) {
+        free(wid);
+        free(er);
+        return sv_fail("out of memory");
+    }
+    if (weld(nm, wid)) {
+        free(wid);
+        free(er);
+        return -1;
+    }
+    memset(vn, 0, 3 * nm->nverts * sizeof *vn);
+    for (size_t f = 0; f < nm->nfaces; f++) {
+        face_data *d = &fd[f];
+        for (int i = 0; i < 3; i++) {
+            uint32_t v = nm->faces[3 * f + i];
+            d->vw[i] = wid[v];
+            for (int k = 0; k < 3; k++) d->v[3 * i + k] = nm->verts[3 * (size_t)v + k];
+        }
+        for (int k = 0; k < 3; k++) {
+            d->lo[k] = fmin(d->v[k], fmin(d->v[3 + k], d->v[6 + k]));
+            d->hi[k] = fmax(d->v[k], fmax(d->v[3 + k], d->v[6 + k]));
+        }
+        double area;
+        face_normal(d->v, d->fn, &area);
+        for (int i = 0; i < 3; i++) {
+            double ang = corner_angle(d->v + 3 * i, d->v + 3 * ((i + 1) % 3), d->v + 3 * ((i + 2) % 3));
+            for (int k = 0; k < 3; k++) vn[3 * (size_t)d->vw[i] + k] += ang * d->fn[k];
+            uint64_t a = d->vw[i], b = d->vw[(i + 1) % 3];
+            er[3 * f + i] = (edge_ref){a < b ? a << 32 | b : b << 32 | a, (uint32_t)f, i};
+        }
+    }
+    qsort(er, 3 * nm->nfaces, sizeof *er, cmp_u64_ref);
+    for (size_t i = 0; i < 3 * nm->nfaces;) {
+        size_t j = i;
+        double sum[3] = {0, 0, 0};
+        for (; j < 3 * nm->nfaces && er[j].key == er[i].key; j++)
+            for (int k = 0; k < 3; k++) sum[k] += fd[er[j].face].fn[k];
+        for (size_t t = i; t < j; t++) memcpy(fd[er[t].face].en + 3 * er[t].edge, sum, sizeof sum);
+        i = j;
+    }
+    free(wid);
+    free(er);
+    return 0;
+}
+
+/* ---- the coarse-to-fine search ---- */
+
+typedef struct {
+    uint32_t *buf;
+    size_t cap;
+} list_buf;
+
+typedef struct {
+    int32_t *ijk;
+    float *dist;
+    size_t n, cap;
+    list_buf lists[8]; /* one per depth below the root */
+    uint32_t *root;
+    size_t root_cap;
+    size_t cells, points;
+    int oom;
+} worker_out;
+
+typedef struct {
+    const sv_sdf_opts *o;
+    const sv_bvh *bvh;
+    const face_data *fd;
+    const double *vn;
+    double h, tau;
+    int nroot;
+    worker_out *w;
+} search_ctx;
+
+static double box_d2(const face_data *f, const double p[3])
+{
+    double d2 = 0;
+    for (int k = 0; k < 3; k++) {
+        double d = p[k] < f->lo[k] ? f->lo[k] - p[k] : (p[k] > f->hi[k] ? p[k] - f->hi[k] : 0);
+        d2 += d * d;
+    }
+    return d2;
+}
+
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+    if (need <= *cap) return 0;
+    size_t c = *cap ? *cap : 256;
+    while (c < need) c *= 2;
+    void *q = realloc(*p, c * elem);
+    if (!q) return -1;
+    *p = q;
+    *cap = c;
+    return 0;
+}
+
+static const double ray_dirs[3][3] = {
+    {1.0, 0.3183098861837907, 0.1519817754635066},
+    {-0.2718281828459045, 1.0, 0.4142135623730950},
+    {0.1732050807568877, -0.2236067977499790, -1.0},
+};
+
+/* -1 inside, +1 outside for grid point p whose closest feature is (face, feat, q). */
+static double sign_at(const search_ctx *c, const double p[3], uint32_t face, int feat, const double q[3])
+{
+    switch (c->o->sign) {
+    case SV_SIGN_RAYS: {
+        int odd = 0;
+        for (int r = 0; r < 3; r++) odd += sv_bvh_ray_crossings(c->bvh, p, ray_dirs[r]) & 1;
+        return odd >= 2 ? -1.0 : 1.0;
+    }
+    case SV_SIGN_WINDING:
+        return fabs(sv_bvh_winding(c->bvh, p)) > 0.5 ? -1.0 : 1.0;
+    default: {
+        const face_data *f = &c->fd[face];
+        const double *n;
+        if (feat == SV_FEAT_FACE)
+            n = f->fn;
+        else if (feat <= SV_FEAT_EDGE2)
+            n = f->en + 3 * (feat - SV_FEAT_EDGE0);
+        else
+            n = c->vn + 3 * (size_t)f->vw[feat - SV_FEAT_VERT0];
+        double s = 0;
+        for (int k = 0; k < 3; k++) s += (p[k] - q[k]) * n[k];
+        return s < 0 ? -1.0 : 1.0;
+    }
+    }
+}
+
+static void emit_point(search_ctx *c, worker_out *w, const int32_t ijk[3], const double p[3],
+                       const uint32_t *list, size_t nl)
+{
+    double best = INFINITY, bq[3] = {0, 0, 0};
+    uint32_t bface = 0;
+    int bfeat = 0;
+    w->points++;
+    for (size_t i = 0; i < nl; i++) {
+        const face_data *f = &c->fd[list[i]];
+        if (box_d2(f, p) > best) continue;
+        double q[3];
+        int feat;
+        double d2 = sv_point_tri_d2(p, f->v, f->v + 3, f->v + 6, q, &feat);
+        if (d2 < best || (d2 == best && list[i] < bface)) {
+            best = d2;
+            bface = list[i];
+            bfeat = feat;
+            memcpy(bq, q, sizeof bq);
+        }
+    }
+    double d = sqrt(best);
+    if (!(d < c->tau)) return;
+    if (w->n == w->cap) {
+        size_t cap = w->cap ? 2 * w->cap : 4096;
+        int32_t *ijk2 = realloc(w->ijk, cap * 3 * sizeof(int32_t));
+        if (ijk2) w->ijk = ijk2;
+        float *dist2 = ijk2 ? realloc(w->dist, cap * sizeof(float)) : NULL;
+        if (!dist2) {
+            w->oom = 1;
+            return;
+        }
+        w->dist = dist2;
+        w->cap = cap;
+    }
+    memcpy(w->ijk + 3 * w->n, ijk, 3 * sizeof(int32_t));
+    w->dist[w->n++] = (float)(sign_at(c, p, bface, bfeat, bq) * d);
+}
+
+static void cell_geometry(const search_ctx *c, const int32_t I[3], int s, double ctr[3], double *r)
+{
+    for (int k = 0; k < 3; k++) ctr[k] = -1.0 + c->h * ((double)I[k] * s + 0.5 * (s - 1));
+    *r = SQRT3 * 0.5 * (s - 1) * c->h;
+}
+
+/* Refines cell I of stride s whose candidate triangles are list[0, nl). */
+static void refine(search_ctx *c, worker_out *w, const int32_t I[3], int s, int depth,
+                   const uint32_t *list, size_t nl)
+{
+    w->cells++;
+    int hs = s / 2;
+    for (int child = 0; child < 8; child++) {
+        int32_t J[3] = {2 * I[0] + (child & 1), 2 * I[1] + (child >> 1 & 1), 2 * I[2] + (child >> 2 & 1)};
+        if (J[0] * hs >= c->o->res || J[1] * hs >= c->o->res || J[2] * hs >= c->o->res) continue;
+        double ctr[3], r;
+        cell_geometry(c, J, hs, ctr, &r);
+        if (hs == 1) {
+            emit_point(c, w, J, ctr, list, nl);
+            continue;
+        }
+        list_buf *lb = &w->lists[depth];
+        if (grow((void **)&lb->buf, &lb->cap, nl, sizeof(uint32_t))) {
+            w->oom = 1;
+            return;
+        }
+        double lim = c->tau + r + MARGIN, lim2 = lim * lim;
+        size_t n = 0;
+        for (size_t i = 0; i < nl; i++) {
+            const face_data *f = &c->fd[list[i]];
+            if (box_d2(f, ctr) >= lim2) continue;
+            double q[3];
+            int feat;
+            if (sv_point_tri_d2(ctr, f->v, f->v + 3, f->v + 6, q, &feat) < lim2) lb->buf[n++] = list[i];
+        }
+        if (n) refine(c, w, J, hs, depth + 1, lb->buf, n);
+    }
+}
+
+static void search_roots(void *ctx, size_t begin, size_t end, int tid)
+{
+    search_ctx *c = ctx;
+    worker_out *w = &c->w[tid];
+    size_t nr = (size_t)c->nroot;
+    for (size_t idx = begin; idx < end && !w->oom; idx++) {
+        int32_t I[3] = {(int32_t)(idx / (nr * nr)), (int32_t)(idx / nr % nr), (int32_t)(idx % nr)};
+        double ctr[3], r;
+        cell_geometry(c, I, ROOT_STRIDE, ctr, &r);
+        size_t n = sv_bvh_within(c->bvh, ctr, c->tau + r + MARGIN, w->root, w->root_cap);
+        if (n > w->root_cap) {
+            if (grow((void **)&w->root, &w->root_cap, n, sizeof(uint32_t))) {
+                w->oom = 1;
+                return;
+            }
+            n = sv_bvh_within(c->bvh, ctr, c->tau + r + MARGIN, w->root, w->root_cap);
+        }
+        if (n) refine(c, w, I, ROOT_STRIDE, 0, w->root, n);
+    }
+}
+
+static int cmp_key(const void *a, const void *b)
+{
+    uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* Sorts the union of the workers' points by (i, j, k) into out. */
+static int gather(search_ctx *c, int nthreads, sv_sir *out)
+{
+    size_t n = 0;
+    for (int t = 0; t < nthreads; t++) n += c->w[t].n;
+    uint64_t *keys = malloc((n ? n : 1) * 2 * sizeof(uint64_t));
+    out->ijk = malloc((n ? n : 1) * 3 * sizeof(int32_t));
+    out->dist = malloc((n ? n : 1) * sizeof(float));
+    if (!keys || !out->ijk || !out->dist) {
+        free(keys);
+        return sv_fail("out of memory for %zu grid points", n);
+    }
+    size_t m = 0;
+    for (int t = 0; t < nthreads; t++) {
+        const worker_out *w = &c->w[t];
+        for (size_t i = 0; i < w->n; i++, m++) {
+            const int32_t *p = w->ijk + 3 * i;
+            keys[2 * m] = (uint64_t)p[0] << 42 | (uint64_t)p[1] << 21 | (uint64_t)p[2];
+            uint32_t bits;
+            memcpy(&bits, &w->dist[i], 4);
+            keys[2 * m + 1] = bits;
+        }
+    }
+    qsort(keys, n, 2 * sizeof(uint64_t), cmp_key);
+    for (size_t i = 0; i < n; i++) {
+        out->ijk[3 * i] = (int32_t)(keys[2 * i] >> 42);
+        out->ijk[3 * i + 1] = (int32_t)(keys[2 * i] >> 21 & 0x1fffff);
+        out->ijk[3 * i + 2] = (int32_t)(keys[2 * i] & 0x1fffff);
+        uint32_t bits = (uint32_t)keys[2 * i + 1];
+        memcpy(&out->dist[i], &bits, 4);
+    }
+    out->n = n;
+    free(keys);
+    return 0;
+}
+
+int sv_mesh_to_sir(const sv_mesh *m, const sv_sdf_opts *o, sv_sir *out, sv_sdf_stats *stats)
+{
+    memset(out, 0, sizeof *out);
+    if (o->res < SV_RES_MIN || o->res > SV_RES_MAX)
+        return sv_fail("resolution %d is out of range [%d, %d]", o->res, SV_RES_MIN, SV_RES_MAX);
+    if (!(o->band > 0) || !isfinite(o->band)) return sv_fail("band must be a positive number");
+    if (o->sign >= SV_SIGN_COUNT) return sv_fail("unknown sign method");
+
+    sv_norm norm = sv_norm_from_mesh(m);
+    sv_mesh nm;
+    if (sv_mesh_normalised(m, &norm, &nm)) return -1;
+    int nthreads = o->threads > 0 ? o->threads : sv_default_threads();
+    face_data *fd = malloc(nm.nfaces * sizeof *fd);
+    double *vn = malloc((nm.nverts ? nm.nverts : 1) * 3 * sizeof *vn);
+    worker_out *w = calloc((size_t)nthreads, sizeof *w);
+    sv_bvh *bvh = NULL;
+    int rc = -1;
+    if (!fd || !vn || !w) {
+        sv_fail("out of memory for a mesh of %zu faces", nm.nfaces);
+        goto done;
+    }
+    if (prepare_faces(&nm, fd, vn)) goto done;
+    if (!(bvh = sv_bvh_build(nm.verts, nm.nverts, nm.faces, nm.nfaces))) goto done;
+
+    search_ctx c = {o, bvh, fd, vn, sv_sir_spacing(o->res), sv_sir_tau(o->res, o->band),
+                    (o->res + ROOT_STRIDE - 1) / ROOT_STRIDE, w};
+    size_t nroots = (size_t)c.nroot * c.nroot * c.nroot;
+    sv_parallel_for(nroots, 8, nthreads, search_roots, &c);
+    for (int t = 0; t < nthreads; t++)
+        if (w[t].oom) {
+            sv_fail("out of memory computing the narrow band");
+            goto done;
+        }
+    if (gather(&c, nthreads, out)) goto done;
+    out->res = o->res;
+    out->band = o->band;
+    out->norm = norm;
+    if (stats) {
+        memset(stats, 0, sizeof *stats);
+        for (int t = 0; t < nthreads; t++) {
+            stats->cells_tested += w[t].cells;
+            stats->points_tested += w[t].points;
+        }
+    }
+    rc = 0;
+done:
+    if (w)
+        for (int t = 0; t < nthreads; t++) {
+            free(w[t].ijk);
+            free(w[t].dist);
+            free(w[t].root);
+            for (int d = 0; d < 8; d++) free(w[t].lists[d].buf);
+        }
+    free(w);
+    free(fd);
+    free(vn);
+    sv_bvh_free(bvh);
+    sv_mesh_free(&nm);
+    if (rc) sv_sir_free(out);
+    return rc;
+}

@@ -1,0 +1,42 @@
+/* The sparse implicit representation (SIR): signed distances on the grid points of a
+ * K^3 grid over [-1, 1]^3 that lie within tau of the surface, plus the mapping back to
+ * the input's coordinates. Conversion to and from OpenVDB level sets. */
+#ifndef SIRVDB_SIR_H
+#define SIRVDB_SIR_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "mesh.h"
+#include "sirvdb_vdb.h"
+
+#define SV_RES_MIN 16
+#define SV_RES_MAX 2048
+
+typedef struct sv_sir {
+    int res;      /* K: grid points per axis */
+    double band;  /* B: tau = B * sqrt(3) * h */
+    sv_norm norm; /* normalisation of the source mesh */
+    size_t n;     /* number of grid points kept */
+    int32_t *ijk; /* 3 * n grid indices in [0, K), sorted (i, then j, then k) */
+    float *dist;  /* n signed distances in normalised units, negative inside */
+} sv_sir;
+
+/* Grid spacing h = 2 / (K - 1) in normalised units. */
+double sv_sir_spacing(int res);
+
+/* Band half-width tau = band * sqrt(3) * h in normalised units. */
+double sv_sir_tau(int res, double band);
+
+/* Frees the arrays and zeroes the struct. */
+void sv_sir_free(sv_sir *s);
+
+/* Builds the VDB level set of DESIGN.md (world units, background = tau, metadata).
+ * The arrays of ls point into new memory; free with sv_levelset_free. */
+int sv_sir_to_levelset(const sv_sir *s, sv_levelset *ls);
+
+/* Reads a .vdb level set and extracts its zero surface with sparse marching cubes,
+ * in world coordinates. Works for foreign level sets too. */
+int sv_vdb_file_to_mesh(const char *path, sv_mesh *out);
+
+#endif

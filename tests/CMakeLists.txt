@@ -1,0 +1,14 @@
+# Unit and end-to-end tests. Each test program exits non-zero on any failed check.
+set(SIRVDB_MESHES "${CMAKE_SOURCE_DIR}/../shared/meshes" CACHE PATH "the shared mesh corpus")
+
+add_library(sirvdb_test_shapes STATIC shapes.c)
+target_link_libraries(sirvdb_test_shapes PUBLIC sirvdb_core)
+
+function(sirvdb_test name)
+  add_executable(${name} ${name}.c)
+  target_link_libraries(${name} PRIVATE sirvdb_test_shapes sirvdb_core)
+  add_test(NAME ${name} COMMAND ${name} ${ARGN})
+endfunction()
+
+sirvdb_test(test_sdf ${SIRVDB_MESHES})
+sirvdb_test(test_smc)
