@@ -8,7 +8,8 @@
  *
  * Extraction: one vertex per grid edge whose two endpoint voxels are active and of
  * opposite sign (so neighbouring cubes share it), triangles for every cube with all 8
- * corners active, then unreferenced vertices are dropped. */
+ * corners active, then unreferenced vertices are dropped. Output order follows the
+ * sorted voxel order, so it does not depend on the input order or the thread count. */
 #include "smc.h"
 
 #include <pthread.h>
@@ -143,24 +144,46 @@ int sv_smc_case(int mask, const uint8_t **edges)
     return case_ntris[mask & 255];
 }
 
-/* ---- voxel hash ---- */
+/* ---- voxels sorted into rows ---- */
 
-#define COORD_BIAS (1 << 20) /* index coordinates in [-2^20, 2^20) pack into 21 bits */
-
-typedef struct {
-    uint64_t key; /* packed coordinate + 1; 0 = empty */
-    uint32_t idx;
-} slot;
+/* Voxels are sorted by (i, j, k) (radix sort of packed keys), so a row of fixed (i, j)
+ * is contiguous and ordered by k. The cube at (i, j, k) needs rows (i, j), (i+1, j),
+ * (i, j+1) and (i+1, j+1): found once per row through a hash of row keys, then walked
+ * with merge cursors, so the corners of every cube come from sequential reads. */
 
 typedef struct {
-    slot *s;
-    uint64_t mask;
-} voxhash;
+    uint64_t key; /* (i - lo) << 2b | (j - lo) << b | (k - lo), b bits per axis */
+    float value;
+} voxel;
 
-static uint64_t pack(int32_t i, int32_t j, int32_t k)
-{
-    return ((uint64_t)(i + COORD_BIAS) << 42 | (uint64_t)(j + COORD_BIAS) << 21 | (uint64_t)(k + COORD_BIAS)) + 1;
-}
+typedef struct {
+    size_t begin, end; /* voxels of the row in sorted order */
+} row;
+
+typedef struct {
+    uint64_t key; /* row key + 1; 0 = empty */
+    uint32_t row;
+} row_slot;
+
+typedef struct {
+    size_t n, nrows;
+    voxel *vox;
+    row *rows;
+    row_slot *slots;
+    uint64_t slot_mask;
+    int bits;        /* bits per axis in a key */
+    int32_t lo;      /* smallest coordinate on any axis */
+    const double *xf;
+    uint8_t *axes;   /* bit a: the edge from voxel v along axis a carries a vertex */
+    uint8_t *mask;   /* case of the cube at v (all 8 corners active), else 0 */
+    uint32_t *vbase; /* first vertex id of voxel v's edges */
+    size_t *chunk_tris;
+    float *verts;
+    uint32_t *faces;
+    int emit;
+} smc_ctx;
+
+#define ROW_GRAIN 256
 
 static uint64_t mix(uint64_t k)
 {
@@ -169,167 +192,237 @@ static uint64_t mix(uint64_t k)
     return k ^ k >> 29;
 }
 
-static int64_t lookup(const voxhash *h, uint64_t key)
+static int64_t find_row(const smc_ctx *c, uint64_t rkey)
 {
-    for (uint64_t p = mix(key) & h->mask;; p = (p + 1) & h->mask) {
-        if (h->s[p].key == key) return h->s[p].idx;
-        if (h->s[p].key == 0) return -1;
+    for (uint64_t p = mix(rkey + 1) & c->slot_mask;; p = (p + 1) & c->slot_mask) {
+        if (c->slots[p].key == rkey + 1) return c->slots[p].row;
+        if (c->slots[p].key == 0) return -1;
     }
 }
 
-/* ---- extraction ---- */
+#define RADIX_BITS 14 /* two passes sort the keys of grids up to 2^9 voxels per axis */
+#define RADIX_MASK ((1 << RADIX_BITS) - 1)
 
-#define GRAIN 4096
-
-typedef struct {
-    size_t n;
-    const int32_t *ijk;
-    const float *value;
-    const double *xf;
-    voxhash h;
-    uint8_t *axes;    /* bit a: the edge from voxel i along axis a carries a vertex */
-    uint32_t *vbase;  /* first vertex id of voxel i's edges */
-    size_t *chunk_count;
-    size_t *chunk_base;
-    float *verts;
-    uint32_t *faces;
-    int pass; /* 0: count edges, 1: place vertices, 2: count triangles, 3: emit */
-} smc_ctx;
+static int radix_sort(voxel *v, size_t n, int keybits)
+{
+    voxel *tmp = malloc((n ? n : 1) * sizeof *tmp);
+    size_t *count = malloc((1 << RADIX_BITS) * sizeof *count);
+    if (!tmp || !count) {
+        free(tmp);
+        free(count);
+        return sv_fail("out of memory sorting %zu voxels", n);
+    }
+    voxel *src = v, *dst = tmp;
+    for (int shift = 0; shift < keybits; shift += RADIX_BITS) {
+        memset(count, 0, (1 << RADIX_BITS) * sizeof *count);
+        for (size_t i = 0; i < n; i++) count[src[i].key >> shift & RADIX_MASK]++;
+        size_t sum = 0;
+        for (int d = 0; d <= RADIX_MASK; d++) {
+            size_t t = count[d];
+            count[d] = sum;
+            sum += t;
+        }
+        for (size_t i = 0; i < n; i++) dst[count[src[i].key >> shift & RADIX_MASK]++] = src[i];
+        voxel *t = src;
+        src = dst;
+        dst = t;
+    }
+    if (src != v) memcpy(v, src, n * sizeof *v);
+    free(tmp);
+    free(count);
+    return 0;
+}
 
 static int is_in(float v) { return v < 0; }
 
-/* Indices of the 8 corners of the cube at voxel i; 0 if one is missing. */
-static int cube_corners(const smc_ctx *c, size_t i, int64_t corner[8])
+/* Advances cursor *p over row r to the first voxel with k >= k0; its index or -1. */
+static int64_t seek(const smc_ctx *c, const row *r, size_t *p, uint64_t k0, uint64_t kmask)
 {
-    const int32_t *p = c->ijk + 3 * i;
-    corner[0] = (int64_t)i;
-    for (int q = 1; q < 8; q++) {
-        corner[q] = lookup(&c->h, pack(p[0] + (q & 1), p[1] + (q >> 1 & 1), p[2] + (q >> 2 & 1)));
-        if (corner[q] < 0) return 0;
-    }
-    return 1;
-}
-
-static int cube_mask(const smc_ctx *c, const int64_t corner[8])
-{
-    int m = 0;
-    for (int q = 0; q < 8; q++) m |= is_in(c->value[corner[q]]) << q;
-    return m;
+    if (!r) return -1;
+    while (*p < r->end && (c->vox[*p].key & kmask) < k0) (*p)++;
+    return *p < r->end && (c->vox[*p].key & kmask) == k0 ? (int64_t)*p : -1;
 }
 
 static uint32_t edge_vertex(const smc_ctx *c, int64_t v, int axis)
 {
-    uint8_t a = c->axes[v];
-    return c->vbase[v] + (uint32_t)__builtin_popcount(a & ((1u << axis) - 1));
+    return c->vbase[v] + (uint32_t)__builtin_popcount(c->axes[v] & ((1u << axis) - 1));
 }
 
-static void smc_pass(void *ctx, size_t begin, size_t end, int tid)
+/* Pass over rows [begin, end): first (emit = 0) classify edges and cubes and count
+ * triangles per chunk; then (emit = 1) place vertices and write triangles. */
+static void smc_rows(void *ctx, size_t begin, size_t end, int tid)
 {
     (void)tid;
     smc_ctx *c = ctx;
-    size_t chunk = begin / GRAIN, count = 0;
-    for (size_t i = begin; i < end; i++) {
-        const int32_t *p = c->ijk + 3 * i;
-        if (c->pass == 0) {
-            uint8_t a = 0;
-            for (int axis = 0; axis < 3; axis++) {
-                int64_t j = lookup(&c->h, pack(p[0] + (axis == 0), p[1] + (axis == 1), p[2] + (axis == 2)));
-                if (j >= 0 && is_in(c->value[i]) != is_in(c->value[j])) a |= (uint8_t)(1 << axis);
-            }
-            c->axes[i] = a;
-            count += (size_t)__builtin_popcount(a);
-        } else if (c->pass == 1) {
-            uint32_t vid = c->vbase[i];
-            for (int axis = 0; axis < 3; axis++) {
-                if (!(c->axes[i] >> axis & 1)) continue;
-                int64_t j = lookup(&c->h, pack(p[0] + (axis == 0), p[1] + (axis == 1), p[2] + (axis == 2)));
-                double v0 = c->value[i], v1 = c->value[j];
-                double t = v0 / (v0 - v1), q[3] = {p[0], p[1], p[2]};
-                q[axis] += t;
-                for (int r = 0; r < 3; r++)
-                    c->verts[3 * (size_t)vid + r] =
-                        (float)(c->xf[4 * r] * q[0] + c->xf[4 * r + 1] * q[1] + c->xf[4 * r + 2] * q[2] + c->xf[4 * r + 3]);
-                vid++;
-            }
-        } else {
+    const int b = c->bits;
+    const uint64_t kmask = (1ull << b) - 1;
+    size_t chunk = begin / ROW_GRAIN, ntri = 0;
+    uint32_t *out = c->emit ? c->faces + 3 * c->chunk_tris[chunk] : NULL;
+    for (size_t r = begin; r < end; r++) {
+        const row *r0 = &c->rows[r];
+        uint64_t rkey = c->vox[r0->begin].key >> b;
+        uint64_t ri = rkey >> b, rj = rkey & kmask;
+        /* the other three rows: +i (corner bit 0), +j (bit 1), +i+j */
+        const row *nb[4] = {r0, NULL, NULL, NULL};
+        if (ri + 1 <= kmask) {
+            int64_t x = find_row(c, (ri + 1) << b | rj);
+            nb[1] = x >= 0 ? &c->rows[x] : NULL;
+        }
+        if (rj + 1 <= kmask) {
+            int64_t x = find_row(c, ri << b | (rj + 1));
+            nb[2] = x >= 0 ? &c->rows[x] : NULL;
+        }
+        if (ri + 1 <= kmask && rj + 1 <= kmask) {
+            int64_t x = find_row(c, (ri + 1) << b | (rj + 1));
+            nb[3] = x >= 0 ? &c->rows[x] : NULL;
+        }
+        size_t cur[4] = {r0->begin, nb[1] ? nb[1]->begin : 0, nb[2] ? nb[2]->begin : 0, nb[3] ? nb[3]->begin : 0};
+        for (size_t v = r0->begin; v < r0->end; v++) {
+            uint64_t k = c->vox[v].key & kmask;
             int64_t corner[8];
-            if (!cube_corners(c, i, corner)) continue;
-            const uint8_t *tri;
-            int nt = sv_smc_case(cube_mask(c, corner), &tri);
-            if (c->pass == 3) {
-                uint32_t *f = c->faces + 3 * (c->chunk_base[chunk] + count);
+            for (int q = 0; q < 4; q++) {
+                /* corners q (this k) and q + 4 (k + 1) of row q */
+                corner[q] = q == 0 ? (int64_t)v : seek(c, nb[q], &cur[q], k, kmask);
+                size_t p = corner[q] >= 0 ? (size_t)corner[q] + 1 : cur[q];
+                corner[q + 4] = nb[q] && p < nb[q]->end && (c->vox[p].key & kmask) == k + 1 ? (int64_t)p : -1;
+            }
+            float v0 = c->vox[v].value;
+            if (!c->emit) {
+                /* edges from v along +i, +j, +k lead to corners 1, 2, 4 */
+                uint8_t a = 0;
+                for (int axis = 0; axis < 3; axis++) {
+                    int64_t w = corner[1 << axis];
+                    if (w >= 0 && is_in(v0) != is_in(c->vox[w].value)) a |= (uint8_t)(1 << axis);
+                }
+                c->axes[v] = a;
+                int m = 0, complete = 1;
+                for (int q = 0; q < 8; q++) {
+                    if (corner[q] < 0) {
+                        complete = 0;
+                        break;
+                    }
+                    m |= is_in(c->vox[corner[q]].value) << q;
+                }
+                c->mask[v] = complete ? (uint8_t)m : 0;
+                const uint8_t *tri;
+                ntri += complete ? (size_t)sv_smc_case(m, &tri) : 0;
+                continue;
+            }
+            if (c->axes[v]) {
+                double p[3] = {(double)((int64_t)ri + c->lo), (double)((int64_t)rj + c->lo),
+                               (double)((int64_t)k + c->lo)};
+                uint32_t vid = c->vbase[v];
+                for (int axis = 0; axis < 3; axis++) {
+                    if (!(c->axes[v] >> axis & 1)) continue;
+                    double w0 = v0, w1 = c->vox[corner[1 << axis]].value, q[3] = {p[0], p[1], p[2]};
+                    q[axis] += w0 / (w0 - w1);
+                    const double *M = c->xf;
+                    for (int d = 0; d < 3; d++)
+                        c->verts[3 * (size_t)vid + d] =
+                            (float)(M[4 * d] * q[0] + M[4 * d + 1] * q[1] + M[4 * d + 2] * q[2] + M[4 * d + 3]);
+                    vid++;
+                }
+            }
+            if (c->mask[v]) {
+                const uint8_t *tri;
+                int nt = sv_smc_case(c->mask[v], &tri);
                 for (int e = 0; e < 3 * nt; e++) {
                     int c0, c1;
                     sv_smc_edge_corners(tri[e], &c0, &c1);
-                    f[e] = edge_vertex(c, corner[c0], tri[e] / 4);
+                    *out++ = edge_vertex(c, corner[c0], tri[e] / 4);
                 }
             }
-            count += (size_t)nt;
         }
     }
-    if (c->pass == 0 || c->pass == 2) c->chunk_count[chunk] = count;
+    if (!c->emit) c->chunk_tris[chunk] = ntri;
 }
 
-/* Runs one pass; after a counting pass (0, 2) turns the chunk counts into offsets. */
-static size_t run_pass(smc_ctx *c, int pass, int threads, size_t nchunks)
+/* Sorts the voxels, splits them into rows and hashes the rows. */
+static int build_rows(smc_ctx *c, size_t n, const int32_t *ijk, const float *value)
 {
-    c->pass = pass;
-    sv_parallel_for(c->n, GRAIN, threads, smc_pass, c);
-    if (pass == 1 || pass == 3) return 0;
-    size_t total = 0;
-    for (size_t k = 0; k < nchunks; k++) {
-        c->chunk_base[k] = total;
-        total += c->chunk_count[k];
+    int32_t lo = INT32_MAX, hi = INT32_MIN;
+    for (size_t i = 0; i < 3 * n; i++) {
+        if (ijk[i] < lo) lo = ijk[i];
+        if (ijk[i] > hi) hi = ijk[i];
     }
-    return total;
+    uint64_t range = (uint64_t)((int64_t)hi - lo) + 2; /* + 1 so k + 1 still fits */
+    int b = 1;
+    while ((1ull << b) < range) b++;
+    if (3 * b > 63) return sv_fail("voxel coordinates span too large a range (%lld)", (long long)range);
+    c->bits = b;
+    c->lo = lo;
+    c->vox = malloc(n * sizeof *c->vox);
+    if (!c->vox) return sv_fail("out of memory for %zu voxels", n);
+    for (size_t i = 0; i < n; i++) {
+        const int32_t *p = ijk + 3 * i;
+        c->vox[i].key = (uint64_t)(p[0] - lo) << 2 * b | (uint64_t)(p[1] - lo) << b | (uint64_t)(p[2] - lo);
+        c->vox[i].value = value[i];
+    }
+    int sorted = 1;
+    for (size_t i = 1; i < n && sorted; i++) sorted = c->vox[i - 1].key < c->vox[i].key;
+    if (!sorted && radix_sort(c->vox, n, 3 * b)) return -1;
+    for (size_t i = 1; i < n; i++)
+        if (c->vox[i - 1].key == c->vox[i].key) return sv_fail("voxel listed twice");
+    size_t nrows = 0;
+    for (size_t i = 0; i < n; i++) nrows += i == 0 || c->vox[i].key >> b != c->vox[i - 1].key >> b;
+    uint64_t cap = 64;
+    while (cap < 2 * (uint64_t)nrows) cap *= 2;
+    c->rows = malloc(nrows * sizeof *c->rows);
+    c->slots = calloc(cap, sizeof *c->slots);
+    if (!c->rows || !c->slots) return sv_fail("out of memory for %zu voxel rows", nrows);
+    c->slot_mask = cap - 1;
+    c->nrows = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (i > 0 && c->vox[i].key >> b == c->vox[i - 1].key >> b) continue;
+        if (c->nrows) c->rows[c->nrows - 1].end = i;
+        c->rows[c->nrows].begin = i;
+        uint64_t rkey = c->vox[i].key >> b, p = mix(rkey + 1) & c->slot_mask;
+        while (c->slots[p].key) p = (p + 1) & c->slot_mask;
+        c->slots[p].key = rkey + 1;
+        c->slots[p].row = (uint32_t)c->nrows++;
+    }
+    c->rows[c->nrows - 1].end = n;
+    return 0;
 }
 
 int sv_smc(size_t n, const int32_t *ijk, const float *value, const double xform[12], int threads,
            sv_mesh *out)
 {
     memset(out, 0, sizeof *out);
+    if (n == 0) return sv_mesh_alloc(out, 0, 0);
     if (n > UINT32_MAX / 4) return sv_fail("too many voxels for marching cubes (%zu)", n);
-    size_t nchunks = (n + GRAIN - 1) / GRAIN + 1;
-    smc_ctx c = {n, ijk, value, xform, {0}, NULL, NULL, NULL, NULL, NULL, NULL, 0};
-    uint64_t cap = 1024;
-    while (cap < 2 * (uint64_t)n) cap *= 2;
-    c.h.s = calloc(cap, sizeof(slot));
-    c.h.mask = cap - 1;
-    c.axes = malloc(n + 1);
-    c.vbase = malloc((n + 1) * sizeof(uint32_t));
-    c.chunk_count = calloc(nchunks, sizeof(size_t));
-    c.chunk_base = calloc(nchunks, sizeof(size_t));
+    smc_ctx c;
+    memset(&c, 0, sizeof c);
+    c.n = n;
+    c.xf = xform;
     uint32_t *remap = NULL;
     int rc = -1;
-    if (!c.h.s || !c.axes || !c.vbase || !c.chunk_count || !c.chunk_base) {
+    if (build_rows(&c, n, ijk, value)) goto done;
+    size_t nchunks = (c.nrows + ROW_GRAIN - 1) / ROW_GRAIN;
+    c.axes = malloc(n);
+    c.mask = malloc(n);
+    c.vbase = malloc(n * sizeof *c.vbase);
+    c.chunk_tris = malloc(nchunks * sizeof *c.chunk_tris);
+    if (!c.axes || !c.mask || !c.vbase || !c.chunk_tris) {
         sv_fail("out of memory for marching cubes over %zu voxels", n);
         goto done;
     }
-    for (size_t i = 0; i < n; i++) {
-        const int32_t *p = ijk + 3 * i;
-        for (int k = 0; k < 3; k++)
-            if (p[k] < -COORD_BIAS || p[k] >= COORD_BIAS - 1) {
-                sv_fail("voxel coordinate %d is outside the supported range", p[k]);
-                goto done;
-            }
-        uint64_t key = pack(p[0], p[1], p[2]);
-        uint64_t s = mix(key) & c.h.mask;
-        while (c.h.s[s].key && c.h.s[s].key != key) s = (s + 1) & c.h.mask;
-        c.h.s[s].key = key;
-        c.h.s[s].idx = (uint32_t)i;
+    sv_parallel_for(c.nrows, ROW_GRAIN, threads, smc_rows, &c);
+    size_t nv = 0, nf = 0;
+    for (size_t v = 0; v < n; v++) {
+        c.vbase[v] = (uint32_t)nv;
+        nv += (size_t)__builtin_popcount(c.axes[v]);
     }
-    size_t nv = run_pass(&c, 0, threads, nchunks);
-    for (size_t k = 0; k + 1 < nchunks; k++)
-        for (size_t i = k * GRAIN, e = i + GRAIN < n ? i + GRAIN : n, v = c.chunk_base[k]; i < e; i++) {
-            c.vbase[i] = (uint32_t)v;
-            v += (size_t)__builtin_popcount(c.axes[i]);
-        }
-    size_t nf = run_pass(&c, 2, threads, nchunks);
-    if (sv_mesh_alloc(out, nv, nf)) goto done;
+    for (size_t k = 0; k < nchunks; k++) {
+        size_t t = c.chunk_tris[k];
+        c.chunk_tris[k] = nf;
+        nf += t;
+    }
+    if (nv > UINT32_MAX || sv_mesh_alloc(out, nv, nf)) goto done;
     c.verts = out->verts;
     c.faces = out->faces;
-    run_pass(&c, 1, threads, nchunks);
-    run_pass(&c, 3, threads, nchunks);
+    c.emit = 1;
+    sv_parallel_for(c.nrows, ROW_GRAIN, threads, smc_rows, &c);
 
     /* Drop vertices no triangle uses (sign changes at the band's edge). */
     remap = malloc((nv ? nv : 1) * sizeof *remap);
@@ -349,11 +442,13 @@ int sv_smc(size_t n, const int32_t *ijk, const float *value, const double xform[
     out->nverts = used;
     rc = 0;
 done:
-    free(c.h.s);
+    free(c.vox);
+    free(c.rows);
+    free(c.slots);
     free(c.axes);
+    free(c.mask);
     free(c.vbase);
-    free(c.chunk_count);
-    free(c.chunk_base);
+    free(c.chunk_tris);
     free(remap);
     if (rc) sv_mesh_free(out);
     return rc;

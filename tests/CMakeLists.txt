@@ -12,3 +12,4 @@ endfunction()
 
 sirvdb_test(test_sdf ${SIRVDB_MESHES})
 sirvdb_test(test_smc)
+sirvdb_test(test_vdb)

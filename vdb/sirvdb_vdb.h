@@ -29,7 +29,9 @@ typedef struct sv_levelset {
 
 /* Writes ls as one FloatGrid of class GRID_LEVEL_SET (background, signed flood fill,
  * metadata when has_meta) to path, through a temporary file renamed into place.
- * The transform must be a uniform scale plus a translation. */
+ * The transform must be a uniform scale plus a translation (voxel_size equal to the scale);
+ * fails on duplicate coordinates, non-finite values or a background that is not positive.
+ * Values and the transform are stored exactly (32-bit floats, no half-float saving). */
 int sv_vdb_write(const char *path, const sv_levelset *ls);
 
 /* Reads the first float grid of a .vdb file (or the one named grid_name, if not NULL).
