@@ -30,25 +30,31 @@ add_library(sirvdb_core STATIC
   src/path_util.c
   src/mesh.c
   src/mesh_io.cpp
+  src/mesh_sniff.c
   src/mesh_write.c
   src/parallel.c
   src/bvh.c
   src/sdf.c
   src/sir.c
   src/smc.c
+  src/sample.c
+  src/kdtree.c
+  src/metrics.c
+  src/mesh_topology.c
   vdb/sirvdb_vdb.cpp
 )
 set_target_properties(sirvdb_core PROPERTIES OUTPUT_NAME sirvdb)
 target_include_directories(sirvdb_core PUBLIC src vdb)
 target_include_directories(sirvdb_core SYSTEM PRIVATE ${OPENVDB_INCLUDE})
 # OpenMesh templates trip -Wextra (inside its headers and the std ones they instantiate).
-set_source_files_properties(src/mesh_io.cpp PROPERTIES COMPILE_OPTIONS "-Wno-deprecated-copy;-Wno-unused-parameter;-Wno-maybe-uninitialized")
+set_source_files_properties(src/mesh_io.cpp PROPERTIES COMPILE_OPTIONS "-Wno-deprecated-copy;-Wno-unused-parameter;$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>")
 target_link_libraries(sirvdb_core PRIVATE PkgConfig::OPENMESH ${OPENVDB_LIB} PkgConfig::TBB
   PkgConfig::IMATH PkgConfig::BLOSC PUBLIC Threads::Threads m)
 
 add_executable(sirvdb
   src/main.c
   src/cmd_sir.c
+  src/cmd_eval.c
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core)
 

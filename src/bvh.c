@@ -275,18 +275,6 @@ void sv_bvh_free(sv_bvh *b)
     free(b);
 }
 
-void sv_bvh_triangle(const sv_bvh *b, uint32_t f, double a[3], double bb[3], double c[3])
-{
-    /* Faces are stored in leaf order; find f's slot. Only used off the hot path. */
-    for (size_t i = 0; i < b->ntri; i++)
-        if (b->face[i] == f) {
-            memcpy(a, b->tri + 9 * i, 3 * sizeof *a);
-            memcpy(bb, b->tri + 9 * i + 3, 3 * sizeof *bb);
-            memcpy(c, b->tri + 9 * i + 6, 3 * sizeof *c);
-            return;
-        }
-}
-
 /* ---- queries ---- */
 
 static double box_d2(const node *nd, const double p[3])
@@ -307,7 +295,8 @@ int sv_bvh_closest(const sv_bvh *b, const double p[3], double max_d2, sv_closest
     stack[sp++] = 0;
     while (sp) {
         const node *nd = &b->nodes[stack[--sp]];
-        if (box_d2(nd, p) >= best) continue;
+        /* a box exactly at the best distance may hold a lower face index: keep it */
+        if (box_d2(nd, p) > best) continue;
         if (nd->count) {
             for (uint32_t i = nd->first; i < nd->first + nd->count; i++) {
                 const double *t = b->tri + 9 * (size_t)i;
@@ -329,11 +318,11 @@ int sv_bvh_closest(const sv_bvh *b, const double p[3], double max_d2, sv_closest
         double dl = box_d2(&b->nodes[l], p), dr = box_d2(&b->nodes[r], p);
         /* push the farther child first so the nearer one is searched first */
         if (dl < dr) {
-            if (dr < best) stack[sp++] = r;
-            if (dl < best) stack[sp++] = l;
+            if (dr <= best) stack[sp++] = r;
+            if (dl <= best) stack[sp++] = l;
         } else {
-            if (dl < best) stack[sp++] = l;
-            if (dr < best) stack[sp++] = r;
+            if (dl <= best) stack[sp++] = l;
+            if (dr <= best) stack[sp++] = r;
         }
     }
     return found;

@@ -40,7 +40,4 @@ int sv_bvh_ray_crossings(const sv_bvh *b, const double o[3], const double dir[3]
  * near p, dipole expansion of far clusters). About 1 inside, 0 outside a closed mesh. */
 double sv_bvh_winding(const sv_bvh *b, const double p[3]);
 
-/* The vertices of face f as doubles. */
-void sv_bvh_triangle(const sv_bvh *b, uint32_t f, double a[3], double bb[3], double c[3]);
-
 #endif

@@ -18,10 +18,8 @@ typedef struct {
 static const command commands[] = {
     {"mesh2vdb", cmd_mesh2vdb, "mesh -> narrow-band signed distance field (.vdb level set)"},
     {"vdb2mesh", cmd_vdb2mesh, "level set (.vdb) -> mesh, by sparse marching cubes"},
-#ifdef SIRVDB_HAVE_EVAL
     {"eval", cmd_eval, "geometric error between two meshes or level sets"},
     {"info", cmd_info, "describe a mesh, .vdb or sirvdb file"},
-#endif
 };
 
 static void usage(FILE *f)

@@ -55,7 +55,7 @@ double sv_mesh_area(const sv_mesh *m)
 int sv_mesh_validate(const sv_mesh *m, const char *what)
 {
     if (m->nfaces == 0)
-        return sv_fail("%s: the mesh has no faces", what);
+        return sv_fail("%s: the mesh has no (readable) faces", what);
     for (size_t i = 0; i < 3 * m->nfaces; i++)
         if (m->faces[i] >= m->nverts)
             return sv_fail("%s: face %zu refers to vertex %u of %zu", what, i / 3, m->faces[i],

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "error.h"
+#include "mesh_sniff.h"
 #include "path_util.h"
 
 namespace {
@@ -46,9 +47,11 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
         return sv_fail("%s: unknown mesh format (expected .obj, .ply, .off or .stl)", path);
     FILE *f = std::fopen(path, "rb");
     if (!f) return sv_fail("%s: cannot open: %s", path, std::strerror(errno));
-    int c = std::fgetc(f);
+    static thread_local unsigned char head[SV_SNIFF_BYTES];
+    size_t n = std::fread(head, 1, sizeof head, f);
     std::fclose(f);
-    if (c == EOF) return sv_fail("%s: the file is empty", path);
+    if (n == 0) return sv_fail("%s: the file is empty", path);
+    if (sv_mesh_sniff(path, head, n, sv_file_size(path))) return -1;
 
     TriMesh mesh;
     bool ok;

@@ -1,0 +1,291 @@
+/* sirvdb eval (distortion between two surfaces) and sirvdb info (what a file holds). */
+#include <errno.h>
+#include <inttypes.h>
+#include <limits.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "error.h"
+#include "mesh.h"
+#include "mesh_io.h"
+#include "mesh_topology.h"
+#include "metrics.h"
+#include "path_util.h"
+#include "sir.h"
+#include "sirvdb_vdb.h"
+
+#define MAX_SAMPLES 10000000L /* about 1 GB of working memory per mesh */
+#define MAX_GRIDS 256         /* grids listed per .vdb file */
+
+static const char eval_help[] =
+    "usage: sirvdb eval REF TEST [--samples N] [--seed S] [--json]\n"
+    "\n"
+    "Geometric error of TEST against REF. Each is a mesh (.obj .ply .off .stl) or a .vdb\n"
+    "level set (its zero surface is extracted with sparse marching cubes first). Both are\n"
+    "normalised by REF's bounding box (centred, largest side 1.99), so every distance is\n"
+    "in those units. N points are sampled by area on each surface.\n"
+    "\n"
+    "Paper protocol: each sample's distance to the nearest sample of the other set.\n"
+    "  Chamfer-L1 (mean of the two mean distances), F-score at 0.005 with precision\n"
+    "  (TEST samples near REF) and recall (REF samples near TEST), normal consistency\n"
+    "  (mean |cos| to the nearest sample), Hausdorff (largest distance). It has a floor:\n"
+    "  a surface against itself scores above 0, from sampling alone.\n"
+    "Surface protocol: each sample's exact distance to the other surface. No floor: a\n"
+    "  surface against itself gives 0.\n"
+    "\n"
+    "options:\n"
+    "  --samples N  points per surface (default 100000)\n"
+    "  --seed S     random seed (default 1); a seed always gives the same numbers\n"
+    "  --json       print one JSON object instead of a table\n";
+
+static const char info_help[] =
+    "usage: sirvdb info FILE...\n"
+    "\n"
+    "Describes each FILE:\n"
+    "  mesh (.obj .ply .off .stl): vertices, faces, bounding box, surface area, edges,\n"
+    "    boundary edges (one face), non-manifold edges (three or more faces) and whether\n"
+    "    it is watertight (neither); vertices at equal positions count as one.\n"
+    "  .vdb: every grid's name, class, value type, voxel size, active voxels, background\n"
+    "    and band width, and the metadata sirvdb writes.\n";
+
+/* Reads a mesh, or the zero surface of a .vdb level set, and checks it is usable. */
+static int load_surface(const char *path, sv_mesh *m)
+{
+    int rc = sv_path_has_ext(path, ".vdb") ? sv_vdb_file_to_mesh(path, m) : sv_mesh_read(path, m);
+    if (rc) return -1;
+    if (sv_mesh_validate(m, path)) {
+        sv_mesh_free(m);
+        return -1;
+    }
+    return 0;
+}
+
+/* Writes s as a JSON string. */
+static void json_string(const char *s)
+{
+    putchar('"');
+    for (const unsigned char *c = (const unsigned char *)s; *c; c++) {
+        if (*c == '"' || *c == '\\') printf("\\%c", *c);
+        else if (*c < 0x20) printf("\\u%04x", *c);
+        else putchar(*c);
+    }
+    putchar('"');
+}
+
+static void print_json(const char *ref, const char *test, const sv_mesh *mr, const sv_mesh *mt,
+                       const sv_eval_opts *o, const sv_metrics *r)
+{
+    /* %.10g: more digits than any use of these numbers needs, and never "nan". */
+    printf("{\n  \"ref\": ");
+    json_string(ref);
+    printf(",\n  \"test\": ");
+    json_string(test);
+    printf(",\n  \"ref_faces\": %zu,\n  \"test_faces\": %zu,\n", mr->nfaces, mt->nfaces);
+    printf("  \"samples\": %zu,\n  \"seed\": %" PRIu64 ",\n  \"threshold\": %.10g,\n", r->samples,
+           o->seed, o->threshold);
+    printf("  \"norm_center\": [%.10g, %.10g, %.10g],\n  \"norm_scale\": %.10g,\n",
+           r->norm.center[0], r->norm.center[1], r->norm.center[2], r->norm.scale);
+    const struct {
+        const char *key;
+        double v;
+    } rows[] = {
+        {"chamfer_l1", r->chamfer_l1},
+        {"chamfer_ref_to_test", r->ref_to_test},
+        {"chamfer_test_to_ref", r->test_to_ref},
+        {"precision", r->precision},
+        {"recall", r->recall},
+        {"fscore", r->fscore},
+        {"normal_consistency", r->normal_consistency},
+        {"hausdorff", r->hausdorff},
+        {"surface_chamfer_l1", r->surface_chamfer_l1},
+        {"surface_chamfer_ref_to_test", r->surface_ref_to_test},
+        {"surface_chamfer_test_to_ref", r->surface_test_to_ref},
+        {"surface_precision", r->surface_precision},
+        {"surface_recall", r->surface_recall},
+        {"surface_fscore", r->surface_fscore},
+        {"surface_hausdorff", r->surface_hausdorff},
+    };
+    size_t n = sizeof rows / sizeof *rows;
+    for (size_t i = 0; i < n; i++)
+        printf("  \"%s\": %.10g%s\n", rows[i].key, rows[i].v, i + 1 < n ? "," : "");
+    printf("}\n");
+}
+
+static void print_table(const char *ref, const char *test, const sv_eval_opts *o,
+                        const sv_metrics *r)
+{
+    printf("ref   %s\ntest  %s\n", ref, test);
+    printf("%zu samples per surface, seed %" PRIu64 "; distances in REF's normalised units "
+           "(1 = %.6g input units)\n\n",
+           r->samples, o->seed, sv_norm_unit(&r->norm));
+    printf("%-22s %12s %12s\n", "", "paper", "surface");
+    printf("%-22s %12.6g %12.6g\n", "chamfer-L1", r->chamfer_l1, r->surface_chamfer_l1);
+    printf("%-22s %12.6g %12.6g\n", "  ref -> test", r->ref_to_test, r->surface_ref_to_test);
+    printf("%-22s %12.6g %12.6g\n", "  test -> ref", r->test_to_ref, r->surface_test_to_ref);
+    char label[32];
+    snprintf(label, sizeof label, "F-score@%g", o->threshold);
+    printf("%-22s %12.6f %12.6f\n", label, r->fscore, r->surface_fscore);
+    printf("%-22s %12.6f %12.6f\n", "  precision", r->precision, r->surface_precision);
+    printf("%-22s %12.6f %12.6f\n", "  recall", r->recall, r->surface_recall);
+    printf("%-22s %12.6g %12.6g\n", "hausdorff", r->hausdorff, r->surface_hausdorff);
+    printf("%-22s %12.6f %12s\n", "normal consistency", r->normal_consistency, "-");
+}
+
+int cmd_eval(int argc, char **argv)
+{
+    const char *cmd = "eval";
+    const char *paths[2] = {NULL, NULL};
+    int npaths = 0, json = 0;
+    sv_eval_opts o = sv_eval_defaults();
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        long v;
+        if (cli_is_help(a)) {
+            fputs(eval_help, stdout);
+            return 0;
+        } else if (strcmp(a, "--samples") == 0) {
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1, MAX_SAMPLES, &v)) return 2;
+            o.samples = (size_t)v;
+        } else if (strcmp(a, "--seed") == 0) {
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, LONG_MAX, &v)) return 2;
+            o.seed = (uint64_t)v;
+        } else if (strcmp(a, "--json") == 0) {
+            json = 1;
+        } else if (a[0] == '-' && a[1]) {
+            return cli_usage_error(cmd, "unknown option '%s'", a);
+        } else if (npaths < 2) {
+            paths[npaths++] = a;
+        } else {
+            return cli_usage_error(cmd, "too many files ('%s'): give REF and TEST", a);
+        }
+    }
+    if (npaths < 2) return cli_usage_error(cmd, "needs two files, REF and TEST");
+
+    sv_mesh ref = {0}, test = {0};
+    sv_metrics r;
+    int rc = 0;
+    if (load_surface(paths[0], &ref) || load_surface(paths[1], &test) || sv_eval(&ref, &test, &o, &r))
+        rc = cli_report(cmd);
+    else if (json)
+        print_json(paths[0], paths[1], &ref, &test, &o, &r);
+    else
+        print_table(paths[0], paths[1], &o, &r);
+    sv_mesh_free(&ref);
+    sv_mesh_free(&test);
+    return rc;
+}
+
+/* ---- info: one entry per kind of file; a new file format adds a probe and a printer ---- */
+
+static int info_mesh(const char *path)
+{
+    sv_mesh m;
+    if (sv_mesh_read(path, &m)) return -1;
+    sv_topology t;
+    if (sv_mesh_validate(&m, path) || sv_mesh_topology(&m, &t)) {
+        sv_mesh_free(&m);
+        return -1;
+    }
+    double lo[3], hi[3];
+    sv_mesh_bbox(&m, lo, hi);
+    printf("%s: mesh\n", path);
+    printf("  %-20s %zu (%zu distinct positions in use)\n", "vertices", m.nverts, t.positions);
+    printf("  %-20s %zu (%zu degenerate)\n", "faces", m.nfaces, t.degenerate_faces);
+    printf("  %-20s %.9g %.9g %.9g\n", "bbox min", lo[0], lo[1], lo[2]);
+    printf("  %-20s %.9g %.9g %.9g\n", "bbox max", hi[0], hi[1], hi[2]);
+    printf("  %-20s %.9g %.9g %.9g\n", "bbox size", hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]);
+    printf("  %-20s %.9g\n", "surface area", sv_mesh_area(&m));
+    printf("  %-20s %zu\n", "edges", t.edges);
+    printf("  %-20s %zu\n", "boundary edges", t.boundary_edges);
+    printf("  %-20s %zu\n", "non-manifold edges", t.nonmanifold_edges);
+    printf("  %-20s %s\n", "watertight", t.watertight ? "yes" : "no");
+    sv_mesh_free(&m);
+    return 0;
+}
+
+static int info_vdb(const char *path)
+{
+    sv_vdb_grid_info *g = malloc(MAX_GRIDS * sizeof *g);
+    if (!g) return sv_fail("out of memory");
+    int n = sv_vdb_list(path, g, MAX_GRIDS);
+    if (n < 0) {
+        free(g);
+        return -1;
+    }
+    printf("%s: OpenVDB file, %d grid%s%s\n", path, n, n == 1 ? "" : "s",
+           n == MAX_GRIDS ? " (listing stops there)" : "");
+    for (int i = 0; i < n; i++) {
+        const sv_vdb_grid_info *d = &g[i];
+        printf("  grid %d: \"%s\"\n", i, d->name);
+        printf("    %-18s %s\n", "class", d->grid_class);
+        printf("    %-18s %s\n", "value type", d->value_type);
+        const double *vs = d->voxel_size;
+        if (vs[0] == vs[1] && vs[1] == vs[2])
+            printf("    %-18s %.9g\n", "voxel size", vs[0]);
+        else
+            printf("    %-18s %.9g %.9g %.9g\n", "voxel size", vs[0], vs[1], vs[2]);
+        printf("    %-18s %" PRIu64 "\n", "active voxels", d->active_voxels);
+        if (strcmp(d->value_type, "float") == 0)
+            printf("    %-18s %.9g (half band width %.4g voxels)\n", "background", d->background,
+                   d->band_voxels);
+        if (d->meta[0]) printf("    %-18s %s\n", "sirvdb metadata", d->meta);
+    }
+    free(g);
+    return 0;
+}
+
+/* OpenVDB files start with the 32-bit magic number 0x56444220 ("VDB "), little-endian. */
+static int is_vdb(const char *path, const unsigned char *head, size_t n)
+{
+    (void)path;
+    return n >= 4 && head[0] == 0x20 && head[1] == 0x42 && head[2] == 0x44 && head[3] == 0x56;
+}
+
+/* Mesh formats carry no reliable magic (OBJ and ASCII STL are free text): go by name. */
+static int is_mesh(const char *path, const unsigned char *head, size_t n)
+{
+    (void)head;
+    (void)n;
+    return sv_mesh_readable_ext(path);
+}
+
+static const struct {
+    int (*probe)(const char *path, const unsigned char *head, size_t n);
+    int (*print)(const char *path);
+} info_kinds[] = {
+    {is_vdb, info_vdb},
+    {is_mesh, info_mesh},
+};
+
+static int info_file(const char *path)
+{
+    unsigned char head[16];
+    FILE *f = fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
+    size_t n = fread(head, 1, sizeof head, f);
+    fclose(f);
+    for (size_t i = 0; i < sizeof info_kinds / sizeof *info_kinds; i++)
+        if (info_kinds[i].probe(path, head, n)) return info_kinds[i].print(path);
+    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, or a .vdb)", path);
+}
+
+int cmd_info(int argc, char **argv)
+{
+    const char *cmd = "info";
+    int nfiles = 0;
+    for (int i = 1; i < argc; i++) {
+        if (cli_is_help(argv[i])) {
+            fputs(info_help, stdout);
+            return 0;
+        }
+        if (argv[i][0] == '-' && argv[i][1]) return cli_usage_error(cmd, "unknown option '%s'", argv[i]);
+        nfiles++;
+    }
+    if (nfiles == 0) return cli_usage_error(cmd, "needs a FILE");
+    int rc = 0;
+    for (int i = 1; i < argc; i++)
+        if (info_file(argv[i])) rc = cli_report(cmd);
+    return rc;
+}

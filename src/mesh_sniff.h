@@ -1,0 +1,24 @@
+/* Cheap sanity checks of a mesh file's header before OpenMesh parses it: OpenMesh loops
+ * forever on a PLY header without end_header and trusts element counts that the file
+ * cannot hold (hanging on an OFF claiming 10^8 vertices). */
+#ifndef SIRVDB_MESH_SNIFF_H
+#define SIRVDB_MESH_SNIFF_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Checks the first bytes of a file (head, n bytes; size = the whole file's size) named
+ * path, whose format is given by path's extension. 0 if plausible, else records an
+ * error naming path and returns -1. Reads nothing outside head[0, n). */
+int sv_mesh_sniff(const char *path, const unsigned char *head, size_t n, long long size);
+
+/* How many leading bytes sv_mesh_sniff wants to see. */
+#define SV_SNIFF_BYTES 65536
+
+#ifdef __cplusplus
+}
+#endif
+#endif

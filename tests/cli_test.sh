@@ -1,0 +1,108 @@
+#!/usr/bin/env bash
+# End-to-end checks of the sirvdb command line: a round trip through the real OpenVDB
+# tools, and bad input rejected with one error line, a non-zero exit and no output file.
+# usage: cli_test.sh SIRVDB EXAMPLE_MESH
+set -u
+sirvdb=$1
+ref=$2
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+fails=0
+pass=0
+
+ok() { pass=$((pass + 1)); }
+bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+
+# expect_error NAME EXIT_CODE OUTPUT -- COMMAND...: fails with that code, one stderr line
+# naming the problem, and leaves neither OUTPUT nor a temporary file behind.
+expect_error() {
+  local name=$1 code=$2 out=$3
+  shift 4
+  "$@" >"$dir/stdout" 2>"$dir/stderr"
+  local rc=$?
+  local lines
+  lines=$(wc -l <"$dir/stderr")
+  if [ "$rc" != "$code" ]; then bad "$name: exit $rc, expected $code ($(cat "$dir/stderr"))"; return; fi
+  if [ "$lines" != 1 ]; then bad "$name: $lines stderr lines: $(cat "$dir/stderr")"; return; fi
+  if ! grep -q "error:" "$dir/stderr"; then bad "$name: no 'error:' in: $(cat "$dir/stderr")"; return; fi
+  if [ -e "$out" ]; then bad "$name: left $out behind"; return; fi
+  if ls -a "$dir" | grep -q sirvdb-tmp; then bad "$name: left a temporary file"; return; fi
+  ok
+}
+
+
+# --- help for every command ---
+for c in mesh2vdb vdb2mesh; do
+  if "$sirvdb" $c --help | grep -q "usage: sirvdb $c"; then ok; else bad "$c --help"; fi
+done
+if "$sirvdb" --help | grep -q mesh2vdb; then ok; else bad "sirvdb --help"; fi
+expect_error "unknown command" 2 "$dir/none" -- "$sirvdb" frobnicate
+
+# --- the round trip, and the real OpenVDB tools on our output ---
+if "$sirvdb" mesh2vdb "$ref" "$dir/h.vdb" --res 64 >"$dir/m2v.txt"; then ok; else bad "mesh2vdb"; fi
+nvox=$(sed -n 's/.* -> \([0-9]*\) voxels.*/\1/p' "$dir/m2v.txt")
+if "$sirvdb" vdb2mesh "$dir/h.vdb" "$dir/h.obj" >/dev/null && [ -s "$dir/h.obj" ]; then ok; else bad "vdb2mesh obj"; fi
+if "$sirvdb" vdb2mesh "$dir/h.vdb" "$dir/h.ply" >/dev/null && [ -s "$dir/h.ply" ]; then ok; else bad "vdb2mesh ply"; fi
+# our PLY reads back through OpenMesh
+if "$sirvdb" mesh2vdb "$dir/h.ply" "$dir/h2.vdb" --res 64 >/dev/null; then ok; else bad "re-reading our PLY"; fi
+if command -v vdb_print >/dev/null; then
+  vdb_print -l "$dir/h.vdb" >"$dir/print.txt" 2>&1
+  if grep -q "class: level set" "$dir/print.txt"; then ok; else bad "vdb_print: not a level set"; fi
+  count=$(sed -n 's/.*file_voxel_count: *\([0-9]*\).*/\1/p' "$dir/print.txt")
+  if [ -n "$nvox" ] && [ "$count" = "$nvox" ]; then ok; else bad "vdb_print counts '$count' voxels, we wrote '$nvox'"; fi
+  if grep -q "sirvdb_res: 64" "$dir/print.txt"; then ok; else bad "vdb_print: no sirvdb_res metadata"; fi
+else
+  echo "skip: vdb_print not installed"
+fi
+if command -v vdb_tool >/dev/null; then
+  if vdb_tool -quiet -read "$dir/h.vdb" -ls2mesh -write "$dir/vt.obj" && [ -s "$dir/vt.obj" ]; then ok; else bad "vdb_tool -ls2mesh on our file"; fi
+  # a foreign level set (OpenVDB's own, band 3 voxels) goes through vdb2mesh
+  vdb_tool -quiet -read "$ref" -mesh2ls voxel=0.02 -write "$dir/foreign.vdb"
+  if "$sirvdb" vdb2mesh "$dir/foreign.vdb" "$dir/foreign.ply" >/dev/null && [ -s "$dir/foreign.ply" ]; then ok; else bad "vdb2mesh of vdb_tool's level set"; fi
+  vdb_tool -quiet -sphere r=1 dim=32 -ls2fog -write "$dir/fog.vdb"
+  expect_error "fog volume" 1 "$dir/fog.obj" -- "$sirvdb" vdb2mesh "$dir/fog.vdb" "$dir/fog.obj"
+else
+  echo "skip: vdb_tool not installed"
+fi
+
+# --- bad input ---
+printf 'v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n' >"$dir/degenerate.obj"
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\n' >"$dir/nofaces.obj"
+: >"$dir/empty.ply"
+printf 'ply\nformat ascii 1.0\nelement vertex 3\n' >"$dir/truncated.ply"
+# binary PLY with a NaN and one with an infinite coordinate
+for v in nan inf; do
+  bits='\x00\x00\xc0\x7f'
+  [ $v = inf ] && bits='\x00\x00\x80\x7f'
+  {
+    printf 'ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n'
+    printf "$bits"'\x00\x00\x00\x00\x00\x00\x00\x00'
+    printf '\x00\x00\x80\x3f\x00\x00\x00\x00\x00\x00\x00\x00'
+    printf '\x00\x00\x00\x00\x00\x00\x80\x3f\x00\x00\x00\x00'
+    printf '\x03\x00\x00\x00\x00\x01\x00\x00\x00\x02\x00\x00\x00'
+  } >"$dir/$v.ply"
+done
+echo "not a vdb" >"$dir/text.vdb"
+o="$dir/out.vdb"
+expect_error "missing file" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/missing.ply" "$o"
+expect_error "unknown format" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/text.vdb.xyz" "$o"
+expect_error "empty file" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/empty.ply" "$o"
+expect_error "truncated ply" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/truncated.ply" "$o"
+expect_error "no faces" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/nofaces.obj" "$o"
+expect_error "degenerate mesh" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/degenerate.obj" "$o"
+expect_error "NaN coordinate" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/nan.ply" "$o"
+expect_error "infinite coordinate" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/inf.ply" "$o"
+expect_error "K too small" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 15
+expect_error "K too large" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 2049
+expect_error "K not a number" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 12x
+expect_error "bad band" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --band -1
+expect_error "bad sign" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --sign magic
+expect_error "unknown option" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --frob
+expect_error "output not .vdb" 2 "$dir/out.obj" -- "$sirvdb" mesh2vdb "$ref" "$dir/out.obj"
+expect_error "output folder missing" 1 "$dir/no/such/dir/x.vdb" -- "$sirvdb" mesh2vdb "$ref" "$dir/no/such/dir/x.vdb"
+expect_error "vdb2mesh missing file" 1 "$dir/x.obj" -- "$sirvdb" vdb2mesh "$dir/missing.vdb" "$dir/x.obj"
+expect_error "vdb2mesh not a vdb" 1 "$dir/x.obj" -- "$sirvdb" vdb2mesh "$dir/text.vdb" "$dir/x.obj"
+expect_error "vdb2mesh bad output" 2 "$dir/x.stl" -- "$sirvdb" vdb2mesh "$dir/h.vdb" "$dir/x.stl"
+
+echo "$pass passed, $fails failed"
+[ "$fails" = 0 ]
