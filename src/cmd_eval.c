@@ -106,6 +106,8 @@ static void print_json(const char *ref, const char *test, const sv_mesh *mr, con
         {"surface_recall", r->surface_recall},
         {"surface_fscore", r->surface_fscore},
         {"surface_hausdorff", r->surface_hausdorff},
+        {"surface_hausdorff_ref_to_test", r->surface_hausdorff_ref_to_test},
+        {"surface_hausdorff_test_to_ref", r->surface_hausdorff_test_to_ref},
     };
     size_t n = sizeof rows / sizeof *rows;
     for (size_t i = 0; i < n; i++)
@@ -130,6 +132,8 @@ static void print_table(const char *ref, const char *test, const sv_eval_opts *o
     printf("%-22s %12.6f %12.6f\n", "  precision", r->precision, r->surface_precision);
     printf("%-22s %12.6f %12.6f\n", "  recall", r->recall, r->surface_recall);
     printf("%-22s %12.6g %12.6g\n", "hausdorff", r->hausdorff, r->surface_hausdorff);
+    printf("%-22s %12s %12.6g\n", "  ref -> test", "", r->surface_hausdorff_ref_to_test);
+    printf("%-22s %12s %12.6g\n", "  test -> ref", "", r->surface_hausdorff_test_to_ref);
     printf("%-22s %12.6f %12s\n", "normal consistency", r->normal_consistency, "-");
 }
 

@@ -143,6 +143,8 @@ int sv_metrics_compute(const sv_mesh *ref, const sv_samples *rs, const sv_mesh *
     out->surface_recall = fin;
     out->surface_fscore = fscore(bin, fin);
     out->surface_hausdorff = fmax > bmax ? fmax : bmax;
+    out->surface_hausdorff_ref_to_test = fmax;
+    out->surface_hausdorff_test_to_ref = bmax;
     rc = 0;
 done:
     free(buf);

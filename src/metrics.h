@@ -45,6 +45,9 @@ typedef struct sv_metrics {
     double surface_ref_to_test, surface_test_to_ref;
     double surface_precision, surface_recall, surface_fscore;
     double surface_hausdorff;
+    /* one direction each: input parts missing from the output (ref -> test) and output
+     * parts far from the input (test -> ref: spurious sheets or blobs) */
+    double surface_hausdorff_ref_to_test, surface_hausdorff_test_to_ref;
 } sv_metrics;
 
 /* The defaults: SV_EVAL_SAMPLES, SV_EVAL_SEED, SV_FSCORE_THRESHOLD, default threads. */

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The README's first command: installs the Debian packages, builds sirvdb, and runs the
+# main job on the shipped example: mesh -> level set (.vdb) -> mesh, with the voxel count,
+# file sizes, times and the round-trip error.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/install-deps.sh
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build -j"$(nproc)" >/dev/null
+echo "built build/sirvdb"
+mesh=${1:-examples/homer.ply}
+out=build/example
+mkdir -p "$out"
+echo
+echo "== sirvdb mesh2vdb $mesh $out/example.vdb"
+build/sirvdb mesh2vdb "$mesh" "$out/example.vdb"
+echo
+echo "== sirvdb vdb2mesh $out/example.vdb $out/example.ply"
+build/sirvdb vdb2mesh "$out/example.vdb" "$out/example.ply"
+echo
+echo "== sirvdb eval $mesh $out/example.ply"
+build/sirvdb eval "$mesh" "$out/example.ply"
+echo
+printf 'input %s: %s bytes; level set: %s bytes; decoded mesh: %s bytes\n' "$mesh" \
+  "$(stat -c %s "$mesh")" "$(stat -c %s "$out/example.vdb")" "$(stat -c %s "$out/example.ply")"
