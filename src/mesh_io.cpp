@@ -27,8 +27,8 @@ typedef OpenMesh::TriMesh_ArrayKernelT<Traits> TriMesh;
 
 // OpenMesh reports problems on std::cerr; keep them out of our one-line errors.
 struct QuietCerr {
+    std::ostringstream sink; // declared first: constructed before old takes its buffer
     std::streambuf *old;
-    std::ostringstream sink;
     QuietCerr() : old(std::cerr.rdbuf(sink.rdbuf())) {}
     ~QuietCerr() { std::cerr.rdbuf(old); }
 };
