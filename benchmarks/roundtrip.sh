@@ -3,7 +3,7 @@
 # every mesh of a folder, resolution and sign method. Writes one TSV row per run and
 # prints median / worst Chamfer-L1 and F-score per (K, sign), for watertight and open
 # meshes separately.
-# usage: benchmarks/roundtrip.sh [--dir DIR] [--res "128 256 512"] [--signs "pseudonormal"]
+# usage: benchmarks/roundtrip.sh [--dir DIR] [--res "128 256 512"] [--signs "pseudonormal rays-notrim"]
 #                                [--out FILE.tsv] [--sirvdb PATH]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -39,7 +39,10 @@ for m in "${meshes[@]}"; do
   [ -n "$wt" ] || wt="?"
   for k in $res; do
     for s in $signs; do
-      if ! "$sirvdb" mesh2vdb "$m" "$tmp/a.vdb" --res "$k" --sign "$s" >"$tmp/m2v.txt" 2>&1; then
+      # a sign method NAME-notrim also keeps the points past open boundaries
+      flags=(--sign "${s%-notrim}")
+      [ "$s" = "${s%-notrim}" ] || flags+=(--no-trim)
+      if ! "$sirvdb" mesh2vdb "$m" "$tmp/a.vdb" --res "$k" "${flags[@]}" >"$tmp/m2v.txt" 2>&1; then
         echo "[$i/$total] $name K=$k $s: mesh2vdb failed: $(cat "$tmp/m2v.txt")" >&2; continue
       fi
       "$sirvdb" vdb2mesh "$tmp/a.vdb" "$tmp/a.ply" --quiet

@@ -12,7 +12,7 @@
 #include "smc.h"
 
 static const char mesh2vdb_help[] =
-    "usage: sirvdb mesh2vdb IN OUT.vdb [--res K] [--band B] [--sign METHOD] [--threads N] [--quiet]\n"
+    "usage: sirvdb mesh2vdb IN OUT.vdb [--res K] [--band B] [--sign METHOD] [--no-trim] [--threads N]\n"
     "\n"
     "Converts a mesh (.obj .ply .off .stl) into a narrow-band signed distance field stored\n"
     "as an OpenVDB level set in the mesh's own coordinates.\n"
@@ -22,6 +22,8 @@ static const char mesh2vdb_help[] =
     "  --sign METHOD  inside/outside test: pseudonormal (default; local, never floods across\n"
     "                 open or multi-part meshes), winding (generalised winding number) or\n"
     "                 rays (ray parity, majority of three directions, as the paper)\n"
+    "  --no-trim      keep grid points past open boundaries (the plain band of Eq. 1;\n"
+    "                 by default they are dropped so open surfaces grow no skirt)\n"
     "  --threads N    worker threads (default: all cores)\n"
     "  --quiet        print nothing but errors\n";
 
@@ -53,6 +55,8 @@ int cmd_mesh2vdb(int argc, char **argv)
             if (cli_int(cmd, a, v, 1, 256, &l)) return 2;
             o.threads = (int)l;
             i++;
+        } else if (strcmp(a, "--no-trim") == 0) {
+            o.trim_open = 0;
         } else if (strcmp(a, "--quiet") == 0) {
             quiet = 1;
         } else if (a[0] == '-' && a[1]) {

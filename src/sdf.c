@@ -38,6 +38,7 @@ void sv_sdf_defaults(sv_sdf_opts *o)
     o->res = 256;
     o->band = 1.0;
     o->sign = SV_SIGN_PSEUDONORMAL;
+    o->trim_open = 1;
     o->threads = 0;
 }
 
@@ -61,6 +62,7 @@ typedef struct {
     double fn[3];    /* unit face normal */
     double en[9];    /* pseudo-normals of edges ab, bc, ca (sum of adjacent unit normals) */
     uint32_t vw[3];  /* welded vertex ids, for vertex pseudo-normals */
+    uint8_t open;    /* bit i: edge i is open (not shared by exactly two faces); bit 3 + i: vertex i is on one */
 } face_data;
 
 typedef struct {
@@ -139,20 +141,18 @@ static double corner_angle(const double *p, const double *a, const double *b)
 static int prepare_faces(const sv_mesh *nm, face_data *fd, double *vn)
 {
     uint32_t *wid = malloc((nm->nverts ? nm->nverts : 1) * sizeof *wid);
+    uint8_t *vopen = calloc(nm->nverts ? nm->nverts : 1, 1);
     edge_ref *er = malloc(3 * nm->nfaces * sizeof *er);
-    if (!wid || !er) {
+    if (!wid || !er || !vopen || weld(nm, wid)) {
         free(wid);
         free(er);
+        free(vopen);
         return sv_fail("out of memory");
-    }
-    if (weld(nm, wid)) {
-        free(wid);
-        free(er);
-        return -1;
     }
     memset(vn, 0, 3 * nm->nverts * sizeof *vn);
     for (size_t f = 0; f < nm->nfaces; f++) {
         face_data *d = &fd[f];
+        d->open = 0;
         for (int i = 0; i < 3; i++) {
             uint32_t v = nm->faces[3 * f + i];
             d->vw[i] = wid[v];
@@ -177,11 +177,21 @@ static int prepare_faces(const sv_mesh *nm, face_data *fd, double *vn)
         double sum[3] = {0, 0, 0};
         for (; j < 3 * nm->nfaces && er[j].key == er[i].key; j++)
             for (int k = 0; k < 3; k++) sum[k] += fd[er[j].face].fn[k];
-        for (size_t t = i; t < j; t++) memcpy(fd[er[t].face].en + 3 * er[t].edge, sum, sizeof sum);
+        for (size_t t = i; t < j; t++) {
+            memcpy(fd[er[t].face].en + 3 * er[t].edge, sum, sizeof sum);
+            if (j - i != 2) {
+                fd[er[t].face].open |= (uint8_t)(1 << er[t].edge);
+                vopen[er[t].key >> 32] = vopen[er[t].key & 0xffffffff] = 1;
+            }
+        }
         i = j;
     }
+    for (size_t f = 0; f < nm->nfaces; f++)
+        for (int v = 0; v < 3; v++)
+            if (vopen[fd[f].vw[v]]) fd[f].open |= (uint8_t)(8 << v);
     free(wid);
     free(er);
+    free(vopen);
     return 0;
 }
 
@@ -241,26 +251,93 @@ static const double ray_dirs[3][3] = {
     {0.1732050807568877, -0.2236067977499790, -1.0},
 };
 
+static double ray_sign(const search_ctx *c, const double p[3])
+{
+    int odd = 0;
+    for (int r = 0; r < 3; r++) odd += sv_bvh_ray_crossings(c->bvh, p, ray_dirs[r]) & 1;
+    return odd >= 2 ? -1.0 : 1.0;
+}
+
+/* 1 if the segment from p to p + d (end points excluded) crosses triangle v. */
+static int segment_crosses(const double p[3], const double d[3], const double *v)
+{
+    double e1[3], e2[3], pv[3], tv[3], qv[3];
+    for (int k = 0; k < 3; k++) {
+        e1[k] = v[3 + k] - v[k];
+        e2[k] = v[6 + k] - v[k];
+        tv[k] = p[k] - v[k];
+    }
+    pv[0] = d[1] * e2[2] - d[2] * e2[1];
+    pv[1] = d[2] * e2[0] - d[0] * e2[2];
+    pv[2] = d[0] * e2[1] - d[1] * e2[0];
+    double det = e1[0] * pv[0] + e1[1] * pv[1] + e1[2] * pv[2];
+    if (det == 0) return 0;
+    double inv = 1.0 / det, u = (tv[0] * pv[0] + tv[1] * pv[1] + tv[2] * pv[2]) * inv;
+    if (u < 0 || u > 1) return 0;
+    qv[0] = tv[1] * e1[2] - tv[2] * e1[1];
+    qv[1] = tv[2] * e1[0] - tv[0] * e1[2];
+    qv[2] = tv[0] * e1[1] - tv[1] * e1[0];
+    double w = (d[0] * qv[0] + d[1] * qv[1] + d[2] * qv[2]) * inv;
+    if (w < 0 || u + w > 1) return 0;
+    double t = (e2[0] * qv[0] + e2[1] * qv[1] + e2[2] * qv[2]) * inv;
+    return t > 0 && t < 1;
+}
+
+/* Ray-parity sign shared by the 8 points of a stride-2 cell: three rays are cast from
+ * the cell centre once, and each point's sign is the centre's flipped once per triangle
+ * the segment point -> centre crosses. The cell's list holds every such triangle (they
+ * are within r + |offset| < tau + r of the cell centre), so this equals casting from the
+ * point itself through the centre, at an eighth of the cost. */
+static const double anchor_offset[3] = {0.0123456789, 0.0271828183, 0.0314159265};
+
+typedef struct {
+    double centre[3];
+    double sign; /* 0 until first needed */
+    const uint32_t *list;
+    size_t nl;
+} ray_anchor;
+
+/* The pseudo-normal of the closest feature (unnormalised). */
+static const double *feature_normal(const search_ctx *c, const face_data *f, int feat)
+{
+    if (feat == SV_FEAT_FACE) return f->fn;
+    if (feat <= SV_FEAT_EDGE2) return f->en + 3 * (feat - SV_FEAT_EDGE0);
+    return c->vn + 3 * (size_t)f->vw[feat - SV_FEAT_VERT0];
+}
+
+/* 1 if p lies past an open boundary of the mesh, roughly in the plane the surface would
+ * continue in: its closest feature is an open edge or a vertex on one and p - q is more
+ * than 60 degrees from that feature's normal. Keeping such points grows a skirt of up to
+ * tau along every boundary (the pseudo-normal sign flips across the extension plane);
+ * dropping them ends the surface within a voxel of the boundary instead. */
+static int past_boundary(const search_ctx *c, const face_data *f, int feat, const double p[3], const double q[3])
+{
+    if (feat == SV_FEAT_FACE) return 0;
+    int bit = feat <= SV_FEAT_EDGE2 ? feat - SV_FEAT_EDGE0 : 3 + feat - SV_FEAT_VERT0;
+    if (!(f->open >> bit & 1)) return 0;
+    const double *n = feature_normal(c, f, feat);
+    double v[3] = {p[0] - q[0], p[1] - q[1], p[2] - q[2]};
+    double vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2];
+    double vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2], nn = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    return vn * vn < 0.25 * vv * nn;
+}
+
 /* -1 inside, +1 outside for grid point p whose closest feature is (face, feat, q). */
-static double sign_at(const search_ctx *c, const double p[3], uint32_t face, int feat, const double q[3])
+static double sign_at(const search_ctx *c, ray_anchor *a, const double p[3], uint32_t face, int feat,
+                      const double q[3])
 {
     switch (c->o->sign) {
     case SV_SIGN_RAYS: {
-        int odd = 0;
-        for (int r = 0; r < 3; r++) odd += sv_bvh_ray_crossings(c->bvh, p, ray_dirs[r]) & 1;
-        return odd >= 2 ? -1.0 : 1.0;
+        if (a->sign == 0) a->sign = ray_sign(c, a->centre);
+        double d[3] = {a->centre[0] - p[0], a->centre[1] - p[1], a->centre[2] - p[2]};
+        int flips = 0;
+        for (size_t i = 0; i < a->nl; i++) flips += segment_crosses(p, d, c->fd[a->list[i]].v);
+        return flips & 1 ? -a->sign : a->sign;
     }
     case SV_SIGN_WINDING:
         return fabs(sv_bvh_winding(c->bvh, p)) > 0.5 ? -1.0 : 1.0;
     default: {
-        const face_data *f = &c->fd[face];
-        const double *n;
-        if (feat == SV_FEAT_FACE)
-            n = f->fn;
-        else if (feat <= SV_FEAT_EDGE2)
-            n = f->en + 3 * (feat - SV_FEAT_EDGE0);
-        else
-            n = c->vn + 3 * (size_t)f->vw[feat - SV_FEAT_VERT0];
+        const double *n = feature_normal(c, &c->fd[face], feat);
         double s = 0;
         for (int k = 0; k < 3; k++) s += (p[k] - q[k]) * n[k];
         return s < 0 ? -1.0 : 1.0;
@@ -268,7 +345,7 @@ static double sign_at(const search_ctx *c, const double p[3], uint32_t face, int
     }
 }
 
-static void emit_point(search_ctx *c, worker_out *w, const int32_t ijk[3], const double p[3],
+static void emit_point(search_ctx *c, worker_out *w, ray_anchor *a, const int32_t ijk[3], const double p[3],
                        const uint32_t *list, size_t nl)
 {
     double best = INFINITY, bq[3] = {0, 0, 0};
@@ -290,6 +367,7 @@ static void emit_point(search_ctx *c, worker_out *w, const int32_t ijk[3], const
     }
     double d = sqrt(best);
     if (!(d < c->tau)) return;
+    if (c->o->trim_open && past_boundary(c, &c->fd[bface], bfeat, p, bq)) return;
     if (w->n == w->cap) {
         size_t cap = w->cap ? 2 * w->cap : 4096;
         int32_t *ijk2 = realloc(w->ijk, cap * 3 * sizeof(int32_t));
@@ -303,7 +381,7 @@ static void emit_point(search_ctx *c, worker_out *w, const int32_t ijk[3], const
         w->cap = cap;
     }
     memcpy(w->ijk + 3 * w->n, ijk, 3 * sizeof(int32_t));
-    w->dist[w->n++] = (float)(sign_at(c, p, bface, bfeat, bq) * d);
+    w->dist[w->n++] = (float)(sign_at(c, a, p, bface, bfeat, bq) * d);
 }
 
 static void cell_geometry(const search_ctx *c, const int32_t I[3], int s, double ctr[3], double *r)
@@ -318,13 +396,21 @@ static void refine(search_ctx *c, worker_out *w, const int32_t I[3], int s, int 
 {
     w->cells++;
     int hs = s / 2;
+    ray_anchor anchor = {{0, 0, 0}, 0, list, nl};
+    double unused;
+    if (hs == 1) {
+        cell_geometry(c, I, s, anchor.centre, &unused);
+        /* off the symmetry planes of the grid, so no segment runs through a mesh edge
+         * that lies in one (meridians of a sphere, faces of an axis-aligned box) */
+        for (int k = 0; k < 3; k++) anchor.centre[k] += c->h * anchor_offset[k];
+    }
     for (int child = 0; child < 8; child++) {
         int32_t J[3] = {2 * I[0] + (child & 1), 2 * I[1] + (child >> 1 & 1), 2 * I[2] + (child >> 2 & 1)};
         if (J[0] * hs >= c->o->res || J[1] * hs >= c->o->res || J[2] * hs >= c->o->res) continue;
         double ctr[3], r;
         cell_geometry(c, J, hs, ctr, &r);
         if (hs == 1) {
-            emit_point(c, w, J, ctr, list, nl);
+            emit_point(c, w, &anchor, J, ctr, list, nl);
             continue;
         }
         list_buf *lb = &w->lists[depth];

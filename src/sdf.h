@@ -18,6 +18,7 @@ typedef struct sv_sdf_opts {
     int res;          /* K, in [SV_RES_MIN, SV_RES_MAX] */
     double band;      /* B > 0 */
     sv_sign_method sign;
+    int trim_open;    /* drop points past open boundaries (no skirts); off: the plain band */
     int threads;      /* <= 0: default */
 } sv_sdf_opts;
 
@@ -33,7 +34,7 @@ const char *sv_sign_name(sv_sign_method m);
 /* Parses a sign method name; returns -1 if unknown. */
 int sv_sign_parse(const char *name);
 
-/* Fills opts with the defaults (K = 256, B = 1, pseudo-normal sign, all threads). */
+/* Fills opts with the defaults (K = 256, B = 1, pseudo-normal sign, trimming, all threads). */
 void sv_sdf_defaults(sv_sdf_opts *opts);
 
 /* Converts a validated mesh (input coordinates) to its SIR. stats may be NULL. */

@@ -73,8 +73,10 @@ static void closed(const char *name, const sv_mesh *m, int K)
  * the input covered within a voxel. */
 static void open_shape(const char *name, const sv_mesh *m, int K, int thin, double min_precision)
 {
-    sv_metrics r = roundtrip(m, K, SV_SIGN_PSEUDONORMAL);
-    report(name, K, SV_SIGN_PSEUDONORMAL, &r);
+    sv_sdf_opts def;
+    sv_sdf_defaults(&def);
+    sv_metrics r = roundtrip(m, K, def.sign);
+    report(name, K, def.sign, &r);
     double tau_h = sv_sir_tau(K, 1.0) / sv_sir_spacing(K);
     CHECK(r.surface_test_to_ref < 0.15, "%s: output on average %.4f h from the input", name, r.surface_test_to_ref);
     CHECK(r.surface_precision > min_precision, "%s: only %.3f of the output within 0.005 of the input", name,

@@ -78,6 +78,7 @@ static void check_mesh(const char *name, const sv_mesh *m, int K, double band, i
         o.res = K;
         o.band = band;
         o.sign = (sv_sign_method)method;
+        o.trim_open = 0; /* the plain band of Eq. (1) */
         sv_sir s;
         CHECK(sv_mesh_to_sir(m, &o, &s, NULL) == 0, "%s: %s", name, sv_last_error());
         CHECK(s.n == nref, "%s K=%d %s: %zu points, brute force %zu", name, K, sv_sign_name(o.sign), s.n, nref);
@@ -105,6 +106,23 @@ static void check_mesh(const char *name, const sv_mesh *m, int K, double band, i
         if (closed)
             CHECK(wrong_sign == 0, "%s K=%d sign %s: %zu of %zu signs wrong", name, K, sv_sign_name(o.sign),
                   wrong_sign, s.n);
+        /* trimming only removes points past open boundaries: a subset, equal when closed */
+        if (method == SV_SIGN_PSEUDONORMAL) {
+            sv_sir st;
+            o.trim_open = 1;
+            CHECK(sv_mesh_to_sir(m, &o, &st, NULL) == 0, "%s", sv_last_error());
+            size_t j = 0, extra = 0;
+            for (size_t i = 0; i < st.n; i++) {
+                while (j < s.n && key(s.ijk + 3 * j) < key(st.ijk + 3 * i)) j++;
+                if (j == s.n || key(s.ijk + 3 * j) != key(st.ijk + 3 * i) || s.dist[j] != st.dist[i]) extra++;
+            }
+            CHECK(extra == 0, "%s: trimming added or changed %zu points", name, extra);
+            if (closed) CHECK(st.n == s.n, "%s: trimming removed %zu points of a closed mesh", name, s.n - st.n);
+            else CHECK(st.n < s.n, "%s: trimming removed nothing from an open mesh", name);
+            printf("  %-22s trimming past open boundaries keeps %zu of %zu points\n", name, st.n, s.n);
+            sv_sir_free(&st);
+            o.trim_open = 0;
+        }
         /* thread count must not change anything */
         if (method == 0) {
             sv_sir s1;
