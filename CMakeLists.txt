@@ -31,6 +31,7 @@ add_library(sirvdb_core STATIC
   src/mesh.c
   src/mesh_io.cpp
   src/mesh_sniff.c
+  src/ply_read.c
   src/mesh_write.c
   src/parallel.c
   src/bvh.c

@@ -1,5 +1,6 @@
-// The OpenMesh shim: the only file that includes OpenMesh. Reads any format
-// OpenMesh knows into the plain C sv_mesh.
+// The OpenMesh shim: the only file that includes OpenMesh. Reads OBJ, OFF and STL
+// through OpenMesh into the plain C sv_mesh; PLY goes through our own hostile-input
+// reader (ply_read.c), since OpenMesh 9.0's PLY reader crashes on corrupted headers.
 #include "mesh_io.h"
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
@@ -7,12 +8,14 @@
 
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <sstream>
 
 #include "error.h"
 #include "mesh_sniff.h"
+#include "ply_read.h"
 #include "path_util.h"
 
 namespace {
@@ -25,12 +28,16 @@ struct Traits : OpenMesh::DefaultTraits {
 };
 typedef OpenMesh::TriMesh_ArrayKernelT<Traits> TriMesh;
 
-// OpenMesh reports problems on std::cerr; keep them out of our one-line errors.
-struct QuietCerr {
-    std::ostringstream sink; // declared first: constructed before old takes its buffer
-    std::streambuf *old;
-    QuietCerr() : old(std::cerr.rdbuf(sink.rdbuf())) {}
-    ~QuietCerr() { std::cerr.rdbuf(old); }
+// OpenMesh reports problems on std::cerr and std::cout; keep them out of our output.
+struct QuietStreams {
+    std::ostringstream sink; // declared first: constructed before the others take its buffer
+    std::streambuf *old_err, *old_out;
+    QuietStreams() : old_err(std::cerr.rdbuf(sink.rdbuf())), old_out(std::cout.rdbuf(sink.rdbuf())) {}
+    ~QuietStreams()
+    {
+        std::cerr.rdbuf(old_err);
+        std::cout.rdbuf(old_out);
+    }
 };
 } // namespace
 
@@ -47,6 +54,18 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
         return sv_fail("%s: unknown mesh format (expected .obj, .ply, .off or .stl)", path);
     FILE *f = std::fopen(path, "rb");
     if (!f) return sv_fail("%s: cannot open: %s", path, std::strerror(errno));
+    if (sv_path_has_ext(path, ".ply")) { /* ours: OpenMesh's PLY reader crashes on corrupt headers */
+        long long size = sv_file_size(path);
+        unsigned char *buf = size > 0 ? (unsigned char *)std::malloc((size_t)size) : nullptr;
+        size_t n = buf ? std::fread(buf, 1, (size_t)size, f) : 0;
+        std::fclose(f);
+        int rc = size == 0 ? sv_fail("%s: the file is empty", path)
+                 : !buf    ? sv_fail("%s: out of memory for %lld bytes", path, size)
+                 : n != (size_t)size ? sv_fail("%s: read error", path)
+                                     : sv_ply_parse(path, buf, n, out);
+        std::free(buf);
+        return rc;
+    }
     static thread_local unsigned char head[SV_SNIFF_BYTES];
     size_t n = std::fread(head, 1, sizeof head, f);
     std::fclose(f);
@@ -56,7 +75,7 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
     TriMesh mesh;
     bool ok;
     try {
-        QuietCerr quiet;
+        QuietStreams quiet;
         OpenMesh::IO::Options opt;
         ok = OpenMesh::IO::read_mesh(mesh, path, opt);
     } catch (const std::exception &e) {

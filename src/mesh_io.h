@@ -1,5 +1,5 @@
-/* Mesh files: reading OBJ, PLY, OFF and STL through OpenMesh (polygons are
- * triangulated), writing OBJ and binary PLY directly (streamed, no topology). */
+/* Mesh files: reading OBJ, OFF and STL through OpenMesh and PLY through our own reader
+ * (polygons are triangulated), writing OBJ and binary PLY directly (streamed). */
 #ifndef SIRVDB_MESH_IO_H
 #define SIRVDB_MESH_IO_H
 
