@@ -1,6 +1,7 @@
 /* `sirvdb mesh2vdb` and `sirvdb vdb2mesh`: between meshes and SIR level sets. */
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "cli.h"
 #include "error.h"
@@ -71,6 +72,7 @@ int cmd_mesh2vdb(int argc, char **argv)
     if (!sv_path_has_ext(pos[1], ".vdb"))
         return cli_usage_error(cmd, "the output must be a .vdb file, got '%s'", pos[1]);
 
+    o.progress = !quiet && isatty(2);
     double t0 = cli_now();
     sv_mesh m;
     if (sv_mesh_read(pos[0], &m)) return cli_report(cmd);

@@ -10,6 +10,9 @@
 #include "sdf.h"
 
 #include <math.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <time.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -40,6 +43,7 @@ void sv_sdf_defaults(sv_sdf_opts *o)
     o->sign = SV_SIGN_PSEUDONORMAL;
     o->trim_open = 1;
     o->threads = 0;
+    o->progress = 0;
 }
 
 int sv_mesh_normalised(const sv_mesh *m, const sv_norm *n, sv_mesh *out)
@@ -221,6 +225,8 @@ typedef struct {
     double h, tau;
     int nroot;
     worker_out *w;
+    atomic_size_t roots_done;
+    double next_report; /* progress: next time to print, touched by worker 0 only */
 } search_ctx;
 
 static double box_d2(const face_data *f, const double p[3])
@@ -450,6 +456,17 @@ static void search_roots(void *ctx, size_t begin, size_t end, int tid)
         }
         if (n) refine(c, w, I, ROOT_STRIDE, 0, w->root, n);
     }
+    size_t done = atomic_fetch_add(&c->roots_done, end - begin) + (end - begin);
+    if (c->o->progress && tid == 0) {
+        struct timespec ts;
+        clock_gettime(CLOCK_MONOTONIC, &ts);
+        double now = ts.tv_sec + 1e-9 * ts.tv_nsec;
+        if (now >= c->next_report) {
+            size_t nr = (size_t)c->nroot * c->nroot * c->nroot;
+            fprintf(stderr, "\r  distances: %3.0f%%", 100.0 * (double)done / (double)nr);
+            c->next_report = now + 0.5;
+        }
+    }
 }
 
 static int cmp_key(const void *a, const void *b)
@@ -519,9 +536,13 @@ int sv_mesh_to_sir(const sv_mesh *m, const sv_sdf_opts *o, sv_sir *out, sv_sdf_s
     if (!(bvh = sv_bvh_build(nm.verts, nm.nverts, nm.faces, nm.nfaces))) goto done;
 
     search_ctx c = {o, bvh, fd, vn, sv_sir_spacing(o->res), sv_sir_tau(o->res, o->band),
-                    (o->res + ROOT_STRIDE - 1) / ROOT_STRIDE, w};
+                    (o->res + ROOT_STRIDE - 1) / ROOT_STRIDE, w, 0, 0};
     size_t nroots = (size_t)c.nroot * c.nroot * c.nroot;
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    c.next_report = ts.tv_sec + 1e-9 * ts.tv_nsec + 1.0; /* quiet for short runs */
     sv_parallel_for(nroots, 8, nthreads, search_roots, &c);
+    if (o->progress && c.next_report > ts.tv_sec + 1e-9 * ts.tv_nsec + 1.0) fprintf(stderr, "\r  distances: 100%%\n");
     for (int t = 0; t < nthreads; t++)
         if (w[t].oom) {
             sv_fail("out of memory computing the narrow band");

@@ -20,6 +20,7 @@ typedef struct sv_sdf_opts {
     sv_sign_method sign;
     int trim_open;    /* drop points past open boundaries (no skirts); off: the plain band */
     int threads;      /* <= 0: default */
+    int progress;     /* 1: print a percentage on stderr while working (for terminals) */
 } sv_sdf_opts;
 
 /* Statistics of one conversion, for progress output and benchmarks. */
