@@ -146,8 +146,9 @@ int sv_smc_case(int mask, const uint8_t **edges)
 
 /* ---- voxels sorted into rows ---- */
 
-/* Voxels are sorted by (i, j, k) (radix sort of packed keys), so a row of fixed (i, j)
- * is contiguous and ordered by k. The cube at (i, j, k) needs rows (i, j), (i+1, j),
+/* Voxels are sorted by (i, j, k) (as the VDB reader delivers them; otherwise a radix
+ * sort of packed keys makes a sorted copy), so a row of fixed (i, j) is contiguous and
+ * ordered by k. The cube at (i, j, k) needs rows (i, j), (i+1, j),
  * (i, j+1) and (i+1, j+1): found once per row through a hash of row keys, then walked
  * with merge cursors, so the corners of every cube come from sequential reads. */
 
@@ -167,7 +168,10 @@ typedef struct {
 
 typedef struct {
     size_t n, nrows;
-    voxel *vox;
+    const int32_t *ijk;  /* sorted voxels: the caller's arrays, or own_* when unsorted */
+    const float *val;
+    int32_t *own_ijk;
+    float *own_val;
     row *rows;
     row_slot *slots;
     uint64_t slot_mask;
@@ -236,11 +240,16 @@ static int radix_sort(voxel *v, size_t n, int keybits)
 static int is_in(float v) { return v < 0; }
 
 /* Advances cursor *p over row r to the first voxel with k >= k0; its index or -1. */
-static int64_t seek(const smc_ctx *c, const row *r, size_t *p, uint64_t k0, uint64_t kmask)
+static int64_t seek(const smc_ctx *c, const row *r, size_t *p, int32_t k0)
 {
     if (!r) return -1;
-    while (*p < r->end && (c->vox[*p].key & kmask) < k0) (*p)++;
-    return *p < r->end && (c->vox[*p].key & kmask) == k0 ? (int64_t)*p : -1;
+    while (*p < r->end && c->ijk[3 * *p + 2] < k0) (*p)++;
+    return *p < r->end && c->ijk[3 * *p + 2] == k0 ? (int64_t)*p : -1;
+}
+
+static uint64_t row_key(const smc_ctx *c, int32_t i, int32_t j)
+{
+    return (uint64_t)(i - c->lo) << c->bits | (uint64_t)(j - c->lo);
 }
 
 static uint32_t edge_vertex(const smc_ctx *c, int64_t v, int axis)
@@ -254,45 +263,37 @@ static void smc_rows(void *ctx, size_t begin, size_t end, int tid)
 {
     (void)tid;
     smc_ctx *c = ctx;
-    const int b = c->bits;
-    const uint64_t kmask = (1ull << b) - 1;
+    const int32_t top = c->lo + (int32_t)((1u << c->bits) - 1); /* largest coordinate a key holds */
     size_t chunk = begin / ROW_GRAIN, ntri = 0;
     uint32_t *out = c->emit ? c->faces + 3 * c->chunk_tris[chunk] : NULL;
     for (size_t r = begin; r < end; r++) {
         const row *r0 = &c->rows[r];
-        uint64_t rkey = c->vox[r0->begin].key >> b;
-        uint64_t ri = rkey >> b, rj = rkey & kmask;
+        int32_t ri = c->ijk[3 * r0->begin], rj = c->ijk[3 * r0->begin + 1];
         /* the other three rows: +i (corner bit 0), +j (bit 1), +i+j */
         const row *nb[4] = {r0, NULL, NULL, NULL};
-        if (ri + 1 <= kmask) {
-            int64_t x = find_row(c, (ri + 1) << b | rj);
-            nb[1] = x >= 0 ? &c->rows[x] : NULL;
-        }
-        if (rj + 1 <= kmask) {
-            int64_t x = find_row(c, ri << b | (rj + 1));
-            nb[2] = x >= 0 ? &c->rows[x] : NULL;
-        }
-        if (ri + 1 <= kmask && rj + 1 <= kmask) {
-            int64_t x = find_row(c, (ri + 1) << b | (rj + 1));
-            nb[3] = x >= 0 ? &c->rows[x] : NULL;
+        for (int q = 1; q < 4; q++) {
+            int32_t i2 = ri + (q & 1), j2 = rj + (q >> 1);
+            if (i2 > top || j2 > top) continue;
+            int64_t x = find_row(c, row_key(c, i2, j2));
+            nb[q] = x >= 0 ? &c->rows[x] : NULL;
         }
         size_t cur[4] = {r0->begin, nb[1] ? nb[1]->begin : 0, nb[2] ? nb[2]->begin : 0, nb[3] ? nb[3]->begin : 0};
         for (size_t v = r0->begin; v < r0->end; v++) {
-            uint64_t k = c->vox[v].key & kmask;
+            int32_t k = c->ijk[3 * v + 2];
             int64_t corner[8];
             for (int q = 0; q < 4; q++) {
                 /* corners q (this k) and q + 4 (k + 1) of row q */
-                corner[q] = q == 0 ? (int64_t)v : seek(c, nb[q], &cur[q], k, kmask);
+                corner[q] = q == 0 ? (int64_t)v : seek(c, nb[q], &cur[q], k);
                 size_t p = corner[q] >= 0 ? (size_t)corner[q] + 1 : cur[q];
-                corner[q + 4] = nb[q] && p < nb[q]->end && (c->vox[p].key & kmask) == k + 1 ? (int64_t)p : -1;
+                corner[q + 4] = nb[q] && p < nb[q]->end && c->ijk[3 * p + 2] == k + 1 ? (int64_t)p : -1;
             }
-            float v0 = c->vox[v].value;
+            float v0 = c->val[v];
             if (!c->emit) {
                 /* edges from v along +i, +j, +k lead to corners 1, 2, 4 */
                 uint8_t a = 0;
                 for (int axis = 0; axis < 3; axis++) {
                     int64_t w = corner[1 << axis];
-                    if (w >= 0 && is_in(v0) != is_in(c->vox[w].value)) a |= (uint8_t)(1 << axis);
+                    if (w >= 0 && is_in(v0) != is_in(c->val[w])) a |= (uint8_t)(1 << axis);
                 }
                 c->axes[v] = a;
                 int m = 0, complete = 1;
@@ -301,7 +302,7 @@ static void smc_rows(void *ctx, size_t begin, size_t end, int tid)
                         complete = 0;
                         break;
                     }
-                    m |= is_in(c->vox[corner[q]].value) << q;
+                    m |= is_in(c->val[corner[q]]) << q;
                 }
                 c->mask[v] = complete ? (uint8_t)m : 0;
                 const uint8_t *tri;
@@ -309,12 +310,11 @@ static void smc_rows(void *ctx, size_t begin, size_t end, int tid)
                 continue;
             }
             if (c->axes[v]) {
-                double p[3] = {(double)((int64_t)ri + c->lo), (double)((int64_t)rj + c->lo),
-                               (double)((int64_t)k + c->lo)};
+                double p[3] = {ri, rj, k};
                 uint32_t vid = c->vbase[v];
                 for (int axis = 0; axis < 3; axis++) {
                     if (!(c->axes[v] >> axis & 1)) continue;
-                    double w0 = v0, w1 = c->vox[corner[1 << axis]].value, q[3] = {p[0], p[1], p[2]};
+                    double w0 = v0, w1 = c->val[corner[1 << axis]], q[3] = {p[0], p[1], p[2]};
                     q[axis] += w0 / (w0 - w1);
                     const double *M = c->xf;
                     for (int d = 0; d < 3; d++)
@@ -337,7 +337,45 @@ static void smc_rows(void *ctx, size_t begin, size_t end, int tid)
     if (!c->emit) c->chunk_tris[chunk] = ntri;
 }
 
-/* Sorts the voxels, splits them into rows and hashes the rows. */
+/* Makes sorted copies of unsorted voxels (radix sort of packed keys). */
+static int sort_voxels(smc_ctx *c, size_t n, const int32_t *ijk, const float *value)
+{
+    int b = c->bits;
+    voxel *vox = malloc(n * sizeof *vox);
+    c->own_ijk = malloc(3 * n * sizeof *c->own_ijk);
+    c->own_val = malloc(n * sizeof *c->own_val);
+    if (!vox || !c->own_ijk || !c->own_val) {
+        free(vox);
+        return sv_fail("out of memory sorting %zu voxels", n);
+    }
+    for (size_t i = 0; i < n; i++) {
+        const int32_t *p = ijk + 3 * i;
+        vox[i].key = (uint64_t)(p[0] - c->lo) << 2 * b | (uint64_t)(p[1] - c->lo) << b | (uint64_t)(p[2] - c->lo);
+        vox[i].value = value[i];
+    }
+    if (radix_sort(vox, n, 3 * b)) {
+        free(vox);
+        return -1;
+    }
+    uint64_t mask = (1ull << b) - 1;
+    for (size_t i = 0; i < n; i++) {
+        c->own_ijk[3 * i] = (int32_t)(vox[i].key >> 2 * b) + c->lo;
+        c->own_ijk[3 * i + 1] = (int32_t)(vox[i].key >> b & mask) + c->lo;
+        c->own_ijk[3 * i + 2] = (int32_t)(vox[i].key & mask) + c->lo;
+        c->own_val[i] = vox[i].value;
+    }
+    free(vox);
+    c->ijk = c->own_ijk;
+    c->val = c->own_val;
+    return 0;
+}
+
+static int before(const int32_t *a, const int32_t *b)
+{
+    return a[0] != b[0] ? a[0] < b[0] : a[1] != b[1] ? a[1] < b[1] : a[2] < b[2];
+}
+
+/* Sorts the voxels if needed, splits them into rows and hashes the rows. */
 static int build_rows(smc_ctx *c, size_t n, const int32_t *ijk, const float *value)
 {
     int32_t lo = INT32_MAX, hi = INT32_MIN;
@@ -351,20 +389,17 @@ static int build_rows(smc_ctx *c, size_t n, const int32_t *ijk, const float *val
     if (3 * b > 63) return sv_fail("voxel coordinates span too large a range (%lld)", (long long)range);
     c->bits = b;
     c->lo = lo;
-    c->vox = malloc(n * sizeof *c->vox);
-    if (!c->vox) return sv_fail("out of memory for %zu voxels", n);
-    for (size_t i = 0; i < n; i++) {
-        const int32_t *p = ijk + 3 * i;
-        c->vox[i].key = (uint64_t)(p[0] - lo) << 2 * b | (uint64_t)(p[1] - lo) << b | (uint64_t)(p[2] - lo);
-        c->vox[i].value = value[i];
-    }
+    c->ijk = ijk;
+    c->val = value;
     int sorted = 1;
-    for (size_t i = 1; i < n && sorted; i++) sorted = c->vox[i - 1].key < c->vox[i].key;
-    if (!sorted && radix_sort(c->vox, n, 3 * b)) return -1;
-    for (size_t i = 1; i < n; i++)
-        if (c->vox[i - 1].key == c->vox[i].key) return sv_fail("voxel listed twice");
+    for (size_t i = 1; i < n && sorted; i++) sorted = before(ijk + 3 * (i - 1), ijk + 3 * i);
+    if (!sorted) {
+        if (sort_voxels(c, n, ijk, value)) return -1;
+        for (size_t i = 1; i < n; i++)
+            if (!before(c->ijk + 3 * (i - 1), c->ijk + 3 * i)) return sv_fail("voxel listed twice");
+    }
     size_t nrows = 0;
-    for (size_t i = 0; i < n; i++) nrows += i == 0 || c->vox[i].key >> b != c->vox[i - 1].key >> b;
+    for (size_t i = 0; i < n; i++) nrows += i == 0 || memcmp(c->ijk + 3 * i, c->ijk + 3 * (i - 1), 8) != 0;
     uint64_t cap = 64;
     while (cap < 2 * (uint64_t)nrows) cap *= 2;
     c->rows = malloc(nrows * sizeof *c->rows);
@@ -373,10 +408,10 @@ static int build_rows(smc_ctx *c, size_t n, const int32_t *ijk, const float *val
     c->slot_mask = cap - 1;
     c->nrows = 0;
     for (size_t i = 0; i < n; i++) {
-        if (i > 0 && c->vox[i].key >> b == c->vox[i - 1].key >> b) continue;
+        if (i > 0 && memcmp(c->ijk + 3 * i, c->ijk + 3 * (i - 1), 8) == 0) continue;
         if (c->nrows) c->rows[c->nrows - 1].end = i;
         c->rows[c->nrows].begin = i;
-        uint64_t rkey = c->vox[i].key >> b, p = mix(rkey + 1) & c->slot_mask;
+        uint64_t rkey = row_key(c, c->ijk[3 * i], c->ijk[3 * i + 1]), p = mix(rkey + 1) & c->slot_mask;
         while (c->slots[p].key) p = (p + 1) & c->slot_mask;
         c->slots[p].key = rkey + 1;
         c->slots[p].row = (uint32_t)c->nrows++;
@@ -442,7 +477,8 @@ int sv_smc(size_t n, const int32_t *ijk, const float *value, const double xform[
     out->nverts = used;
     rc = 0;
 done:
-    free(c.vox);
+    free(c.own_ijk);
+    free(c.own_val);
     free(c.rows);
     free(c.slots);
     free(c.axes);

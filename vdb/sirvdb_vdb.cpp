@@ -4,6 +4,7 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/SignedFloodFill.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <string>
+#include <vector>
 #include <sys/stat.h>
 
 #include "error.h"
@@ -284,14 +286,37 @@ int sv_vdb_read(const char *path, const char *grid_name, sv_levelset *ls)
                 return sv_fail("%s: out of memory for %zu voxels", path, n);
             }
         }
-        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
-            for (auto v = leaf->cbeginValueOn(); v; ++v, ++r.n) {
-                const openvdb::Coord c = v.getCoord();
-                r.ijk[3 * r.n] = c.x();
-                r.ijk[3 * r.n + 1] = c.y();
-                r.ijk[3 * r.n + 2] = c.z();
-                r.value[r.n] = *v;
-            }
+        // Emit voxels sorted by (i, j, k): sort the leaves (8^3 blocks) by origin, then
+        // for each x slab of leaves walk i, each y column j, and the column's leaves in z.
+        typedef openvdb::FloatTree::LeafNodeType Leaf;
+        std::vector<const Leaf *> leaves;
+        leaves.reserve(tree.leafCount());
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+        std::sort(leaves.begin(), leaves.end(),
+                  [](const Leaf *a, const Leaf *b) { return a->origin() < b->origin(); });
+        for (size_t xs = 0; xs < leaves.size();) {
+            size_t xe = xs;
+            while (xe < leaves.size() && leaves[xe]->origin().x() == leaves[xs]->origin().x()) xe++;
+            for (int i = 0; i < 8; i++)
+                for (size_t ys = xs; ys < xe;) {
+                    size_t ye = ys;
+                    while (ye < xe && leaves[ye]->origin().y() == leaves[ys]->origin().y()) ye++;
+                    for (int j = 0; j < 8; j++)
+                        for (size_t l = ys; l < ye; l++) {
+                            const Leaf *leaf = leaves[l];
+                            const openvdb::Coord o = leaf->origin();
+                            for (int k = 0; k < 8; k++) {
+                                const openvdb::Index off = openvdb::Index(i << 6 | j << 3 | k);
+                                if (!leaf->isValueOn(off)) continue;
+                                r.ijk[3 * r.n] = o.x() + i;
+                                r.ijk[3 * r.n + 1] = o.y() + j;
+                                r.ijk[3 * r.n + 2] = o.z() + k;
+                                r.value[r.n++] = leaf->getValue(off);
+                            }
+                        }
+                    ys = ye;
+                }
+            xs = xe;
         }
 
         // OpenVDB maps row vectors (w = [ijk 1] * M); ours is the transposed 3x4.

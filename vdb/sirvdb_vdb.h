@@ -13,7 +13,7 @@ extern "C" {
 /* A level set as active voxels: index coordinates and world-unit signed distances. */
 typedef struct sv_levelset {
     size_t n;          /* active voxel count */
-    int32_t *ijk;      /* 3 * n index coordinates, in the grid's canonical (tree) order */
+    int32_t *ijk;      /* 3 * n index coordinates, sorted by (i, j, k) */
     float *value;      /* n signed distances in world units, negative inside */
     double xform[12];  /* index -> world affine map, row-major 3x4: w = M[:, :3] * ijk + M[:, 3] */
     double voxel_size; /* world length of one voxel edge (uniform scale) */

@@ -1,0 +1,201 @@
+#include "cl_device.h"
+
+#include <ctype.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cl_sources.h"
+#include "error.h"
+
+#define MAX_PLATFORMS 16
+#define MAX_DEVICES 64
+
+const char *sv_cl_errstr(cl_int err)
+{
+    switch (err) {
+#define E(x) case x: return #x;
+    E(CL_SUCCESS) E(CL_DEVICE_NOT_FOUND) E(CL_DEVICE_NOT_AVAILABLE)
+    E(CL_COMPILER_NOT_AVAILABLE) E(CL_MEM_OBJECT_ALLOCATION_FAILURE)
+    E(CL_OUT_OF_RESOURCES) E(CL_OUT_OF_HOST_MEMORY) E(CL_BUILD_PROGRAM_FAILURE)
+    E(CL_INVALID_VALUE) E(CL_INVALID_DEVICE) E(CL_INVALID_CONTEXT)
+    E(CL_INVALID_COMMAND_QUEUE) E(CL_INVALID_MEM_OBJECT) E(CL_INVALID_PROGRAM)
+    E(CL_INVALID_PROGRAM_EXECUTABLE) E(CL_INVALID_KERNEL_NAME) E(CL_INVALID_KERNEL)
+    E(CL_INVALID_ARG_INDEX) E(CL_INVALID_ARG_VALUE) E(CL_INVALID_ARG_SIZE)
+    E(CL_INVALID_KERNEL_ARGS) E(CL_INVALID_WORK_DIMENSION)
+    E(CL_INVALID_WORK_GROUP_SIZE) E(CL_INVALID_WORK_ITEM_SIZE)
+    E(CL_INVALID_GLOBAL_OFFSET) E(CL_INVALID_BUFFER_SIZE) E(CL_INVALID_OPERATION)
+    E(CL_INVALID_BUILD_OPTIONS)
+#undef E
+    case -1001: return "CL_PLATFORM_NOT_FOUND_KHR";
+    default: {
+        static _Thread_local char buf[32];
+        snprintf(buf, sizeof buf, "CL_ERROR(%d)", (int)err);
+        return buf;
+    }
+    }
+}
+
+static const char *type_name(cl_device_type t)
+{
+    if (t & CL_DEVICE_TYPE_GPU) return "gpu";
+    if (t & CL_DEVICE_TYPE_CPU) return "cpu";
+    if (t & CL_DEVICE_TYPE_ACCELERATOR) return "accelerator";
+    return "other";
+}
+
+static int no_platform(cl_int err)
+{
+    return sv_fail("no OpenCL platform found (%s): install an OpenCL driver, for the CPU "
+                   "apt-get install pocl-opencl-icd",
+                   sv_cl_errstr(err));
+}
+
+int sv_cl_list(sv_cl_device_info *out, int max)
+{
+    cl_platform_id plats[MAX_PLATFORMS];
+    cl_uint np = 0;
+    cl_int err = clGetPlatformIDs(MAX_PLATFORMS, plats, &np);
+    if (err != CL_SUCCESS || np == 0) return no_platform(err);
+    int total = 0;
+    for (cl_uint p = 0; p < np && p < MAX_PLATFORMS; p++) {
+        cl_device_id devs[MAX_DEVICES];
+        cl_uint nd = 0;
+        if (clGetDeviceIDs(plats[p], CL_DEVICE_TYPE_ALL, MAX_DEVICES, devs, &nd) != CL_SUCCESS)
+            continue; /* a platform without devices is not an error */
+        for (cl_uint d = 0; d < nd && d < MAX_DEVICES; d++, total++) {
+            if (total >= max) continue;
+            sv_cl_device_info *o = &out[total];
+            memset(o, 0, sizeof *o);
+            o->index = total;
+            o->platform_id = plats[p];
+            o->device_id = devs[d];
+            clGetPlatformInfo(plats[p], CL_PLATFORM_NAME, sizeof o->platform - 1, o->platform, NULL);
+            clGetDeviceInfo(devs[d], CL_DEVICE_NAME, sizeof o->name - 1, o->name, NULL);
+            cl_device_type t = 0;
+            cl_uint cu = 0;
+            cl_ulong mem = 0;
+            clGetDeviceInfo(devs[d], CL_DEVICE_TYPE, sizeof t, &t, NULL);
+            clGetDeviceInfo(devs[d], CL_DEVICE_MAX_COMPUTE_UNITS, sizeof cu, &cu, NULL);
+            clGetDeviceInfo(devs[d], CL_DEVICE_GLOBAL_MEM_SIZE, sizeof mem, &mem, NULL);
+            o->type = type_name(t);
+            o->compute_units = cu;
+            o->global_mem = mem;
+        }
+    }
+    return total;
+}
+
+static int contains_nocase(const char *hay, const char *needle)
+{
+    size_t n = strlen(needle);
+    for (; *hay; hay++) {
+        size_t i = 0;
+        while (i < n && hay[i] && tolower((unsigned char)hay[i]) == tolower((unsigned char)needle[i]))
+            i++;
+        if (i == n) return 1;
+    }
+    return n == 0;
+}
+
+static int is_index(const char *s)
+{
+    if (!*s) return 0;
+    for (; *s; s++)
+        if (!isdigit((unsigned char)*s)) return 0;
+    return 1;
+}
+
+int sv_cl_open(sv_cl *cl, const char *selector)
+{
+    memset(cl, 0, sizeof *cl);
+    sv_cl_device_info devs[MAX_DEVICES];
+    int n = sv_cl_list(devs, MAX_DEVICES);
+    if (n < 0) return -1;
+    if (n > MAX_DEVICES) n = MAX_DEVICES;
+    if (n == 0) return sv_fail("OpenCL platforms found but no devices: install an OpenCL driver, "
+                               "for the CPU apt-get install pocl-opencl-icd");
+    if (!selector) selector = getenv("SIRVDB_DEVICE");
+    int pick = -1;
+    if (!selector || !*selector) {
+        for (int i = 0; i < n && pick < 0; i++)
+            if (!strcmp(devs[i].type, "gpu")) pick = i;
+        for (int i = 0; i < n && pick < 0; i++)
+            if (!strcmp(devs[i].type, "cpu")) pick = i;
+        if (pick < 0) pick = 0;
+    } else if (is_index(selector)) {
+        long i = strtol(selector, NULL, 10);
+        if (i >= n) return sv_fail("OpenCL device %s: there are only %d device(s)", selector, n);
+        pick = (int)i;
+    } else {
+        for (int i = 0; i < n && pick < 0; i++)
+            if (!strcmp(selector, devs[i].type)) pick = i;
+        for (int i = 0; i < n && pick < 0; i++)
+            if (contains_nocase(devs[i].name, selector)) pick = i;
+        if (pick < 0)
+            return sv_fail("no OpenCL device matches \"%s\" (an index, gpu, cpu, or part of a "
+                           "device name)", selector);
+    }
+    cl->info = devs[pick];
+    cl_int err;
+    cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)cl->info.platform_id, 0};
+    cl->ctx = clCreateContext(props, 1, &cl->info.device_id, NULL, NULL, &err);
+    if (err != CL_SUCCESS) {
+        cl->ctx = NULL;
+        return sv_fail("OpenCL device %s: clCreateContext: %s", cl->info.name, sv_cl_errstr(err));
+    }
+    cl->queue = clCreateCommandQueue(cl->ctx, cl->info.device_id, 0, &err);
+    if (err != CL_SUCCESS) {
+        cl->queue = NULL;
+        sv_cl_close(cl);
+        return sv_fail("OpenCL device %s: clCreateCommandQueue: %s", cl->info.name, sv_cl_errstr(err));
+    }
+    return 0;
+}
+
+void sv_cl_close(sv_cl *cl)
+{
+    if (cl->queue) clReleaseCommandQueue(cl->queue);
+    if (cl->ctx) clReleaseContext(cl->ctx);
+    cl->queue = NULL;
+    cl->ctx = NULL;
+}
+
+int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *options,
+                cl_program *out)
+{
+    cl_int err;
+    *out = NULL;
+    cl_program p = clCreateProgramWithSource(cl->ctx, (cl_uint)n, (const char **)sources, NULL, &err);
+    if (err != CL_SUCCESS) return sv_fail("clCreateProgramWithSource: %s", sv_cl_errstr(err));
+    err = clBuildProgram(p, 1, &cl->info.device_id, options ? options : "", NULL, NULL);
+    if (err != CL_SUCCESS) {
+        char log[400] = "";
+        size_t len = 0;
+        clGetProgramBuildInfo(p, cl->info.device_id, CL_PROGRAM_BUILD_LOG, sizeof log - 1, log, &len);
+        if (len == 0 || len > sizeof log - 1) {
+            /* too long for the buffer: fetch it whole, keep the start */
+            size_t full = 0;
+            clGetProgramBuildInfo(p, cl->info.device_id, CL_PROGRAM_BUILD_LOG, 0, NULL, &full);
+            char *big = full ? malloc(full + 1) : NULL;
+            if (big && clGetProgramBuildInfo(p, cl->info.device_id, CL_PROGRAM_BUILD_LOG, full, big, NULL) == CL_SUCCESS) {
+                big[full] = 0;
+                snprintf(log, sizeof log, "%s", big);
+            }
+            free(big);
+        }
+        for (char *c = log; *c; c++)
+            if (*c == '\n' || *c == '\r') *c = ' ';
+        clReleaseProgram(p);
+        return sv_fail("OpenCL program build failed (%s): %s", sv_cl_errstr(err), log);
+    }
+    *out = p;
+    return 0;
+}
+
+const char *sv_cl_source(const char *name)
+{
+    for (const sv_cl_embedded *e = sv_cl_embedded_sources; e->name; e++)
+        if (!strcmp(e->name, name)) return e->text;
+    return NULL;
+}

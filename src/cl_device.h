@@ -1,0 +1,56 @@
+/* OpenCL device selection, context and queue, program builds from embedded sources.
+ * OpenCL 1.2 API only. Every function records one message (error.h) on failure. */
+#ifndef SIRVDB_CL_DEVICE_H
+#define SIRVDB_CL_DEVICE_H
+
+#ifndef CL_TARGET_OPENCL_VERSION
+#define CL_TARGET_OPENCL_VERSION 120
+#endif
+#include <CL/cl.h>
+#include <stddef.h>
+#include <stdint.h>
+
+/* One device as `sirvdb devices` would list it. */
+typedef struct sv_cl_device_info {
+    int index;              /* position in the flat list over all platforms */
+    char name[128];
+    char platform[128];
+    const char *type;       /* "gpu", "cpu", "accelerator" or "other" */
+    unsigned compute_units;
+    uint64_t global_mem;    /* bytes */
+    cl_platform_id platform_id;
+    cl_device_id device_id;
+} sv_cl_device_info;
+
+/* An opened device: context and one in-order queue. */
+typedef struct sv_cl {
+    sv_cl_device_info info;
+    cl_context ctx;
+    cl_command_queue queue;
+} sv_cl;
+
+/* Fills up to max entries of out with every device of every platform and returns how
+ * many there are in all (may exceed max), or -1 when there is no OpenCL platform. */
+int sv_cl_list(sv_cl_device_info *out, int max);
+
+/* Opens a device. selector: a decimal index into sv_cl_list's order ("0"), a type
+ * ("gpu", "cpu", "accelerator"), or a case-insensitive substring of the device name.
+ * NULL: the SIRVDB_DEVICE environment variable; unset or empty: the first GPU, else
+ * the first CPU. Returns 0, or -1 with an error recorded. */
+int sv_cl_open(sv_cl *cl, const char *selector);
+
+/* Releases the queue and context (safe on a zeroed or failed sv_cl). */
+void sv_cl_close(sv_cl *cl);
+
+/* Builds one program from n source strings with the given options (may be NULL).
+ * On a failed build the error holds the first part of the build log. */
+int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *options,
+                cl_program *out);
+
+/* The text of an embedded cl/NAME.cl (name without ".cl"), or NULL. */
+const char *sv_cl_source(const char *name);
+
+/* The OpenCL error code's name ("CL_OUT_OF_RESOURCES"), or "CL_ERROR(<n>)". */
+const char *sv_cl_errstr(cl_int err);
+
+#endif

@@ -1,0 +1,141 @@
+#include "sparse.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "error.h"
+#include "parallel.h"
+
+int sv_sparse_alloc(sv_sparse *t, size_t n, int c)
+{
+    memset(t, 0, sizeof *t);
+    size_t nc = n ? n : 1;
+    t->coords = malloc(nc * 3 * sizeof *t->coords);
+    t->feats = malloc(nc * (size_t)(c > 0 ? c : 1) * sizeof *t->feats);
+    if (!t->coords || !t->feats) {
+        sv_sparse_free(t);
+        return sv_fail("out of memory for a sparse tensor of %zu voxels", n);
+    }
+    t->n = n;
+    t->c = c;
+    return 0;
+}
+
+void sv_sparse_free(sv_sparse *t)
+{
+    free(t->coords);
+    free(t->feats);
+    memset(t, 0, sizeof *t);
+}
+
+static const int32_t *sort_coords; /* qsort has no context argument in C11 */
+
+static int cmp_voxel(const void *pa, const void *pb)
+{
+    const int32_t *a = sort_coords + 3 * (size_t)*(const uint32_t *)pa;
+    const int32_t *b = sort_coords + 3 * (size_t)*(const uint32_t *)pb;
+    for (int d = 0; d < 3; d++)
+        if (a[d] != b[d]) return a[d] < b[d] ? -1 : 1;
+    return 0;
+}
+
+int sv_sparse_sort(sv_sparse *t)
+{
+    size_t n = t->n, c = (size_t)t->c;
+    if (n > UINT32_MAX) return sv_fail("sparse tensor too large to sort (%zu voxels)", n);
+    uint32_t *perm = malloc((n ? n : 1) * sizeof *perm);
+    int32_t *nc = malloc((n ? n : 1) * 3 * sizeof *nc);
+    float *nf = malloc((n ? n : 1) * (c ? c : 1) * sizeof *nf);
+    if (!perm || !nc || !nf) {
+        free(perm), free(nc), free(nf);
+        return sv_fail("out of memory sorting %zu voxels", n);
+    }
+    for (size_t i = 0; i < n; i++) perm[i] = (uint32_t)i;
+    sort_coords = t->coords;
+    qsort(perm, n, sizeof *perm, cmp_voxel);
+    sort_coords = NULL;
+    for (size_t i = 0; i < n; i++) {
+        memcpy(nc + 3 * i, t->coords + 3 * (size_t)perm[i], 3 * sizeof *nc);
+        memcpy(nf + c * i, t->feats + c * (size_t)perm[i], c * sizeof *nf);
+    }
+    free(perm);
+    for (size_t i = 1; i < n; i++) {
+        if (!memcmp(nc + 3 * (i - 1), nc + 3 * i, 3 * sizeof *nc)) {
+            int x = nc[3 * i], y = nc[3 * i + 1], z = nc[3 * i + 2];
+            free(nc), free(nf);
+            return sv_fail("duplicate voxel (%d, %d, %d) in a sparse tensor", x, y, z);
+        }
+    }
+    free(t->coords);
+    free(t->feats);
+    t->coords = nc;
+    t->feats = nf;
+    return 0;
+}
+
+/* ---- the hash table: slots hold a voxel index or -1; keys are the coordinates ---- */
+
+typedef struct kmap_table {
+    const int32_t *coords;
+    int32_t *slot;
+    size_t mask;
+    int32_t *map;
+} kmap_table;
+
+static inline size_t hash3(int32_t x, int32_t y, int32_t z)
+{
+    uint64_t h = (uint64_t)(uint32_t)x * 0x9e3779b97f4a7c15u;
+    h ^= (uint64_t)(uint32_t)y * 0xc2b2ae3d27d4eb4fu;
+    h ^= (uint64_t)(uint32_t)z * 0x165667b19e3779f9u;
+    return (size_t)(h ^ (h >> 29));
+}
+
+static inline int32_t lookup(const kmap_table *t, int32_t x, int32_t y, int32_t z)
+{
+    for (size_t s = hash3(x, y, z) & t->mask;; s = (s + 1) & t->mask) {
+        int32_t v = t->slot[s];
+        if (v < 0) return -1;
+        const int32_t *c = t->coords + 3 * (size_t)v;
+        if (c[0] == x && c[1] == y && c[2] == z) return v;
+    }
+}
+
+static void kmap_range(void *ctx, size_t begin, size_t end, int tid)
+{
+    (void)tid;
+    const kmap_table *t = ctx;
+    for (size_t i = begin; i < end; i++) {
+        const int32_t *c = t->coords + 3 * i;
+        int32_t *m = t->map + SV_KMAP_K * i;
+        for (int dx = -1; dx <= 1; dx++)
+            for (int dy = -1; dy <= 1; dy++)
+                for (int dz = -1; dz <= 1; dz++)
+                    *m++ = lookup(t, c[0] + dx, c[1] + dy, c[2] + dz);
+    }
+}
+
+int sv_kmap_build(const int32_t *coords, size_t n, int32_t *map)
+{
+    if (n > (size_t)INT32_MAX / 2) return sv_fail("kernel map: too many voxels (%zu)", n);
+    size_t cap = 16;
+    while (cap < 2 * n) cap *= 2; /* load factor <= 1/2 */
+    kmap_table t = {coords, malloc(cap * sizeof(int32_t)), cap - 1, map};
+    if (!t.slot) return sv_fail("out of memory for the kernel map of %zu voxels", n);
+    memset(t.slot, 0xff, cap * sizeof(int32_t));
+    for (size_t i = 0; i < n; i++) {
+        const int32_t *c = coords + 3 * i;
+        size_t s = hash3(c[0], c[1], c[2]) & t.mask;
+        while (t.slot[s] >= 0) s = (s + 1) & t.mask;
+        t.slot[s] = (int32_t)i;
+    }
+    sv_parallel_for(n, 4096, 0, kmap_range, &t);
+    free(t.slot);
+    return 0;
+}
+
+size_t sv_kmap_pairs(const int32_t *map, size_t n)
+{
+    size_t p = 0;
+    for (size_t i = 0; i < n * SV_KMAP_K; i++) p += map[i] >= 0;
+    return p;
+}

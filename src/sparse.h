@@ -1,0 +1,40 @@
+/* Sparse voxel tensors and the kernel map of the submanifold 3x3x3 convolution.
+ * A tensor holds n integer coordinates (int32 x, y, z) and n x c float features,
+ * row-major (voxel i's channels at feats[i * c ...]). Canonical order: sorted by
+ * (x, y, z), no duplicates. */
+#ifndef SIRVDB_SPARSE_H
+#define SIRVDB_SPARSE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* Offsets of the 3x3x3 kernel: k = (dx + 1) * 9 + (dy + 1) * 3 + (dz + 1). */
+#define SV_KMAP_K 27
+
+typedef struct sv_sparse {
+    size_t n;
+    int c;
+    int32_t *coords; /* [n][3] */
+    float *feats;    /* [n][c] */
+} sv_sparse;
+
+/* Allocates n voxels of c channels (contents undefined). Returns 0 or -1. */
+int sv_sparse_alloc(sv_sparse *t, size_t n, int c);
+
+/* Frees the arrays (safe on a zeroed tensor). */
+void sv_sparse_free(sv_sparse *t);
+
+/* Sorts voxels (with their features) into canonical order. Fails (-1, error
+ * recorded) on a duplicate coordinate or when out of memory. */
+int sv_sparse_sort(sv_sparse *t);
+
+/* Builds the submanifold kernel map: map[i * 27 + k] = index of the voxel at
+ * coords[i] + offset k, or -1. Any order of coords works; no duplicates allowed
+ * (not checked). Uses an open-addressing hash table. Returns 0 or -1 (out of
+ * memory, or n too large for int32 indices). */
+int sv_kmap_build(const int32_t *coords, size_t n, int32_t *map);
+
+/* Number of entries of map (n x 27) that are not -1: the neighbour pairs. */
+size_t sv_kmap_pairs(const int32_t *map, size_t n);
+
+#endif
