@@ -19,6 +19,10 @@ int cli_usage_error(const char *cmd, const char *fmt, ...)
 #endif
     ;
 
+/* Handles an argument no option matched: an unknown "-x" is a usage error, anything
+ * else becomes the next of at most max positional arguments. 0, or 2 after the error. */
+int cli_positional(const char *cmd, const char *arg, const char **pos, int *npos, int max);
+
 /* 1 if argv[i] is -h or --help. */
 int cli_is_help(const char *arg);
 

@@ -157,12 +157,8 @@ int cmd_eval(int argc, char **argv)
             o.seed = (uint64_t)v;
         } else if (strcmp(a, "--json") == 0) {
             json = 1;
-        } else if (a[0] == '-' && a[1]) {
-            return cli_usage_error(cmd, "unknown option '%s'", a);
-        } else if (npaths < 2) {
-            paths[npaths++] = a;
-        } else {
-            return cli_usage_error(cmd, "too many files ('%s'): give REF and TEST", a);
+        } else if (cli_positional(cmd, a, paths, &npaths, 2)) {
+            return 2;
         }
     }
     if (npaths < 2) return cli_usage_error(cmd, "needs two files, REF and TEST");

@@ -60,12 +60,8 @@ int cmd_mesh2vdb(int argc, char **argv)
             o.trim_open = 0;
         } else if (strcmp(a, "--quiet") == 0) {
             quiet = 1;
-        } else if (a[0] == '-' && a[1]) {
-            return cli_usage_error(cmd, "unknown option '%s'", a);
-        } else if (npos < 2) {
-            pos[npos++] = a;
-        } else {
-            return cli_usage_error(cmd, "too many arguments");
+        } else if (cli_positional(cmd, a, pos, &npos, 2)) {
+            return 2;
         }
     }
     if (npos != 2) return cli_usage_error(cmd, "needs an input mesh and an output .vdb");
@@ -137,12 +133,8 @@ int cmd_vdb2mesh(int argc, char **argv)
             i++;
         } else if (strcmp(a, "--quiet") == 0) {
             quiet = 1;
-        } else if (a[0] == '-' && a[1]) {
-            return cli_usage_error(cmd, "unknown option '%s'", a);
-        } else if (npos < 2) {
-            pos[npos++] = a;
-        } else {
-            return cli_usage_error(cmd, "too many arguments");
+        } else if (cli_positional(cmd, a, pos, &npos, 2)) {
+            return 2;
         }
     }
     if (npos != 2) return cli_usage_error(cmd, "needs an input .vdb and an output mesh");

@@ -73,6 +73,14 @@ int cli_usage_error(const char *cmd, const char *fmt, ...)
     return 2;
 }
 
+int cli_positional(const char *cmd, const char *arg, const char **pos, int *npos, int max)
+{
+    if (arg[0] == '-' && arg[1]) return cli_usage_error(cmd, "unknown option '%s'", arg);
+    if (*npos >= max) return cli_usage_error(cmd, "too many arguments ('%s')", arg);
+    pos[(*npos)++] = arg;
+    return 0;
+}
+
 int cli_is_help(const char *arg) { return strcmp(arg, "-h") == 0 || strcmp(arg, "--help") == 0; }
 
 int cli_int(const char *cmd, const char *opt, const char *s, long lo, long hi, long *out)
