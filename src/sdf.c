@@ -6,7 +6,12 @@
  * the radius of its points around c, those are the triangles within tau + r of c (triangle
  * inequality). A child's list is a filter of its parent's (r' + |c - c'| = r), so the exact
  * distance of a fine point is the minimum over a short list, and the result equals the
- * brute-force narrow band exactly. */
+ * brute-force narrow band exactly.
+ *
+ * Signs: three methods (see sv_sign_method). On the test split the pseudo-normal wins on
+ * clean open surfaces (scans with holes, sheets) and the ray vote on overlapping
+ * triangle soups; the pseudo-normal is the default for being local (no wrong sign can
+ * travel), exact on closed oriented meshes and the fastest (benchmarks/SIR.md). */
 #include "sdf.h"
 
 #include <math.h>
