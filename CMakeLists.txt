@@ -59,6 +59,29 @@ add_executable(sirvdb
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core)
 
+# sirvdb_cl: the OpenCL kernel backend (device layer, sparse tensors, kernels and their
+# C references). The kernels in cl/*.cl are embedded as C strings by cl/embed.cmake
+# (CMake only, no xxd) into a generated cl_sources.c: nothing is read at run time.
+find_package(OpenCL REQUIRED)
+file(GLOB SIRVDB_CL_KERNELS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cl/*.cl)
+set(SIRVDB_CL_EMBEDDED ${CMAKE_BINARY_DIR}/generated/cl_sources.c)
+add_custom_command(OUTPUT ${SIRVDB_CL_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DCL_DIR=${CMAKE_SOURCE_DIR}/cl -DOUT=${SIRVDB_CL_EMBEDDED}
+          -P ${CMAKE_SOURCE_DIR}/cl/embed.cmake
+  DEPENDS ${SIRVDB_CL_KERNELS} ${CMAKE_SOURCE_DIR}/cl/embed.cmake
+  COMMENT "Embedding OpenCL kernels from cl/"
+  VERBATIM)
+add_library(sirvdb_cl STATIC
+  src/cl_device.c
+  src/sparse.c
+  src/nn_ref.c
+  src/nn_cl.c
+  ${SIRVDB_CL_EMBEDDED}
+)
+target_include_directories(sirvdb_cl PUBLIC src)
+target_compile_definitions(sirvdb_cl PUBLIC CL_TARGET_OPENCL_VERSION=120)
+target_link_libraries(sirvdb_cl PUBLIC OpenCL::OpenCL sirvdb_core m)
+
 enable_testing()
 add_subdirectory(tests)
 add_subdirectory(benchmarks)

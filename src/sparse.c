@@ -73,7 +73,9 @@ int sv_sparse_sort(sv_sparse *t)
     return 0;
 }
 
-/* ---- the hash table: slots hold a voxel index or -1; keys are the coordinates ---- */
+/* ---- the hash table: slots hold a voxel index or -1; keys are the coordinates ----
+ * (int32 slots, load factor <= 1/2: measured faster than slots holding the keys, whose
+ * table is four times larger). */
 
 typedef struct kmap_table {
     const int32_t *coords;
@@ -114,11 +116,12 @@ static void kmap_range(void *ctx, size_t begin, size_t end, int tid)
     }
 }
 
+/* Inserts serially (linear probing), then looks up in parallel (the table is read-only). */
 int sv_kmap_build(const int32_t *coords, size_t n, int32_t *map)
 {
     if (n > (size_t)INT32_MAX / 2) return sv_fail("kernel map: too many voxels (%zu)", n);
     size_t cap = 16;
-    while (cap < 2 * n) cap *= 2; /* load factor <= 1/2 */
+    while (cap < 2 * n) cap *= 2;
     kmap_table t = {coords, malloc(cap * sizeof(int32_t)), cap - 1, map};
     if (!t.slot) return sv_fail("out of memory for the kernel map of %zu voxels", n);
     memset(t.slot, 0xff, cap * sizeof(int32_t));

@@ -23,3 +23,10 @@ option(SIRVDB_FUZZ "build the libFuzzer targets (clang)" OFF)
 if(SIRVDB_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# The OpenCL kernels against their C references (`checkkernels --bench` for GFLOP/s).
+add_executable(checkkernels checkkernels.c)
+target_link_libraries(checkkernels PRIVATE sirvdb_cl)
+add_test(NAME checkkernels COMMAND checkkernels)
+# POCL_KERNEL_CACHE=0: PoCL compiles afresh each run and writes no kernel cache to disk.
+set_tests_properties(checkkernels PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)

@@ -1,0 +1,488 @@
+/* checkkernels: every OpenCL layer kernel against its C reference (src/nn_ref.c), in the
+ * manner of dav1d's checkasm: random inputs of several sizes on sparse sets with real
+ * neighbourhoods (voxels near a sphere surface), the same data through both, and the
+ * worst error reported per kernel. Errors are measured against the sum of the absolute
+ * values of the terms of each output (the scale float rounding works on), so
+ * cancellation cannot hide or inflate them; the bound allows accumulation-order
+ * differences only.
+ *
+ *   checkkernels            the checks (ctest runs this)
+ *   checkkernels --bench    also GFLOP/s per kernel at 100k and 1M voxels, the kernel
+ *                           map build time, and the device's measured FP32 peak
+ *
+ * Device: SIRVDB_DEVICE (see cl_device.h); with no OpenCL platform the program fails. */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "check.h"
+#include "cl_device.h"
+#include "error.h"
+#include "nn_cl.h"
+#include "nn_ref.h"
+#include "sparse.h"
+
+#define TOL 1e-5
+
+/* ---- random numbers (splitmix64) and time ---- */
+
+static uint64_t rng_state = 0x5eed;
+static uint64_t rnd64(void)
+{
+    uint64_t z = (rng_state += 0x9e3779b97f4a7c15u);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9u;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebu;
+    return z ^ (z >> 31);
+}
+static float frand(float lo, float hi) { return lo + (hi - lo) * (float)((rnd64() >> 40) * 0x1p-24); }
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* ---- voxel sets: the shell |d - R| < 1 around the origin, n voxels of it ---- */
+
+/* All shell voxels in canonical order; *count gets how many. */
+static int32_t *shell(double r, size_t *count)
+{
+    int lim = (int)ceil(r + 1.0);
+    double lo2 = (r - 1.0) * (r - 1.0), hi2 = (r + 1.0) * (r + 1.0);
+    size_t cap = 1024, n = 0;
+    int32_t *c = malloc(cap * 3 * sizeof *c);
+    for (int x = -lim; x <= lim && c; x++)
+        for (int y = -lim; y <= lim && c; y++)
+            for (int z = -lim; z <= lim; z++) {
+                double d2 = (double)x * x + (double)y * y + (double)z * z;
+                if (d2 <= lo2 || d2 >= hi2) {
+                    /* jump over the inside of the shell */
+                    if (z < 0 && d2 <= lo2) z = -z - 1;
+                    continue;
+                }
+                if (n == cap) {
+                    int32_t *g = realloc(c, 2 * cap * 3 * sizeof *c);
+                    if (!g) { free(c); return NULL; }
+                    c = g, cap *= 2;
+                }
+                c[3 * n] = x, c[3 * n + 1] = y, c[3 * n + 2] = z;
+                n++;
+            }
+    *count = n;
+    return c;
+}
+
+/* A set of exactly n voxels: a contiguous run (in canonical order, so a patch of
+ * surface) of a shell. Small n: a random patch of the shell of radius 30 (fits a 64^3
+ * grid). Large n: a shell just big enough. Shuffled, then sorted by sv_sparse_sort. */
+static int make_set(size_t n, sv_sparse *t, int c)
+{
+    double r = 30.0;
+    size_t total = 0;
+    int32_t *all = NULL;
+    for (;;) {
+        all = shell(r, &total);
+        if (!all) return sv_fail("out of memory");
+        if (total >= n) break;
+        free(all);
+        r = sqrt((double)n / (8.0 * 3.14159265358979)) * 1.05 > r * 1.05 ? sqrt((double)n / (8.0 * 3.14159265358979)) * 1.05 : r * 1.05;
+    }
+    size_t start = n < 30000 ? (size_t)(rnd64() % (total - n + 1)) : (total - n) / 2;
+    if (sv_sparse_alloc(t, n, c)) { free(all); return -1; }
+    memcpy(t->coords, all + 3 * start, n * 3 * sizeof *all);
+    free(all);
+    for (size_t i = n; i > 1; i--) { /* shuffle, so the sort has work to do */
+        size_t j = (size_t)(rnd64() % i);
+        for (int d = 0; d < 3; d++) {
+            int32_t s = t->coords[3 * (i - 1) + d];
+            t->coords[3 * (i - 1) + d] = t->coords[3 * j + d];
+            t->coords[3 * j + d] = s;
+        }
+    }
+    for (size_t i = 0; i < n * (size_t)c; i++) t->feats[i] = frand(-1.0f, 1.0f);
+    return sv_sparse_sort(t);
+}
+
+static void fill(float *p, size_t n, float scale)
+{
+    for (size_t i = 0; i < n; i++) p[i] = frand(-scale, scale);
+}
+
+/* ---- device buffers ---- */
+
+static sv_cl dev;
+static sv_cl_nn nn;
+
+static cl_mem upload(const void *p, size_t bytes)
+{
+    cl_int err;
+    cl_mem m = clCreateBuffer(dev.ctx, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, bytes ? bytes : 4,
+                              (void *)p, &err);
+    if (err != CL_SUCCESS) {
+        printf("FAIL clCreateBuffer(%zu bytes): %s\n", bytes, sv_cl_errstr(err));
+        exit(1);
+    }
+    return m;
+}
+
+static cl_mem scratch(size_t bytes)
+{
+    cl_int err;
+    cl_mem m = clCreateBuffer(dev.ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, &err);
+    if (err != CL_SUCCESS) {
+        printf("FAIL clCreateBuffer(%zu bytes): %s\n", bytes, sv_cl_errstr(err));
+        exit(1);
+    }
+    return m;
+}
+
+static void download(cl_mem m, void *p, size_t bytes)
+{
+    cl_int err = bytes ? clEnqueueReadBuffer(dev.queue, m, CL_TRUE, 0, bytes, p, 0, NULL, NULL) : CL_SUCCESS;
+    if (err != CL_SUCCESS) {
+        printf("FAIL clEnqueueReadBuffer: %s\n", sv_cl_errstr(err));
+        exit(1);
+    }
+}
+
+static void absv(float *dst, const float *src, size_t n)
+{
+    for (size_t i = 0; i < n; i++) dst[i] = fabsf(src[i]);
+}
+
+/* Worst |got - want| / mag over count outputs (mag: the sum of |terms|). */
+static double max_err(const float *got, const float *want, const float *mag, size_t count)
+{
+    double worst = 0.0;
+    for (size_t i = 0; i < count; i++) {
+        double d = fabs((double)got[i] - (double)want[i]);
+        double e = d == 0.0 ? 0.0 : d / fmax((double)mag[i], 1e-30);
+        if (!(e <= worst)) worst = e; /* NaN propagates */
+    }
+    return worst;
+}
+
+/* ---- the checks: one entry per kernel, worst error over all sizes ---- */
+
+enum { K_SCONV, K_LIN, K_RELU, K_ADD };
+typedef struct kcase {
+    int op, cin, cout;
+    const char *name;
+    double worst;
+} kcase;
+
+static kcase cases[] = {
+    {K_SCONV, 16, 16, "sconv3 16->16", 0}, {K_SCONV, 1, 16, "sconv3 1->16", 0},
+    {K_SCONV, 16, 1, "sconv3 16->1", 0},   {K_SCONV, 1, 1, "sconv3 1->1", 0},
+    {K_SCONV, 3, 5, "sconv3 3->5", 0},     {K_LIN, 16, 16, "lin 16->16", 0},
+    {K_LIN, 1, 16, "lin 1->16", 0},        {K_LIN, 16, 1, "lin 16->1", 0},
+    {K_LIN, 3, 5, "lin 3->5", 0},          {K_RELU, 16, 16, "relu", 0},
+    {K_ADD, 16, 16, "add (residual)", 0},
+};
+#define NCASES (sizeof cases / sizeof cases[0])
+
+/* Runs one case on the set (coords + kmap) with fresh random data: returns the error. */
+static double run_case(const kcase *kc, const sv_sparse *set, const int32_t *kmap, cl_mem dmap)
+{
+    size_t n = set->n, cin = (size_t)kc->cin, cout = (size_t)kc->cout;
+    size_t nw = kc->op == K_SCONV ? 27 * cin * cout : cin * cout;
+    size_t nin = n * cin, nout = n * cout;
+    float *x = malloc((nin ? nin : 1) * sizeof *x), *x2 = malloc((nin ? nin : 1) * sizeof *x);
+    float *w = malloc(nw * sizeof *w), *b = malloc(cout * sizeof *b);
+    float *want = malloc((nout ? nout : 1) * sizeof *want), *got = malloc((nout ? nout : 1) * sizeof *got);
+    float *mag = malloc((nout ? nout : 1) * sizeof *mag);
+    float *ax = malloc((nin ? nin : 1) * sizeof *ax), *aw = malloc(nw * sizeof *aw), *ab = malloc(cout * sizeof *ab);
+    if (!x || !x2 || !w || !b || !want || !got || !mag || !ax || !aw || !ab) {
+        printf("FAIL out of memory\n");
+        exit(1);
+    }
+    fill(x, nin, 2.0f);
+    fill(x2, nin, 2.0f);
+    fill(w, nw, 1.0f / sqrtf((float)(kc->op == K_SCONV ? 27 * cin : cin)));
+    fill(b, cout, 0.1f);
+    absv(ax, x, nin), absv(aw, w, nw), absv(ab, b, cout);
+    cl_mem dx = upload(x, nin * 4), dx2 = upload(x2, nin * 4), dw = upload(w, nw * 4);
+    cl_mem db = upload(b, cout * 4), dout = scratch(nout * 4);
+    int rc = 0;
+    switch (kc->op) {
+    case K_SCONV:
+        sv_ref_sconv3(kmap, n, x, kc->cin, w, b, kc->cout, want);
+        sv_ref_sconv3(kmap, n, ax, kc->cin, aw, ab, kc->cout, mag);
+        rc = sv_cl_sconv3(&nn, dmap, n, dx, kc->cin, dw, db, kc->cout, dout);
+        break;
+    case K_LIN:
+        sv_ref_lin(n, x, kc->cin, w, b, kc->cout, want);
+        sv_ref_lin(n, ax, kc->cin, aw, ab, kc->cout, mag);
+        rc = sv_cl_lin(&nn, n, dx, kc->cin, dw, db, kc->cout, dout);
+        break;
+    case K_RELU:
+        sv_ref_relu(nin, x, want);
+        absv(mag, x, nin);
+        rc = sv_cl_relu(&nn, nin, dx, dout);
+        break;
+    case K_ADD:
+        sv_ref_add(nin, x, x2, want);
+        for (size_t i = 0; i < nin; i++) mag[i] = fabsf(x[i]) + fabsf(x2[i]);
+        rc = sv_cl_add(&nn, nin, dx, dx2, dout);
+        break;
+    }
+    double e = INFINITY;
+    CHECK(rc == 0, "%s n=%zu: %s", kc->name, n, sv_last_error());
+    if (rc == 0) {
+        download(dout, got, nout * 4);
+        e = max_err(got, want, mag, nout);
+    }
+    clReleaseMemObject(dx), clReleaseMemObject(dx2), clReleaseMemObject(dw);
+    clReleaseMemObject(db), clReleaseMemObject(dout);
+    free(x), free(x2), free(w), free(b), free(want), free(got), free(mag), free(ax), free(aw), free(ab);
+    return e;
+}
+
+static int cmp_coord(const int32_t *a, const int32_t *b)
+{
+    for (int d = 0; d < 3; d++)
+        if (a[d] != b[d]) return a[d] < b[d] ? -1 : 1;
+    return 0;
+}
+
+/* The kernel map against binary search in the sorted coordinates. */
+static size_t kmap_mismatches(const sv_sparse *t, const int32_t *kmap)
+{
+    size_t bad = 0;
+    for (size_t i = 1; i < t->n; i++)
+        if (cmp_coord(t->coords + 3 * (i - 1), t->coords + 3 * i) >= 0) bad++;
+    for (size_t i = 0; i < t->n; i++)
+        for (int k = 0; k < 27; k++) {
+            int32_t q[3] = {t->coords[3 * i] + k / 9 - 1, t->coords[3 * i + 1] + k / 3 % 3 - 1,
+                            t->coords[3 * i + 2] + k % 3 - 1};
+            size_t lo = 0, hi = t->n;
+            while (lo < hi) {
+                size_t mid = (lo + hi) / 2;
+                if (cmp_coord(t->coords + 3 * mid, q) < 0) lo = mid + 1;
+                else hi = mid;
+            }
+            int32_t want = lo < t->n && !cmp_coord(t->coords + 3 * lo, q) ? (int32_t)lo : -1;
+            bad += kmap[i * 27 + k] != want;
+        }
+    return bad;
+}
+
+static void check_all(void)
+{
+    static const size_t sizes[] = {1, 7, 1000, 20000};
+    for (size_t s = 0; s < sizeof sizes / sizeof sizes[0]; s++) {
+        size_t n = sizes[s];
+        sv_sparse set;
+        CHECK(make_set(n, &set, 1) == 0, "set of %zu: %s", n, sv_last_error());
+        if (!set.coords) continue;
+        int32_t *kmap = malloc(n * 27 * sizeof *kmap);
+        CHECK(kmap && sv_kmap_build(set.coords, n, kmap) == 0, "kmap n=%zu: %s", n, sv_last_error());
+        size_t bad = kmap_mismatches(&set, kmap);
+        CHECK(bad == 0, "kernel map n=%zu: %zu wrong entries", n, bad);
+        printf("  n=%-6zu kernel map: %5.2f neighbours per voxel%s\n", n,
+               (double)sv_kmap_pairs(kmap, n) / (double)n, bad ? "  WRONG" : "");
+        cl_mem dmap = upload(kmap, n * 27 * sizeof *kmap);
+        for (size_t c = 0; c < NCASES; c++) {
+            double e = run_case(&cases[c], &set, kmap, dmap);
+            CHECK(e <= TOL, "%s n=%zu: error %.3g over %.0e", cases[c].name, n, e, TOL);
+            if (!(e <= cases[c].worst)) cases[c].worst = e;
+        }
+        clReleaseMemObject(dmap);
+        free(kmap);
+        sv_sparse_free(&set);
+    }
+    for (size_t c = 0; c < NCASES; c++)
+        printf("  %-16s max rel error %.2e  %s\n", cases[c].name, cases[c].worst,
+               cases[c].worst <= TOL ? "ok" : "FAILED");
+}
+
+/* ---- error paths: a clear message, never a crash ---- */
+
+static void check_errors(void)
+{
+    sv_cl bad;
+    CHECK(sv_cl_open(&bad, "no-such-device-xyz") != 0 && strstr(sv_last_error(), "no-such-device-xyz"),
+          "bad selector: \"%s\"", sv_last_error());
+    sv_cl_close(&bad);
+    printf("  (a compiler message for a deliberately broken kernel may follow on stderr)\n");
+    fflush(stdout);
+    const char *broken = "__kernel void k(__global float *p) { p[0] = undeclared_thing; }";
+    cl_program p;
+    CHECK(sv_cl_build(&dev, &broken, 1, NULL, &p) != 0 && strstr(sv_last_error(), "undeclared_thing"),
+          "broken kernel: \"%s\"", sv_last_error());
+    sv_sparse t;
+    if (sv_sparse_alloc(&t, 3, 1) == 0) {
+        int32_t c[9] = {1, 2, 3, 0, 0, 0, 1, 2, 3};
+        memcpy(t.coords, c, sizeof c);
+        CHECK(sv_sparse_sort(&t) != 0 && strstr(sv_last_error(), "duplicate"), "duplicate voxel: \"%s\"",
+              sv_last_error());
+        sv_sparse_free(&t);
+    }
+}
+
+/* ---- --bench ---- */
+
+/* Seconds per call of the enqueued op (best of batches, at least ~0.3 s in all). */
+typedef int (*op_fn)(void *ctx);
+static double time_op(op_fn fn, void *ctx)
+{
+    fn(ctx); /* first use compiles for this work-group size */
+    clFinish(dev.queue);
+    double best = INFINITY, spent = 0.0;
+    int reps = 1;
+    while (spent < 0.3) {
+        double t0 = now();
+        for (int r = 0; r < reps; r++) fn(ctx);
+        clFinish(dev.queue);
+        double dt = now() - t0;
+        spent += dt;
+        if (dt / reps < best) best = dt / reps;
+        if (dt < 0.05) reps *= 2;
+    }
+    return best;
+}
+
+typedef struct bctx {
+    const kcase *kc;
+    size_t n;
+    cl_mem map, x, x2, w, b, out;
+} bctx;
+
+static int bench_call(void *p)
+{
+    bctx *c = p;
+    switch (c->kc->op) {
+    case K_SCONV: return sv_cl_sconv3(&nn, c->map, c->n, c->x, c->kc->cin, c->w, c->b, c->kc->cout, c->out);
+    case K_LIN: return sv_cl_lin(&nn, c->n, c->x, c->kc->cin, c->w, c->b, c->kc->cout, c->out);
+    case K_RELU: return sv_cl_relu(&nn, c->n * 16, c->x, c->out);
+    default: return sv_cl_add(&nn, c->n * 16, c->x, c->x2, c->out);
+    }
+}
+
+typedef struct pctx {
+    cl_kernel k;
+    size_t global;
+} pctx;
+
+static int peak_call(void *p)
+{
+    pctx *c = p;
+    size_t local = 64;
+    return clEnqueueNDRangeKernel(dev.queue, c->k, 1, NULL, &c->global, &local, 0, NULL, NULL) != CL_SUCCESS;
+}
+
+static double measure_peak(void)
+{
+    const char *src = sv_cl_source("peak");
+    cl_program prog;
+    if (!src || sv_cl_build(&dev, &src, 1, NULL, &prog)) {
+        printf("peak: %s\n", src ? sv_last_error() : "cl/peak.cl not embedded");
+        return 0.0;
+    }
+    cl_int err, iters = 2048;
+    cl_float a = 0.999f, b = 1e-3f;
+    pctx c = {clCreateKernel(prog, "fma_peak", &err), 64 * 16 * (size_t)(dev.info.compute_units ? dev.info.compute_units : 1)};
+    cl_mem out = scratch(c.global * 4);
+    clSetKernelArg(c.k, 0, sizeof iters, &iters);
+    clSetKernelArg(c.k, 1, sizeof a, &a);
+    clSetKernelArg(c.k, 2, sizeof b, &b);
+    clSetKernelArg(c.k, 3, sizeof out, &out);
+    double t = time_op(peak_call, &c);
+    clReleaseMemObject(out);
+    clReleaseKernel(c.k);
+    clReleaseProgram(prog);
+    return 2.0 * 16 * 24 * (double)iters * (double)c.global / t * 1e-9;
+}
+
+static void bench(void)
+{
+    double peak = measure_peak();
+    printf("\nFP32 peak (FMA throughput kernel): %.1f GFLOP/s\n", peak);
+    static const size_t sizes[] = {100000, 1000000};
+    for (size_t s = 0; s < 2; s++) {
+        size_t n = sizes[s];
+        sv_sparse set;
+        if (make_set(n, &set, 16)) {
+            printf("bench n=%zu: %s\n", n, sv_last_error());
+            return;
+        }
+        int32_t *kmap = malloc(n * 27 * sizeof *kmap);
+        double tk = INFINITY;
+        for (int r = 0; r < 3; r++) {
+            double t0 = now();
+            if (sv_kmap_build(set.coords, n, kmap)) { printf("kmap: %s\n", sv_last_error()); return; }
+            double dt = now() - t0;
+            if (dt < tk) tk = dt;
+        }
+        size_t pairs = sv_kmap_pairs(kmap, n);
+        printf("\nn = %zu voxels, %.2f neighbours per voxel; kernel map build %.1f ms (%.0f ns/voxel)\n", n,
+               (double)pairs / (double)n, tk * 1e3, tk * 1e9 / (double)n);
+        printf("  %-16s %10s %10s %8s\n", "kernel", "ms", "GFLOP/s", "of peak");
+        float *w = malloc(27 * 16 * 16 * sizeof *w), *b = malloc(16 * sizeof *b);
+        fill(w, 27 * 16 * 16, 0.05f);
+        fill(b, 16, 0.1f);
+        bctx c = {0};
+        c.n = n;
+        c.map = upload(kmap, n * 27 * 4);
+        c.x = upload(set.feats, n * 16 * 4);
+        c.x2 = upload(set.feats, n * 16 * 4);
+        c.w = upload(w, 27 * 16 * 16 * 4);
+        c.b = upload(b, 16 * 4);
+        c.out = scratch(n * 16 * 4);
+        for (size_t k = 0; k < NCASES; k++) {
+            c.kc = &cases[k];
+            double t = time_op(bench_call, &c);
+            double flops = cases[k].op == K_SCONV ? 2.0 * cases[k].cin * cases[k].cout * (double)pairs
+                           : cases[k].op == K_LIN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
+                                                  : 16.0 * (double)n;
+            double g = flops / t * 1e-9;
+            printf("  %-16s %10.3f %10.2f %7.1f%%\n", cases[k].name, t * 1e3, g, peak > 0 ? 100.0 * g / peak : 0.0);
+        }
+        if (s == 0) { /* the C reference, one thread, for scale */
+            float *o = malloc(n * 16 * sizeof *o);
+            double t0 = now();
+            sv_ref_sconv3(kmap, n, set.feats, 16, w, b, 16, o);
+            double t = now() - t0;
+            printf("  %-16s %10.3f %10.2f %7.1f%%\n", "C ref sconv3 16", t * 1e3,
+                   2.0 * 256 * (double)pairs / t * 1e-9, peak > 0 ? 100.0 * 2.0 * 256 * (double)pairs / t * 1e-9 / peak : 0.0);
+            free(o);
+        }
+        clReleaseMemObject(c.map), clReleaseMemObject(c.x), clReleaseMemObject(c.x2);
+        clReleaseMemObject(c.w), clReleaseMemObject(c.b), clReleaseMemObject(c.out);
+        free(w), free(b), free(kmap);
+        sv_sparse_free(&set);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    int do_bench = argc > 1 && !strcmp(argv[1], "--bench");
+    if (argc > 1 && !do_bench) {
+        fprintf(stderr, "usage: checkkernels [--bench]\n");
+        return 2;
+    }
+    double t0 = now();
+    if (sv_cl_open(&dev, NULL)) {
+        printf("FAIL: %s\n", sv_last_error());
+        return 1;
+    }
+    printf("device: %s (%s, %s, %u compute units, %.1f GiB)\n", dev.info.name, dev.info.type,
+           dev.info.platform, dev.info.compute_units, (double)dev.info.global_mem / (1 << 30));
+    if (sv_cl_nn_init(&nn, &dev)) {
+        printf("FAIL: %s\n", sv_last_error());
+        sv_cl_close(&dev);
+        return 1;
+    }
+    printf("kernels built in %.2f s\n", now() - t0);
+    check_all();
+    check_errors();
+    if (do_bench) bench();
+    sv_cl_nn_free(&nn);
+    sv_cl_close(&dev);
+    printf("total %.2f s\n", now() - t0);
+    return check_result("checkkernels");
+}
