@@ -17,6 +17,7 @@ typedef struct {
     double normal[3];   /* sum over the node's faces of area * unit normal */
     double centroid[3]; /* area-weighted centroid */
     double radius;      /* bounds every face point's distance from centroid */
+    double area;        /* total face area */
     uint32_t first;     /* leaf: first triangle; inner: left child (right = left + 1) */
     uint32_t count;     /* leaf: triangle count; inner: 0 */
 } node;
@@ -158,7 +159,19 @@ static void select_median(builder *bd, size_t lo, size_t hi, size_t mid, int axi
     }
 }
 
-static void fill_node(builder *bd, node *nd, size_t lo, size_t hi)
+/* Bounds every face point from the centroid: the farthest bbox corner. */
+static void set_radius(node *nd)
+{
+    double r2 = 0;
+    for (int k = 0; k < 3; k++) {
+        double d = fmax(nd->hi[k] - nd->centroid[k], nd->centroid[k] - nd->lo[k]);
+        r2 += d * d;
+    }
+    nd->radius = sqrt(r2);
+}
+
+/* A leaf's bounds and winding-number moments, from its faces. */
+static void fill_leaf(builder *bd, node *nd, size_t lo, size_t hi)
 {
     double v[9];
     for (int k = 0; k < 3; k++) {
@@ -187,20 +200,30 @@ static void fill_node(builder *bd, node *nd, size_t lo, size_t hi)
     }
     for (int k = 0; k < 3; k++)
         nd->centroid[k] = area > 0 ? nd->centroid[k] / area : mean[k] / (double)(hi - lo);
-    /* radius: farthest bbox corner from the centroid bounds every face point */
-    double r2 = 0;
+    nd->area = area;
+    set_radius(nd);
+}
+
+/* An inner node's bounds and moments, from its two children (each face is read once). */
+static void merge_children(node *nd, const node *l, const node *r)
+{
+    double area = l->area + r->area;
     for (int k = 0; k < 3; k++) {
-        double d = fmax(nd->hi[k] - nd->centroid[k], nd->centroid[k] - nd->lo[k]);
-        r2 += d * d;
+        nd->lo[k] = fmin(l->lo[k], r->lo[k]);
+        nd->hi[k] = fmax(l->hi[k], r->hi[k]);
+        nd->normal[k] = l->normal[k] + r->normal[k];
+        nd->centroid[k] = area > 0 ? (l->centroid[k] * l->area + r->centroid[k] * r->area) / area
+                                   : 0.5 * (l->centroid[k] + r->centroid[k]);
     }
-    nd->radius = sqrt(r2);
+    nd->area = area;
+    set_radius(nd);
 }
 
 static void build_range(builder *bd, size_t ni, size_t lo, size_t hi)
 {
     node *nd = &bd->nodes[ni];
-    fill_node(bd, nd, lo, hi);
     if (hi - lo <= LEAF_MAX) {
+        fill_leaf(bd, nd, lo, hi);
         nd->first = (uint32_t)lo;
         nd->count = (uint32_t)(hi - lo);
         return;
@@ -223,6 +246,7 @@ static void build_range(builder *bd, size_t ni, size_t lo, size_t hi)
     nd->count = 0;
     build_range(bd, left, lo, mid);
     build_range(bd, left + 1, mid, hi);
+    merge_children(nd, &bd->nodes[left], &bd->nodes[left + 1]);
 }
 
 sv_bvh *sv_bvh_build(const float *verts, size_t nverts, const uint32_t *faces, size_t nfaces)
