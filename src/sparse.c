@@ -142,3 +142,99 @@ size_t sv_kmap_pairs(const int32_t *map, size_t n)
     for (size_t i = 0; i < n * SV_KMAP_K; i++) p += map[i] >= 0;
     return p;
 }
+
+/* ---- Down and Up maps ---- */
+
+static inline int32_t floor_half(int32_t x)
+{
+    return (int32_t)(x >= 0 ? x / 2 : -(int32_t)(((int64_t)1 - x) / 2));
+}
+
+typedef struct down_entry {
+    int32_t p[3]; /* parent coordinates */
+    int32_t i;    /* input index */
+} down_entry;
+
+static int cmp_down(const void *pa, const void *pb)
+{
+    const down_entry *a = pa, *b = pb;
+    for (int d = 0; d < 3; d++)
+        if (a->p[d] != b->p[d]) return a->p[d] < b->p[d] ? -1 : 1;
+    return 0;
+}
+
+int sv_down_map(const int32_t *coords, size_t n, int32_t **out_coords, size_t *out_n,
+                int32_t **out_map)
+{
+    *out_coords = NULL, *out_map = NULL, *out_n = 0;
+    if (n > (size_t)INT32_MAX) return sv_fail("down map: too many voxels (%zu)", n);
+    down_entry *e = malloc((n ? n : 1) * sizeof *e);
+    if (!e) return sv_fail("out of memory for the down map of %zu voxels", n);
+    for (size_t i = 0; i < n; i++) {
+        for (int d = 0; d < 3; d++) e[i].p[d] = floor_half(coords[3 * i + d]);
+        e[i].i = (int32_t)i;
+    }
+    qsort(e, n, sizeof *e, cmp_down);
+    size_t m = 0;
+    for (size_t i = 0; i < n; i++) m += i == 0 || cmp_down(e + i - 1, e + i) != 0;
+    int32_t *oc = malloc((m ? m : 1) * 3 * sizeof *oc);
+    int32_t *om = malloc((m ? m : 1) * SV_DOWN_K * sizeof *om);
+    if (!oc || !om) {
+        free(e), free(oc), free(om);
+        return sv_fail("out of memory for the down map of %zu voxels", n);
+    }
+    memset(om, 0xff, m * SV_DOWN_K * sizeof *om);
+    size_t o = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (i > 0 && cmp_down(e + i - 1, e + i) != 0) o++;
+        memcpy(oc + 3 * o, e[i].p, 3 * sizeof *oc);
+        const int32_t *c = coords + 3 * (size_t)e[i].i;
+        int off = (c[0] - 2 * e[i].p[0]) | (c[1] - 2 * e[i].p[1]) << 1 | (c[2] - 2 * e[i].p[2]) << 2;
+        om[o * SV_DOWN_K + (size_t)off] = e[i].i;
+    }
+    free(e);
+    *out_coords = oc, *out_map = om, *out_n = m;
+    return 0;
+}
+
+/* Linear time from canonical order: the children of an x slab come as dx = 0 then 1,
+ * within those the y runs of the slab as dy = 0 then 1, within those each voxel's
+ * dz = 0 and 1 in z order. */
+int sv_up_map(const int32_t *coords, size_t n, int32_t *out_coords, int32_t *map)
+{
+    if (n > (size_t)INT32_MAX / 8) return sv_fail("up map: too many voxels (%zu)", n);
+    const int32_t lim = 1 << 30;
+    for (size_t i = 0; i < n; i++) {
+        const int32_t *c = coords + 3 * i;
+        for (int d = 0; d < 3; d++)
+            if (c[d] >= lim || c[d] < -lim)
+                return sv_fail("up map: coordinate %d out of range", (int)c[d]);
+        if (i > 0) {
+            const int32_t *p = c - 3;
+            if (!(p[0] < c[0] || (p[0] == c[0] && (p[1] < c[1] || (p[1] == c[1] && p[2] < c[2])))))
+                return sv_fail("up map: voxels not in canonical order at %zu", i);
+        }
+    }
+    size_t o = 0;
+    for (size_t xs = 0; xs < n;) {
+        size_t xe = xs;
+        while (xe < n && coords[3 * xe] == coords[3 * xs]) xe++;
+        for (int dx = 0; dx < 2; dx++)
+            for (size_t ys = xs; ys < xe;) {
+                size_t ye = ys;
+                while (ye < xe && coords[3 * ye + 1] == coords[3 * ys + 1]) ye++;
+                for (int dy = 0; dy < 2; dy++)
+                    for (size_t i = ys; i < ye; i++)
+                        for (int dz = 0; dz < 2; dz++, o++) {
+                            out_coords[3 * o] = 2 * coords[3 * i] + dx;
+                            out_coords[3 * o + 1] = 2 * coords[3 * i + 1] + dy;
+                            out_coords[3 * o + 2] = 2 * coords[3 * i + 2] + dz;
+                            map[2 * o] = (int32_t)i;
+                            map[2 * o + 1] = dx | dy << 1 | dz << 2;
+                        }
+                ys = ye;
+            }
+        xs = xe;
+    }
+    return 0;
+}

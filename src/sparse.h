@@ -37,4 +37,23 @@ int sv_kmap_build(const int32_t *coords, size_t n, int32_t *map);
 /* Number of entries of map (n x 27) that are not -1: the neighbour pairs. */
 size_t sv_kmap_pairs(const int32_t *map, size_t n);
 
+/* ---- stride-2 resampling (Down and Up) ----
+ * The child offset of a voxel in its 2x2x2 cell: c = dx | dy << 1 | dz << 2, each of
+ * dx, dy, dz 0 or 1 (x = 2 * floor(x / 2) + dx). */
+#define SV_DOWN_K 8
+
+/* Down (kernel 2, stride 2): the output coordinates unique(floor(coords / 2)) in
+ * canonical order, *out_n of them, in *out_coords ([out_n][3]), and the gather map
+ * *out_map ([out_n][8]): out_map[o * 8 + c] = index of the input voxel at
+ * 2 * out_coords[o] + offset c, or -1. Both arrays are malloc'd (the caller frees
+ * them). Any input order; no duplicates allowed (not checked). Returns 0 or -1. */
+int sv_down_map(const int32_t *coords, size_t n, int32_t **out_coords, size_t *out_n,
+                int32_t **out_map);
+
+/* Up (transposed, kernel 2, stride 2, all 8 children of every voxel): coords must be in
+ * canonical order (checked) and within +-2^30. Writes the 8n output coordinates
+ * 2 * x + offset in canonical order to out_coords ([8n][3]) and map ([8n][2]):
+ * map[o * 2] = the parent's index, map[o * 2 + 1] = the child offset. Returns 0 or -1. */
+int sv_up_map(const int32_t *coords, size_t n, int32_t *out_coords, int32_t *map);
+
 #endif

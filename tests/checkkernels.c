@@ -168,7 +168,7 @@ static double max_err(const float *got, const float *want, const float *mag, siz
 
 /* ---- the checks: one entry per kernel, worst error over all sizes ---- */
 
-enum { K_SCONV, K_LIN, K_RELU, K_ADD };
+enum { K_SCONV, K_LIN, K_RELU, K_ADD, K_DOWN, K_UP };
 typedef struct kcase {
     int op, cin, cout;
     const char *name;
@@ -182,15 +182,27 @@ static kcase cases[] = {
     {K_LIN, 1, 16, "lin 1->16", 0},        {K_LIN, 16, 1, "lin 16->1", 0},
     {K_LIN, 3, 5, "lin 3->5", 0},          {K_RELU, 16, 16, "relu", 0},
     {K_ADD, 16, 16, "add (residual)", 0},
+    {K_DOWN, 16, 16, "down 16->16", 0},    {K_DOWN, 3, 5, "down 3->5", 0},
+    {K_UP, 16, 16, "up 16->16", 0},        {K_UP, 3, 5, "up 3->5", 0},
 };
 #define NCASES (sizeof cases / sizeof cases[0])
 
-/* Runs one case on the set (coords + kmap) with fresh random data: returns the error. */
-static double run_case(const kcase *kc, const sv_sparse *set, const int32_t *kmap, cl_mem dmap)
+/* The maps of one voxel set: submanifold (n x 27), Down (nd outputs x 8), Up (8n x 2). */
+typedef struct maps {
+    size_t n, nd;
+    int32_t *kmap, *down, *up;
+    cl_mem dkmap, ddown, dup;
+} maps;
+
+/* Runs one case on the set's maps with fresh random data: returns the error. */
+static double run_case(const kcase *kc, const maps *mp)
 {
-    size_t n = set->n, cin = (size_t)kc->cin, cout = (size_t)kc->cout;
-    size_t nw = kc->op == K_SCONV ? 27 * cin * cout : cin * cout;
-    size_t nin = n * cin, nout = n * cout;
+    const int32_t *kmap = mp->kmap;
+    cl_mem dmap = mp->dkmap;
+    size_t n = mp->n, cin = (size_t)kc->cin, cout = (size_t)kc->cout;
+    size_t nw = kc->op == K_SCONV ? 27 * cin * cout : kc->op >= K_DOWN ? 8 * cin * cout : cin * cout;
+    size_t n_out = kc->op == K_DOWN ? mp->nd : kc->op == K_UP ? 8 * n : n;
+    size_t nin = n * cin, nout = n_out * cout;
     float *x = malloc((nin ? nin : 1) * sizeof *x), *x2 = malloc((nin ? nin : 1) * sizeof *x);
     float *w = malloc(nw * sizeof *w), *b = malloc(cout * sizeof *b);
     float *want = malloc((nout ? nout : 1) * sizeof *want), *got = malloc((nout ? nout : 1) * sizeof *got);
@@ -202,7 +214,7 @@ static double run_case(const kcase *kc, const sv_sparse *set, const int32_t *kma
     }
     fill(x, nin, 2.0f);
     fill(x2, nin, 2.0f);
-    fill(w, nw, 1.0f / sqrtf((float)(kc->op == K_SCONV ? 27 * cin : cin)));
+    fill(w, nw, 1.0f / sqrtf((float)(kc->op == K_SCONV ? 27 * cin : kc->op == K_DOWN ? 8 * cin : cin)));
     fill(b, cout, 0.1f);
     absv(ax, x, nin), absv(aw, w, nw), absv(ab, b, cout);
     cl_mem dx = upload(x, nin * 4), dx2 = upload(x2, nin * 4), dw = upload(w, nw * 4);
@@ -228,6 +240,16 @@ static double run_case(const kcase *kc, const sv_sparse *set, const int32_t *kma
         sv_ref_add(nin, x, x2, want);
         for (size_t i = 0; i < nin; i++) mag[i] = fabsf(x[i]) + fabsf(x2[i]);
         rc = sv_cl_add(&nn, nin, dx, dx2, dout);
+        break;
+    case K_DOWN:
+        sv_ref_down(mp->down, n_out, x, kc->cin, w, b, kc->cout, want);
+        sv_ref_down(mp->down, n_out, ax, kc->cin, aw, ab, kc->cout, mag);
+        rc = sv_cl_down(&nn, mp->ddown, n_out, dx, kc->cin, dw, db, kc->cout, dout);
+        break;
+    case K_UP:
+        sv_ref_up(mp->up, n_out, x, kc->cin, w, b, kc->cout, want);
+        sv_ref_up(mp->up, n_out, ax, kc->cin, aw, ab, kc->cout, mag);
+        rc = sv_cl_up(&nn, mp->dup, n_out, dx, kc->cin, dw, db, kc->cout, dout);
         break;
     }
     double e = INFINITY;
@@ -271,6 +293,47 @@ static size_t kmap_mismatches(const sv_sparse *t, const int32_t *kmap)
     return bad;
 }
 
+static int32_t floor2(int32_t v) { return (int32_t)floor((double)v / 2.0); }
+
+/* The Down map: outputs strictly increasing, each the parent of the children it lists
+ * at their offsets, and every input listed exactly once. */
+static size_t down_mismatches(const sv_sparse *t, const int32_t *oc, size_t nd, const int32_t *map)
+{
+    size_t bad = 0;
+    int *seen = calloc(t->n ? t->n : 1, sizeof *seen);
+    for (size_t o = 0; o < nd; o++) {
+        if (o > 0 && cmp_coord(oc + 3 * (o - 1), oc + 3 * o) >= 0) bad++;
+        int any = 0;
+        for (int c = 0; c < 8; c++) {
+            int32_t j = map[o * 8 + (size_t)c];
+            if (j < 0) continue;
+            if ((size_t)j >= t->n) { bad++; continue; }
+            any = 1;
+            seen[j]++;
+            const int32_t *x = t->coords + 3 * (size_t)j;
+            for (int d = 0; d < 3; d++)
+                bad += x[d] != 2 * oc[3 * o + d] + ((c >> d) & 1) || floor2(x[d]) != oc[3 * o + d];
+        }
+        bad += !any;
+    }
+    for (size_t i = 0; i < t->n; i++) bad += seen[i] != 1;
+    free(seen);
+    return bad;
+}
+
+/* The Up map: 8n outputs strictly increasing, each 2 * parent + offset. */
+static size_t up_mismatches(const sv_sparse *t, const int32_t *oc, const int32_t *map)
+{
+    size_t bad = 0;
+    for (size_t o = 0; o < 8 * t->n; o++) {
+        if (o > 0 && cmp_coord(oc + 3 * (o - 1), oc + 3 * o) >= 0) bad++;
+        int32_t p = map[2 * o], c = map[2 * o + 1];
+        if (p < 0 || (size_t)p >= t->n || c < 0 || c > 7) { bad++; continue; }
+        for (int d = 0; d < 3; d++) bad += oc[3 * o + d] != 2 * t->coords[3 * (size_t)p + d] + ((c >> d) & 1);
+    }
+    return bad;
+}
+
 static void check_all(void)
 {
     static const size_t sizes[] = {1, 7, 1000, 20000};
@@ -285,19 +348,113 @@ static void check_all(void)
         CHECK(bad == 0, "kernel map n=%zu: %zu wrong entries", n, bad);
         printf("  n=%-6zu kernel map: %5.2f neighbours per voxel%s\n", n,
                (double)sv_kmap_pairs(kmap, n) / (double)n, bad ? "  WRONG" : "");
-        cl_mem dmap = upload(kmap, n * 27 * sizeof *kmap);
+        maps mp = {n, 0, kmap, NULL, NULL, NULL, NULL, NULL};
+        int32_t *dcoords = NULL, *ucoords = malloc(8 * n * 3 * sizeof *ucoords);
+        mp.up = malloc(8 * n * 2 * sizeof *mp.up);
+        CHECK(sv_down_map(set.coords, n, &dcoords, &mp.nd, &mp.down) == 0, "down map n=%zu: %s", n,
+              sv_last_error());
+        CHECK(ucoords && mp.up && sv_up_map(set.coords, n, ucoords, mp.up) == 0, "up map n=%zu: %s", n,
+              sv_last_error());
+        if (!mp.down || !ucoords || !mp.up) exit(1);
+        size_t dbad = down_mismatches(&set, dcoords, mp.nd, mp.down);
+        size_t ubad = up_mismatches(&set, ucoords, mp.up);
+        CHECK(dbad == 0 && ubad == 0, "n=%zu: down map %zu, up map %zu wrong entries", n, dbad, ubad);
+        printf("  n=%-6zu down map: %zu outputs (%.2f children each)%s; up map: %zu outputs%s\n", n, mp.nd,
+               (double)n / (double)mp.nd, dbad ? " WRONG" : "", 8 * n, ubad ? " WRONG" : "");
+        mp.dkmap = upload(kmap, n * 27 * sizeof *kmap);
+        mp.ddown = upload(mp.down, mp.nd * 8 * sizeof *mp.down);
+        mp.dup = upload(mp.up, 8 * n * 2 * sizeof *mp.up);
         for (size_t c = 0; c < NCASES; c++) {
-            double e = run_case(&cases[c], &set, kmap, dmap);
+            double e = run_case(&cases[c], &mp);
             CHECK(e <= TOL, "%s n=%zu: error %.3g over %.0e", cases[c].name, n, e, TOL);
             if (!(e <= cases[c].worst)) cases[c].worst = e;
         }
-        clReleaseMemObject(dmap);
-        free(kmap);
+        clReleaseMemObject(mp.dkmap), clReleaseMemObject(mp.ddown), clReleaseMemObject(mp.dup);
+        free(kmap), free(mp.down), free(mp.up), free(dcoords), free(ucoords);
         sv_sparse_free(&set);
     }
     for (size_t c = 0; c < NCASES; c++)
         printf("  %-16s max rel error %.2e  %s\n", cases[c].name, cases[c].worst,
                cases[c].worst <= TOL ? "ok" : "FAILED");
+}
+
+/* ---- occupancy top-k: the kept set must equal the reference's exactly ---- */
+
+/* i comes before j in the top-k order: higher key, equal keys by lower index. */
+static int topk_before(const float *l, size_t i, size_t j)
+{
+    uint32_t a = sv_logit_key(l[i]), b = sv_logit_key(l[j]);
+    return a > b || (a == b && i < j);
+}
+
+/* The reference's own result: min(k, n) kept, and the last kept before the first not. */
+static int topk_valid(const float *l, size_t n, size_t k, const uint8_t *keep)
+{
+    size_t kept = 0, last = SIZE_MAX, first = SIZE_MAX;
+    for (size_t i = 0; i < n; i++) {
+        if (keep[i] > 1) return 0;
+        if (keep[i]) {
+            kept++;
+            if (last == SIZE_MAX || topk_before(l, last, i)) last = i;
+        } else if (first == SIZE_MAX || topk_before(l, i, first)) {
+            first = i;
+        }
+    }
+    if (kept != (k < n ? k : n)) return 0;
+    return last == SIZE_MAX || first == SIZE_MAX || topk_before(l, last, first);
+}
+
+static const char *const topk_dists[] = {"5 values", "continuous", "all equal", "+-0, +-inf, 3 values"};
+
+static void topk_logits(float *l, size_t n, int dist)
+{
+    for (size_t i = 0; i < n; i++) {
+        uint64_t r = rnd64();
+        switch (dist) {
+        case 0: l[i] = (float)(r % 5) * 0.5f - 1.0f; break;
+        case 1: l[i] = frand(-4.0f, 4.0f); break;
+        case 2: l[i] = 0.25f; break;
+        default: {
+            static const float v[] = {0.0f, -0.0f, INFINITY, -INFINITY, 1.5f, -2.0f, 1e-40f};
+            l[i] = v[r % 7];
+        }
+        }
+    }
+}
+
+static void check_topk(void)
+{
+    static const size_t sizes[] = {1, 2, 7, 1000, 20000, 300000};
+    size_t calls = 0, wrong = 0;
+    for (size_t s = 0; s < sizeof sizes / sizeof sizes[0]; s++) {
+        size_t n = sizes[s];
+        float *l = malloc(n * sizeof *l);
+        uint8_t *want = malloc(n), *got = malloc(n);
+        if (!l || !want || !got) { printf("FAIL out of memory\n"); exit(1); }
+        for (int dist = 0; dist < 4; dist++) {
+            topk_logits(l, n, dist);
+            cl_mem dl = upload(l, n * sizeof *l), dk = scratch(n);
+            size_t ks[] = {0, 1, 2, n / 3, n / 2, n > 0 ? n - 1 : 0, n, n + 5, (size_t)(rnd64() % (n + 1))};
+            for (size_t q = 0; q < sizeof ks / sizeof ks[0]; q++) {
+                size_t k = ks[q];
+                CHECK(sv_ref_topk(l, n, k, want) == 0, "topk ref: %s", sv_last_error());
+                CHECK(topk_valid(l, n, k, want), "topk reference wrong: n=%zu k=%zu (%s)", n, k, topk_dists[dist]);
+                memset(got, 0xee, n);
+                clEnqueueWriteBuffer(dev.queue, dk, CL_TRUE, 0, n, got, 0, NULL, NULL);
+                int rc = sv_cl_topk(&nn, dl, n, k, dk);
+                CHECK(rc == 0, "topk n=%zu k=%zu: %s", n, k, sv_last_error());
+                download(dk, got, n);
+                size_t diff = 0;
+                for (size_t i = 0; i < n; i++) diff += got[i] != want[i];
+                CHECK(diff == 0, "topk n=%zu k=%zu (%s): %zu of %zu differ", n, k, topk_dists[dist], diff, n);
+                calls++, wrong += diff != 0;
+            }
+            clReleaseMemObject(dl), clReleaseMemObject(dk);
+        }
+        free(l), free(want), free(got);
+    }
+    printf("  %-16s %zu (n, k, logits) cases, %zu not identical  %s\n", "topk", calls, wrong,
+           wrong ? "FAILED" : "ok");
 }
 
 /* ---- error paths: a clear message, never a crash ---- */
@@ -348,8 +505,9 @@ static double time_op(op_fn fn, void *ctx)
 
 typedef struct bctx {
     const kcase *kc;
-    size_t n;
-    cl_mem map, x, x2, w, b, out;
+    size_t n, nd, nu; /* voxels; Down outputs; Up outputs (Up from the Down outputs) */
+    cl_mem map, down, up, x, x2, w, b, out, keep;
+    size_t k;
 } bctx;
 
 static int bench_call(void *p)
@@ -359,6 +517,8 @@ static int bench_call(void *p)
     case K_SCONV: return sv_cl_sconv3(&nn, c->map, c->n, c->x, c->kc->cin, c->w, c->b, c->kc->cout, c->out);
     case K_LIN: return sv_cl_lin(&nn, c->n, c->x, c->kc->cin, c->w, c->b, c->kc->cout, c->out);
     case K_RELU: return sv_cl_relu(&nn, c->n * 16, c->x, c->out);
+    case K_DOWN: return sv_cl_down(&nn, c->down, c->nd, c->x, c->kc->cin, c->w, c->b, c->kc->cout, c->out);
+    case K_UP: return sv_cl_up(&nn, c->up, c->nu, c->x, c->kc->cin, c->w, c->b, c->kc->cout, c->out);
     default: return sv_cl_add(&nn, c->n * 16, c->x, c->x2, c->out);
     }
 }
@@ -367,6 +527,12 @@ typedef struct pctx {
     cl_kernel k;
     size_t global;
 } pctx;
+
+static int topk_call(void *p)
+{
+    bctx *c = p;
+    return sv_cl_topk(&nn, c->x, c->n, c->k, c->keep);
+}
 
 static int peak_call(void *p)
 {
@@ -421,26 +587,48 @@ static void bench(void)
         size_t pairs = sv_kmap_pairs(kmap, n);
         printf("\nn = %zu voxels, %.2f neighbours per voxel; kernel map build %.1f ms (%.0f ns/voxel)\n", n,
                (double)pairs / (double)n, tk * 1e3, tk * 1e9 / (double)n);
+        bctx c = {0};
+        int32_t *dcoords, *down, *ucoords, *up;
+        double t0 = now();
+        if (sv_down_map(set.coords, n, &dcoords, &c.nd, &down)) { printf("down map: %s\n", sv_last_error()); return; }
+        double tdown = now() - t0;
+        c.nu = 8 * c.nd;
+        ucoords = malloc(c.nu * 3 * sizeof *ucoords), up = malloc(c.nu * 2 * sizeof *up);
+        t0 = now();
+        if (!ucoords || !up || sv_up_map(dcoords, c.nd, ucoords, up)) { printf("up map: %s\n", sv_last_error()); return; }
+        double tup = now() - t0;
+        printf("down: %zu -> %zu voxels, map build %.1f ms; up: %zu -> %zu voxels, map build %.1f ms\n", n, c.nd,
+               tdown * 1e3, c.nd, c.nu, tup * 1e3);
         printf("  %-16s %10s %10s %8s\n", "kernel", "ms", "GFLOP/s", "of peak");
         float *w = malloc(27 * 16 * 16 * sizeof *w), *b = malloc(16 * sizeof *b);
         fill(w, 27 * 16 * 16, 0.05f);
         fill(b, 16, 0.1f);
-        bctx c = {0};
         c.n = n;
         c.map = upload(kmap, n * 27 * 4);
+        c.down = upload(down, c.nd * 8 * 4);
+        c.up = upload(up, c.nu * 2 * 4);
+        c.keep = scratch(n);
+        c.k = n / 2;
         c.x = upload(set.feats, n * 16 * 4);
         c.x2 = upload(set.feats, n * 16 * 4);
         c.w = upload(w, 27 * 16 * 16 * 4);
         c.b = upload(b, 16 * 4);
-        c.out = scratch(n * 16 * 4);
+        c.out = scratch((c.nu > n ? c.nu : n) * 16 * 4);
         for (size_t k = 0; k < NCASES; k++) {
             c.kc = &cases[k];
             double t = time_op(bench_call, &c);
             double flops = cases[k].op == K_SCONV ? 2.0 * cases[k].cin * cases[k].cout * (double)pairs
                            : cases[k].op == K_LIN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
+                           : cases[k].op == K_DOWN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
+                           : cases[k].op == K_UP ? 2.0 * cases[k].cin * cases[k].cout * (double)c.nu
                                                   : 16.0 * (double)n;
             double g = flops / t * 1e-9;
             printf("  %-16s %10.3f %10.2f %7.1f%%\n", cases[k].name, t * 1e3, g, peak > 0 ? 100.0 * g / peak : 0.0);
+        }
+        {
+            double t = time_op(topk_call, &c);
+            printf("  %-16s %10.3f %10s %8s  (k = n/2, %.2f Gkeys/s)\n", "topk", t * 1e3, "-", "-",
+                   (double)n / t * 1e-9);
         }
         if (s == 0) { /* the C reference, one thread, for scale */
             float *o = malloc(n * 16 * sizeof *o);
@@ -453,6 +641,8 @@ static void bench(void)
         }
         clReleaseMemObject(c.map), clReleaseMemObject(c.x), clReleaseMemObject(c.x2);
         clReleaseMemObject(c.w), clReleaseMemObject(c.b), clReleaseMemObject(c.out);
+        clReleaseMemObject(c.down), clReleaseMemObject(c.up), clReleaseMemObject(c.keep);
+        free(dcoords), free(down), free(ucoords), free(up);
         free(w), free(b), free(kmap);
         sv_sparse_free(&set);
     }
@@ -479,6 +669,7 @@ int main(int argc, char **argv)
     }
     printf("kernels built in %.2f s\n", now() - t0);
     check_all();
+    check_topk();
     check_errors();
     if (do_bench) bench();
     sv_cl_nn_free(&nn);
