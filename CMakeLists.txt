@@ -38,6 +38,7 @@ add_library(sirvdb_core STATIC
   src/sdf.c
   src/sir.c
   src/smc.c
+  src/snc_arch.c
   src/sample.c
   src/kdtree.c
   src/metrics.c

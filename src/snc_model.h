@@ -1,0 +1,51 @@
+/* A trained (or randomly initialised) SNC model in memory, and the .snc model file.
+ * Weights are held as int8 values with one float scale per tensor (DESIGN.md: symmetric
+ * per-tensor quantisation) and, for the kernels, dequantised to float. */
+#ifndef SIRVDB_SNC_MODEL_H
+#define SIRVDB_SNC_MODEL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "snc_arch.h"
+
+/* One parameter-owning layer: desc says its kind and shape. */
+typedef struct sv_snc_layer {
+    sv_layer_desc desc;
+    int8_t *q;      /* sv_layer_weights(&desc) quantised weights */
+    float scale;    /* weight = q * scale */
+    float *w;       /* the dequantised weights, layout of desc.kind ([taps][cin][cout]) */
+    float *b;       /* desc.cout biases, float32 */
+} sv_snc_layer;
+
+typedef struct sv_snc_model {
+    sv_snc_arch arch;
+    size_t nlayers;
+    sv_snc_layer *layers;   /* in sv_snc_layers() order */
+    float *entropy;         /* [arch.width][SV_ENTROPY_PARAMS] factorized-model parameters */
+    /* integer CDF tables of the entropy coder, per channel (filled at export; may be
+     * absent, ncdf = 0, in a model that was never exported for coding) */
+    int cdf_min;            /* first symbol of every table */
+    int ncdf;               /* symbols per table (0: none) */
+    uint16_t *cdf;          /* [arch.width][ncdf + 1] cumulative frequencies */
+    uint8_t id[32];         /* identity: hash of the file's bytes (set by save and load) */
+} sv_snc_model;
+
+/* A randomly initialised model of arch: He-normal weights (std sqrt(2 / fan_in), the
+ * prototype's lesson: default init buries the latents under the rounding noise), zero
+ * biases, quantised to int8, entropy parameters at the paper's init (scale 8). */
+int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed);
+
+/* Frees every array and zeroes m. */
+void sv_snc_model_free(sv_snc_model *m);
+
+/* Writes m as a .snc file (through a temporary file renamed into place). */
+int sv_snc_model_save(const sv_snc_model *m, const char *path);
+
+/* Parses a .snc image from memory, validating every field; errors name `what`. */
+int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_model *m);
+
+/* Reads and parses a .snc file. */
+int sv_snc_model_load(const char *path, sv_snc_model *m);
+
+#endif
