@@ -39,6 +39,7 @@ add_library(sirvdb_core STATIC
   src/sir.c
   src/smc.c
   src/snc_arch.c
+  src/snc_model.c
   src/sample.c
   src/kdtree.c
   src/metrics.c
@@ -57,6 +58,7 @@ add_executable(sirvdb
   src/main.c
   src/cmd_sir.c
   src/cmd_eval.c
+  src/cmd_model.c
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core)
 
@@ -77,6 +79,7 @@ add_library(sirvdb_cl STATIC
   src/sparse.c
   src/nn_ref.c
   src/nn_cl.c
+  src/snc_net.c
   ${SIRVDB_CL_EMBEDDED}
 )
 target_include_directories(sirvdb_cl PUBLIC src)

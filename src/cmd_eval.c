@@ -14,6 +14,7 @@
 #include "metrics.h"
 #include "path_util.h"
 #include "sir.h"
+#include "snc_model.h"
 #include "sirvdb_vdb.h"
 
 #define MAX_SAMPLES 10000000L /* about 1 GB of working memory per mesh */
@@ -48,7 +49,9 @@ static const char info_help[] =
     "    boundary edges (one face), non-manifold edges (three or more faces) and whether\n"
     "    it is watertight (neither); vertices at equal positions count as one.\n"
     "  .vdb: every grid's name, class, value type, voxel size, active voxels, background\n"
-    "    and band width, and the metadata sirvdb writes.\n";
+    "    and band width, and the metadata sirvdb writes.\n"
+    "  .snc: the SNC model's format version, architecture, layers, parameters, id and\n"
+    "    CDF tables.\n";
 
 /* Reads a mesh, or the zero surface of a .vdb level set, and checks it is usable. */
 static int load_surface(const char *path, sv_mesh *m)
@@ -236,6 +239,38 @@ static int info_vdb(const char *path)
     return 0;
 }
 
+static int info_snc(const char *path)
+{
+    sv_snc_model m;
+    if (sv_snc_model_load(path, &m)) return -1;
+    size_t params = (size_t)m.arch.width * SV_ENTROPY_PARAMS;
+    for (size_t i = 0; i < m.nlayers; i++)
+        params += sv_layer_weights(&m.layers[i].desc) + (size_t)m.layers[i].desc.cout;
+    char hex[65];
+    for (int k = 0; k < 32; k++) snprintf(hex + 2 * k, 3, "%02x", m.id[k]);
+    printf("%s: SNC model\n", path);
+    printf("  %-20s %d\n", "format version", 1);
+    printf("  %-20s width %d, res_units %d, stages %d\n", "architecture", m.arch.width, m.arch.res_units,
+           m.arch.stages);
+    printf("  %-20s %zu\n", "layers", m.nlayers);
+    printf("  %-20s %zu\n", "parameters", params);
+    printf("  %-20s %s\n", "id", hex);
+    if (m.ncdf > 0)
+        printf("  %-20s %d symbols (%d..%d) x %d channels\n", "cdf tables", m.ncdf, m.cdf_min,
+               m.cdf_min + m.ncdf - 1, m.arch.width);
+    else
+        printf("  %-20s none (not exported for coding)\n", "cdf tables");
+    sv_snc_model_free(&m);
+    return 0;
+}
+
+/* SNC model files start with "SNC1". */
+static int is_snc(const char *path, const unsigned char *head, size_t n)
+{
+    (void)path;
+    return n >= 4 && memcmp(head, "SNC1", 4) == 0;
+}
+
 /* OpenVDB files start with the 32-bit magic number 0x56444220 ("VDB "), little-endian. */
 static int is_vdb(const char *path, const unsigned char *head, size_t n)
 {
@@ -256,6 +291,7 @@ static const struct {
     int (*print)(const char *path);
 } info_kinds[] = {
     {is_vdb, info_vdb},
+    {is_snc, info_snc},
     {is_mesh, info_mesh},
 };
 
@@ -268,7 +304,7 @@ static int info_file(const char *path)
     fclose(f);
     for (size_t i = 0; i < sizeof info_kinds / sizeof *info_kinds; i++)
         if (info_kinds[i].probe(path, head, n)) return info_kinds[i].print(path);
-    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, or a .vdb)", path);
+    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, a .vdb or a .snc)", path);
 }
 
 int cmd_info(int argc, char **argv)

@@ -20,6 +20,7 @@ static const command commands[] = {
     {"vdb2mesh", cmd_vdb2mesh, "level set (.vdb) -> mesh, by sparse marching cubes"},
     {"eval", cmd_eval, "geometric error between two meshes or level sets"},
     {"info", cmd_info, "describe a mesh, .vdb or sirvdb file"},
+    {"model", cmd_model, "create an SNC model file (.snc)"},
 };
 
 static void usage(FILE *f)

@@ -15,6 +15,7 @@ sirvdb_test(test_smc)
 sirvdb_test(test_vdb)
 add_test(NAME cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:sirvdb> ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 sirvdb_test(test_metrics)
+sirvdb_test(test_model)
 sirvdb_test(test_roundtrip ${SIRVDB_MESHES})
 sirvdb_test(test_mesh_corrupt ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_mesh_corrupt PROPERTIES TIMEOUT 120)
@@ -30,3 +31,9 @@ target_link_libraries(checkkernels PRIVATE sirvdb_cl)
 add_test(NAME checkkernels COMMAND checkkernels)
 # POCL_KERNEL_CACHE=0: PoCL compiles afresh each run and writes no kernel cache to disk.
 set_tests_properties(checkkernels PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
+
+# The SNC forward pass (src/snc_net.c) on both backends, reference against OpenCL.
+add_executable(test_net test_net.c)
+target_link_libraries(test_net PRIVATE sirvdb_cl)
+add_test(NAME test_net COMMAND test_net ${SIRVDB_MESHES})
+set_tests_properties(test_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)

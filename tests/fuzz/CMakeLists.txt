@@ -1,6 +1,6 @@
 # libFuzzer targets, one per parser of ours (clang only: cmake -DSIRVDB_FUZZ=ON with
 # CC=clang). Run e.g. build/tests/fuzz/fuzz_ply -max_total_time=60 corpus_dir
-foreach(t fuzz_ply fuzz_mesh_sniff)
+foreach(t fuzz_ply fuzz_mesh_sniff fuzz_snc)
   add_executable(${t} ${t}.c)
   target_compile_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -1,0 +1,573 @@
+/* The SNC model in memory and the .snc model file (format: src/FORMAT_snc.md).
+ * The parser treats every byte as hostile: every length is checked before it is read,
+ * and nothing is allocated beyond what the file can actually hold. */
+#include "snc_model.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "error.h"
+#include "path_util.h"
+
+/* Also used by tests/test_model.c (declared there); candidates for a small hash.h. */
+uint32_t sv_crc32(const uint8_t *p, size_t n);
+void sv_sha256(const uint8_t *p, size_t n, uint8_t out[32]);
+
+#define SNC_VERSION 1u
+#define SNC_HEADER_LEN 28u   /* magic .. layer count */
+#define SNC_LAYER_HEAD 9u    /* kind u8, cin u16, cout u16, scale f32 */
+#define SNC_MAX_WIDTH 64
+#define SNC_MAX_RES 16
+#define SNC_MAX_STAGES 4
+#define SNC_MAX_NCDF 4096u
+#define SNC_CDF_LIMIT 32768  /* |cdf_min| and |cdf_min + ncdf| at most this */
+#define SNC_MAX_FILE (256u << 20)
+
+/* ---- CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as zlib) ---- */
+
+static uint32_t crc_table[256];
+static int crc_ready;
+
+static void crc_init(void)
+{
+    for (uint32_t i = 0; i < 256; i++) {
+        uint32_t c = i;
+        for (int k = 0; k < 8; k++) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+        crc_table[i] = c;
+    }
+    crc_ready = 1;
+}
+
+uint32_t sv_crc32(const uint8_t *p, size_t n)
+{
+    if (!crc_ready) crc_init(); /* idempotent: a race writes the same values */
+    uint32_t c = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; i++) c = crc_table[(c ^ p[i]) & 0xFF] ^ (c >> 8);
+    return c ^ 0xFFFFFFFFu;
+}
+
+/* ---- SHA-256 (FIPS 180-4) ---- */
+
+static const uint32_t sha_k[64] = {
+    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
+    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
+    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
+    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
+    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
+    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
+    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
+
+static uint32_t rotr(uint32_t x, int r) { return (x >> r) | (x << (32 - r)); }
+
+static void sha_block(uint32_t h[8], const uint8_t *b)
+{
+    uint32_t w[64];
+    for (int t = 0; t < 16; t++)
+        w[t] = (uint32_t)b[4 * t] << 24 | (uint32_t)b[4 * t + 1] << 16 | (uint32_t)b[4 * t + 2] << 8 |
+               (uint32_t)b[4 * t + 3];
+    for (int t = 16; t < 64; t++) {
+        uint32_t s0 = rotr(w[t - 15], 7) ^ rotr(w[t - 15], 18) ^ (w[t - 15] >> 3);
+        uint32_t s1 = rotr(w[t - 2], 17) ^ rotr(w[t - 2], 19) ^ (w[t - 2] >> 10);
+        w[t] = w[t - 16] + s0 + w[t - 7] + s1;
+    }
+    uint32_t a = h[0], bb = h[1], c = h[2], d = h[3], e = h[4], f = h[5], g = h[6], hh = h[7];
+    for (int t = 0; t < 64; t++) {
+        uint32_t t1 = hh + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + sha_k[t] + w[t];
+        uint32_t t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & bb) ^ (a & c) ^ (bb & c));
+        hh = g;
+        g = f;
+        f = e;
+        e = d + t1;
+        d = c;
+        c = bb;
+        bb = a;
+        a = t1 + t2;
+    }
+    h[0] += a;
+    h[1] += bb;
+    h[2] += c;
+    h[3] += d;
+    h[4] += e;
+    h[5] += f;
+    h[6] += g;
+    h[7] += hh;
+}
+
+void sv_sha256(const uint8_t *p, size_t n, uint8_t out[32])
+{
+    uint32_t h[8] = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
+                     0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
+    size_t i = 0;
+    for (; n - i >= 64; i += 64) sha_block(h, p + i);
+    uint8_t tail[128] = {0};
+    size_t r = n - i;
+    if (r) memcpy(tail, p + i, r);
+    tail[r] = 0x80;
+    size_t tl = r < 56 ? 64 : 128;
+    uint64_t bits = (uint64_t)n * 8;
+    for (int k = 0; k < 8; k++) tail[tl - 1 - k] = (uint8_t)(bits >> (8 * k));
+    sha_block(h, tail);
+    if (tl == 128) sha_block(h, tail + 64);
+    for (int k = 0; k < 8; k++) {
+        out[4 * k] = (uint8_t)(h[k] >> 24);
+        out[4 * k + 1] = (uint8_t)(h[k] >> 16);
+        out[4 * k + 2] = (uint8_t)(h[k] >> 8);
+        out[4 * k + 3] = (uint8_t)h[k];
+    }
+}
+
+/* ---- seeded random numbers: splitmix64, Box-Muller ---- */
+
+typedef struct {
+    uint64_t s;
+    int have_spare;
+    double spare;
+} rng;
+
+static uint64_t rng_next(rng *r)
+{
+    uint64_t z = (r->s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+/* Uniform in (0, 1): 53 random bits, never 0. */
+static double rng_uniform(rng *r) { return ((double)(rng_next(r) >> 11) + 0.5) * (1.0 / 9007199254740992.0); }
+
+static double rng_normal(rng *r)
+{
+    if (r->have_spare) {
+        r->have_spare = 0;
+        return r->spare;
+    }
+    double u1 = rng_uniform(r), u2 = rng_uniform(r);
+    double rad = sqrt(-2.0 * log(u1)), th = 6.283185307179586476925 * u2;
+    r->spare = rad * sin(th);
+    r->have_spare = 1;
+    return rad * cos(th);
+}
+
+/* ---- the model in memory ---- */
+
+static size_t layer_taps(sv_layer_kind k) { return k == SV_LAYER_SCONV3 ? 27 : (k == SV_LAYER_LIN ? 1 : 8); }
+
+void sv_snc_model_free(sv_snc_model *m)
+{
+    if (!m) return;
+    if (m->layers)
+        for (size_t i = 0; i < m->nlayers; i++) {
+            free(m->layers[i].q);
+            free(m->layers[i].w);
+            free(m->layers[i].b);
+        }
+    free(m->layers);
+    free(m->entropy);
+    free(m->cdf);
+    memset(m, 0, sizeof *m);
+}
+
+static int arch_ok(const sv_snc_arch *a)
+{
+    return a->width >= 1 && a->width <= SNC_MAX_WIDTH && a->res_units >= 1 && a->res_units <= SNC_MAX_RES &&
+           a->stages >= 1 && a->stages <= SNC_MAX_STAGES;
+}
+
+/* Allocates m's layer table and every array for arch (contents zero). */
+static int model_alloc(sv_snc_model *m, const sv_snc_arch *arch)
+{
+    memset(m, 0, sizeof *m);
+    m->arch = *arch;
+    size_t n = sv_snc_layers(arch, NULL, 0);
+    sv_layer_desc *d = malloc(n * sizeof *d);
+    m->layers = calloc(n, sizeof *m->layers);
+    m->entropy = calloc((size_t)arch->width * SV_ENTROPY_PARAMS, sizeof *m->entropy);
+    if (!d || !m->layers || !m->entropy) {
+        free(d);
+        sv_snc_model_free(m);
+        return sv_fail("out of memory");
+    }
+    sv_snc_layers(arch, d, n);
+    m->nlayers = n;
+    for (size_t i = 0; i < n; i++) {
+        sv_snc_layer *l = &m->layers[i];
+        l->desc = d[i];
+        size_t nw = sv_layer_weights(&d[i]);
+        l->q = calloc(nw, 1);
+        l->w = calloc(nw, sizeof *l->w);
+        l->b = calloc((size_t)d[i].cout, sizeof *l->b);
+        if (!l->q || !l->w || !l->b) {
+            free(d);
+            sv_snc_model_free(m);
+            return sv_fail("out of memory");
+        }
+    }
+    free(d);
+    return 0;
+}
+
+/* Quantises float weights w (n) in place to int8 q with one symmetric scale. */
+static float quantise(float *w, int8_t *q, size_t n)
+{
+    float mx = 0.0f;
+    for (size_t i = 0; i < n; i++)
+        if (fabsf(w[i]) > mx) mx = fabsf(w[i]);
+    float scale = mx > 0.0f ? mx / 127.0f : 1.0f;
+    for (size_t i = 0; i < n; i++) {
+        double v = nearbyint((double)w[i] / (double)scale);
+        if (v > 127.0) v = 127.0;
+        if (v < -127.0) v = -127.0;
+        q[i] = (int8_t)v;
+        w[i] = (float)q[i] * scale;
+    }
+    return scale;
+}
+
+static size_t serialized_size(const sv_snc_model *m);
+static void serialize(const sv_snc_model *m, uint8_t *buf, size_t n);
+
+/* Sets m->id to the hash of m's file image. */
+static int compute_id(sv_snc_model *m)
+{
+    size_t n = serialized_size(m);
+    uint8_t *buf = malloc(n);
+    if (!buf) return sv_fail("out of memory");
+    serialize(m, buf, n);
+    sv_sha256(buf, n, m->id);
+    free(buf);
+    return 0;
+}
+
+int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed)
+{
+    if (!arch_ok(arch))
+        return sv_fail("unsupported SNC architecture (width %d, res_units %d, stages %d)", arch->width,
+                       arch->res_units, arch->stages);
+    if (model_alloc(m, arch)) return -1;
+    rng r = {seed, 0, 0.0};
+    for (size_t i = 0; i < m->nlayers; i++) {
+        sv_snc_layer *l = &m->layers[i];
+        size_t nw = sv_layer_weights(&l->desc);
+        double sd = sqrt(2.0 / (double)(layer_taps(l->desc.kind) * (size_t)l->desc.cin));
+        for (size_t k = 0; k < nw; k++) l->w[k] = (float)(sd * rng_normal(&r));
+        l->scale = quantise(l->w, l->q, nw);
+    }
+    /* Balle et al. 2018 factorized prior, filters (1, 3, 3, 3, 1), init scale 8. */
+    static const int filt[5] = {1, 3, 3, 3, 1};
+    double s = pow(8.0, 1.0 / 4.0);
+    for (int c = 0; c < arch->width; c++) {
+        float *e = m->entropy + (size_t)c * SV_ENTROPY_PARAMS;
+        size_t o = 0;
+        for (int i = 0; i < 4; i++) {
+            float v = (float)log(expm1(1.0 / s / filt[i + 1]));
+            for (int k = 0; k < filt[i + 1] * filt[i]; k++) e[o++] = v;
+        }
+        for (int i = 0; i < 4; i++)
+            for (int k = 0; k < filt[i + 1]; k++) e[o++] = (float)(rng_uniform(&r) - 0.5);
+        for (int i = 0; i < 3; i++)
+            for (int k = 0; k < filt[i + 1]; k++) e[o++] = 0.0f;
+    }
+    m->cdf_min = 0;
+    m->ncdf = 0;
+    m->cdf = NULL;
+    if (compute_id(m)) {
+        sv_snc_model_free(m);
+        return -1;
+    }
+    return 0;
+}
+
+/* ---- the file image ---- */
+
+static void put_u16(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)v;
+    p[1] = (uint8_t)(v >> 8);
+}
+static void put_u32(uint8_t *p, uint32_t v)
+{
+    for (int k = 0; k < 4; k++) p[k] = (uint8_t)(v >> (8 * k));
+}
+static void put_f32(uint8_t *p, float f)
+{
+    uint32_t v;
+    memcpy(&v, &f, 4);
+    put_u32(p, v);
+}
+static uint32_t get_u16(const uint8_t *p) { return (uint32_t)p[0] | (uint32_t)p[1] << 8; }
+static uint32_t get_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+static float get_f32(const uint8_t *p)
+{
+    uint32_t v = get_u32(p);
+    float f;
+    memcpy(&f, &v, 4);
+    return f;
+}
+
+static size_t layers_bytes(const sv_layer_desc *d, size_t n)
+{
+    size_t s = 0;
+    for (size_t i = 0; i < n; i++) s += SNC_LAYER_HEAD + sv_layer_weights(&d[i]) + 4 * (size_t)d[i].cout;
+    return s;
+}
+
+static size_t serialized_size(const sv_snc_model *m)
+{
+    size_t s = SNC_HEADER_LEN;
+    for (size_t i = 0; i < m->nlayers; i++) s += layers_bytes(&m->layers[i].desc, 1);
+    s += 4 * (size_t)m->arch.width * SV_ENTROPY_PARAMS;
+    s += 8 + 2 * (size_t)m->arch.width * ((size_t)m->ncdf + 1);
+    return s + 4;
+}
+
+/* Writes the image of m into buf (exactly serialized_size(m) bytes), CRC included. */
+static void serialize(const sv_snc_model *m, uint8_t *buf, size_t n)
+{
+    uint8_t *p = buf;
+    memcpy(p, "SNC1", 4);
+    put_u32(p + 4, SNC_VERSION);
+    put_u32(p + 8, SNC_HEADER_LEN);
+    put_u32(p + 12, (uint32_t)m->arch.width);
+    put_u32(p + 16, (uint32_t)m->arch.res_units);
+    put_u32(p + 20, (uint32_t)m->arch.stages);
+    put_u32(p + 24, (uint32_t)m->nlayers);
+    p += SNC_HEADER_LEN;
+    for (size_t i = 0; i < m->nlayers; i++) {
+        const sv_snc_layer *l = &m->layers[i];
+        size_t nw = sv_layer_weights(&l->desc);
+        p[0] = (uint8_t)l->desc.kind;
+        put_u16(p + 1, (uint32_t)l->desc.cin);
+        put_u16(p + 3, (uint32_t)l->desc.cout);
+        put_f32(p + 5, l->scale);
+        p += SNC_LAYER_HEAD;
+        memcpy(p, l->q, nw);
+        p += nw;
+        for (int k = 0; k < l->desc.cout; k++, p += 4) put_f32(p, l->b[k]);
+    }
+    size_t ne = (size_t)m->arch.width * SV_ENTROPY_PARAMS;
+    for (size_t k = 0; k < ne; k++, p += 4) put_f32(p, m->entropy[k]);
+    put_u32(p, (uint32_t)m->cdf_min);
+    put_u32(p + 4, (uint32_t)m->ncdf);
+    p += 8;
+    size_t nc = (size_t)m->arch.width * ((size_t)m->ncdf + 1);
+    for (size_t k = 0; k < nc; k++, p += 2) put_u16(p, m->cdf ? m->cdf[k] : 0);
+    put_u32(p, sv_crc32(buf, n - 4));
+}
+
+int sv_snc_model_save(const sv_snc_model *m, const char *path)
+{
+    if (!m->layers || !m->entropy || m->nlayers != sv_snc_layers(&m->arch, NULL, 0) || m->ncdf < 0 ||
+        (unsigned)m->ncdf > SNC_MAX_NCDF || (m->ncdf > 0 && !m->cdf))
+        return sv_fail("%s: model is incomplete or inconsistent, not saved", path);
+    size_t n = serialized_size(m);
+    uint8_t *buf = malloc(n);
+    if (!buf) return sv_fail("out of memory");
+    serialize(m, buf, n);
+    /* The id belongs to the bytes written; m is the caller's non-const object (the
+     * declaration keeps const for callers), so recording it here is well defined. */
+    sv_sha256(buf, n, ((sv_snc_model *)m)->id);
+    char tmp[4096];
+    if (sv_tmp_path(path, tmp, sizeof tmp)) {
+        free(buf);
+        return -1;
+    }
+    FILE *f = fopen(tmp, "wb");
+    if (!f) {
+        int e = errno;
+        free(buf);
+        return sv_fail("%s: cannot create: %s", path, strerror(e));
+    }
+    size_t wr = fwrite(buf, 1, n, f);
+    free(buf);
+    int bad = ferror(f) || wr != n;
+    if (fclose(f) != 0 || bad) {
+        remove(tmp);
+        return sv_fail("%s: write failed (disk full?)", path);
+    }
+    return sv_commit_tmp(tmp, path);
+}
+
+static const char *kind_name(unsigned k)
+{
+    static const char *names[] = {"Lin", "SConv3", "Down", "Up"};
+    return k < 4 ? names[k] : "unknown";
+}
+
+int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_model *m)
+{
+    memset(m, 0, sizeof *m);
+    if (n < 4 || memcmp(buf, "SNC1", 4) != 0) return sv_fail("%s: not an SNC model file (bad magic)", what);
+    if (n < SNC_HEADER_LEN)
+        return sv_fail("%s: truncated SNC header (%zu bytes, needs %u)", what, n, SNC_HEADER_LEN);
+    uint32_t version = get_u32(buf + 4), hlen = get_u32(buf + 8);
+    if (version != SNC_VERSION)
+        return sv_fail("%s: unsupported SNC format version %u (this build reads %u)", what, version, SNC_VERSION);
+    if (hlen != SNC_HEADER_LEN)
+        return sv_fail("%s: bad SNC header length %u (version 1 has %u)", what, hlen, SNC_HEADER_LEN);
+    uint32_t aw = get_u32(buf + 12), ar = get_u32(buf + 16), as = get_u32(buf + 20);
+    if (aw < 1 || aw > SNC_MAX_WIDTH || ar < 1 || ar > SNC_MAX_RES || as < 1 || as > SNC_MAX_STAGES)
+        return sv_fail("%s: unsupported architecture width %u, res_units %u, stages %u (limits 1..%d, "
+                       "1..%d, 1..%d)",
+                       what, aw, ar, as, SNC_MAX_WIDTH, SNC_MAX_RES, SNC_MAX_STAGES);
+    sv_snc_arch arch = {(int)aw, (int)ar, (int)as};
+    size_t nl = sv_snc_layers(&arch, NULL, 0);
+    uint32_t fnl = get_u32(buf + 24);
+    if (fnl != nl)
+        return sv_fail("%s: layer count %u does not match the architecture (%zu layers)", what, fnl, nl);
+    sv_layer_desc *d = malloc(nl * sizeof *d);
+    if (!d) return sv_fail("out of memory");
+    sv_snc_layers(&arch, d, nl);
+    /* exact size, up to the CDF section whose length is read next */
+    size_t ne = (size_t)aw * SV_ENTROPY_PARAMS;
+    size_t cdf_at = SNC_HEADER_LEN + layers_bytes(d, nl) + 4 * ne;
+    if (n < cdf_at + 8 + 2 * (size_t)aw + 4) {
+        free(d);
+        return sv_fail("%s: truncated (%zu bytes, the architecture needs at least %zu)", what, n,
+                       cdf_at + 8 + 2 * (size_t)aw + 4);
+    }
+    int32_t cdf_min = (int32_t)get_u32(buf + cdf_at);
+    uint32_t ncdf = get_u32(buf + cdf_at + 4);
+    if (ncdf > SNC_MAX_NCDF) {
+        free(d);
+        return sv_fail("%s: CDF table of %u symbols (at most %u)", what, ncdf, SNC_MAX_NCDF);
+    }
+    size_t total = cdf_at + 8 + 2 * (size_t)aw * (ncdf + 1) + 4;
+    if (n < total) {
+        free(d);
+        return sv_fail("%s: truncated (%zu bytes, needs %zu)", what, n, total);
+    }
+    if (n > total) {
+        free(d);
+        return sv_fail("%s: %zu trailing bytes after the model", what, n - total);
+    }
+    uint32_t crc = get_u32(buf + n - 4), want = sv_crc32(buf, n - 4);
+    if (crc != want) {
+        free(d);
+        return sv_fail("%s: CRC mismatch (stored %08x, computed %08x): file is corrupt", what, crc, want);
+    }
+    /* structure is sound and the bytes are intact: validate every value */
+    const uint8_t *p = buf + SNC_HEADER_LEN;
+    for (size_t i = 0; i < nl; i++) {
+        unsigned kind = p[0], cin = get_u16(p + 1), cout = get_u16(p + 3);
+        if (kind != (unsigned)d[i].kind || cin != (unsigned)d[i].cin || cout != (unsigned)d[i].cout) {
+            int rc = sv_fail("%s: layer %zu (%s) is %s %u->%u, the architecture has %s %d->%d", what, i,
+                             d[i].name, kind_name(kind), cin, cout, kind_name((unsigned)d[i].kind), d[i].cin,
+                             d[i].cout);
+            free(d);
+            return rc;
+        }
+        float scale = get_f32(p + 5);
+        if (!isfinite(scale) || !(scale > 0.0f)) {
+            int rc = sv_fail("%s: layer %zu (%s): weight scale %g is not finite and positive", what, i,
+                             d[i].name, (double)scale);
+            free(d);
+            return rc;
+        }
+        p += SNC_LAYER_HEAD;
+        size_t nw = sv_layer_weights(&d[i]);
+        for (size_t k = 0; k < nw; k++)
+            if (p[k] == 0x80) {
+                int rc = sv_fail("%s: layer %zu (%s): weight -128 outside the symmetric range [-127, 127]",
+                                 what, i, d[i].name);
+                free(d);
+                return rc;
+            }
+        p += nw;
+        for (unsigned k = 0; k < cout; k++, p += 4)
+            if (!isfinite(get_f32(p))) {
+                int rc = sv_fail("%s: layer %zu (%s): bias %u is not finite", what, i, d[i].name, k);
+                free(d);
+                return rc;
+            }
+    }
+    free(d);
+    for (size_t k = 0; k < ne; k++, p += 4)
+        if (!isfinite(get_f32(p)))
+            return sv_fail("%s: entropy parameter %zu (channel %zu) is not finite", what, k, k / SV_ENTROPY_PARAMS);
+    p += 8;
+    if (ncdf == 0 && cdf_min != 0) return sv_fail("%s: cdf_min %d without CDF tables (must be 0)", what, (int)cdf_min);
+    if (cdf_min < -SNC_CDF_LIMIT || cdf_min > SNC_CDF_LIMIT || (int64_t)cdf_min + ncdf > SNC_CDF_LIMIT)
+        return sv_fail("%s: CDF symbol range %d..%lld outside [-%d, %d]", what, (int)cdf_min,
+                       (long long)cdf_min + ncdf, SNC_CDF_LIMIT, SNC_CDF_LIMIT);
+    for (uint32_t c = 0; c < aw; c++) {
+        const uint8_t *t = p + 2 * (size_t)c * (ncdf + 1);
+        if (get_u16(t) != 0) return sv_fail("%s: CDF table of channel %u does not start at 0", what, c);
+        for (uint32_t k = 1; k <= ncdf; k++)
+            if (get_u16(t + 2 * k) < get_u16(t + 2 * (k - 1)))
+                return sv_fail("%s: CDF table of channel %u decreases at entry %u", what, c, k);
+        /* the last entry is a u16, so the escape keeps 65536 - last >= 1 */
+    }
+    /* all valid: build the model */
+    if (model_alloc(m, &arch)) return -1;
+    p = buf + SNC_HEADER_LEN;
+    for (size_t i = 0; i < nl; i++) {
+        sv_snc_layer *l = &m->layers[i];
+        l->scale = get_f32(p + 5);
+        p += SNC_LAYER_HEAD;
+        size_t nw = sv_layer_weights(&l->desc);
+        memcpy(l->q, p, nw);
+        for (size_t k = 0; k < nw; k++) l->w[k] = (float)l->q[k] * l->scale;
+        p += nw;
+        for (int k = 0; k < l->desc.cout; k++, p += 4) l->b[k] = get_f32(p);
+    }
+    for (size_t k = 0; k < ne; k++, p += 4) m->entropy[k] = get_f32(p);
+    p += 8;
+    m->cdf_min = cdf_min;
+    m->ncdf = (int)ncdf;
+    if (ncdf > 0) {
+        size_t nc = (size_t)aw * (ncdf + 1);
+        m->cdf = malloc(nc * sizeof *m->cdf);
+        if (!m->cdf) {
+            sv_snc_model_free(m);
+            return sv_fail("out of memory");
+        }
+        for (size_t k = 0; k < nc; k++) m->cdf[k] = (uint16_t)get_u16(p + 2 * k);
+    }
+    sv_sha256(buf, n, m->id);
+    return 0;
+}
+
+int sv_snc_model_load(const char *path, sv_snc_model *m)
+{
+    memset(m, 0, sizeof *m);
+    FILE *f = fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
+    uint8_t *buf = NULL;
+    size_t n = 0, cap = 0;
+    for (;;) {
+        if (n == cap) {
+            if (cap >= SNC_MAX_FILE) {
+                fclose(f);
+                free(buf);
+                return sv_fail("%s: larger than %u MiB, too large to be an SNC model", path, SNC_MAX_FILE >> 20);
+            }
+            cap = cap ? 2 * cap : 1 << 20;
+            uint8_t *nb = realloc(buf, cap);
+            if (!nb) {
+                fclose(f);
+                free(buf);
+                return sv_fail("out of memory");
+            }
+            buf = nb;
+        }
+        size_t got = fread(buf + n, 1, cap - n, f);
+        n += got;
+        if (got == 0) break;
+    }
+    int bad = ferror(f);
+    fclose(f);
+    if (bad) {
+        free(buf);
+        return sv_fail("%s: read error", path);
+    }
+    int rc = sv_snc_model_parse(buf ? buf : (const uint8_t *)"", n, path, m);
+    free(buf);
+    return rc;
+}
