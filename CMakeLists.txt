@@ -59,8 +59,9 @@ add_executable(sirvdb
   src/cmd_sir.c
   src/cmd_eval.c
   src/cmd_model.c
+  src/cmd_devices.c
 )
-target_link_libraries(sirvdb PRIVATE sirvdb_core)
+target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 
 # sirvdb_cl: the OpenCL kernel backend (device layer, sparse tensors, kernels and their
 # C references). The kernels in cl/*.cl are embedded as C strings by cl/embed.cmake

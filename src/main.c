@@ -21,6 +21,7 @@ static const command commands[] = {
     {"eval", cmd_eval, "geometric error between two meshes or level sets"},
     {"info", cmd_info, "describe a mesh, .vdb or sirvdb file"},
     {"model", cmd_model, "create an SNC model file (.snc)"},
+    {"devices", cmd_devices, "list OpenCL devices and self-test each"},
 };
 
 static void usage(FILE *f)

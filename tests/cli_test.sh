@@ -32,7 +32,7 @@ expect_error() {
 
 
 # --- help for every command ---
-for c in mesh2vdb vdb2mesh; do
+for c in mesh2vdb vdb2mesh eval info model devices; do
   if "$sirvdb" $c --help | grep -q "usage: sirvdb $c"; then ok; else bad "$c --help"; fi
 done
 if "$sirvdb" --help | grep -q mesh2vdb; then ok; else bad "sirvdb --help"; fi
@@ -103,6 +103,18 @@ expect_error "output folder missing" 1 "$dir/no/such/dir/x.vdb" -- "$sirvdb" mes
 expect_error "vdb2mesh missing file" 1 "$dir/x.obj" -- "$sirvdb" vdb2mesh "$dir/missing.vdb" "$dir/x.obj"
 expect_error "vdb2mesh not a vdb" 1 "$dir/x.obj" -- "$sirvdb" vdb2mesh "$dir/text.vdb" "$dir/x.obj"
 expect_error "vdb2mesh bad output" 2 "$dir/x.stl" -- "$sirvdb" vdb2mesh "$dir/h.vdb" "$dir/x.stl"
+
+# --- model files and devices ---
+m=$dir/r.snc
+if "$sirvdb" model --init --seed 7 "$m" >"$dir/stdout" && grep -q "431779 parameters" "$dir/stdout"; then ok; else bad "model --init: $(cat "$dir/stdout")"; fi
+if "$sirvdb" info "$m" | grep -q "SNC model"; then ok; else bad "info on a .snc"; fi
+"$sirvdb" model --init --seed 7 "$dir/r2.snc" >/dev/null
+if cmp -s "$m" "$dir/r2.snc"; then ok; else bad "model --init is not deterministic"; fi
+head -c 1000 "$m" >"$dir/cut.snc"
+expect_error "info truncated model" 1 "$dir/none" -- "$sirvdb" info "$dir/cut.snc"
+expect_error "model without action" 2 "$dir/x.snc" -- "$sirvdb" model "$dir/x.snc"
+if "$sirvdb" devices >"$dir/stdout" 2>&1 && grep -q " ok " "$dir/stdout"; then ok; else bad "devices: $(cat "$dir/stdout")"; fi
+expect_error "devices bad option" 2 "$dir/none" -- "$sirvdb" devices --frob
 
 echo "$pass passed, $fails failed"
 [ "$fails" = 0 ]
