@@ -190,11 +190,28 @@ static double now(void)
 
 /* State of one pass: the backend, the model's layers from `next` on (uploaded weights
  * w[i], b[i] for layers [first, last)). */
+/* Activation buffers are recycled: a released buffer waits in a small pool for the next
+ * request of exactly its size (every activation of a level has the same size), so a
+ * level's layers reuse the memory the first one touched instead of paying page faults
+ * on fresh memory (about 3 ms per MB here) for every layer. A request of another size
+ * means the level changed: the pool is emptied, so idle memory never outlives its level. */
+#define POOL_LIVE 32
+#define POOL_IDLE 4
+
+typedef struct pooled {
+    sv_nn_mem *m;
+    size_t bytes;
+} pooled;
+
 typedef struct fwd {
     const sv_nn_backend *be;
     const sv_snc_model *m;
     size_t first, last, next;
     sv_nn_mem **w, **b;
+    pooled live[POOL_LIVE]; /* activations handed out (untracked ones are freed directly) */
+    size_t nlive;
+    pooled idle[POOL_IDLE]; /* released activations awaiting reuse */
+    size_t nidle;
 } fwd;
 
 static double prof_begin(const fwd *f) { return f->be->prof ? now() : 0.0; }
@@ -209,13 +226,46 @@ static int prof_end(const fwd *f, int op, double t0, int rc)
     return rc;
 }
 
-static void release(const fwd *f, sv_nn_mem *m)
+static void pool_flush(fwd *f)
 {
-    if (m) f->be->release(f->be->ctx, m);
+    for (size_t i = 0; i < f->nidle; i++) f->be->release(f->be->ctx, f->idle[i].m);
+    f->nidle = 0;
+}
+
+/* Returns an activation to the pool (or frees it when untracked or the pool is full). */
+static void release(fwd *f, sv_nn_mem *m)
+{
+    if (!m) return;
+    for (size_t i = 0; i < f->nlive; i++) {
+        if (f->live[i].m != m) continue;
+        pooled p = f->live[i];
+        f->live[i] = f->live[--f->nlive];
+        if (f->nidle < POOL_IDLE) {
+            f->idle[f->nidle++] = p;
+            return;
+        }
+        break;
+    }
+    f->be->release(f->be->ctx, m);
+}
+
+/* An activation buffer of bytes: an idle one of that size, else a new one. */
+static sv_nn_mem *activation(fwd *f, size_t bytes)
+{
+    sv_nn_mem *m = NULL;
+    for (size_t i = 0; i < f->nidle && !m; i++)
+        if (f->idle[i].bytes == bytes) m = f->idle[i].m, f->idle[i] = f->idle[--f->nidle];
+    if (!m) {
+        pool_flush(f);
+        m = f->be->alloc(f->be->ctx, bytes);
+        if (!m) return NULL;
+    }
+    if (f->nlive < POOL_LIVE) f->live[f->nlive++] = (pooled){m, bytes};
+    return m;
 }
 
 /* A new buffer holding bytes copied from host (or uninitialised when src is NULL). */
-static sv_nn_mem *buffer(const fwd *f, const void *src, size_t bytes)
+static sv_nn_mem *buffer(fwd *f, const void *src, size_t bytes)
 {
     double t0 = prof_begin(f);
     sv_nn_mem *m = f->be->alloc(f->be->ctx, bytes);
@@ -256,6 +306,7 @@ static int fwd_open(fwd *f, const sv_nn_backend *be, const sv_snc_model *m, size
 
 static void fwd_close(fwd *f)
 {
+    pool_flush(f);
     for (size_t i = 0; f->w && f->b && i < f->last - f->first; i++) {
         release(f, f->w[i]);
         release(f, f->b[i]);
@@ -279,9 +330,12 @@ static const sv_snc_layer *take(fwd *f, sv_layer_kind kind, int cin)
 #define W(f) ((f)->w[(f)->next - 1 - (f)->first])
 #define B(f) ((f)->b[(f)->next - 1 - (f)->first])
 
-static sv_nn_mem *feats(const fwd *f, size_t n, int c)
+static sv_nn_mem *feats(fwd *f, size_t n, int c)
 {
-    return buffer(f, NULL, n * (size_t)c * sizeof(float));
+    double t0 = prof_begin(f);
+    sv_nn_mem *m = activation(f, n * (size_t)c * sizeof(float));
+    prof_end(f, SV_NN_OP_TRANSFER, t0, m ? 0 : -1);
+    return m;
 }
 
 /* Each layer function below consumes (releases) its input x, even on failure, and

@@ -116,10 +116,104 @@ static void kmap_range(void *ctx, size_t begin, size_t end, int tid)
     }
 }
 
-/* Inserts serially (linear probing), then looks up in parallel (the table is read-only). */
+/* ---- the row-merge map for canonical order ----
+ * In canonical order the voxels of one (x, y) row are contiguous and sorted by z, so a
+ * voxel's 27 neighbours lie in 9 rows, each found once per row through a hash of rows
+ * (not once per voxel and offset), and within a row by a merge walk along z. On a
+ * narrow band (rows of a few voxels) this is about 9 hash probes per row instead of 27
+ * per voxel, and the walks read memory in order. */
+
+typedef struct row_table {
+    const int32_t *coords;
+    const uint32_t *start; /* row r holds voxels [start[r], start[r + 1]) */
+    size_t nrows;
+    int32_t *slot;         /* row index or -1, hashed by (x, y) */
+    size_t mask;
+    int32_t *map;
+} row_table;
+
+static inline int64_t row_find(const row_table *t, int32_t x, int32_t y)
+{
+    for (size_t s = hash3(x, y, 0) & t->mask;; s = (s + 1) & t->mask) {
+        int32_t r = t->slot[s];
+        if (r < 0) return -1;
+        const int32_t *c = t->coords + 3 * (size_t)t->start[r];
+        if (c[0] == x && c[1] == y) return r;
+    }
+}
+
+static void rows_range(void *ctx, size_t begin, size_t end, int tid)
+{
+    (void)tid;
+    const row_table *t = ctx;
+    for (size_t r = begin; r < end; r++) {
+        size_t a = t->start[r], b = t->start[r + 1];
+        const int32_t *c0 = t->coords + 3 * a;
+        for (int dx = -1; dx <= 1; dx++)
+            for (int dy = -1; dy <= 1; dy++) {
+                int64_t nr = row_find(t, c0[0] + dx, c0[1] + dy);
+                size_t p = nr < 0 ? 0 : t->start[nr], pe = nr < 0 ? 0 : t->start[nr + 1];
+                int kbase = (dx + 1) * 9 + (dy + 1) * 3;
+                for (size_t i = a; i < b; i++) {
+                    int32_t z = t->coords[3 * i + 2];
+                    int32_t *m = t->map + SV_KMAP_K * i + kbase;
+                    while (p < pe && t->coords[3 * p + 2] < z - 1) p++;
+                    size_t q = p;
+                    for (int dz = -1; dz <= 1; dz++) {
+                        if (q < pe && t->coords[3 * q + 2] == z + dz) m[dz + 1] = (int32_t)q++;
+                        else m[dz + 1] = -1;
+                    }
+                }
+            }
+    }
+}
+
+static int is_canonical(const int32_t *c, size_t n)
+{
+    for (size_t i = 1; i < n; i++) {
+        const int32_t *a = c + 3 * (i - 1), *b = c + 3 * i;
+        if (a[0] > b[0] || (a[0] == b[0] && (a[1] > b[1] || (a[1] == b[1] && a[2] >= b[2]))))
+            return 0;
+    }
+    return 1;
+}
+
+static int kmap_rows(const int32_t *coords, size_t n, int32_t *map)
+{
+    size_t nrows = 0;
+    for (size_t i = 0; i < n; i++)
+        nrows += i == 0 || coords[3 * i] != coords[3 * i - 3] || coords[3 * i + 1] != coords[3 * i - 2];
+    size_t cap = 16;
+    while (cap < 2 * nrows) cap *= 2;
+    uint32_t *start = malloc((nrows + 1) * sizeof *start);
+    int32_t *slot = malloc(cap * sizeof *slot);
+    if (!start || !slot) {
+        free(start), free(slot);
+        return sv_fail("out of memory for the kernel map of %zu voxels", n);
+    }
+    memset(slot, 0xff, cap * sizeof *slot);
+    row_table t = {coords, start, nrows, slot, cap - 1, map};
+    size_t r = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (i > 0 && coords[3 * i] == coords[3 * i - 3] && coords[3 * i + 1] == coords[3 * i - 2])
+            continue;
+        start[r] = (uint32_t)i;
+        size_t s = hash3(coords[3 * i], coords[3 * i + 1], 0) & t.mask;
+        while (slot[s] >= 0) s = (s + 1) & t.mask;
+        slot[s] = (int32_t)r++;
+    }
+    start[nrows] = (uint32_t)n;
+    sv_parallel_for(nrows, 1024, 0, rows_range, &t);
+    free(start), free(slot);
+    return 0;
+}
+
+/* Canonical input takes the row-merge path; any other order the voxel hash: inserts
+ * serially (linear probing), then looks up in parallel (the table is read-only). */
 int sv_kmap_build(const int32_t *coords, size_t n, int32_t *map)
 {
     if (n > (size_t)INT32_MAX / 2) return sv_fail("kernel map: too many voxels (%zu)", n);
+    if (is_canonical(coords, n)) return kmap_rows(coords, n, map);
     size_t cap = 16;
     while (cap < 2 * n) cap *= 2;
     kmap_table t = {coords, malloc(cap * sizeof(int32_t)), cap - 1, map};

@@ -37,3 +37,8 @@ add_executable(test_net test_net.c)
 target_link_libraries(test_net PRIVATE sirvdb_cl)
 add_test(NAME test_net COMMAND test_net ${SIRVDB_MESHES})
 set_tests_properties(test_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
+
+# Kernel maps (src/sparse.c) on both paths against brute force.
+add_executable(test_sparse test_sparse.c)
+target_link_libraries(test_sparse PRIVATE sirvdb_cl)
+add_test(NAME test_sparse COMMAND test_sparse)
