@@ -40,10 +40,17 @@ add_library(sirvdb_core STATIC
   src/smc.c
   src/snc_arch.c
   src/snc_model.c
+  src/checksum.c
+  src/entropy_model.c
+  src/latent_coder.c
+  src/models.c
+  src/sirz.c
   src/sample.c
   src/kdtree.c
   src/metrics.c
   src/mesh_topology.c
+  src/rangecoder.c
+  src/octree_coder.c
   vdb/sirvdb_vdb.cpp
 )
 set_target_properties(sirvdb_core PROPERTIES OUTPUT_NAME sirvdb)
@@ -60,6 +67,7 @@ add_executable(sirvdb
   src/cmd_eval.c
   src/cmd_model.c
   src/cmd_devices.c
+  src/cmd_codec.c
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 
@@ -81,6 +89,7 @@ add_library(sirvdb_cl STATIC
   src/nn_ref.c
   src/nn_cl.c
   src/snc_net.c
+  src/codec.c
   ${SIRVDB_CL_EMBEDDED}
 )
 target_include_directories(sirvdb_cl PUBLIC src)

@@ -4,3 +4,7 @@ target_link_libraries(bench_eval PRIVATE sirvdb_core)
 # The SNC network's encode/decode wall time per backend, with a per-op profile.
 add_executable(bench_net bench_net.c)
 target_link_libraries(bench_net PRIVATE sirvdb_cl)
+# Latent coordinates: bits per point of the octree coder against order-0 octree and zlib.
+find_package(ZLIB REQUIRED)
+add_executable(bench_coords bench_coords.c)
+target_link_libraries(bench_coords PRIVATE sirvdb_core ZLIB::ZLIB)

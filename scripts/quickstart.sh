@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's first command: installs the Debian packages, builds sirvdb, and runs the
-# main job on the shipped example: mesh -> level set (.vdb) -> mesh, with the voxel count,
-# file sizes, times and the round-trip error.
+# main job on the shipped example: mesh -> compressed file (.sirz) -> decoded mesh, and
+# the lossless-SDF round trip mesh -> level set (.vdb) -> mesh, each with file sizes,
+# stage times and the error against the input.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -21,5 +22,15 @@ echo
 echo "== sirvdb eval $mesh $out/example.ply"
 build/sirvdb eval "$mesh" "$out/example.ply"
 echo
-printf 'input %s: %s bytes; level set: %s bytes; decoded mesh: %s bytes\n' "$mesh" \
-  "$(stat -c %s "$mesh")" "$(stat -c %s "$out/example.vdb")" "$(stat -c %s "$out/example.ply")"
+echo "== sirvdb compress $mesh $out/example.sirz"
+build/sirvdb compress "$mesh" "$out/example.sirz"
+echo
+echo "== sirvdb decompress $out/example.sirz $out/decoded.ply"
+build/sirvdb decompress "$out/example.sirz" "$out/decoded.ply"
+echo
+echo "== sirvdb eval $mesh $out/decoded.ply"
+build/sirvdb eval "$mesh" "$out/decoded.ply"
+echo
+printf 'input %s: %s bytes; level set: %s bytes; its mesh: %s bytes; compressed: %s bytes; decoded mesh: %s bytes\n' \
+  "$mesh" "$(stat -c %s "$mesh")" "$(stat -c %s "$out/example.vdb")" "$(stat -c %s "$out/example.ply")" \
+  "$(stat -c %s "$out/example.sirz")" "$(stat -c %s "$out/decoded.ply")"

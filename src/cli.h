@@ -10,6 +10,8 @@ int cmd_eval(int argc, char **argv);
 int cmd_info(int argc, char **argv);
 int cmd_model(int argc, char **argv);
 int cmd_devices(int argc, char **argv);
+int cmd_compress(int argc, char **argv);
+int cmd_decompress(int argc, char **argv);
 
 /* Prints "sirvdb CMD: error: <last error>" and returns 1. */
 int cli_report(const char *cmd);

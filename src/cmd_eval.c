@@ -14,6 +14,7 @@
 #include "metrics.h"
 #include "path_util.h"
 #include "sir.h"
+#include "sirz.h"
 #include "snc_model.h"
 #include "sirvdb_vdb.h"
 
@@ -51,7 +52,9 @@ static const char info_help[] =
     "  .vdb: every grid's name, class, value type, voxel size, active voxels, background\n"
     "    and band width, and the metadata sirvdb writes.\n"
     "  .snc: the SNC model's format version, architecture, layers, parameters, id and\n"
-    "    CDF tables.\n";
+    "    CDF tables.\n"
+    "  .sirz: the compressed file's header (model id, grid, normalisation, latent and\n"
+    "    per-level voxel counts, stream sizes) after checking its CRC.\n";
 
 /* Reads a mesh, or the zero surface of a .vdb level set, and checks it is usable. */
 static int load_surface(const char *path, sv_mesh *m)
@@ -264,6 +267,41 @@ static int info_snc(const char *path)
     return 0;
 }
 
+static int info_sirz(const char *path)
+{
+    uint8_t *buf;
+    size_t n;
+    if (sv_read_file(path, (size_t)1 << 30, "a .sirz file", &buf, &n)) return -1;
+    sv_sirz h;
+    int rc = sv_sirz_parse(buf, n, path, &h);
+    if (!rc) {
+        char hex[65];
+        for (int k = 0; k < 32; k++) snprintf(hex + 2 * k, 3, "%02x", h.model_id[k]);
+        printf("%s: sirvdb compressed surface, %zu bytes (CRC ok)\n", path, n);
+        printf("  %-20s %d\n", "format version", SV_SIRZ_VERSION);
+        printf("  %-20s %s\n", "model id", hex);
+        printf("  %-20s K=%d, band %g\n", "grid", h.res, h.band);
+        printf("  %-20s center (%.9g, %.9g, %.9g), scale %.9g\n", "normalisation", h.center[0], h.center[1],
+               h.center[2], h.scale);
+        printf("  %-20s %llu at stride %d\n", "latents", (unsigned long long)h.nlatent, 1 << h.stages);
+        for (int s = h.stages - 1; s >= 0; s--)
+            printf("  %-20s %llu voxels at stride %d\n", s == h.stages - 1 ? "decoder keeps" : "", 
+                   (unsigned long long)h.counts[s], 1 << s);
+        printf("  %-20s %zu bytes (%.2f bits per latent)\n", "coordinate stream", h.coords_len,
+               8.0 * (double)h.coords_len / (double)h.nlatent);
+        printf("  %-20s %zu bytes (%.2f bits per latent)\n", "feature stream", h.feats_len,
+               8.0 * (double)h.feats_len / (double)h.nlatent);
+    }
+    free(buf);
+    return rc;
+}
+
+static int is_sirz(const char *path, const unsigned char *head, size_t n)
+{
+    (void)path;
+    return n >= 4 && memcmp(head, "SIRZ", 4) == 0;
+}
+
 /* SNC model files start with "SNC1". */
 static int is_snc(const char *path, const unsigned char *head, size_t n)
 {
@@ -292,6 +330,7 @@ static const struct {
 } info_kinds[] = {
     {is_vdb, info_vdb},
     {is_snc, info_snc},
+    {is_sirz, info_sirz},
     {is_mesh, info_mesh},
 };
 
@@ -304,7 +343,7 @@ static int info_file(const char *path)
     fclose(f);
     for (size_t i = 0; i < sizeof info_kinds / sizeof *info_kinds; i++)
         if (info_kinds[i].probe(path, head, n)) return info_kinds[i].print(path);
-    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, a .vdb or a .snc)", path);
+    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, a .vdb, .snc or .sirz)", path);
 }
 
 int cmd_info(int argc, char **argv)

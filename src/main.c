@@ -18,6 +18,8 @@ typedef struct {
 static const command commands[] = {
     {"mesh2vdb", cmd_mesh2vdb, "mesh -> narrow-band signed distance field (.vdb level set)"},
     {"vdb2mesh", cmd_vdb2mesh, "level set (.vdb) -> mesh, by sparse marching cubes"},
+    {"compress", cmd_compress, "mesh or level set -> compressed file (.sirz)"},
+    {"decompress", cmd_decompress, "compressed file (.sirz) -> level set (.vdb) or mesh"},
     {"eval", cmd_eval, "geometric error between two meshes or level sets"},
     {"info", cmd_info, "describe a mesh, .vdb or sirvdb file"},
     {"model", cmd_model, "create an SNC model file (.snc)"},

@@ -2,6 +2,7 @@
 
 #include <errno.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
@@ -45,4 +46,57 @@ long long sv_file_size(const char *path)
 {
     struct stat st;
     return stat(path, &st) == 0 ? (long long)st.st_size : -1;
+}
+
+int sv_write_file(const char *path, const void *buf, size_t n)
+{
+    char tmp[4096];
+    if (sv_tmp_path(path, tmp, sizeof tmp)) return -1;
+    FILE *f = fopen(tmp, "wb");
+    if (!f) return sv_fail("%s: cannot create: %s", path, strerror(errno));
+    size_t wr = n ? fwrite(buf, 1, n, f) : 0;
+    int bad = ferror(f) || wr != n;
+    if (fclose(f) != 0 || bad) {
+        remove(tmp);
+        return sv_fail("%s: write failed (disk full?)", path);
+    }
+    return sv_commit_tmp(tmp, path);
+}
+
+int sv_read_file(const char *path, size_t max, const char *kind, unsigned char **buf, size_t *n)
+{
+    *buf = NULL, *n = 0;
+    FILE *f = fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
+    unsigned char *b = NULL;
+    size_t len = 0, cap = 0;
+    for (;;) {
+        if (len == cap) {
+            if (cap > max) {
+                fclose(f);
+                free(b);
+                return sv_fail("%s: larger than %zu MiB, too large to be %s", path, max >> 20, kind);
+            }
+            cap = cap ? 2 * cap : 1 << 16;
+            unsigned char *nb = realloc(b, cap);
+            if (!nb) {
+                fclose(f);
+                free(b);
+                return sv_fail("out of memory reading %s", path);
+            }
+            b = nb;
+        }
+        size_t got = fread(b + len, 1, cap - len, f);
+        len += got;
+        if (got == 0) break;
+    }
+    int bad = ferror(f);
+    fclose(f);
+    if (bad || len > max) {
+        free(b);
+        return bad ? sv_fail("%s: read error", path)
+                   : sv_fail("%s: larger than %zu MiB, too large to be %s", path, max >> 20, kind);
+    }
+    *buf = b, *n = len;
+    return 0;
 }

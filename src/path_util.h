@@ -18,6 +18,14 @@ int sv_tmp_path(const char *path, char *tmp, size_t n);
 /* Renames tmp onto path (removing tmp on failure). */
 int sv_commit_tmp(const char *tmp, const char *path);
 
+/* Writes buf[0..n-1] to path through a temporary file renamed into place, so a failure
+ * never leaves a partial file. Returns 0 or -1. */
+int sv_write_file(const char *path, const void *buf, size_t n);
+
+/* Reads a whole file into a malloc'd *buf (*n bytes; never NULL on success), refusing
+ * files over max bytes with an error that names `kind`. Returns 0 or -1. */
+int sv_read_file(const char *path, size_t max, const char *kind, unsigned char **buf, size_t *n);
+
 /* 1 if a file exists at path. */
 int sv_file_exists(const char *path);
 

@@ -49,6 +49,36 @@ int sv_sir_to_levelset(const sv_sir *s, sv_levelset *ls)
     return 0;
 }
 
+int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out)
+{
+    memset(out, 0, sizeof *out);
+    if (!ls->has_meta || ls->res < SV_RES_MIN || ls->res > SV_RES_MAX || !(ls->band > 0.0) ||
+        !(ls->scale > 0.0))
+        return 1;
+    sv_sir s = {.res = ls->res, .band = ls->band};
+    memcpy(s.norm.center, ls->center, sizeof s.norm.center);
+    s.norm.scale = ls->scale;
+    double unit = sv_norm_unit(&s.norm), h = sv_sir_spacing(s.res), vs = h * unit;
+    for (int r = 0; r < 3; r++) /* our transform: uniform voxel size, origin at -1 */
+        for (int c = 0; c < 4; c++) {
+            double want = c == 3 ? s.norm.center[r] - unit : c == r ? vs : 0.0;
+            if (fabs(ls->xform[4 * r + c] - want) > 1e-9 * (fabs(want) + unit)) return 1;
+        }
+    for (size_t i = 0; i < 3 * ls->n; i++)
+        if (ls->ijk[i] < 0 || ls->ijk[i] >= s.res) return 1;
+    s.n = ls->n;
+    s.ijk = malloc((s.n ? s.n : 1) * 3 * sizeof *s.ijk);
+    s.dist = malloc((s.n ? s.n : 1) * sizeof *s.dist);
+    if (!s.ijk || !s.dist) {
+        sv_sir_free(&s);
+        return sv_fail("out of memory for %zu voxels", ls->n);
+    }
+    memcpy(s.ijk, ls->ijk, s.n * 3 * sizeof *s.ijk);
+    for (size_t i = 0; i < s.n; i++) s.dist[i] = (float)(ls->value[i] / unit);
+    *out = s;
+    return 0;
+}
+
 int sv_vdb_file_to_mesh(const char *path, sv_mesh *out)
 {
     sv_levelset ls;

@@ -35,6 +35,11 @@ void sv_sir_free(sv_sir *s);
  * The arrays of ls point into new memory; free with sv_levelset_free. */
 int sv_sir_to_levelset(const sv_sir *s, sv_levelset *ls);
 
+/* Takes a level set written by sirvdb (metadata present, transform and voxels as
+ * sv_sir_to_levelset makes them) back as a SIR without resampling. Returns 0, 1 when ls
+ * is not one of ours (resample through its surface instead), or -1 on error. */
+int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out);
+
 /* Reads a .vdb level set and extracts its zero surface with sparse marching cubes,
  * in world coordinates. Works for foreign level sets too. */
 int sv_vdb_file_to_mesh(const char *path, sv_mesh *out);

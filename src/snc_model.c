@@ -3,18 +3,16 @@
  * and nothing is allocated beyond what the file can actually hold. */
 #include "snc_model.h"
 
-#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "bytes.h"
+#include "checksum.h"
 #include "error.h"
 #include "path_util.h"
 
-/* Also used by tests/test_model.c (declared there); candidates for a small hash.h. */
-uint32_t sv_crc32(const uint8_t *p, size_t n);
-void sv_sha256(const uint8_t *p, size_t n, uint8_t out[32]);
 
 #define SNC_VERSION 1u
 #define SNC_HEADER_LEN 28u   /* magic .. layer count */
@@ -25,100 +23,6 @@ void sv_sha256(const uint8_t *p, size_t n, uint8_t out[32]);
 #define SNC_MAX_NCDF 4096u
 #define SNC_CDF_LIMIT 32768  /* |cdf_min| and |cdf_min + ncdf| at most this */
 #define SNC_MAX_FILE (256u << 20)
-
-/* ---- CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as zlib) ---- */
-
-static uint32_t crc_table[256];
-static int crc_ready;
-
-static void crc_init(void)
-{
-    for (uint32_t i = 0; i < 256; i++) {
-        uint32_t c = i;
-        for (int k = 0; k < 8; k++) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-        crc_table[i] = c;
-    }
-    crc_ready = 1;
-}
-
-uint32_t sv_crc32(const uint8_t *p, size_t n)
-{
-    if (!crc_ready) crc_init(); /* idempotent: a race writes the same values */
-    uint32_t c = 0xFFFFFFFFu;
-    for (size_t i = 0; i < n; i++) c = crc_table[(c ^ p[i]) & 0xFF] ^ (c >> 8);
-    return c ^ 0xFFFFFFFFu;
-}
-
-/* ---- SHA-256 (FIPS 180-4) ---- */
-
-static const uint32_t sha_k[64] = {
-    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
-    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
-    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
-    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
-    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
-    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
-    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
-
-static uint32_t rotr(uint32_t x, int r) { return (x >> r) | (x << (32 - r)); }
-
-static void sha_block(uint32_t h[8], const uint8_t *b)
-{
-    uint32_t w[64];
-    for (int t = 0; t < 16; t++)
-        w[t] = (uint32_t)b[4 * t] << 24 | (uint32_t)b[4 * t + 1] << 16 | (uint32_t)b[4 * t + 2] << 8 |
-               (uint32_t)b[4 * t + 3];
-    for (int t = 16; t < 64; t++) {
-        uint32_t s0 = rotr(w[t - 15], 7) ^ rotr(w[t - 15], 18) ^ (w[t - 15] >> 3);
-        uint32_t s1 = rotr(w[t - 2], 17) ^ rotr(w[t - 2], 19) ^ (w[t - 2] >> 10);
-        w[t] = w[t - 16] + s0 + w[t - 7] + s1;
-    }
-    uint32_t a = h[0], bb = h[1], c = h[2], d = h[3], e = h[4], f = h[5], g = h[6], hh = h[7];
-    for (int t = 0; t < 64; t++) {
-        uint32_t t1 = hh + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + sha_k[t] + w[t];
-        uint32_t t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & bb) ^ (a & c) ^ (bb & c));
-        hh = g;
-        g = f;
-        f = e;
-        e = d + t1;
-        d = c;
-        c = bb;
-        bb = a;
-        a = t1 + t2;
-    }
-    h[0] += a;
-    h[1] += bb;
-    h[2] += c;
-    h[3] += d;
-    h[4] += e;
-    h[5] += f;
-    h[6] += g;
-    h[7] += hh;
-}
-
-void sv_sha256(const uint8_t *p, size_t n, uint8_t out[32])
-{
-    uint32_t h[8] = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
-                     0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
-    size_t i = 0;
-    for (; n - i >= 64; i += 64) sha_block(h, p + i);
-    uint8_t tail[128] = {0};
-    size_t r = n - i;
-    if (r) memcpy(tail, p + i, r);
-    tail[r] = 0x80;
-    size_t tl = r < 56 ? 64 : 128;
-    uint64_t bits = (uint64_t)n * 8;
-    for (int k = 0; k < 8; k++) tail[tl - 1 - k] = (uint8_t)(bits >> (8 * k));
-    sha_block(h, tail);
-    if (tl == 128) sha_block(h, tail + 64);
-    for (int k = 0; k < 8; k++) {
-        out[4 * k] = (uint8_t)(h[k] >> 24);
-        out[4 * k + 1] = (uint8_t)(h[k] >> 16);
-        out[4 * k + 2] = (uint8_t)(h[k] >> 8);
-        out[4 * k + 3] = (uint8_t)h[k];
-    }
-}
 
 /* ---- seeded random numbers: splitmix64, Box-Muller ---- */
 
@@ -230,8 +134,7 @@ static float quantise(float *w, int8_t *q, size_t n)
 static size_t serialized_size(const sv_snc_model *m);
 static void serialize(const sv_snc_model *m, uint8_t *buf, size_t n);
 
-/* Sets m->id to the hash of m's file image. */
-static int compute_id(sv_snc_model *m)
+int sv_snc_model_refresh_id(sv_snc_model *m)
 {
     size_t n = serialized_size(m);
     uint8_t *buf = malloc(n);
@@ -274,7 +177,7 @@ int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed)
     m->cdf_min = 0;
     m->ncdf = 0;
     m->cdf = NULL;
-    if (compute_id(m)) {
+    if (sv_snc_model_refresh_id(m)) {
         sv_snc_model_free(m);
         return -1;
     }
@@ -282,34 +185,6 @@ int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed)
 }
 
 /* ---- the file image ---- */
-
-static void put_u16(uint8_t *p, uint32_t v)
-{
-    p[0] = (uint8_t)v;
-    p[1] = (uint8_t)(v >> 8);
-}
-static void put_u32(uint8_t *p, uint32_t v)
-{
-    for (int k = 0; k < 4; k++) p[k] = (uint8_t)(v >> (8 * k));
-}
-static void put_f32(uint8_t *p, float f)
-{
-    uint32_t v;
-    memcpy(&v, &f, 4);
-    put_u32(p, v);
-}
-static uint32_t get_u16(const uint8_t *p) { return (uint32_t)p[0] | (uint32_t)p[1] << 8; }
-static uint32_t get_u32(const uint8_t *p)
-{
-    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
-}
-static float get_f32(const uint8_t *p)
-{
-    uint32_t v = get_u32(p);
-    float f;
-    memcpy(&f, &v, 4);
-    return f;
-}
 
 static size_t layers_bytes(const sv_layer_desc *d, size_t n)
 {
@@ -332,33 +207,33 @@ static void serialize(const sv_snc_model *m, uint8_t *buf, size_t n)
 {
     uint8_t *p = buf;
     memcpy(p, "SNC1", 4);
-    put_u32(p + 4, SNC_VERSION);
-    put_u32(p + 8, SNC_HEADER_LEN);
-    put_u32(p + 12, (uint32_t)m->arch.width);
-    put_u32(p + 16, (uint32_t)m->arch.res_units);
-    put_u32(p + 20, (uint32_t)m->arch.stages);
-    put_u32(p + 24, (uint32_t)m->nlayers);
+    sv_put_u32(p + 4, SNC_VERSION);
+    sv_put_u32(p + 8, SNC_HEADER_LEN);
+    sv_put_u32(p + 12, (uint32_t)m->arch.width);
+    sv_put_u32(p + 16, (uint32_t)m->arch.res_units);
+    sv_put_u32(p + 20, (uint32_t)m->arch.stages);
+    sv_put_u32(p + 24, (uint32_t)m->nlayers);
     p += SNC_HEADER_LEN;
     for (size_t i = 0; i < m->nlayers; i++) {
         const sv_snc_layer *l = &m->layers[i];
         size_t nw = sv_layer_weights(&l->desc);
         p[0] = (uint8_t)l->desc.kind;
-        put_u16(p + 1, (uint32_t)l->desc.cin);
-        put_u16(p + 3, (uint32_t)l->desc.cout);
-        put_f32(p + 5, l->scale);
+        sv_put_u16(p + 1, (uint32_t)l->desc.cin);
+        sv_put_u16(p + 3, (uint32_t)l->desc.cout);
+        sv_put_f32(p + 5, l->scale);
         p += SNC_LAYER_HEAD;
         memcpy(p, l->q, nw);
         p += nw;
-        for (int k = 0; k < l->desc.cout; k++, p += 4) put_f32(p, l->b[k]);
+        for (int k = 0; k < l->desc.cout; k++, p += 4) sv_put_f32(p, l->b[k]);
     }
     size_t ne = (size_t)m->arch.width * SV_ENTROPY_PARAMS;
-    for (size_t k = 0; k < ne; k++, p += 4) put_f32(p, m->entropy[k]);
-    put_u32(p, (uint32_t)m->cdf_min);
-    put_u32(p + 4, (uint32_t)m->ncdf);
+    for (size_t k = 0; k < ne; k++, p += 4) sv_put_f32(p, m->entropy[k]);
+    sv_put_u32(p, (uint32_t)m->cdf_min);
+    sv_put_u32(p + 4, (uint32_t)m->ncdf);
     p += 8;
     size_t nc = (size_t)m->arch.width * ((size_t)m->ncdf + 1);
-    for (size_t k = 0; k < nc; k++, p += 2) put_u16(p, m->cdf ? m->cdf[k] : 0);
-    put_u32(p, sv_crc32(buf, n - 4));
+    for (size_t k = 0; k < nc; k++, p += 2) sv_put_u16(p, m->cdf ? m->cdf[k] : 0);
+    sv_put_u32(p, sv_crc32(buf, n - 4));
 }
 
 int sv_snc_model_save(const sv_snc_model *m, const char *path)
@@ -373,25 +248,9 @@ int sv_snc_model_save(const sv_snc_model *m, const char *path)
     /* The id belongs to the bytes written; m is the caller's non-const object (the
      * declaration keeps const for callers), so recording it here is well defined. */
     sv_sha256(buf, n, ((sv_snc_model *)m)->id);
-    char tmp[4096];
-    if (sv_tmp_path(path, tmp, sizeof tmp)) {
-        free(buf);
-        return -1;
-    }
-    FILE *f = fopen(tmp, "wb");
-    if (!f) {
-        int e = errno;
-        free(buf);
-        return sv_fail("%s: cannot create: %s", path, strerror(e));
-    }
-    size_t wr = fwrite(buf, 1, n, f);
+    int rc = sv_write_file(path, buf, n);
     free(buf);
-    int bad = ferror(f) || wr != n;
-    if (fclose(f) != 0 || bad) {
-        remove(tmp);
-        return sv_fail("%s: write failed (disk full?)", path);
-    }
-    return sv_commit_tmp(tmp, path);
+    return rc;
 }
 
 static const char *kind_name(unsigned k)
@@ -406,19 +265,19 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
     if (n < 4 || memcmp(buf, "SNC1", 4) != 0) return sv_fail("%s: not an SNC model file (bad magic)", what);
     if (n < SNC_HEADER_LEN)
         return sv_fail("%s: truncated SNC header (%zu bytes, needs %u)", what, n, SNC_HEADER_LEN);
-    uint32_t version = get_u32(buf + 4), hlen = get_u32(buf + 8);
+    uint32_t version = sv_get_u32(buf + 4), hlen = sv_get_u32(buf + 8);
     if (version != SNC_VERSION)
         return sv_fail("%s: unsupported SNC format version %u (this build reads %u)", what, version, SNC_VERSION);
     if (hlen != SNC_HEADER_LEN)
         return sv_fail("%s: bad SNC header length %u (version 1 has %u)", what, hlen, SNC_HEADER_LEN);
-    uint32_t aw = get_u32(buf + 12), ar = get_u32(buf + 16), as = get_u32(buf + 20);
+    uint32_t aw = sv_get_u32(buf + 12), ar = sv_get_u32(buf + 16), as = sv_get_u32(buf + 20);
     if (aw < 1 || aw > SNC_MAX_WIDTH || ar < 1 || ar > SNC_MAX_RES || as < 1 || as > SNC_MAX_STAGES)
         return sv_fail("%s: unsupported architecture width %u, res_units %u, stages %u (limits 1..%d, "
                        "1..%d, 1..%d)",
                        what, aw, ar, as, SNC_MAX_WIDTH, SNC_MAX_RES, SNC_MAX_STAGES);
     sv_snc_arch arch = {(int)aw, (int)ar, (int)as};
     size_t nl = sv_snc_layers(&arch, NULL, 0);
-    uint32_t fnl = get_u32(buf + 24);
+    uint32_t fnl = sv_get_u32(buf + 24);
     if (fnl != nl)
         return sv_fail("%s: layer count %u does not match the architecture (%zu layers)", what, fnl, nl);
     sv_layer_desc *d = malloc(nl * sizeof *d);
@@ -432,8 +291,8 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
         return sv_fail("%s: truncated (%zu bytes, the architecture needs at least %zu)", what, n,
                        cdf_at + 8 + 2 * (size_t)aw + 4);
     }
-    int32_t cdf_min = (int32_t)get_u32(buf + cdf_at);
-    uint32_t ncdf = get_u32(buf + cdf_at + 4);
+    int32_t cdf_min = (int32_t)sv_get_u32(buf + cdf_at);
+    uint32_t ncdf = sv_get_u32(buf + cdf_at + 4);
     if (ncdf > SNC_MAX_NCDF) {
         free(d);
         return sv_fail("%s: CDF table of %u symbols (at most %u)", what, ncdf, SNC_MAX_NCDF);
@@ -447,7 +306,7 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
         free(d);
         return sv_fail("%s: %zu trailing bytes after the model", what, n - total);
     }
-    uint32_t crc = get_u32(buf + n - 4), want = sv_crc32(buf, n - 4);
+    uint32_t crc = sv_get_u32(buf + n - 4), want = sv_crc32(buf, n - 4);
     if (crc != want) {
         free(d);
         return sv_fail("%s: CRC mismatch (stored %08x, computed %08x): file is corrupt", what, crc, want);
@@ -455,7 +314,7 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
     /* structure is sound and the bytes are intact: validate every value */
     const uint8_t *p = buf + SNC_HEADER_LEN;
     for (size_t i = 0; i < nl; i++) {
-        unsigned kind = p[0], cin = get_u16(p + 1), cout = get_u16(p + 3);
+        unsigned kind = p[0], cin = sv_get_u16(p + 1), cout = sv_get_u16(p + 3);
         if (kind != (unsigned)d[i].kind || cin != (unsigned)d[i].cin || cout != (unsigned)d[i].cout) {
             int rc = sv_fail("%s: layer %zu (%s) is %s %u->%u, the architecture has %s %d->%d", what, i,
                              d[i].name, kind_name(kind), cin, cout, kind_name((unsigned)d[i].kind), d[i].cin,
@@ -463,7 +322,7 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
             free(d);
             return rc;
         }
-        float scale = get_f32(p + 5);
+        float scale = sv_get_f32(p + 5);
         if (!isfinite(scale) || !(scale > 0.0f)) {
             int rc = sv_fail("%s: layer %zu (%s): weight scale %g is not finite and positive", what, i,
                              d[i].name, (double)scale);
@@ -481,7 +340,7 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
             }
         p += nw;
         for (unsigned k = 0; k < cout; k++, p += 4)
-            if (!isfinite(get_f32(p))) {
+            if (!isfinite(sv_get_f32(p))) {
                 int rc = sv_fail("%s: layer %zu (%s): bias %u is not finite", what, i, d[i].name, k);
                 free(d);
                 return rc;
@@ -489,7 +348,7 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
     }
     free(d);
     for (size_t k = 0; k < ne; k++, p += 4)
-        if (!isfinite(get_f32(p)))
+        if (!isfinite(sv_get_f32(p)))
             return sv_fail("%s: entropy parameter %zu (channel %zu) is not finite", what, k, k / SV_ENTROPY_PARAMS);
     p += 8;
     if (ncdf == 0 && cdf_min != 0) return sv_fail("%s: cdf_min %d without CDF tables (must be 0)", what, (int)cdf_min);
@@ -498,9 +357,9 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
                        (long long)cdf_min + ncdf, SNC_CDF_LIMIT, SNC_CDF_LIMIT);
     for (uint32_t c = 0; c < aw; c++) {
         const uint8_t *t = p + 2 * (size_t)c * (ncdf + 1);
-        if (get_u16(t) != 0) return sv_fail("%s: CDF table of channel %u does not start at 0", what, c);
+        if (sv_get_u16(t) != 0) return sv_fail("%s: CDF table of channel %u does not start at 0", what, c);
         for (uint32_t k = 1; k <= ncdf; k++)
-            if (get_u16(t + 2 * k) < get_u16(t + 2 * (k - 1)))
+            if (sv_get_u16(t + 2 * k) < sv_get_u16(t + 2 * (k - 1)))
                 return sv_fail("%s: CDF table of channel %u decreases at entry %u", what, c, k);
         /* the last entry is a u16, so the escape keeps 65536 - last >= 1 */
     }
@@ -509,15 +368,15 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
     p = buf + SNC_HEADER_LEN;
     for (size_t i = 0; i < nl; i++) {
         sv_snc_layer *l = &m->layers[i];
-        l->scale = get_f32(p + 5);
+        l->scale = sv_get_f32(p + 5);
         p += SNC_LAYER_HEAD;
         size_t nw = sv_layer_weights(&l->desc);
         memcpy(l->q, p, nw);
         for (size_t k = 0; k < nw; k++) l->w[k] = (float)l->q[k] * l->scale;
         p += nw;
-        for (int k = 0; k < l->desc.cout; k++, p += 4) l->b[k] = get_f32(p);
+        for (int k = 0; k < l->desc.cout; k++, p += 4) l->b[k] = sv_get_f32(p);
     }
-    for (size_t k = 0; k < ne; k++, p += 4) m->entropy[k] = get_f32(p);
+    for (size_t k = 0; k < ne; k++, p += 4) m->entropy[k] = sv_get_f32(p);
     p += 8;
     m->cdf_min = cdf_min;
     m->ncdf = (int)ncdf;
@@ -528,7 +387,7 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
             sv_snc_model_free(m);
             return sv_fail("out of memory");
         }
-        for (size_t k = 0; k < nc; k++) m->cdf[k] = (uint16_t)get_u16(p + 2 * k);
+        for (size_t k = 0; k < nc; k++) m->cdf[k] = (uint16_t)sv_get_u16(p + 2 * k);
     }
     sv_sha256(buf, n, m->id);
     return 0;
@@ -537,36 +396,9 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
 int sv_snc_model_load(const char *path, sv_snc_model *m)
 {
     memset(m, 0, sizeof *m);
-    FILE *f = fopen(path, "rb");
-    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
-    uint8_t *buf = NULL;
-    size_t n = 0, cap = 0;
-    for (;;) {
-        if (n == cap) {
-            if (cap >= SNC_MAX_FILE) {
-                fclose(f);
-                free(buf);
-                return sv_fail("%s: larger than %u MiB, too large to be an SNC model", path, SNC_MAX_FILE >> 20);
-            }
-            cap = cap ? 2 * cap : 1 << 20;
-            uint8_t *nb = realloc(buf, cap);
-            if (!nb) {
-                fclose(f);
-                free(buf);
-                return sv_fail("out of memory");
-            }
-            buf = nb;
-        }
-        size_t got = fread(buf + n, 1, cap - n, f);
-        n += got;
-        if (got == 0) break;
-    }
-    int bad = ferror(f);
-    fclose(f);
-    if (bad) {
-        free(buf);
-        return sv_fail("%s: read error", path);
-    }
+    uint8_t *buf;
+    size_t n;
+    if (sv_read_file(path, SNC_MAX_FILE, "an SNC model", &buf, &n)) return -1;
     int rc = sv_snc_model_parse(buf ? buf : (const uint8_t *)"", n, path, m);
     free(buf);
     return rc;

@@ -36,6 +36,10 @@ typedef struct sv_snc_model {
  * biases, quantised to int8, entropy parameters at the paper's init (scale 8). */
 int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed);
 
+/* Sets m->id to the SHA-256 of the file image m would be saved as (after changing m,
+ * e.g. exporting CDF tables). Returns 0 or -1. */
+int sv_snc_model_refresh_id(sv_snc_model *m);
+
 /* Frees every array and zeroes m. */
 void sv_snc_model_free(sv_snc_model *m);
 

@@ -42,3 +42,14 @@ set_tests_properties(test_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CAC
 add_executable(test_sparse test_sparse.c)
 target_link_libraries(test_sparse PRIVATE sirvdb_cl)
 add_test(NAME test_sparse COMMAND test_sparse)
+
+# The range coder and the latent-coordinate octree coder (round trips, hostile streams).
+sirvdb_test(test_rangecoder)
+sirvdb_test(test_octree ${SIRVDB_MESHES})
+sirvdb_test(test_latent)
+
+# The codec end to end: bit-exact latents, both decoders, hostile files.
+add_executable(test_codec test_codec.c)
+target_link_libraries(test_codec PRIVATE sirvdb_cl)
+add_test(NAME test_codec COMMAND test_codec ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)

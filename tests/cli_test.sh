@@ -32,7 +32,7 @@ expect_error() {
 
 
 # --- help for every command ---
-for c in mesh2vdb vdb2mesh eval info model devices; do
+for c in mesh2vdb vdb2mesh compress decompress eval info model devices; do
   if "$sirvdb" $c --help | grep -q "usage: sirvdb $c"; then ok; else bad "$c --help"; fi
 done
 if "$sirvdb" --help | grep -q mesh2vdb; then ok; else bad "sirvdb --help"; fi
@@ -115,6 +115,27 @@ expect_error "info truncated model" 1 "$dir/none" -- "$sirvdb" info "$dir/cut.sn
 expect_error "model without action" 2 "$dir/x.snc" -- "$sirvdb" model "$dir/x.snc"
 if "$sirvdb" devices >"$dir/stdout" 2>&1 && grep -q " ok " "$dir/stdout"; then ok; else bad "devices: $(cat "$dir/stdout")"; fi
 expect_error "devices bad option" 2 "$dir/none" -- "$sirvdb" devices --frob
+
+# --- compress / decompress (built-in model, K=64 to stay quick) ---
+z=$dir/h.sirz
+if "$sirvdb" compress "$ref" "$z" --res 64 >"$dir/stdout" 2>&1 && grep -q "bits per input vertex" "$dir/stdout"; then ok; else bad "compress: $(cat "$dir/stdout")"; fi
+if "$sirvdb" info "$z" | grep -q "K=64"; then ok; else bad "info on a .sirz"; fi
+for out in d.vdb d.obj d.ply; do
+  if "$sirvdb" decompress "$z" "$dir/$out" >"$dir/stdout" 2>&1 && [ -s "$dir/$out" ]; then ok; else bad "decompress to $out: $(cat "$dir/stdout")"; fi
+done
+if "$sirvdb" compress "$dir/h.vdb" "$dir/v.sirz" >/dev/null 2>&1 && "$sirvdb" info "$dir/v.sirz" | grep -q "K=64"; then ok; else bad "compress our .vdb keeps its K"; fi
+if "$sirvdb" decompress "$z" "$dir/r.ply" --device ref >/dev/null && [ -s "$dir/r.ply" ]; then ok; else bad "decompress --device ref"; fi
+head -c 100 "$z" >"$dir/cut.sirz"
+expect_error "decompress truncated" 1 "$dir/x.ply" -- "$sirvdb" decompress "$dir/cut.sirz" "$dir/x.ply"
+cp "$z" "$dir/flip.sirz"; printf '\x55' | dd of="$dir/flip.sirz" bs=1 seek=200 conv=notrunc 2>/dev/null
+expect_error "decompress corrupt" 1 "$dir/x.ply" -- "$sirvdb" decompress "$dir/flip.sirz" "$dir/x.ply"
+expect_error "decompress wrong model" 1 "$dir/x.ply" -- "$sirvdb" decompress "$z" "$dir/x.ply" --model "$m"
+expect_error "decompress not sirz" 1 "$dir/x.ply" -- "$sirvdb" decompress "$ref" "$dir/x.ply"
+expect_error "decompress bad output" 2 "$dir/x.stl" -- "$sirvdb" decompress "$z" "$dir/x.stl"
+expect_error "compress bad output" 2 "$dir/x.vdb" -- "$sirvdb" compress "$ref" "$dir/x.vdb"
+expect_error "compress missing input" 1 "$dir/x.sirz" -- "$sirvdb" compress "$dir/missing.ply" "$dir/x.sirz"
+expect_error "compress bad device" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --device nosuchdevice
+expect_error "compress bad res" 2 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --res 5
 
 echo "$pass passed, $fails failed"
 [ "$fails" = 0 ]

@@ -7,12 +7,11 @@
 #include <string.h>
 
 #include "check.h"
+#include "checksum.h"
 #include "error.h"
 #include "snc_model.h"
 
 /* defined in src/snc_model.c */
-uint32_t sv_crc32(const uint8_t *p, size_t n);
-void sv_sha256(const uint8_t *p, size_t n, uint8_t out[32]);
 
 static uint64_t rs = 12345;
 static uint64_t rnd(void)

@@ -1,0 +1,276 @@
+/* sirvdb compress / decompress: the codec's command line. */
+#include <limits.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cl_device.h"
+#include "cli.h"
+#include "codec.h"
+#include "error.h"
+#include "mesh_io.h"
+#include "models.h"
+#include "nn_cl.h"
+#include "path_util.h"
+#include "sdf.h"
+#include "smc.h"
+
+#define MAX_SIRZ ((size_t)1 << 30) /* no honest .sirz comes near 1 GiB */
+
+static const char device_help[] =
+    "  --device D   OpenCL device: an index or name from `sirvdb devices`, or gpu|cpu\n"
+    "               (default: SIRVDB_DEVICE, else the first GPU, else the CPU); `ref` runs\n"
+    "               the plain C reference instead (slow; no OpenCL needed)\n"
+    "  --model M    model: a .snc file, or the built-in `default` (" SV_MODEL_BUILTIN ")\n";
+
+static const char compress_help[] =
+    "usage: sirvdb compress IN OUT.sirz [--res K] [--model M] [--device D]\n"
+    "\n"
+    "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
+    "is taken as it is; a foreign one is resampled through its zero surface). The\n"
+    "narrow-band SDF at resolution K goes through the SNC encoder; its latents (at 1/4\n"
+    "resolution) are coded losslessly: coordinates by a context-modelled octree coder,\n"
+    "features with the model's integer tables. Prints sizes, bits per input vertex and\n"
+    "the time of each stage. The output is written atomically.\n"
+    "\n"
+    "options:\n"
+    "  --res K      grid resolution, 16..2048 (default 256; a .vdb of ours: its own K)\n";
+
+static const char decompress_help[] =
+    "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply) [--model M] [--device D]\n"
+    "\n"
+    "Decodes a .sirz file with the model it was made with: the latents, then the SNC\n"
+    "decoder, into a VDB level set (OUT.vdb, the conventions of mesh2vdb) or a mesh\n"
+    "(sparse marching cubes), in the input's original coordinates.\n"
+    "\n"
+    "options:\n";
+
+/* The backend a command runs the network on. */
+typedef struct backend {
+    sv_cl cl;
+    sv_cl_nn nn;
+    sv_nn_backend be;
+    char name[160];
+} backend;
+
+static int backend_open(const char *device, backend *b)
+{
+    memset(b, 0, sizeof *b);
+    if (device && !strcmp(device, "ref")) {
+        sv_nn_backend_ref(&b->be);
+        snprintf(b->name, sizeof b->name, "C reference");
+        return 0;
+    }
+    if (sv_cl_open(&b->cl, device) || sv_cl_nn_init(&b->nn, &b->cl)) {
+        sv_fail("%s (or run with --device ref, the slow C reference)", sv_last_error());
+        sv_cl_close(&b->cl);
+        return -1;
+    }
+    sv_nn_backend_cl(&b->be, &b->nn);
+    snprintf(b->name, sizeof b->name, "OpenCL %s", b->cl.info.name);
+    return 0;
+}
+
+static void backend_close(backend *b)
+{
+    if (b->be.ctx) sv_cl_nn_free(&b->nn), sv_cl_close(&b->cl);
+    memset(b, 0, sizeof *b);
+}
+
+static void model_note(const char *name)
+{
+    if ((!name || !strcmp(name, "default") || !strcmp(name, SV_MODEL_BUILTIN)) &&
+        sv_model_builtin_is_placeholder())
+        printf("note: the built-in model (%s) is an untrained placeholder: every stage runs, but the\n"
+               "      decoded surface is not meaningful until trained models ship\n",
+               SV_MODEL_BUILTIN);
+}
+
+/* Shared options of both commands; returns 1 if argv[*i] was one, 0 if not, -1 on error. */
+static int common_option(const char *cmd, int argc, char **argv, int *i, const char **model,
+                         const char **device)
+{
+    const char *a = argv[*i];
+    if (strcmp(a, "--model") && strcmp(a, "--device")) return 0;
+    if (*i + 1 >= argc) return cli_usage_error(cmd, "%s needs a value", a), -1;
+    *(strcmp(a, "--model") ? device : model) = argv[++*i];
+    return 1;
+}
+
+/* The SIR of a mesh or .vdb input at resolution res (0: default, or a .vdb's own). */
+static int input_sir(const char *path, int res, sv_sir *sir, size_t *nverts)
+{
+    sv_sdf_opts o;
+    sv_sdf_defaults(&o);
+    sv_mesh m = {0};
+    *nverts = 0;
+    if (sv_path_has_ext(path, ".vdb")) {
+        sv_levelset ls;
+        if (sv_vdb_read(path, NULL, &ls)) return -1;
+        int r = (res == 0 || res == ls.res) ? sv_levelset_to_sir(&ls, sir) : 1;
+        if (r != 1) { /* ours, taken as it is (or an error) */
+            sv_levelset_free(&ls);
+            return r;
+        }
+        /* foreign, or another K: resample through the zero surface */
+        r = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, &m);
+        sv_levelset_free(&ls);
+        if (r) return -1;
+        if (m.nfaces == 0) {
+            sv_mesh_free(&m);
+            return sv_fail("%s: the level set has no zero crossing (empty surface)", path);
+        }
+    } else {
+        if (sv_mesh_read(path, &m)) return -1;
+        if (sv_mesh_validate(&m, path)) {
+            sv_mesh_free(&m);
+            return -1;
+        }
+        *nverts = m.nverts;
+    }
+    if (res) o.res = res;
+    int rc = sv_mesh_to_sir(&m, &o, sir, NULL);
+    sv_mesh_free(&m);
+    return rc;
+}
+
+int cmd_compress(int argc, char **argv)
+{
+    const char *cmd = "compress";
+    const char *pos[2] = {NULL, NULL}, *model = NULL, *device = NULL;
+    int npos = 0;
+    long res = 0;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        int c;
+        if (cli_is_help(a)) {
+            fputs(compress_help, stdout);
+            fputs(device_help, stdout);
+            return 0;
+        } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
+            if (c < 0) return 2;
+        } else if (!strcmp(a, "--res")) {
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, SV_RES_MIN, SV_RES_MAX, &res)) return 2;
+        } else if (cli_positional(cmd, a, pos, &npos, 2)) {
+            return 2;
+        }
+    }
+    if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz (see --help)");
+    if (!sv_path_has_ext(pos[1], ".sirz")) return cli_usage_error(cmd, "output must end in .sirz: %s", pos[1]);
+    double t0 = cli_now();
+    sv_snc_model m;
+    if (sv_model_open(model, &m)) return cli_report(cmd);
+    backend b;
+    if (backend_open(device, &b)) {
+        sv_snc_model_free(&m);
+        return cli_report(cmd);
+    }
+    model_note(model);
+    double t1 = cli_now();
+    sv_sir sir = {0};
+    size_t nverts = 0;
+    uint8_t *buf = NULL;
+    size_t n = 0;
+    sv_codec_stats st;
+    int rc = input_sir(pos[0], (int)res, &sir, &nverts);
+    double t2 = cli_now();
+    if (!rc) {
+        printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
+        fflush(stdout);
+        rc = sv_codec_encode(&sir, &m, &b.be, &buf, &n, &st);
+    }
+    if (!rc) rc = sv_write_file(pos[1], buf, n);
+    if (!rc) {
+        long long in_bytes = sv_file_size(pos[0]);
+        printf("%s -> %s: %zu bytes (input %lld bytes, %.1fx smaller)", pos[0], pos[1], n, in_bytes,
+               (double)in_bytes / (double)n);
+        if (nverts) printf(", %.2f bits per input vertex", 8.0 * (double)n / (double)nverts);
+        printf("\n  %zu latents: coordinates %zu bytes (%.2f bits each), features %zu bytes (%.2f bits each)\n",
+               st.latents, st.coords_bytes, 8.0 * (double)st.coords_bytes / (double)st.latents, st.feats_bytes,
+               8.0 * (double)st.feats_bytes / (double)st.latents);
+        printf("  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
+               t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, cli_now() - t0);
+    }
+    free(buf);
+    sv_sir_free(&sir);
+    backend_close(&b);
+    sv_snc_model_free(&m);
+    return rc ? cli_report(cmd) : 0;
+}
+
+int cmd_decompress(int argc, char **argv)
+{
+    const char *cmd = "decompress";
+    const char *pos[2] = {NULL, NULL}, *model = NULL, *device = NULL;
+    int npos = 0;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        int c;
+        if (cli_is_help(a)) {
+            fputs(decompress_help, stdout);
+            fputs(device_help, stdout);
+            return 0;
+        } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
+            if (c < 0) return 2;
+        } else if (cli_positional(cmd, a, pos, &npos, 2)) {
+            return 2;
+        }
+    }
+    if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply) (see --help)");
+    int to_vdb = sv_path_has_ext(pos[1], ".vdb");
+    if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
+        return cli_usage_error(cmd, "output must end in .vdb, .obj or .ply: %s", pos[1]);
+    double t0 = cli_now();
+    uint8_t *buf;
+    size_t n;
+    if (sv_read_file(pos[0], MAX_SIRZ, "a .sirz file", &buf, &n)) return cli_report(cmd);
+    sv_snc_model m;
+    if (sv_model_open(model, &m)) {
+        free(buf);
+        return cli_report(cmd);
+    }
+    backend b;
+    if (backend_open(device, &b)) {
+        free(buf);
+        sv_snc_model_free(&m);
+        return cli_report(cmd);
+    }
+    model_note(model);
+    double t1 = cli_now();
+    sv_sir sir;
+    sv_codec_stats st;
+    int rc = sv_codec_decode(buf, n, pos[0], &m, &b.be, &sir, &st);
+    free(buf);
+    double t2 = cli_now(), t3 = t2;
+    size_t faces = 0;
+    if (!rc && sir.n == 0) rc = sv_fail("%s: decoded no voxel inside the grid", pos[0]);
+    if (!rc) {
+        if (to_vdb) {
+            sv_levelset ls;
+            rc = sv_sir_to_levelset(&sir, &ls);
+            if (!rc) rc = sv_vdb_write(pos[1], &ls), sv_levelset_free(&ls);
+        } else {
+            sv_levelset ls;
+            sv_mesh mesh = {0};
+            rc = sv_sir_to_levelset(&sir, &ls);
+            if (!rc) rc = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, &mesh), sv_levelset_free(&ls);
+            if (!rc && mesh.nfaces == 0) rc = sv_fail("the decoded field has no zero crossing (empty surface)");
+            faces = mesh.nfaces;
+            if (!rc) rc = sv_mesh_write(pos[1], &mesh);
+            sv_mesh_free(&mesh);
+        }
+        t3 = cli_now();
+    }
+    if (!rc) {
+        printf("%s -> %s: K=%d, %zu latents -> %zu voxels", pos[0], pos[1], sir.res, st.latents, sir.n);
+        if (faces) printf(", %zu faces", faces);
+        printf(" (%lld bytes)\n", sv_file_size(pos[1]));
+        printf("  time: model and device %.2f s, entropy decoding %.3f s, decoder %.2f s (%s), %s %.2f s, total %.2f s\n",
+               t1 - t0, st.coding_s, st.net_s, b.name, to_vdb ? "vdb write" : "marching cubes + write", t3 - t2,
+               cli_now() - t0);
+    }
+    sv_sir_free(&sir);
+    backend_close(&b);
+    sv_snc_model_free(&m);
+    return rc ? cli_report(cmd) : 0;
+}

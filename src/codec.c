@@ -1,0 +1,176 @@
+#include "codec.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "error.h"
+#include "latent_coder.h"
+#include "octree_coder.h"
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int sv_codec_input(const sv_sir *sir, sv_sparse *t)
+{
+    if (sv_sparse_alloc(t, sir->n, 1)) return -1;
+    double tau = sv_sir_tau(sir->res, sir->band);
+    memcpy(t->coords, sir->ijk, sir->n * 3 * sizeof *t->coords);
+    for (size_t i = 0; i < sir->n; i++) {
+        double v = sir->dist[i] / tau;
+        t->feats[i] = (float)(v < -1.0 ? -1.0 : v > 1.0 ? 1.0 : v);
+    }
+    return 0;
+}
+
+int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be,
+                    uint8_t **out, size_t *out_n, sv_codec_stats *st)
+{
+    *out = NULL, *out_n = 0;
+    sv_codec_stats local;
+    if (!st) st = &local;
+    memset(st, 0, sizeof *st);
+    if (m->arch.stages > SV_SIRZ_MAX_STAGES) return sv_fail("model has %d stages", m->arch.stages);
+    if (m->ncdf <= 0) return sv_fail("the model has no CDF tables (not exported for coding)");
+    if (sir->n == 0) return sv_fail("nothing to compress: no voxel lies within the band");
+    sv_sparse in = {0}, y = {0};
+    size_t counts[SV_SIRZ_MAX_STAGES] = {0};
+    int32_t *sym = NULL;
+    uint8_t *cs = NULL, *fs = NULL;
+    size_t cl = 0, fl = 0;
+    int rc = -1;
+    double t0 = now();
+    if (sv_codec_input(sir, &in) || sv_snc_encode(be, m, &in, &y, counts)) goto done;
+    double t1 = now();
+    size_t count = y.n * (size_t)y.c;
+    sym = malloc((count ? count : 1) * sizeof *sym);
+    if (!sym) { sv_fail("out of memory"); goto done; }
+    for (size_t i = 0; i < count; i++) {
+        float v = nearbyintf(y.feats[i]); /* ties to even, as the decoder's y_hat */
+        sym[i] = !(v >= -SV_LATENT_MAX) ? -SV_LATENT_MAX : v > SV_LATENT_MAX ? SV_LATENT_MAX : (int32_t)v;
+    }
+    if (sv_octree_encode(y.coords, y.n, &cs, &cl) || sv_latent_encode(m, sym, y.n, &fs, &fl)) goto done;
+    sv_sirz h = {0};
+    memcpy(h.model_id, m->id, 32);
+    h.res = sir->res, h.band = sir->band, h.scale = sir->norm.scale, h.stages = m->arch.stages;
+    memcpy(h.center, sir->norm.center, sizeof h.center);
+    h.nlatent = y.n;
+    for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
+    h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl;
+    if (sv_sirz_pack(&h, out, out_n)) goto done;
+    st->voxels = sir->n, st->latents = y.n, st->coords_bytes = cl, st->feats_bytes = fl;
+    st->file_bytes = *out_n, st->net_s = t1 - t0, st->coding_s = now() - t1;
+    rc = 0;
+done:
+    sv_sparse_free(&in);
+    sv_sparse_free(&y);
+    free(sym), free(cs), free(fs);
+    return rc;
+}
+
+static void hex(const uint8_t id[32], char out[17]) /* the first 8 bytes suffice to tell */
+{
+    static const char d[] = "0123456789abcdef";
+    for (int k = 0; k < 8; k++) out[2 * k] = d[id[k] >> 4], out[2 * k + 1] = d[id[k] & 15];
+    out[16] = 0;
+}
+
+int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
+                            const sv_snc_model *m, sv_sirz *h, sv_sparse *y_hat,
+                            size_t *counts, sv_codec_stats *st)
+{
+    memset(y_hat, 0, sizeof *y_hat);
+    if (sv_sirz_parse(buf, n, what, h)) return -1;
+    if (memcmp(h->model_id, m->id, 32) != 0) {
+        char a[17], b[17];
+        hex(h->model_id, a), hex(m->id, b);
+        return sv_fail("%s: made with model %s..., not with this model (%s...); pass the right one "
+                       "with --model", what, a, b);
+    }
+    if (h->stages != m->arch.stages) return sv_fail("%s: %d stages, the model has %d", what, h->stages, m->arch.stages);
+    /* the feature stream must be able to hold nlatent voxels before they are allocated */
+    double minbits = sv_latent_min_bits(m);
+    if ((double)h->nlatent * minbits > 8.0 * (double)h->feats_len + 64.0)
+        return sv_fail("%s: %llu latents cannot fit a %zu-byte feature stream (corrupt file)", what,
+                       (unsigned long long)h->nlatent, h->feats_len);
+    int32_t *coords = NULL, *sym = NULL;
+    size_t nc = 0;
+    double t0 = now();
+    if (sv_octree_decode(h->coords, h->coords_len, (size_t)h->nlatent, &coords, &nc)) return -1;
+    int rc = -1;
+    int64_t side = sv_sirz_latent_side(h);
+    if (nc != h->nlatent) {
+        sv_fail("%s: %zu latent coordinates, the header says %llu (corrupt file)", what, nc,
+                (unsigned long long)h->nlatent);
+        goto done;
+    }
+    for (size_t i = 0; i < 3 * nc; i++)
+        if (coords[i] >= side) {
+            sv_fail("%s: latent coordinate %d outside the %lld^3 grid (corrupt file)", what, coords[i], (long long)side);
+            goto done;
+        }
+    int w = m->arch.width;
+    sym = malloc(nc * (size_t)w * sizeof *sym);
+    if (!sym) { sv_fail("out of memory for %zu latents", nc); goto done; }
+    if (sv_latent_decode(m, h->feats, h->feats_len, nc, sym)) {
+        sv_fail("%s: %s", what, sv_last_error());
+        goto done;
+    }
+    if (sv_sparse_alloc(y_hat, nc, w)) goto done;
+    memcpy(y_hat->coords, coords, nc * 3 * sizeof *coords);
+    for (size_t i = 0; i < nc * (size_t)w; i++) y_hat->feats[i] = (float)sym[i];
+    for (int s = 0; s < h->stages; s++) counts[s] = (size_t)h->counts[s];
+    if (st) st->latents = nc, st->coords_bytes = h->coords_len, st->feats_bytes = h->feats_len,
+        st->file_bytes = n, st->coding_s = now() - t0;
+    rc = 0;
+done:
+    free(coords), free(sym);
+    if (rc) sv_sparse_free(y_hat);
+    return rc;
+}
+
+int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st)
+{
+    memset(out, 0, sizeof *out);
+    sv_codec_stats local;
+    if (!st) st = &local;
+    memset(st, 0, sizeof *st);
+    sv_sirz h;
+    sv_sparse y = {0}, t = {0};
+    size_t counts[SV_SIRZ_MAX_STAGES];
+    if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
+    double t0 = now();
+    int rc = sv_snc_decode(be, m, &y, counts, &t);
+    sv_sparse_free(&y);
+    if (rc) return -1;
+    st->net_s = now() - t0;
+    /* keep the voxels inside the grid (Up may create children past K - 1) */
+    out->res = h.res, out->band = h.band, out->norm.scale = h.scale;
+    memcpy(out->norm.center, h.center, sizeof h.center);
+    out->ijk = malloc((t.n ? t.n : 1) * 3 * sizeof *out->ijk);
+    out->dist = malloc((t.n ? t.n : 1) * sizeof *out->dist);
+    if (!out->ijk || !out->dist) {
+        sv_sparse_free(&t);
+        sv_sir_free(out);
+        return sv_fail("out of memory for %zu voxels", t.n);
+    }
+    double tau = sv_sir_tau(h.res, h.band);
+    size_t k = 0;
+    for (size_t i = 0; i < t.n; i++) {
+        const int32_t *c = t.coords + 3 * i;
+        if (c[0] >= h.res || c[1] >= h.res || c[2] >= h.res) continue;
+        memcpy(out->ijk + 3 * k, c, 3 * sizeof *c);
+        double v = t.feats[i];
+        out->dist[k++] = (float)((v < -1.0 ? -1.0 : v > 1.0 ? 1.0 : v) * tau);
+    }
+    out->n = k;
+    st->voxels = k;
+    sv_sparse_free(&t);
+    return 0;
+}

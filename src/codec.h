@@ -1,0 +1,48 @@
+/* The sirvdb codec: a SIR (sir.h) through the SNC encoder, rounding, and the two
+ * lossless coders into a .sirz image, and back through the decoder network. Encoder
+ * and decoder may run on different backends or devices: everything that is entropy
+ * coded is an integer, so a file decodes to the same latents everywhere. */
+#ifndef SIRVDB_CODEC_H
+#define SIRVDB_CODEC_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sir.h"
+#include "sirz.h"
+#include "snc_model.h"
+#include "snc_net.h"
+#include "sparse.h"
+
+/* What one encode or decode did, for progress output and benchmarks. */
+typedef struct sv_codec_stats {
+    size_t voxels;       /* SIR voxels in (encode) or out (decode) */
+    size_t latents;      /* latent voxels */
+    size_t coords_bytes; /* coordinate stream */
+    size_t feats_bytes;  /* feature stream */
+    size_t file_bytes;   /* the whole .sirz image */
+    double net_s;        /* encoder or decoder network */
+    double coding_s;     /* entropy coding (both streams) */
+} sv_codec_stats;
+
+/* The network's input for a SIR: its voxels with t = clamp(d / tau, -1, 1). */
+int sv_codec_input(const sv_sir *sir, sv_sparse *t);
+
+/* Compresses sir with model m (which must have CDF tables) on backend be into a
+ * malloc'd .sirz image. st may be NULL. Returns 0 or -1. */
+int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be,
+                    uint8_t **out, size_t *out_n, sv_codec_stats *st);
+
+/* Decodes the latents of a .sirz image: its header (hdr), the rounded y_hat (float,
+ * canonical order) and the per-level counts, after checking the image and that it was
+ * made with model m. what names the input in errors. Returns 0 or -1. */
+int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
+                            const sv_snc_model *m, sv_sirz *hdr, sv_sparse *y_hat,
+                            size_t *counts, sv_codec_stats *st);
+
+/* Decompresses a .sirz image into a SIR (voxels inside the K^3 grid, distances clamped to
+ * the band) with model m on backend be. Returns 0 or -1. */
+int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st);
+
+#endif

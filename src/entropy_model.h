@@ -1,0 +1,40 @@
+/* The factorized entropy model of the latents (Balle et al. 2018, filters (3, 3, 3)):
+ * per channel a monotone cumulative c(x) built from softplus matrices, biases and tanh
+ * factors; the likelihood of an integer symbol s is c(s + 0.5) - c(s - 0.5).
+ * Parameter layout per channel: src/FORMAT_snc.md, "Entropy parameters".
+ *
+ * Coding never evaluates this model: sv_entropy_export turns it once into the integer
+ * CDF tables of the model file, and the latent coder (latent_coder.h) uses only those,
+ * so encoder and decoder agree bit for bit on every device. */
+#ifndef SIRVDB_ENTROPY_MODEL_H
+#define SIRVDB_ENTROPY_MODEL_H
+
+#include "snc_model.h"
+
+/* Probability precision of the exported tables: every table totals 2^16. */
+#define SV_CDF_BITS 16
+/* Widest symbol range an exported table may span (the format's limit). */
+#define SV_CDF_MAX_SYMBOLS 4096
+/* Smallest likelihood the model reports (the paper's likelihood bound). */
+#define SV_LIKELIHOOD_BOUND 1e-9
+
+/* The logit of the cumulative, log(c(x) / (1 - c(x))), of one channel's 43 parameters,
+ * in double precision. */
+double sv_entropy_logit(const float *params, double x);
+
+/* The likelihood of the integer symbol s under one channel's parameters (bounded
+ * below by SV_LIKELIHOOD_BOUND). */
+double sv_entropy_likelihood(const float *params, double s);
+
+/* Computes the model's integer CDF tables from its entropy parameters (replacing any it
+ * had): one symbol range [cdf_min, cdf_min + ncdf) shared by all channels, covering
+ * every symbol of likelihood >= 2^-20 in any channel (capped at SV_CDF_MAX_SYMBOLS),
+ * frequencies rounded to 16 bits with the tail mass (at least 1) for the escape.
+ * Updates the model's id only when saved. Returns 0 or -1. */
+int sv_entropy_export(sv_snc_model *m);
+
+/* Ideal code length in bits of symbol s in channel c's table (escapes: the escape
+ * symbol plus its Exp-Golomb bits), as the latent coder spends it. */
+double sv_entropy_table_bits(const sv_snc_model *m, int c, int s);
+
+#endif

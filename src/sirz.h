@@ -1,0 +1,43 @@
+/* The .sirz compressed file (format: src/FORMAT_sirz.md): a header naming the model and
+ * the grid, the latent coordinate stream (octree_coder.h) and the latent feature stream
+ * (latent_coder.h), and a CRC-32 of everything before it. This layer only packs and
+ * validates bytes; codec.h runs the network. */
+#ifndef SIRVDB_SIRZ_H
+#define SIRVDB_SIRZ_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define SV_SIRZ_VERSION 1
+#define SV_SIRZ_MAX_STAGES 4
+
+typedef struct sv_sirz {
+    uint8_t model_id[32]; /* SHA-256 of the model file the decoder must use */
+    int res;              /* K */
+    double band;          /* B */
+    double center[3], scale; /* the normalisation (DESIGN.md) */
+    int stages;           /* the model's Down steps */
+    uint64_t nlatent;     /* latent voxels (stride 2^stages) */
+    uint64_t counts[SV_SIRZ_MAX_STAGES]; /* voxels to keep per decoder level, finest first */
+    const uint8_t *coords; /* the coordinate stream (points into the parsed buffer) */
+    size_t coords_len;
+    const uint8_t *feats;  /* the feature stream */
+    size_t feats_len;
+} sv_sirz;
+
+/* Bytes of the header for a given stage count. */
+size_t sv_sirz_header_len(int stages);
+
+/* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it).
+ * Returns 0 or -1. */
+int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
+
+/* Parses and validates an image: magic, version, every field's range, the counts'
+ * consistency, the exact size and the CRC. The streams point into buf. Errors name
+ * `what`. Returns 0 or -1. */
+int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h);
+
+/* The latent grid's side: ceil(K / 2^stages); latent coordinates lie in [0, side). */
+int64_t sv_sirz_latent_side(const sv_sirz *h);
+
+#endif

@@ -1,0 +1,166 @@
+/* test_codec: the whole codec (src/codec.c, src/sirz.c) on a real mesh at K = 64 with the
+ * built-in (random) model.
+ * - the latents a file holds are bit-exactly the encoder's rounded latents (coordinates
+ *   and features), and decoding them is the same integer result for every device;
+ * - a file encoded on OpenCL decodes through the C reference decoder and the OpenCL one
+ *   to the same surface (float32 accumulation-order differences only);
+ * - truncation at every header byte, every flipped byte of a sweep, a wrong model and an
+ *   empty input are rejected with an error; corrupt bytes behind a recomputed CRC never
+ *   crash the stream decoders.
+ *   test_codec EXAMPLE_MESH */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "bytes.h"
+#include "check.h"
+#include "checksum.h"
+#include "cl_device.h"
+#include "codec.h"
+#include "error.h"
+#include "mesh_io.h"
+#include "models.h"
+#include "nn_cl.h"
+#include "sdf.h"
+
+static unsigned long long rng = 0x9E3779B97F4A7C15ull;
+static uint32_t next(void)
+{
+    rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17;
+    return (uint32_t)(rng >> 32);
+}
+
+static int rejects(const uint8_t *b, size_t n, const sv_snc_model *m)
+{
+    sv_sirz h;
+    sv_sparse y;
+    size_t counts[SV_SIRZ_MAX_STAGES];
+    if (sv_codec_decode_latents(b, n, "test", m, &h, &y, counts, NULL) == 0) {
+        sv_sparse_free(&y);
+        return 0;
+    }
+    return 1;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: test_codec EXAMPLE_MESH\n");
+        return 2;
+    }
+    sv_mesh mesh;
+    if (sv_mesh_read(argv[1], &mesh)) {
+        printf("FAIL %s\n", sv_last_error());
+        return 1;
+    }
+    sv_sdf_opts o;
+    sv_sdf_defaults(&o);
+    o.res = 64;
+    sv_sir sir;
+    CHECK(sv_mesh_to_sir(&mesh, &o, &sir, NULL) == 0, "%s", sv_last_error());
+    sv_mesh_free(&mesh);
+    sv_snc_model m, other;
+    CHECK(sv_model_open(NULL, &m) == 0, "%s", sv_last_error());
+    sv_cl dev;
+    sv_cl_nn nn;
+    CHECK(sv_cl_open(&dev, NULL) == 0 && sv_cl_nn_init(&nn, &dev) == 0, "%s", sv_last_error());
+    if (check_failures) return check_result("test_codec");
+    sv_nn_backend ref, cl;
+    sv_nn_backend_ref(&ref);
+    sv_nn_backend_cl(&cl, &nn);
+
+    /* encode on OpenCL; the file's latents are the encoder's, rounded */
+    uint8_t *file = NULL;
+    size_t n = 0;
+    sv_codec_stats st;
+    CHECK(sv_codec_encode(&sir, &m, &cl, &file, &n, &st) == 0, "%s", sv_last_error());
+    printf("K=64: %zu voxels, %zu latents, %zu bytes (coords %zu, features %zu)\n", st.voxels, st.latents, n,
+           st.coords_bytes, st.feats_bytes);
+    sv_sparse in, y, yh;
+    size_t counts[2], fcounts[SV_SIRZ_MAX_STAGES];
+    sv_sirz h;
+    CHECK(sv_codec_input(&sir, &in) == 0 && sv_snc_encode(&cl, &m, &in, &y, counts) == 0, "%s", sv_last_error());
+    sv_snc_round(&y);
+    CHECK(sv_codec_decode_latents(file, n, "file", &m, &h, &yh, fcounts, NULL) == 0, "%s", sv_last_error());
+    if (check_failures) return check_result("test_codec");
+    CHECK(yh.n == y.n && !memcmp(yh.coords, y.coords, y.n * 3 * sizeof *y.coords), "latent coordinates bit-exact");
+    CHECK(yh.n == y.n && !memcmp(yh.feats, y.feats, y.n * 16 * sizeof *y.feats), "latent features bit-exact");
+    CHECK(fcounts[0] == counts[0] && fcounts[1] == counts[1], "level counts");
+    CHECK(h.res == 64 && h.band == sir.band && h.scale == sir.norm.scale, "header fields");
+
+    /* the file's latents through both decoders: the same surface up to float32
+     * accumulation order (compared before the codec clamps to the band, which would
+     * hide differences) */
+    sv_sparse ta = {0}, tb = {0};
+    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, &ta) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb) == 0, "%s", sv_last_error());
+    if (!check_failures) {
+        size_t i = 0, j = 0, common = 0;
+        double d = 0.0, mag = 0.0;
+        while (i < ta.n && j < tb.n) {
+            const int32_t *p = ta.coords + 3 * i, *q = tb.coords + 3 * j;
+            int cmp = p[0] != q[0] ? (p[0] < q[0] ? -1 : 1) : p[1] != q[1] ? (p[1] < q[1] ? -1 : 1)
+                      : p[2] != q[2] ? (p[2] < q[2] ? -1 : 1) : 0;
+            if (cmp < 0) i++;
+            else if (cmp > 0) j++;
+            else {
+                mag = fmax(mag, fabs((double)ta.feats[i]));
+                d = fmax(d, fabs((double)ta.feats[i] - (double)tb.feats[j]));
+                common++, i++, j++;
+            }
+        }
+        printf("decoded: ref %zu voxels, opencl %zu, %zu common, max rel difference %.3g\n", ta.n, tb.n, common,
+               d / mag);
+        CHECK(ta.n == tb.n && common >= ta.n - ta.n / 1000, "kept sets agree (%zu of %zu)", common, ta.n);
+        CHECK(d <= 1e-3 * mag, "t_hat agrees to %.3g relative", d / mag);
+    }
+    sv_sparse_free(&ta), sv_sparse_free(&tb);
+    sv_sir out;
+    CHECK(sv_codec_decode(file, n, "file", &m, &cl, &out, NULL) == 0 && out.n > 0 && out.res == 64,
+          "%s", sv_last_error());
+    if (!check_failures) sv_sir_free(&out);
+
+    /* hostile files */
+    size_t hl = sv_sirz_header_len(h.stages);
+    int all = 1;
+    for (size_t cut = 0; cut < hl + 8 && cut < n; cut++) all &= rejects(file, cut, &m);
+    all &= rejects(file, n - 1, &m);
+    CHECK(all, "every truncation rejected");
+    uint8_t *x = malloc(n + 1);
+    all = 1;
+    for (int t = 0; t < 400; t++) {
+        memcpy(x, file, n);
+        size_t at = t < (int)hl ? (size_t)t : next() % n;
+        x[at] ^= (uint8_t)(1 + next() % 255);
+        all &= rejects(x, n, &m);
+    }
+    CHECK(all, "every flipped byte rejected");
+    memcpy(x, file, n), x[n] = 0;
+    CHECK(rejects(x, n + 1, &m) && strstr(sv_last_error(), "trailing"), "trailing byte: %s", sv_last_error());
+    /* behind a valid CRC: corrupt streams and counts must fail or decode, never crash */
+    int survived = 0;
+    for (int t = 0; t < 300; t++) {
+        memcpy(x, file, n);
+        size_t at = t < 40 ? 92 + (size_t)(next() % 16) : hl + next() % (n - 4 - hl);
+        x[at] ^= (uint8_t)(1 + next() % 255);
+        sv_put_u32(x + n - 4, sv_crc32(x, n - 4));
+        survived += !rejects(x, n, &m);
+    }
+    printf("corrupt payloads behind a valid CRC: %d of 300 decoded (to other latents)\n", survived);
+    CHECK(sv_snc_model_init(&other, &m.arch, 2) == 0, "%s", sv_last_error());
+    CHECK(rejects(file, n, &other) && strstr(sv_last_error(), "model"), "model mismatch: %s", sv_last_error());
+    sv_sir empty = sir;
+    empty.n = 0;
+    uint8_t *e = NULL;
+    size_t en = 0;
+    CHECK(sv_codec_encode(&empty, &m, &cl, &e, &en, NULL) != 0, "empty input accepted");
+
+    free(x), free(file);
+    sv_sparse_free(&in), sv_sparse_free(&y), sv_sparse_free(&yh);
+    sv_snc_model_free(&m), sv_snc_model_free(&other);
+    sv_sir_free(&sir);
+    sv_cl_nn_free(&nn);
+    sv_cl_close(&dev);
+    return check_result("test_codec");
+}
