@@ -90,6 +90,9 @@ add_library(sirvdb_cl STATIC
   src/nn_cl.c
   src/snc_net.c
   src/codec.c
+  src/nn_ref_bwd.c
+  src/nn_grad_maps.c
+  src/nn_cl_bwd.c
   ${SIRVDB_CL_EMBEDDED}
 )
 target_include_directories(sirvdb_cl PUBLIC src)

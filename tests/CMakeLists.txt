@@ -53,3 +53,9 @@ add_executable(test_codec test_codec.c)
 target_link_libraries(test_codec PRIVATE sirvdb_cl)
 add_test(NAME test_codec COMMAND test_codec ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
+
+# The backward references against double-precision central differences (no device needed;
+# links sirvdb_cl for the sparse maps and the references).
+add_executable(test_grad test_grad.c)
+target_link_libraries(test_grad PRIVATE sirvdb_cl)
+add_test(NAME test_grad COMMAND test_grad)

@@ -1,10 +1,15 @@
-/* checkkernels: every OpenCL layer kernel against its C reference (src/nn_ref.c), in the
- * manner of dav1d's checkasm: random inputs of several sizes on sparse sets with real
- * neighbourhoods (voxels near a sphere surface), the same data through both, and the
- * worst error reported per kernel. Errors are measured against the sum of the absolute
- * values of the terms of each output (the scale float rounding works on), so
- * cancellation cannot hide or inflate them; the bound allows accumulation-order
- * differences only.
+/* checkkernels: every OpenCL layer kernel, forward and backward, against its C reference
+ * (src/nn_ref.c, src/nn_ref_bwd.c), in the manner of dav1d's checkasm: random inputs of
+ * several sizes on sparse sets with real neighbourhoods (voxels near a sphere surface),
+ * the same data through both, and the worst error reported per kernel. Errors are
+ * measured against the sum of the absolute values of the terms of each output (the scale
+ * float rounding works on), so cancellation cannot hide or inflate them; the bound
+ * allows accumulation-order differences only. The weight and bias gradients are sums
+ * over every voxel (kernel: fixed slices, then their partials; reference: one running
+ * sum); measured against the same sum of |terms| their error stays near 2^-24 for these
+ * random-sign inputs, and TOL_RED (kept apart from TOL) is their bound: same-sign terms
+ * would grow the reference's own running-sum error like n^0.5 * 2^-24. ReLU's backward
+ * must match exactly.
  *
  *   checkkernels            the checks (ctest runs this)
  *   checkkernels --bench    also GFLOP/s per kernel at 100k and 1M voxels, the kernel
@@ -22,10 +27,14 @@
 #include "cl_device.h"
 #include "error.h"
 #include "nn_cl.h"
+#include "nn_cl_bwd.h"
+#include "nn_grad_maps.h"
 #include "nn_ref.h"
+#include "nn_ref_bwd.h"
 #include "sparse.h"
 
 #define TOL 1e-5
+#define TOL_RED 1e-5
 
 /* ---- random numbers (splitmix64) and time ---- */
 
@@ -116,6 +125,7 @@ static void fill(float *p, size_t n, float scale)
 
 static sv_cl dev;
 static sv_cl_nn nn;
+static sv_cl_nn_bwd nnb;
 
 static cl_mem upload(const void *p, size_t bytes)
 {
@@ -192,6 +202,8 @@ typedef struct maps {
     size_t n, nd;
     int32_t *kmap, *down, *up;
     cl_mem dkmap, ddown, dup;
+    int32_t *inv, *children; /* the backward's: Down inverse (n x 2), Up children (n x 8) */
+    cl_mem dinv, dchildren;
 } maps;
 
 /* Runs one case on the set's maps with fresh random data: returns the error. */
@@ -262,6 +274,182 @@ static double run_case(const kcase *kc, const maps *mp)
     clReleaseMemObject(db), clReleaseMemObject(dout);
     free(x), free(x2), free(w), free(b), free(want), free(got), free(mag), free(ax), free(aw), free(ab);
     return e;
+}
+
+/* ---- the backward kernels (src/nn_cl_bwd.c against src/nn_ref_bwd.c) ---- */
+
+enum { B_SCONV_DATA, B_SCONV_W, B_LIN_DATA, B_LIN_W, B_RELU, B_DOWN_DATA, B_DOWN_W, B_UP_DATA,
+       B_UP_W, B_BIAS };
+typedef struct bcase {
+    int op, cin, cout;
+    const char *name;
+    double tol, worst;
+} bcase;
+
+static bcase bcases[] = {
+    {B_SCONV_DATA, 16, 16, "sconv3 16->16 d_in", TOL, 0},
+    {B_SCONV_DATA, 16, 1, "sconv3 16->1 d_in", TOL, 0},
+    {B_SCONV_DATA, 3, 5, "sconv3 3->5 d_in", TOL, 0},
+    {B_SCONV_W, 16, 16, "sconv3 16->16 d_w", TOL_RED, 0},
+    {B_SCONV_W, 1, 16, "sconv3 1->16 d_w", TOL_RED, 0},
+    {B_SCONV_W, 3, 5, "sconv3 3->5 d_w", TOL_RED, 0},
+    {B_LIN_DATA, 16, 16, "lin 16->16 d_in", TOL, 0},
+    {B_LIN_DATA, 16, 1, "lin 16->1 d_in", TOL, 0},
+    {B_LIN_DATA, 1, 16, "lin 1->16 d_in", TOL, 0},
+    {B_LIN_DATA, 3, 5, "lin 3->5 d_in", TOL, 0},
+    {B_LIN_W, 16, 16, "lin 16->16 d_w", TOL_RED, 0},
+    {B_LIN_W, 1, 16, "lin 1->16 d_w", TOL_RED, 0},
+    {B_LIN_W, 16, 1, "lin 16->1 d_w", TOL_RED, 0},
+    {B_LIN_W, 3, 5, "lin 3->5 d_w", TOL_RED, 0},
+    {B_RELU, 16, 16, "relu d_in", 0.0, 0},
+    {B_DOWN_DATA, 16, 16, "down 16->16 d_in", TOL, 0},
+    {B_DOWN_DATA, 3, 5, "down 3->5 d_in", TOL, 0},
+    {B_DOWN_W, 16, 16, "down 16->16 d_w", TOL_RED, 0},
+    {B_DOWN_W, 3, 5, "down 3->5 d_w", TOL_RED, 0},
+    {B_UP_DATA, 16, 16, "up 16->16 d_in", TOL, 0},
+    {B_UP_DATA, 3, 5, "up 3->5 d_in", TOL, 0},
+    {B_UP_W, 16, 16, "up 16->16 d_w", TOL_RED, 0},
+    {B_UP_W, 3, 5, "up 3->5 d_w", TOL_RED, 0},
+    {B_BIAS, 1, 16, "bias 16 d_b", TOL_RED, 0},
+    {B_BIAS, 1, 5, "bias 5 d_b", TOL_RED, 0},
+    {B_BIAS, 1, 1, "bias 1 d_b", TOL_RED, 0},
+};
+#define NBCASES (sizeof bcases / sizeof bcases[0])
+
+static float *alloc_f(size_t count)
+{
+    float *p = malloc((count ? count : 1) * sizeof *p);
+    if (!p) {
+        printf("FAIL out of memory\n");
+        exit(1);
+    }
+    return p;
+}
+
+/* Runs one backward case with fresh random data: returns the error. The forward's
+ * input rows (nx), its output rows (ng, whose gradient is given) and the result's size
+ * follow from the op; mag is the reference run on |inputs| (the sum of |terms|). */
+static double run_bwd_case(const bcase *bc, const maps *mp)
+{
+    size_t n = mp->n, cin = (size_t)bc->cin, cout = (size_t)bc->cout;
+    size_t taps = bc->op <= B_SCONV_W ? 27 : bc->op >= B_DOWN_DATA && bc->op <= B_UP_W ? 8 : 1;
+    size_t nx = n, ng = bc->op == B_DOWN_DATA || bc->op == B_DOWN_W ? mp->nd
+                      : bc->op == B_UP_DATA || bc->op == B_UP_W || bc->op == B_BIAS ? 8 * n : n;
+    if (bc->op == B_RELU) cin = cout = 1, nx = ng = 16 * n;
+    int data = bc->op == B_SCONV_DATA || bc->op == B_LIN_DATA || bc->op == B_DOWN_DATA ||
+               bc->op == B_UP_DATA || bc->op == B_RELU;
+    size_t nw = taps * cin * cout;
+    size_t nres = bc->op == B_BIAS ? cout : data ? nx * cin : nw;
+    float *x = alloc_f(nx * cin), *g = alloc_f(ng * cout), *w = alloc_f(nw);
+    float *ax = alloc_f(nx * cin), *ag = alloc_f(ng * cout), *aw = alloc_f(nw);
+    float *want = alloc_f(nres), *got = alloc_f(nres), *mag = alloc_f(nres);
+    fill(x, nx * cin, 2.0f);
+    fill(g, ng * cout, 1.0f);
+    fill(w, nw, 1.0f / sqrtf((float)(taps * cin)));
+    if (bc->op == B_RELU) /* exact zeros of both signs: the edge of x > 0 */
+        for (size_t i = 0; i < nx; i += 7) x[i] = (i / 7) % 2 ? 0.0f : -0.0f;
+    absv(ax, x, nx * cin), absv(ag, g, ng * cout), absv(aw, w, nw);
+    /* Up: knock out about one child in eight (as if pruned), so that the -1 path runs */
+    int32_t *children = mp->children;
+    cl_mem dchildren = mp->dchildren;
+    if (bc->op == B_UP_DATA || bc->op == B_UP_W) {
+        children = malloc(n * 8 * sizeof *children);
+        if (!children) exit(1);
+        for (size_t i = 0; i < n * 8; i++) children[i] = rnd64() % 8 ? mp->children[i] : -1;
+        dchildren = upload(children, n * 8 * sizeof *children);
+    }
+    cl_mem dx = upload(x, nx * cin * 4), dg = upload(g, ng * cout * 4), dw = upload(w, nw * 4);
+    cl_mem dres = scratch(nres * 4);
+    int rc = 0, ci = bc->cin, co = bc->cout;
+    switch (bc->op) {
+    case B_SCONV_DATA:
+        sv_ref_sconv3_bwd_data(mp->kmap, n, g, ci, w, co, want);
+        sv_ref_sconv3_bwd_data(mp->kmap, n, ag, ci, aw, co, mag);
+        rc = sv_cl_sconv3_bwd_data(&nnb, mp->dkmap, n, dg, ci, dw, co, dres);
+        break;
+    case B_SCONV_W:
+        sv_ref_sconv3_bwd_weight(mp->kmap, n, x, ci, g, co, want);
+        sv_ref_sconv3_bwd_weight(mp->kmap, n, ax, ci, ag, co, mag);
+        rc = sv_cl_sconv3_bwd_weight(&nnb, mp->dkmap, n, dx, ci, dg, co, dres);
+        break;
+    case B_LIN_DATA:
+        sv_ref_lin_bwd_data(n, g, ci, w, co, want);
+        sv_ref_lin_bwd_data(n, ag, ci, aw, co, mag);
+        rc = sv_cl_lin_bwd_data(&nnb, n, dg, ci, dw, co, dres);
+        break;
+    case B_LIN_W:
+        sv_ref_lin_bwd_weight(n, x, ci, g, co, want);
+        sv_ref_lin_bwd_weight(n, ax, ci, ag, co, mag);
+        rc = sv_cl_lin_bwd_weight(&nnb, n, dx, ci, dg, co, dres);
+        break;
+    case B_RELU:
+        sv_ref_relu_bwd(nx, x, g, want);
+        absv(mag, g, nx);
+        rc = sv_cl_relu_bwd(&nnb, nx, dx, dg, dres);
+        break;
+    case B_DOWN_DATA:
+        sv_ref_down_bwd_data(mp->inv, n, g, ci, w, co, want);
+        sv_ref_down_bwd_data(mp->inv, n, ag, ci, aw, co, mag);
+        rc = sv_cl_down_bwd_data(&nnb, mp->dinv, n, dg, ci, dw, co, dres);
+        break;
+    case B_DOWN_W:
+        sv_ref_down_bwd_weight(mp->down, mp->nd, x, ci, g, co, want);
+        sv_ref_down_bwd_weight(mp->down, mp->nd, ax, ci, ag, co, mag);
+        rc = sv_cl_down_bwd_weight(&nnb, mp->ddown, mp->nd, dx, ci, dg, co, dres);
+        break;
+    case B_UP_DATA:
+        sv_ref_up_bwd_data(children, n, g, ci, w, co, want);
+        sv_ref_up_bwd_data(children, n, ag, ci, aw, co, mag);
+        rc = sv_cl_up_bwd_data(&nnb, dchildren, n, dg, ci, dw, co, dres);
+        break;
+    case B_UP_W:
+        sv_ref_up_bwd_weight(children, n, x, ci, g, co, want);
+        sv_ref_up_bwd_weight(children, n, ax, ci, ag, co, mag);
+        rc = sv_cl_up_bwd_weight(&nnb, dchildren, n, dx, ci, dg, co, dres);
+        break;
+    case B_BIAS:
+        sv_ref_bias_bwd(ng, g, co, want);
+        sv_ref_bias_bwd(ng, ag, co, mag);
+        rc = sv_cl_bias_bwd(&nnb, ng, dg, co, dres);
+        break;
+    }
+    double e = INFINITY;
+    CHECK(rc == 0, "%s n=%zu: %s", bc->name, n, sv_last_error());
+    if (rc == 0) {
+        download(dres, got, nres * 4);
+        e = max_err(got, want, mag, nres);
+    }
+    if (children != mp->children) {
+        free(children);
+        clReleaseMemObject(dchildren);
+    }
+    clReleaseMemObject(dx), clReleaseMemObject(dg), clReleaseMemObject(dw), clReleaseMemObject(dres);
+    free(x), free(g), free(w), free(ax), free(ag), free(aw), free(want), free(got), free(mag);
+    return e;
+}
+
+/* Builds the backward maps of mp and checks them against the forward maps. */
+static void bwd_maps(maps *mp)
+{
+    size_t n = mp->n, bad = 0;
+    mp->inv = malloc(n * 2 * sizeof *mp->inv);
+    mp->children = malloc(n * 8 * sizeof *mp->children);
+    if (!mp->inv || !mp->children) exit(1);
+    CHECK(sv_down_inverse(mp->down, mp->nd, n, mp->inv) == 0, "down inverse n=%zu: %s", n, sv_last_error());
+    CHECK(sv_up_children(mp->up, 8 * n, n, mp->children) == 0, "up children n=%zu: %s", n, sv_last_error());
+    for (size_t j = 0; j < n; j++) {
+        int32_t o = mp->inv[2 * j], c = mp->inv[2 * j + 1];
+        bad += o < 0 || (size_t)o >= mp->nd || c < 0 || c > 7 ||
+               mp->down[(size_t)o * 8 + (size_t)c] != (int32_t)j;
+        for (int t = 0; t < 8; t++) {
+            int32_t u = mp->children[j * 8 + (size_t)t];
+            bad += u < 0 || (size_t)u >= 8 * n || mp->up[2 * (size_t)u] != (int32_t)j ||
+                   mp->up[2 * (size_t)u + 1] != t;
+        }
+    }
+    CHECK(bad == 0, "n=%zu: %zu wrong entries in the backward maps", n, bad);
+    mp->dinv = upload(mp->inv, n * 2 * sizeof *mp->inv);
+    mp->dchildren = upload(mp->children, n * 8 * sizeof *mp->children);
 }
 
 static int cmp_coord(const int32_t *a, const int32_t *b)
@@ -348,7 +536,7 @@ static void check_all(void)
         CHECK(bad == 0, "kernel map n=%zu: %zu wrong entries", n, bad);
         printf("  n=%-6zu kernel map: %5.2f neighbours per voxel%s\n", n,
                (double)sv_kmap_pairs(kmap, n) / (double)n, bad ? "  WRONG" : "");
-        maps mp = {n, 0, kmap, NULL, NULL, NULL, NULL, NULL};
+        maps mp = {n, 0, kmap, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL};
         int32_t *dcoords = NULL, *ucoords = malloc(8 * n * 3 * sizeof *ucoords);
         mp.up = malloc(8 * n * 2 * sizeof *mp.up);
         CHECK(sv_down_map(set.coords, n, &dcoords, &mp.nd, &mp.down) == 0, "down map n=%zu: %s", n,
@@ -369,6 +557,14 @@ static void check_all(void)
             CHECK(e <= TOL, "%s n=%zu: error %.3g over %.0e", cases[c].name, n, e, TOL);
             if (!(e <= cases[c].worst)) cases[c].worst = e;
         }
+        bwd_maps(&mp);
+        for (size_t c = 0; c < NBCASES; c++) {
+            double e = run_bwd_case(&bcases[c], &mp);
+            CHECK(e <= bcases[c].tol, "%s n=%zu: error %.3g over %.0e", bcases[c].name, n, e, bcases[c].tol);
+            if (!(e <= bcases[c].worst)) bcases[c].worst = e;
+        }
+        clReleaseMemObject(mp.dinv), clReleaseMemObject(mp.dchildren);
+        free(mp.inv), free(mp.children);
         clReleaseMemObject(mp.dkmap), clReleaseMemObject(mp.ddown), clReleaseMemObject(mp.dup);
         free(kmap), free(mp.down), free(mp.up), free(dcoords), free(ucoords);
         sv_sparse_free(&set);
@@ -376,6 +572,9 @@ static void check_all(void)
     for (size_t c = 0; c < NCASES; c++)
         printf("  %-16s max rel error %.2e  %s\n", cases[c].name, cases[c].worst,
                cases[c].worst <= TOL ? "ok" : "FAILED");
+    for (size_t c = 0; c < NBCASES; c++)
+        printf("  %-20s max rel error %.2e (bound %.0e)  %s\n", bcases[c].name, bcases[c].worst,
+               bcases[c].tol, bcases[c].worst <= bcases[c].tol ? "ok" : "FAILED");
 }
 
 /* ---- occupancy top-k: the kept set must equal the reference's exactly ---- */
@@ -564,6 +763,65 @@ static double measure_peak(void)
     return 2.0 * 16 * 24 * (double)iters * (double)c.global / t * 1e-9;
 }
 
+/* --bench for the backward kernels on the bench set: c's maps and features, the Down
+ * inverse of the set (n x 2) and the Up children of the Down outputs (nd x 8). The
+ * FLOP counts are the forward's (2 cin cout per gathered pair; cout adds per row for
+ * the bias). */
+typedef struct bwctx {
+    const bcase *bc;
+    const bctx *c;
+    cl_mem inv, children, g, din, dw;
+} bwctx;
+
+static int bench_bwd_call(void *p)
+{
+    bwctx *q = p;
+    const bctx *c = q->c;
+    int ci = q->bc->cin, co = q->bc->cout;
+    switch (q->bc->op) {
+    case B_SCONV_DATA: return sv_cl_sconv3_bwd_data(&nnb, c->map, c->n, q->g, ci, c->w, co, q->din);
+    case B_SCONV_W: return sv_cl_sconv3_bwd_weight(&nnb, c->map, c->n, c->x, ci, q->g, co, q->dw);
+    case B_LIN_DATA: return sv_cl_lin_bwd_data(&nnb, c->n, q->g, ci, c->w, co, q->din);
+    case B_LIN_W: return sv_cl_lin_bwd_weight(&nnb, c->n, c->x, ci, q->g, co, q->dw);
+    case B_RELU: return sv_cl_relu_bwd(&nnb, c->n * 16, c->x, q->g, q->din);
+    case B_DOWN_DATA: return sv_cl_down_bwd_data(&nnb, q->inv, c->n, q->g, ci, c->w, co, q->din);
+    case B_DOWN_W: return sv_cl_down_bwd_weight(&nnb, c->down, c->nd, c->x, ci, q->g, co, q->dw);
+    case B_UP_DATA: return sv_cl_up_bwd_data(&nnb, q->children, c->nd, q->g, ci, c->w, co, q->din);
+    case B_UP_W: return sv_cl_up_bwd_weight(&nnb, q->children, c->nd, c->x, ci, q->g, co, q->dw);
+    default: return sv_cl_bias_bwd(&nnb, c->n, q->g, co, q->dw);
+    }
+}
+
+static void bench_bwd(const bctx *c, size_t pairs, const int32_t *down, const int32_t *up, double peak)
+{
+    int32_t *inv = malloc(c->n * 2 * sizeof *inv), *ch = malloc(c->nd * 8 * sizeof *ch);
+    if (!inv || !ch || sv_down_inverse(down, c->nd, c->n, inv) || sv_up_children(up, c->nu, c->nd, ch)) {
+        printf("backward maps: %s\n", sv_last_error());
+        free(inv), free(ch);
+        return;
+    }
+    size_t rows = c->nu > c->n ? c->nu : c->n;
+    float *g = alloc_f(rows * 16);
+    fill(g, rows * 16, 1.0f);
+    bwctx q = {NULL, c, upload(inv, c->n * 2 * 4), upload(ch, c->nd * 8 * 4), upload(g, rows * 16 * 4),
+               scratch(c->n * 16 * 4), scratch(27 * 16 * 16 * 4)};
+    for (size_t k = 0; k < NBCASES; k++) {
+        const bcase *bc = q.bc = &bcases[k];
+        double t = time_op(bench_bwd_call, &q);
+        double cc = 2.0 * bc->cin * bc->cout;
+        double flops = bc->op <= B_SCONV_W ? cc * (double)pairs
+                       : bc->op == B_UP_DATA || bc->op == B_UP_W ? cc * (double)c->nu
+                       : bc->op == B_RELU ? 16.0 * (double)c->n
+                       : bc->op == B_BIAS ? (double)bc->cout * (double)c->n
+                                          : cc * (double)c->n;
+        double gf = flops / t * 1e-9;
+        printf("  %-20s %6.3f %10.2f %7.1f%%\n", bc->name, t * 1e3, gf, peak > 0 ? 100.0 * gf / peak : 0.0);
+    }
+    clReleaseMemObject(q.inv), clReleaseMemObject(q.children), clReleaseMemObject(q.g);
+    clReleaseMemObject(q.din), clReleaseMemObject(q.dw);
+    free(inv), free(ch), free(g);
+}
+
 static void bench(void)
 {
     double peak = measure_peak();
@@ -630,6 +888,7 @@ static void bench(void)
             printf("  %-16s %10.3f %10s %8s  (k = n/2, %.2f Gkeys/s)\n", "topk", t * 1e3, "-", "-",
                    (double)n / t * 1e-9);
         }
+        bench_bwd(&c, pairs, down, up, peak);
         if (s == 0) { /* the C reference, one thread, for scale */
             float *o = malloc(n * 16 * sizeof *o);
             double t0 = now();
@@ -667,11 +926,18 @@ int main(int argc, char **argv)
         sv_cl_close(&dev);
         return 1;
     }
+    if (sv_cl_nn_bwd_init(&nnb, &dev)) {
+        printf("FAIL: %s\n", sv_last_error());
+        sv_cl_nn_free(&nn);
+        sv_cl_close(&dev);
+        return 1;
+    }
     printf("kernels built in %.2f s\n", now() - t0);
     check_all();
     check_topk();
     check_errors();
     if (do_bench) bench();
+    sv_cl_nn_bwd_free(&nnb);
     sv_cl_nn_free(&nn);
     sv_cl_close(&dev);
     printf("total %.2f s\n", now() - t0);
