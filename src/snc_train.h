@@ -1,0 +1,80 @@
+/* Training the SNC network end to end (DESIGN.md, "The SNC network"; paper 3.2, 4.1):
+ * one optimisation step at a time on a sparse crop of a SIR, on the OpenCL kernels
+ * (forward: nn_cl.h, backward: nn_cl_bwd.h).
+ *
+ * Loss per step: L = MAE(t_hat, t) over voxels present in both the output and the target
+ *   + bce_weight * BCE(occupancy logits, every decoder level, in bits, mean per candidate)
+ *   + lambda * R, R = -sum log2 p(y + u) / (input voxels), u ~ U(-0.5, 0.5),
+ * so R is in bits per input voxel and lambda is comparable across crop sizes. The
+ * decoder's pruning keeps top-k UNION the ground-truth voxels (k = the true count).
+ * Weights are fake-quantised to int8 per tensor in the forward pass (symmetric, one
+ * scale per tensor) with a straight-through gradient to float master weights; Adam
+ * updates the master weights and the entropy model's parameters; the global gradient
+ * norm is clipped. A fixed seed on one device gives the same run twice. */
+#ifndef SIRVDB_SNC_TRAIN_H
+#define SIRVDB_SNC_TRAIN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "cl_device.h"
+#include "snc_model.h"
+#include "sparse.h"
+
+typedef struct sv_train_opts {
+    double lambda;     /* rate weight (bits per input voxel) */
+    double lr;         /* Adam learning rate (the caller may change it per step) */
+    double bce_weight; /* 0.01 as DESIGN.md */
+    double clip;       /* max global gradient L2 norm (0: no clipping) */
+    uint64_t seed;     /* noise u and any other randomness of the step */
+} sv_train_opts;
+
+/* Defaults: lambda 0.01, lr 1e-4, bce_weight 0.01, clip 1.0, seed 1. */
+void sv_train_defaults(sv_train_opts *o);
+
+/* What one step measured (the loss terms before weighting). */
+typedef struct sv_train_stats {
+    double loss;       /* the weighted total */
+    double mae;        /* mean |t_hat - t| over common voxels */
+    double bce;        /* occupancy BCE in bits, mean per candidate over all levels */
+    double bits;       /* -sum log2 p(y + u) over the crop's latents */
+    double bpv;        /* bits per input voxel (= R) */
+    double grad_norm;  /* before clipping */
+    size_t voxels;     /* input voxels */
+    size_t latents;
+} sv_train_stats;
+
+typedef struct sv_trainer sv_trainer;
+
+/* A trainer starting from model init (float weights as masters; entropy parameters
+ * copied) on an opened device. Returns 0 or -1. */
+int sv_trainer_create(sv_trainer **t, const sv_snc_model *init, const sv_train_opts *o,
+                      const sv_cl *cl);
+
+/* One step on crop: coords at stride 1 in canonical order (non-negative), 1 channel
+ * of target values t = clamp(d / tau, -1, 1). Returns 0 or -1. */
+int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
+
+/* Sets the learning rate for the next steps. */
+void sv_trainer_set_lr(sv_trainer *t, double lr);
+
+/* Steps taken so far (restored by sv_trainer_load_state). */
+uint64_t sv_trainer_steps(const sv_trainer *t);
+
+/* The current model as it would ship: int8 weights with their scales (the fake-quantised
+ * values the forward pass used), biases, entropy parameters, and exported CDF tables
+ * (entropy_model.h). Returns 0 or -1. */
+int sv_trainer_export(const sv_trainer *t, sv_snc_model *out);
+
+/* Checkpoint: master weights, Adam moments, step count and options, to one file
+ * (written atomically). Returns 0 or -1. */
+int sv_trainer_save_state(const sv_trainer *t, const char *path);
+
+/* Restores a checkpoint of sv_trainer_save_state into a trainer of the same
+ * architecture (validated like any file we read). Returns 0 or -1. */
+int sv_trainer_load_state(sv_trainer *t, const char *path);
+
+/* Releases everything (NULL is fine). */
+void sv_trainer_free(sv_trainer *t);
+
+#endif
