@@ -35,7 +35,7 @@ set_tests_properties(checkkernels PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL
 # The SNC forward pass (src/snc_net.c) on both backends, reference against OpenCL.
 add_executable(test_net test_net.c)
 target_link_libraries(test_net PRIVATE sirvdb_cl)
-add_test(NAME test_net COMMAND test_net ${SIRVDB_MESHES})
+add_test(NAME test_net COMMAND test_net ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # Kernel maps (src/sparse.c) on both paths against brute force.
@@ -45,7 +45,7 @@ add_test(NAME test_sparse COMMAND test_sparse)
 
 # The range coder and the latent-coordinate octree coder (round trips, hostile streams).
 sirvdb_test(test_rangecoder)
-sirvdb_test(test_octree ${SIRVDB_MESHES})
+sirvdb_test(test_octree ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 sirvdb_test(test_latent)
 
 # The codec end to end: bit-exact latents, both decoders, hostile files.

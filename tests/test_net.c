@@ -1,4 +1,4 @@
-/* test_net: the SNC forward pass (src/snc_net.c) on a real input, a corpus mesh's SIR at
+/* test_net: the SNC forward pass (src/snc_net.c) on a real input, a real mesh's SIR at
  * K = 64 and K = 128, with a random model, through the C reference backend and the
  * OpenCL backend. Checks the shapes (latent count = distinct coords >> 2, per-level counts,
  * decoder output count = k0 exactly, canonical order) and that the two backends agree
@@ -6,7 +6,7 @@
  * tensor's max magnitude, and the kept voxel sets after top-k agreeing on >= 99.9% (logits
  * that tie within rounding may swap).
  *
- *   test_net MESHDIR        (MESHDIR/test/cad__cgal-helmet.ply)
+ *   test_net MESH        (ctest: the shipped examples/homer.ply)
  *
  * Device: SIRVDB_DEVICE (see cl_device.h). */
 #include <math.h>
@@ -165,11 +165,10 @@ out:
 int main(int argc, char **argv)
 {
     if (argc < 2) {
-        fprintf(stderr, "usage: test_net MESHDIR\n");
+        fprintf(stderr, "usage: test_net MESH\n");
         return 2;
     }
-    char path[4096];
-    snprintf(path, sizeof path, "%s/test/cad__cgal-helmet.ply", argv[1]);
+    const char *path = argv[1];
     sv_mesh mesh = {0};
     if (sv_mesh_read(path, &mesh)) {
         printf("FAIL %s: %s\n", path, sv_last_error());

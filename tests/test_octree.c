@@ -5,7 +5,7 @@
  * streams (every truncation of a small stream, byte flips, headers asking for too many
  * points or a deep tree) fail cleanly or decode to a canonical set within max_points.
  *
- *   test_octree MESHDIR        (MESHDIR/test/cad__cgal-helmet.ply) */
+ *   test_octree MESH        (ctest: the shipped examples/homer.ply) */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -242,26 +242,24 @@ static int latent_set(const char *path, int K, int32_t **out, size_t *n)
 
 int main(int argc, char **argv)
 {
-    const char *dir = argc > 1 ? argv[1] : "../shared/meshes";
+    const char *path = argc > 1 ? argv[1] : "examples/homer.ply";
     test_synthetic();
     test_reject();
-    char path[4096];
-    snprintf(path, sizeof path, "%s/test/cad__cgal-helmet.ply", dir);
     int32_t *c = NULL;
     size_t n = 0;
     int rc = latent_set(path, 128, &c, &n);
     CHECK(rc == 0, "%s: %s", path, sv_last_error());
     if (rc == 0) {
-        CHECK(n > 100, "helmet at K = 128: only %zu latent points", n);
-        size_t ns = roundtrip("helmet K=128 latents", c, n);
+        CHECK(n > 100, "mesh at K = 128: only %zu latent points", n);
+        size_t ns = roundtrip("mesh K=128 latents", c, n);
         /* G-PCC reaches about 1.22 bits per point at K = 128; we must not be worse */
-        CHECK(8.0 * (double)ns <= 1.22 * (double)n, "helmet K=128: %.3f bits per point", 8.0 * (double)ns / (double)n);
+        CHECK(8.0 * (double)ns <= 1.22 * (double)n, "mesh K=128: %.3f bits per point", 8.0 * (double)ns / (double)n);
         /* a small stream for the sweep: the points in one corner of the grid */
         size_t m = 0;
         for (size_t i = 0; i < n; i++)
             if (c[3 * i] < 12 && c[3 * i + 1] < 16) memmove(c + 3 * m++, c + 3 * i, 12);
-        CHECK(m > 20, "corner of the helmet: %zu points", m);
-        roundtrip("helmet corner", c, m);
+        CHECK(m > 20, "corner of the mesh: %zu points", m);
+        roundtrip("mesh corner", c, m);
         test_corrupt(c, m);
         free(c);
     }
