@@ -24,8 +24,21 @@ pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
 find_library(OPENVDB_LIB openvdb REQUIRED)
 find_path(OPENVDB_INCLUDE openvdb/openvdb.h REQUIRED)
 
+# The shipped models (models/*.snc) are compiled in the same way as the kernels below;
+# SIRVDB_DEFAULT_MODEL names the one `--model default` means.
+set(SIRVDB_DEFAULT_MODEL "medium" CACHE STRING "the shipped model used by default")
+file(GLOB SIRVDB_MODEL_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/models/*.snc)
+set(SIRVDB_MODELS_EMBEDDED ${CMAKE_BINARY_DIR}/generated/models_embedded.c)
+add_custom_command(OUTPUT ${SIRVDB_MODELS_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_SOURCE_DIR}/models -DEXT=snc -DSYMBOL=sv_models_embedded
+          -DOUT=${SIRVDB_MODELS_EMBEDDED} -P ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  DEPENDS ${SIRVDB_MODEL_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  COMMENT "Embedding the shipped models from models/"
+  VERBATIM)
+
 # libsirvdb: the C11 core, the OpenMesh shim and the OpenVDB shim.
 add_library(sirvdb_core STATIC
+  ${SIRVDB_MODELS_EMBEDDED}
   src/error.c
   src/path_util.c
   src/mesh.c
@@ -55,6 +68,7 @@ add_library(sirvdb_core STATIC
 )
 set_target_properties(sirvdb_core PROPERTIES OUTPUT_NAME sirvdb)
 target_include_directories(sirvdb_core PUBLIC src vdb)
+set_source_files_properties(src/models.c PROPERTIES COMPILE_DEFINITIONS "SIRVDB_DEFAULT_MODEL=\"${SIRVDB_DEFAULT_MODEL}\"")
 target_include_directories(sirvdb_core SYSTEM PRIVATE ${OPENVDB_INCLUDE})
 # OpenMesh templates trip -Wextra (inside its headers and the std ones they instantiate).
 set_source_files_properties(src/mesh_io.cpp PROPERTIES COMPILE_OPTIONS "-Wno-deprecated-copy;-Wno-unused-parameter;$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>")
@@ -72,15 +86,15 @@ add_executable(sirvdb
 target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 
 # sirvdb_cl: the OpenCL kernel backend (device layer, sparse tensors, kernels and their
-# C references). The kernels in cl/*.cl are embedded as C strings by cl/embed.cmake
+# C references). The kernels in cl/*.cl are embedded as C strings by cmake/embed.cmake
 # (CMake only, no xxd) into a generated cl_sources.c: nothing is read at run time.
 find_package(OpenCL REQUIRED)
 file(GLOB SIRVDB_CL_KERNELS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cl/*.cl)
 set(SIRVDB_CL_EMBEDDED ${CMAKE_BINARY_DIR}/generated/cl_sources.c)
 add_custom_command(OUTPUT ${SIRVDB_CL_EMBEDDED}
-  COMMAND ${CMAKE_COMMAND} -DCL_DIR=${CMAKE_SOURCE_DIR}/cl -DOUT=${SIRVDB_CL_EMBEDDED}
-          -P ${CMAKE_SOURCE_DIR}/cl/embed.cmake
-  DEPENDS ${SIRVDB_CL_KERNELS} ${CMAKE_SOURCE_DIR}/cl/embed.cmake
+  COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_SOURCE_DIR}/cl -DEXT=cl -DSYMBOL=sv_cl_embedded_sources
+          -DOUT=${SIRVDB_CL_EMBEDDED} -P ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  DEPENDS ${SIRVDB_CL_KERNELS} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
   COMMENT "Embedding OpenCL kernels from cl/"
   VERBATIM)
 add_library(sirvdb_cl STATIC

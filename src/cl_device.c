@@ -5,7 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cl_sources.h"
+#include "embedded.h"
 #include "error.h"
 
 #define MAX_PLATFORMS 16
@@ -195,7 +195,7 @@ int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *
 
 const char *sv_cl_source(const char *name)
 {
-    for (const sv_cl_embedded *e = sv_cl_embedded_sources; e->name; e++)
-        if (!strcmp(e->name, name)) return e->text;
+    for (const sv_embedded *e = sv_cl_embedded_sources; e->name; e++)
+        if (!strcmp(e->name, name)) return (const char *)e->data;
     return NULL;
 }

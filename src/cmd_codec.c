@@ -21,7 +21,18 @@ static const char device_help[] =
     "  --device D   OpenCL device: an index or name from `sirvdb devices`, or gpu|cpu\n"
     "               (default: SIRVDB_DEVICE, else the first GPU, else the CPU); `ref` runs\n"
     "               the plain C reference instead (slow; no OpenCL needed)\n"
-    "  --model M    model: a .snc file, or the built-in `default` (" SV_MODEL_BUILTIN ")\n";
+    "  --model M    model: the name of a shipped model (compiled in), `default`, or the\n"
+    "               path of a .snc file\n";
+
+/* The device and model help, with the shipped models' names. */
+static void common_help(void)
+{
+    char list[256];
+    sv_model_list(list, sizeof list);
+    fputs(device_help, stdout);
+    printf("               shipped models: %s; default: %s%s\n", list, sv_model_default_name(),
+           sv_model_is_placeholder(NULL) ? " (not shipped yet: " SV_MODEL_PLACEHOLDER ", untrained)" : "");
+}
 
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K] [--model M] [--device D]\n"
@@ -79,11 +90,10 @@ static void backend_close(backend *b)
 
 static void model_note(const char *name)
 {
-    if ((!name || !strcmp(name, "default") || !strcmp(name, SV_MODEL_BUILTIN)) &&
-        sv_model_builtin_is_placeholder())
-        printf("note: the built-in model (%s) is an untrained placeholder: every stage runs, but the\n"
-               "      decoded surface is not meaningful until trained models ship\n",
-               SV_MODEL_BUILTIN);
+    if (sv_model_is_placeholder(name))
+        printf("note: no trained default model is compiled in; using the untrained placeholder %s:\n"
+               "      every stage runs, but the decoded surface is not meaningful\n",
+               SV_MODEL_PLACEHOLDER);
 }
 
 /* Shared options of both commands; returns 1 if argv[*i] was one, 0 if not, -1 on error. */
@@ -145,7 +155,7 @@ int cmd_compress(int argc, char **argv)
         int c;
         if (cli_is_help(a)) {
             fputs(compress_help, stdout);
-            fputs(device_help, stdout);
+            common_help();
             return 0;
         } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
             if (c < 0) return 2;
@@ -208,7 +218,7 @@ int cmd_decompress(int argc, char **argv)
         int c;
         if (cli_is_help(a)) {
             fputs(decompress_help, stdout);
-            fputs(device_help, stdout);
+            common_help();
             return 0;
         } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
             if (c < 0) return 2;

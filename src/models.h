@@ -1,20 +1,27 @@
-/* The models a user can name: the built-in default and .snc files. */
+/* The models a user can name: the shipped ones (models/NAME.snc, compiled into the
+ * binary) and .snc files. */
 #ifndef SIRVDB_MODELS_H
 #define SIRVDB_MODELS_H
 
 #include "snc_model.h"
 
-/* Name of the built-in model. Until trained models ship (the training issue) it is a
- * randomly initialised network of the default architecture (seed 1) with exported CDF
- * tables: every stage of the codec runs, but the decoded surface is not yet useful. */
-#define SV_MODEL_BUILTIN "random-1"
+/* Name of the placeholder used while no trained default model ships: a randomly
+ * initialised network of the default architecture (seed 1) with exported CDF tables;
+ * every stage of the codec runs, but the decoded surface is not useful. */
+#define SV_MODEL_PLACEHOLDER "random-1"
 
-/* Opens a model: NULL, "default" or SV_MODEL_BUILTIN for the built-in one, otherwise
+/* The shipped model `default` stands for (set by CMake, SIRVDB_DEFAULT_MODEL). */
+const char *sv_model_default_name(void);
+
+/* Opens a model: NULL or "default" for the default, the name of a shipped model, or
  * the path of a .snc file. A model without CDF tables gets them exported (its id then
- * names the exported file, as `sirvdb model --export` would write it). Returns 0 or -1. */
+ * names the exported file). Returns 0 or -1. */
 int sv_model_open(const char *name, sv_snc_model *m);
 
-/* 1 if the built-in model is still the untrained placeholder. */
-int sv_model_builtin_is_placeholder(void);
+/* 1 if name (NULL: the default) opens the untrained placeholder. */
+int sv_model_is_placeholder(const char *name);
+
+/* Prints the shipped models' names, comma-separated, into buf (for --help). */
+void sv_model_list(char *buf, size_t n);
 
 #endif

@@ -135,6 +135,7 @@ expect_error "decompress bad output" 2 "$dir/x.stl" -- "$sirvdb" decompress "$z"
 expect_error "compress bad output" 2 "$dir/x.vdb" -- "$sirvdb" compress "$ref" "$dir/x.vdb"
 expect_error "compress missing input" 1 "$dir/x.sirz" -- "$sirvdb" compress "$dir/missing.ply" "$dir/x.sirz"
 expect_error "compress bad device" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --device nosuchdevice
+expect_error "compress unknown model name" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --model nosuchmodel
 expect_error "compress bad res" 2 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --res 5
 
 echo "$pass passed, $fails failed"
