@@ -192,8 +192,9 @@ int cmd_compress(int argc, char **argv)
     if (!rc) rc = sv_write_file(pos[1], buf, n);
     if (!rc) {
         long long in_bytes = sv_file_size(pos[0]);
-        printf("%s -> %s: %zu bytes (input %lld bytes, %.1fx smaller)", pos[0], pos[1], n, in_bytes,
-               (double)in_bytes / (double)n);
+        double ratio = (double)in_bytes / (double)n;
+        printf("%s -> %s: %zu bytes (input %lld bytes, %.1fx %s)", pos[0], pos[1], n, in_bytes,
+               ratio >= 1.0 ? ratio : 1.0 / ratio, ratio >= 1.0 ? "smaller" : "larger");
         if (nverts) printf(", %.2f bits per input vertex", 8.0 * (double)n / (double)nverts);
         printf("\n  %zu latents: coordinates %zu bytes (%.2f bits each), features %zu bytes (%.2f bits each)\n",
                st.latents, st.coords_bytes, 8.0 * (double)st.coords_bytes / (double)st.latents, st.feats_bytes,
