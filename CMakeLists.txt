@@ -27,12 +27,15 @@ find_path(OPENVDB_INCLUDE openvdb/openvdb.h REQUIRED)
 # The shipped models (models/*.snc) are compiled in the same way as the kernels below;
 # SIRVDB_DEFAULT_MODEL names the one `--model default` means.
 set(SIRVDB_DEFAULT_MODEL "medium" CACHE STRING "the shipped model used by default")
+# A removed file changes no file's time, so the list itself is a dependency: the glob
+# re-runs CMake when the set changes, and file(CONFIGURE) rewrites the list only then.
 file(GLOB SIRVDB_MODEL_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/models/*.snc)
+file(CONFIGURE OUTPUT ${CMAKE_BINARY_DIR}/generated/models.list CONTENT "${SIRVDB_MODEL_FILES}")
 set(SIRVDB_MODELS_EMBEDDED ${CMAKE_BINARY_DIR}/generated/models_embedded.c)
 add_custom_command(OUTPUT ${SIRVDB_MODELS_EMBEDDED}
   COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_SOURCE_DIR}/models -DEXT=snc -DSYMBOL=sv_models_embedded
           -DOUT=${SIRVDB_MODELS_EMBEDDED} -P ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
-  DEPENDS ${SIRVDB_MODEL_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  DEPENDS ${SIRVDB_MODEL_FILES} ${CMAKE_BINARY_DIR}/generated/models.list ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
   COMMENT "Embedding the shipped models from models/"
   VERBATIM)
 
@@ -90,11 +93,12 @@ target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 # (CMake only, no xxd) into a generated cl_sources.c: nothing is read at run time.
 find_package(OpenCL REQUIRED)
 file(GLOB SIRVDB_CL_KERNELS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cl/*.cl)
+file(CONFIGURE OUTPUT ${CMAKE_BINARY_DIR}/generated/cl.list CONTENT "${SIRVDB_CL_KERNELS}")
 set(SIRVDB_CL_EMBEDDED ${CMAKE_BINARY_DIR}/generated/cl_sources.c)
 add_custom_command(OUTPUT ${SIRVDB_CL_EMBEDDED}
   COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_SOURCE_DIR}/cl -DEXT=cl -DSYMBOL=sv_cl_embedded_sources
           -DOUT=${SIRVDB_CL_EMBEDDED} -P ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
-  DEPENDS ${SIRVDB_CL_KERNELS} ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
+  DEPENDS ${SIRVDB_CL_KERNELS} ${CMAKE_BINARY_DIR}/generated/cl.list ${CMAKE_SOURCE_DIR}/cmake/embed.cmake
   COMMENT "Embedding OpenCL kernels from cl/"
   VERBATIM)
 add_library(sirvdb_cl STATIC

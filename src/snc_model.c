@@ -145,6 +145,19 @@ int sv_snc_model_refresh_id(sv_snc_model *m)
     return 0;
 }
 
+/* Variance gain of a layer's initial weights: He (2) where a ReLU follows, 1 where none
+ * does, and 1 / res_units on the last conv of each residual branch, so the activations
+ * keep their scale through the 5 x 3 Res units of each half (plain He init everywhere
+ * grows them by orders of magnitude and buries the training signal). */
+static double init_gain(const sv_layer_desc *d, const sv_snc_arch *arch)
+{
+    size_t n = strlen(d->name);
+    const char *tail = n >= 5 ? d->name + n - 5 : d->name;
+    if (!strcmp(tail, ".lin1") || !strcmp(tail, ".lin2") || !strcmp(tail, "conv1")) return 2.0;
+    if (!strcmp(tail, "conv2")) return 1.0 / arch->res_units;
+    return 1.0;
+}
+
 int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed)
 {
     if (!arch_ok(arch))
@@ -155,7 +168,7 @@ int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed)
     for (size_t i = 0; i < m->nlayers; i++) {
         sv_snc_layer *l = &m->layers[i];
         size_t nw = sv_layer_weights(&l->desc);
-        double sd = sqrt(2.0 / (double)(layer_taps(l->desc.kind) * (size_t)l->desc.cin));
+        double sd = sqrt(init_gain(&l->desc, arch) / (double)(layer_taps(l->desc.kind) * (size_t)l->desc.cin));
         for (size_t k = 0; k < nw; k++) l->w[k] = (float)(sd * rng_normal(&r));
         l->scale = quantise(l->w, l->q, nw);
     }

@@ -31,9 +31,11 @@ typedef struct sv_snc_model {
     uint8_t id[32];         /* identity: hash of the file's bytes (set by save and load) */
 } sv_snc_model;
 
-/* A randomly initialised model of arch: He-normal weights (std sqrt(2 / fan_in), the
- * prototype's lesson: default init buries the latents under the rounding noise), zero
- * biases, quantised to int8, entropy parameters at the paper's init (scale 8). */
+/* A randomly initialised model of arch: normal weights of std sqrt(gain / fan_in), gain 2
+ * (He) before a ReLU, 1 elsewhere and 1 / res_units on each residual branch's last conv
+ * (so activations keep their scale: the latents of a real input come out with an rms
+ * near 1, not buried under the rounding noise nor exploding), zero biases, quantised to
+ * int8, entropy parameters at the paper's init (scale 8). */
 int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed);
 
 /* Sets m->id to the SHA-256 of the file image m would be saved as (after changing m,
