@@ -85,6 +85,7 @@ add_executable(sirvdb
   src/cmd_model.c
   src/cmd_devices.c
   src/cmd_codec.c
+  src/cmd_train.c
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 
@@ -108,9 +109,11 @@ add_library(sirvdb_cl STATIC
   src/nn_cl.c
   src/snc_net.c
   src/codec.c
+  src/train_data.c
   src/nn_ref_bwd.c
   src/nn_grad_maps.c
   src/nn_cl_bwd.c
+  src/snc_train.c
   ${SIRVDB_CL_EMBEDDED}
 )
 target_include_directories(sirvdb_cl PUBLIC src)

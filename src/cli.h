@@ -12,6 +12,7 @@ int cmd_model(int argc, char **argv);
 int cmd_devices(int argc, char **argv);
 int cmd_compress(int argc, char **argv);
 int cmd_decompress(int argc, char **argv);
+int cmd_train(int argc, char **argv);
 
 /* Prints "sirvdb CMD: error: <last error>" and returns 1. */
 int cli_report(const char *cmd);

@@ -24,6 +24,7 @@ static const command commands[] = {
     {"info", cmd_info, "describe a mesh, .vdb or sirvdb file"},
     {"model", cmd_model, "create an SNC model file (.snc)"},
     {"devices", cmd_devices, "list OpenCL devices and self-test each"},
+    {"train", cmd_train, "train an SNC model on a folder of meshes"},
 };
 
 static void usage(FILE *f)

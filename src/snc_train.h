@@ -58,6 +58,10 @@ int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
 /* Sets the learning rate for the next steps. */
 void sv_trainer_set_lr(sv_trainer *t, double lr);
 
+/* Replaces the options (validated; all take effect from the next step, the seed included).
+ * Returns 0 or -1. */
+int sv_trainer_set_opts(sv_trainer *t, const sv_train_opts *o);
+
 /* Steps taken so far (restored by sv_trainer_load_state). */
 uint64_t sv_trainer_steps(const sv_trainer *t);
 
@@ -76,5 +80,26 @@ int sv_trainer_load_state(sv_trainer *t, const char *path);
 
 /* Releases everything (NULL is fine). */
 void sv_trainer_free(sv_trainer *t);
+
+/* ---- internals exposed for tests (tests/test_train.c); not for production use ----
+ * Parameters live in one float array: for every layer in sv_snc_layers() order its
+ * weights ([taps][cin][cout]) then its biases, then the entropy parameters
+ * ([width][SV_ENTROPY_PARAMS]). */
+enum {
+    SV_TRAIN_DBG_NO_QUANT = 1,    /* forward uses the float master weights as they are */
+    SV_TRAIN_DBG_FIXED_NOISE = 2, /* the same noise u at every step (that of step 0) */
+    SV_TRAIN_DBG_KEEP_GT = 4      /* pruning keeps exactly the ground truth (no top-k) */
+};
+void sv_trainer_set_debug(sv_trainer *t, unsigned flags);
+
+/* Loss and gradient of the current parameters on crop, without updating anything (the
+ * gradient is left in sv_trainer_grads; stats as sv_trainer_step). Returns 0 or -1. */
+int sv_trainer_eval(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
+
+/* The master parameters (writable; used by the next eval or step) and their count. */
+float *sv_trainer_params(sv_trainer *t, size_t *n);
+
+/* The gradient of the last eval or step (before clipping). */
+const float *sv_trainer_grads(const sv_trainer *t);
 
 #endif

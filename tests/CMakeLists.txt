@@ -59,3 +59,16 @@ set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_C
 add_executable(test_grad test_grad.c)
 target_link_libraries(test_grad PRIVATE sirvdb_cl)
 add_test(NAME test_grad COMMAND test_grad)
+
+# The training data: SIR cache, crops, the 48 cube symmetries, bad folders.
+add_executable(test_train_data test_train_data.c)
+target_link_libraries(test_train_data PRIVATE sirvdb_cl)
+add_test(NAME test_train_data COMMAND test_train_data ${SIRVDB_MESHES} ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+
+# The SNC trainer (src/snc_train.c): whole-loss gradient check, overfitting, determinism,
+# export and checkpoints.
+add_executable(test_train test_train.c)
+target_link_libraries(test_train PRIVATE sirvdb_cl)
+add_test(NAME test_train COMMAND test_train)
+set_tests_properties(test_train PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
+

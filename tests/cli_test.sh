@@ -32,7 +32,7 @@ expect_error() {
 
 
 # --- help for every command ---
-for c in mesh2vdb vdb2mesh compress decompress eval info model devices; do
+for c in mesh2vdb vdb2mesh compress decompress eval info model devices train; do
   if "$sirvdb" $c --help | grep -q "usage: sirvdb $c"; then ok; else bad "$c --help"; fi
 done
 if "$sirvdb" --help | grep -q mesh2vdb; then ok; else bad "sirvdb --help"; fi
@@ -137,6 +137,37 @@ expect_error "compress missing input" 1 "$dir/x.sirz" -- "$sirvdb" compress "$di
 expect_error "compress bad device" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --device nosuchdevice
 expect_error "compress unknown model name" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --model nosuchmodel
 expect_error "compress bad res" 2 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --res 5
+
+# --- train: usage errors, and a tiny real run with a checkpoint and --resume ---
+mkdir -p "$dir/tdata"
+cp "$ref" "$dir/tdata/"
+t=$dir/t.snc
+expect_error "train bad lambda" 2 "$t" -- "$sirvdb" train --data "$dir/tdata" --lambda -1 --out "$t"
+expect_error "train lambda not a number" 2 "$t" -- "$sirvdb" train --data "$dir/tdata" --lambda abc --out "$t"
+expect_error "train without lambda" 2 "$t" -- "$sirvdb" train --data "$dir/tdata" --out "$t"
+expect_error "train --data without a value" 2 "$t" -- "$sirvdb" train --lambda 0.01 --out "$t" --data
+expect_error "train missing data folder" 2 "$t" -- "$sirvdb" train --lambda 0.01 --out "$t" --data "$dir/nowhere"
+expect_error "train bad res" 2 "$t" -- "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$t" --res 64,x
+expect_error "train output not .snc" 2 "$dir/t.vdb" -- "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/t.vdb"
+expect_error "train resume without checkpoint" 1 "$t" -- "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$t" --resume
+mkdir -p "$dir/tempty"
+expect_error "train folder without meshes" 1 "$t" -- "$sirvdb" train --data "$dir/tempty" --lambda 0.01 --out "$t" --val none
+if "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$t" --steps 3 --res 64 --val "$dir/tdata" --val-res 64 \
+     --val-count 1 --val-samples 2000 >"$dir/stdout" 2>&1 && [ -s "$t" ] && [ -s "$t.ckpt" ] && [ -s "$dir/t.txt" ] &&
+   grep -q "^step 3/3 .*vox/s" "$dir/stdout" && grep -q "^validation at step 3" "$dir/stdout" &&
+   grep -q "^steps: 3" "$dir/t.txt"; then ok; else bad "train 3 steps: $(cat "$dir/stdout")"; fi
+if "$sirvdb" info "$t" >/dev/null; then ok; else bad "the trained model does not load"; fi
+if "$sirvdb" compress "$ref" "$dir/t.sirz" --res 64 --model "$t" >/dev/null; then ok; else bad "compress with the trained model"; fi
+cp "$t" "$dir/t3.snc"
+if "$sirvdb" train --data "$dir/tdata" --out "$t" --steps 5 --res 64 --val none --resume >"$dir/stdout" 2>&1 &&
+   grep -q "resuming .* at step 3 of 5" "$dir/stdout" && grep -q "^step 4/5" "$dir/stdout" &&
+   ! grep -q "^step [123]/" "$dir/stdout" && grep -q "^steps: 5 (this session from step 3)" "$dir/t.txt"; then ok
+else bad "train --resume: $(cat "$dir/stdout")"; fi
+# a fixed seed on one device gives the same model twice (the cache is reused the second time)
+"$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/d1.snc" --cache "$dir/tcache" --steps 2 --res 64 --val none >/dev/null 2>&1
+"$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/d2.snc" --cache "$dir/tcache" --steps 2 --res 64 --val none >"$dir/stdout" 2>&1
+if [ -s "$dir/d1.snc" ] && cmp -s "$dir/d1.snc" "$dir/d2.snc"; then ok; else bad "train is not deterministic"; fi
+if ! grep -q "^cache:" "$dir/stdout"; then ok; else bad "train rebuilt a cached SIR"; fi
 
 echo "$pass passed, $fails failed"
 [ "$fails" = 0 ]

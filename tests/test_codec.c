@@ -85,7 +85,10 @@ int main(int argc, char **argv)
     CHECK(sv_codec_decode_latents(file, n, "file", &m, &h, &yh, fcounts, NULL) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_codec");
     CHECK(yh.n == y.n && !memcmp(yh.coords, y.coords, y.n * 3 * sizeof *y.coords), "latent coordinates bit-exact");
-    CHECK(yh.n == y.n && !memcmp(yh.feats, y.feats, y.n * 16 * sizeof *y.feats), "latent features bit-exact");
+    /* as integers: round() gives -0.0 for small negatives, the file holds the integer 0 */
+    int same = yh.n == y.n;
+    for (size_t i = 0; same && i < y.n * 16; i++) same = yh.feats[i] == y.feats[i];
+    CHECK(same, "latent features exact");
     CHECK(fcounts[0] == counts[0] && fcounts[1] == counts[1], "level counts");
     CHECK(h.res == 64 && h.band == sir.band && h.scale == sir.norm.scale, "header fields");
 

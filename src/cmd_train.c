@@ -1,0 +1,686 @@
+/* sirvdb train: trains an SNC model on a folder of meshes (issue 5): random symmetric
+ * crops of cached SIRs (train_data.h) through the trainer (snc_train.h), with
+ * checkpoints, --resume, and validation through the real codec (codec.h, metrics.h). */
+#include <inttypes.h>
+#include <limits.h>
+#include <math.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+
+#include "cl_device.h"
+#include "cli.h"
+#include "codec.h"
+#include "error.h"
+#include "mesh_io.h"
+#include "metrics.h"
+#include "models.h"
+#include "nn_cl.h"
+#include "path_util.h"
+#include "smc.h"
+#include "snc_train.h"
+#include "train_data.h"
+
+#define MAX_RES 16       /* entries of --res */
+#define RING 100         /* steps averaged for the final losses */
+#define PRINT_S 10.0     /* seconds between progress lines */
+#define WARMUP_STEPS 200 /* linear warm-up of the learning rate */
+#define FINAL_LR 0.1     /* the cosine decay ends at this fraction of --lr */
+
+static const char train_help[] =
+    "usage: sirvdb train --lambda L --out MODEL.snc [--data DIR] [--res K1,K2,...]\n"
+    "                    [--steps N] [--lr LR] [--init MODEL] [--resume] [--seed S]\n"
+    "                    [--device D] [--val DIR] [--val-every N] [--checkpoint-minutes M]\n"
+    "                    [--cache DIR] [--threads N]\n"
+    "\n"
+    "Trains an SNC model (DESIGN.md) for one rate weight lambda on a folder of meshes.\n"
+    "Each mesh becomes its narrow-band SDF (SIR, as mesh2vdb makes it) at every K it is\n"
+    "drawn at, built on first use and cached as a .vdb file, so a second run starts at\n"
+    "once. Each step trains on one crop: a random mesh and K, a window of 64 to 96 voxels\n"
+    "a side around a random surface voxel (redrawn until it holds 2000 voxels, shrunk\n"
+    "above 150000), one of the 48 rotations and reflections of the cube (exact on the\n"
+    "grid), and a random offset by a multiple of 4 (the latent cells stay aligned).\n"
+    "A crop depends only on the seed and the step number, so --resume continues the very\n"
+    "same run. A fixed seed on one device gives the same model twice.\n"
+    "\n"
+    "Every 10 s a progress line gives the step, the loss and its terms (MAE of the\n"
+    "truncated SDF, occupancy BCE in bits, rate in bits per input voxel), the gradient\n"
+    "norm, the learning rate, voxels per second and the time left. Every M minutes the\n"
+    "trainer's state goes to MODEL.snc.ckpt and the current model to MODEL.snc (an\n"
+    "interrupted run, Ctrl-C included, still leaves a usable model). Validation encodes\n"
+    "and decodes whole SIRs with the exported model through the real codec (compress /\n"
+    "decompress) and reports bits per input vertex, file bytes and Chamfer-L1 (surface\n"
+    "and paper protocols of `sirvdb eval`) against the input meshes. At the end the model\n"
+    "(int8 weights and integer CDF tables) is written to MODEL.snc and a text record of\n"
+    "the run to MODEL.txt. Files are written atomically.\n"
+    "\n"
+    "options:\n"
+    "  --lambda L     rate weight in the loss (bits per input voxel), 0..1000 (required)\n"
+    "  --out MODEL    output model, must end in .snc (required)\n"
+    "  --data DIR     folder of training meshes (.obj .ply .off .stl; default\n"
+    "                 ../shared/meshes/train)\n"
+    "  --res LIST     resolutions K drawn per step, comma-separated, 16..2048\n"
+    "                 (default 128,192,256,384)\n"
+    "  --steps N      total steps (default 20000; with --resume, the new total)\n"
+    "  --lr LR        peak Adam learning rate (default 1e-4): linear warm-up over the first\n"
+    "                 200 steps (a tenth of the run if shorter), then cosine decay to 0.1x\n"
+    "                 at the last step\n"
+    "  --init MODEL   start from this model (.snc, or `default`): fine-tuning on your own\n"
+    "                 data; without it a random He-normal init from the seed\n"
+    "  --resume       continue from MODEL.snc.ckpt: weights, Adam moments, step count,\n"
+    "                 lambda and seed come from the checkpoint\n"
+    "  --seed S       seed of the init, the crops and the rate noise (default 1)\n"
+    "  --device D     OpenCL device: an index or name from `sirvdb devices`, or gpu|cpu\n"
+    "                 (default: SIRVDB_DEVICE, else the first GPU, else the CPU)\n"
+    "  --val DIR      validation meshes (default ../shared/meshes/val, skipped with a\n"
+    "                 note when that folder does not exist); `none`: no validation\n"
+    "  --val-every N  validate every N steps (default 2000; 0: only at the end)\n"
+    "  --val-count N  validation meshes, spread over the sorted folder (default 6)\n"
+    "  --val-res K    validation resolution (default 128)\n"
+    "  --val-samples N  points per surface for the Chamfer distances (default 20000;\n"
+    "                 `sirvdb eval` uses 100000)\n"
+    "  --checkpoint-minutes M  minutes between checkpoints (default 5; 0: only at the end)\n"
+    "  --cache DIR    SIR cache folder (default MODEL.snc.cache next to the model)\n"
+    "  --log-every N  also print a progress line every N steps (default 0: by time only)\n"
+    "  --threads N    threads for building SIRs and for validation metrics (default: all)\n";
+
+/* ---- options ---- */
+
+typedef struct train_args {
+    const char *data, *out, *init, *device, *val, *cache;
+    int res[MAX_RES], nres;
+    double lambda, lr;
+    long steps, val_every, val_count, val_res, val_samples, log_every, threads;
+    double ckpt_min;
+    uint64_t seed;
+    int resume, have_lambda, have_seed;
+    int val_default; /* --val not given */
+} train_args;
+
+/* Parses "128,192,256" into a->res. */
+static int parse_res(const char *cmd, const char *s, train_args *a)
+{
+    a->nres = 0;
+    const char *p = s;
+    while (p && *p) {
+        char *end;
+        long v = strtol(p, &end, 10);
+        if (end == p || (*end && *end != ',') || v < SV_RES_MIN || v > SV_RES_MAX || a->nres == MAX_RES)
+            return cli_usage_error(cmd, "--res needs up to %d comma-separated integers in [%d, %d], got '%s'",
+                                   MAX_RES, SV_RES_MIN, SV_RES_MAX, s);
+        a->res[a->nres++] = (int)v;
+        p = *end ? end + 1 : end;
+    }
+    if (a->nres == 0) return cli_usage_error(cmd, "--res needs a value");
+    return 0;
+}
+
+static int is_dir(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+/* Returns 0, or the exit status of a usage error (or of --help, -1 for "exit 0"). */
+static int parse_args(int argc, char **argv, train_args *a)
+{
+    const char *cmd = "train";
+    memset(a, 0, sizeof *a);
+    a->data = "../shared/meshes/train";
+    a->val = "../shared/meshes/val";
+    a->val_default = 1;
+    a->res[0] = 128, a->res[1] = 192, a->res[2] = 256, a->res[3] = 384, a->nres = 4;
+    a->lr = 1e-4;
+    a->steps = 20000;
+    a->val_every = 2000, a->val_count = 6, a->val_res = 128, a->val_samples = 20000;
+    a->ckpt_min = 5.0;
+    a->seed = 1;
+    for (int i = 1; i < argc; i++) {
+        const char *o = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        long n;
+        if (cli_is_help(o)) {
+            fputs(train_help, stdout);
+            return -1;
+        }
+        /* every option but --resume takes a value */
+        if (strcmp(o, "--resume") == 0) {
+            a->resume = 1;
+            continue;
+        }
+        if (strncmp(o, "--", 2) != 0) return cli_usage_error(cmd, "unexpected argument '%s'", o);
+        static const char *const valued[] = {"--data", "--out", "--init", "--device", "--val", "--cache",
+                                             "--res", "--lambda", "--lr", "--steps", "--val-every",
+                                             "--val-count", "--val-res", "--val-samples", "--log-every",
+                                             "--threads", "--checkpoint-minutes", "--seed"};
+        int known = 0;
+        for (size_t k = 0; k < sizeof valued / sizeof *valued; k++) known |= strcmp(o, valued[k]) == 0;
+        if (!known) return cli_usage_error(cmd, "unknown option '%s'", o);
+        if (!v || !*v) return cli_usage_error(cmd, "%s needs a value", o);
+        i++;
+        if (!strcmp(o, "--data")) a->data = v;
+        else if (!strcmp(o, "--out")) a->out = v;
+        else if (!strcmp(o, "--init")) a->init = v;
+        else if (!strcmp(o, "--device")) a->device = v;
+        else if (!strcmp(o, "--val")) a->val = v, a->val_default = 0;
+        else if (!strcmp(o, "--cache")) a->cache = v;
+        else if (!strcmp(o, "--res")) {
+            if (parse_res(cmd, v, a)) return 2;
+        } else if (!strcmp(o, "--lambda")) {
+            if (cli_double(cmd, o, v, 0.0, 1000.0, &a->lambda)) return 2;
+            a->have_lambda = 1;
+        } else if (!strcmp(o, "--lr")) {
+            if (cli_double(cmd, o, v, 1e-9, 1.0, &a->lr)) return 2;
+        } else if (!strcmp(o, "--checkpoint-minutes")) {
+            if (cli_double(cmd, o, v, 0.0, 1e6, &a->ckpt_min)) return 2;
+        } else if (!strcmp(o, "--seed")) {
+            if (cli_int(cmd, o, v, 0, LONG_MAX, &n)) return 2;
+            a->seed = (uint64_t)n, a->have_seed = 1;
+        } else {
+            struct {
+                const char *name;
+                long lo, hi;
+                long *dst;
+            } ints[] = {
+                {"--steps", 1, 1000000000L, &a->steps},
+                {"--val-every", 0, LONG_MAX, &a->val_every},
+                {"--val-count", 1, 10000, &a->val_count},
+                {"--val-res", SV_RES_MIN, SV_RES_MAX, &a->val_res},
+                {"--val-samples", 100, 10000000L, &a->val_samples},
+                {"--log-every", 0, LONG_MAX, &a->log_every},
+                {"--threads", 1, 1024, &a->threads},
+            };
+            for (size_t k = 0; k < sizeof ints / sizeof *ints; k++)
+                if (!strcmp(o, ints[k].name) && cli_int(cmd, o, v, ints[k].lo, ints[k].hi, ints[k].dst)) return 2;
+        }
+    }
+    if (!a->have_lambda && !a->resume) return cli_usage_error(cmd, "needs --lambda L");
+    if (!a->out) return cli_usage_error(cmd, "needs --out MODEL.snc");
+    if (!sv_path_has_ext(a->out, ".snc")) return cli_usage_error(cmd, "--out must end in .snc: %s", a->out);
+    if (!is_dir(a->data)) return cli_usage_error(cmd, "--data: no such folder: %s", a->data);
+    if (!strcmp(a->val, "none")) a->val = NULL;
+    else if (!is_dir(a->val)) {
+        if (!a->val_default) return cli_usage_error(cmd, "--val: no such folder: %s", a->val);
+        printf("note: no validation folder %s; validation skipped\n", a->val);
+        a->val = NULL;
+    }
+    if (a->device && !strcmp(a->device, "ref"))
+        return cli_usage_error(cmd, "training runs on an OpenCL device (--device ref is for compress and decompress)");
+    return 0;
+}
+
+/* ---- learning rate, sidecar state, record ---- */
+
+/* The schedule of --help: warm-up, then cosine decay from lr to FINAL_LR * lr. */
+static double lr_at(double lr, long step, long steps)
+{
+    long warm = steps / 10 < WARMUP_STEPS ? steps / 10 : WARMUP_STEPS;
+    if (step < warm) return lr * (double)(step + 1) / (double)warm;
+    double p = steps - warm > 1 ? (double)(step - warm) / (double)(steps - warm - 1) : 1.0;
+    if (p > 1.0) p = 1.0;
+    return lr * (FINAL_LR + (1.0 - FINAL_LR) * 0.5 * (1.0 + cos(3.14159265358979323846 * p)));
+}
+
+/* What the checkpoint sidecar (<out>.ckpt.data) holds beyond the trainer's state: the
+ * sampler needs only the seed and the step (crops are seeded per step), plus the time
+ * already spent for the record. */
+typedef struct sidecar {
+    uint64_t seed, step;
+    double lambda, wall_s;
+    char res[128];
+} sidecar;
+
+static int sidecar_write(const char *path, const sidecar *s)
+{
+    char buf[512];
+    int n = snprintf(buf, sizeof buf, "sirvdb-train 1\nseed %" PRIu64 "\nstep %" PRIu64 "\nlambda %.17g\nwall_s %.3f\nres %s\n",
+                     s->seed, s->step, s->lambda, s->wall_s, s->res);
+    return sv_write_file(path, buf, (size_t)n);
+}
+
+static int sidecar_read(const char *path, sidecar *s)
+{
+    memset(s, 0, sizeof *s);
+    FILE *f = fopen(path, "r");
+    if (!f) return sv_fail("%s: cannot read the checkpoint's sampler state", path);
+    char magic[32] = "";
+    int ok = fscanf(f, "%31s 1 seed %" SCNu64 " step %" SCNu64 " lambda %lf wall_s %lf res %127s", magic, &s->seed,
+                    &s->step, &s->lambda, &s->wall_s, s->res) == 6 &&
+             !strcmp(magic, "sirvdb-train");
+    fclose(f);
+    return ok ? 0 : sv_fail("%s: not a sirvdb training state file", path);
+}
+
+static void res_list(const train_args *a, char *buf, size_t n)
+{
+    size_t k = 0;
+    buf[0] = 0;
+    for (int i = 0; i < a->nres && k < n; i++)
+        k += (size_t)snprintf(buf + k, n - k, "%s%d", i ? "," : "", a->res[i]);
+}
+
+/* ---- validation through the real codec ---- */
+
+typedef struct val_result {
+    int meshes, empty;           /* evaluated, decoded to no surface */
+    double bits_per_vertex;      /* means over the evaluated meshes */
+    double bytes;
+    double surface_chamfer, chamfer;
+    double seconds;
+} val_result;
+
+typedef struct val_ctx {
+    sv_dataset *d;
+    size_t idx[64];
+    sv_mesh ref[64];
+    int n, res;
+    sv_eval_opts eo;
+    sv_cl_nn nn;
+    sv_nn_backend be;
+    int nn_ready;
+    const sv_cl *cl;
+} val_ctx;
+
+/* The mesh of a decoded SIR, as `sirvdb decompress` makes it. */
+static int sir_mesh(const sv_sir *s, sv_mesh *m)
+{
+    sv_levelset ls;
+    if (sv_sir_to_levelset(s, &ls)) return -1;
+    int rc = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, m);
+    sv_levelset_free(&ls);
+    return rc;
+}
+
+static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
+{
+    memset(r, 0, sizeof *r);
+    double t0 = cli_now();
+    if (!v->nn_ready) {
+        if (sv_cl_nn_init(&v->nn, v->cl)) return -1;
+        sv_nn_backend_cl(&v->be, &v->nn);
+        v->nn_ready = 1;
+    }
+    sv_snc_model m;
+    if (sv_trainer_export(t, &m)) return -1;
+    int rc = 0;
+    for (int k = 0; k < v->n && !rc; k++) {
+        const char *path = sv_dataset_path(v->d, v->idx[k]);
+        const sv_sir *sir;
+        uint8_t *buf = NULL;
+        size_t nb = 0;
+        sv_sir dec = {0};
+        sv_mesh test = {0};
+        sv_metrics met;
+        rc = sv_dataset_sir(v->d, v->idx[k], v->res, &sir);
+        if (!rc) rc = sv_codec_encode(sir, &m, &v->be, &buf, &nb, NULL);
+        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, &dec, NULL);
+        if (!rc) rc = sir_mesh(&dec, &test);
+        if (!rc && test.nfaces == 0) r->empty++; /* an untrained model may decode nothing */
+        else if (!rc && !(rc = sv_eval(&v->ref[k], &test, &v->eo, &met))) {
+            r->meshes++;
+            r->bits_per_vertex += 8.0 * (double)nb / (double)v->ref[k].nverts;
+            r->bytes += (double)nb;
+            r->surface_chamfer += met.surface_chamfer_l1;
+            r->chamfer += met.chamfer_l1;
+        }
+        if (rc) sv_fail("validation on %s: %s", path, sv_last_error());
+        free(buf);
+        sv_sir_free(&dec);
+        sv_mesh_free(&test);
+    }
+    sv_snc_model_free(&m);
+    if (r->meshes) {
+        r->bits_per_vertex /= r->meshes, r->bytes /= r->meshes;
+        r->surface_chamfer /= r->meshes, r->chamfer /= r->meshes;
+    }
+    r->seconds = cli_now() - t0;
+    return rc;
+}
+
+static void val_print(FILE *f, const val_ctx *v, const val_result *r, uint64_t step)
+{
+    fprintf(f, "validation at step %" PRIu64 " (%d meshes, K=%d): ", step, v->n, v->res);
+    if (r->meshes)
+        fprintf(f, "%.2f bits per vertex, %.0f bytes, surface chamfer-L1 %.6f, paper chamfer-L1 %.6f", r->bits_per_vertex,
+                r->bytes, r->surface_chamfer, r->chamfer);
+    else
+        fprintf(f, "no surface decoded");
+    if (r->empty) fprintf(f, " (%d decoded to an empty surface)", r->empty);
+    fprintf(f, " [%.1f s]\n", r->seconds);
+}
+
+static int val_open(val_ctx *v, const char *dir, const sv_td_opts *to, const train_args *a, const sv_cl *cl)
+{
+    memset(v, 0, sizeof *v);
+    v->cl = cl;
+    v->res = (int)a->val_res;
+    v->eo = sv_eval_defaults();
+    v->eo.samples = (size_t)a->val_samples;
+    v->eo.threads = (int)a->threads;
+    if (sv_dataset_open(&v->d, dir, to)) return -1;
+    size_t total = sv_dataset_count(v->d);
+    long want = a->val_count < 64 ? a->val_count : 64;
+    v->n = (int)((size_t)want < total ? (size_t)want : total);
+    for (int k = 0; k < v->n; k++) {
+        v->idx[k] = (size_t)k * total / (size_t)v->n; /* spread over the sorted names (categories) */
+        const char *p = sv_dataset_path(v->d, v->idx[k]);
+        if (sv_mesh_read(p, &v->ref[k]) || sv_mesh_validate(&v->ref[k], p)) return -1;
+    }
+    return 0;
+}
+
+static void val_close(val_ctx *v)
+{
+    for (int k = 0; k < v->n; k++) sv_mesh_free(&v->ref[k]);
+    if (v->nn_ready) sv_cl_nn_free(&v->nn);
+    sv_dataset_free(v->d);
+    memset(v, 0, sizeof *v);
+}
+
+/* ---- the run ---- */
+
+static volatile sig_atomic_t interrupted;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    interrupted = 1;
+}
+
+/* The next step's crop, drawn on a thread while the device runs this step (reading a
+ * cached SIR can take as long as a step). Crops depend only on their seed, so this
+ * changes nothing in the run. */
+typedef struct prefetch {
+    sv_dataset *d;
+    const int *res;
+    int nres;
+    uint64_t seed;
+    sv_sparse crop;
+    int rc, running;
+    char err[512];
+    pthread_t th;
+} prefetch;
+
+static void *prefetch_run(void *p)
+{
+    prefetch *f = p;
+    f->rc = sv_dataset_sample(f->d, f->res, f->nres, f->seed, &f->crop, NULL);
+    if (f->rc) snprintf(f->err, sizeof f->err, "%s", sv_last_error());
+    return NULL;
+}
+
+static int prefetch_start(prefetch *f, uint64_t seed)
+{
+    f->seed = seed;
+    f->rc = 0;
+    if (pthread_create(&f->th, NULL, prefetch_run, f)) return sv_fail("cannot start the data thread");
+    f->running = 1;
+    return 0;
+}
+
+/* Waits for the crop under way and hands it over (crop owns it then). */
+static int prefetch_take(prefetch *f, sv_sparse *crop)
+{
+    if (!f->running) return sv_fail("no crop under way");
+    pthread_join(f->th, NULL);
+    f->running = 0;
+    *crop = f->crop;
+    memset(&f->crop, 0, sizeof f->crop);
+    return f->rc ? sv_fail("%s", f->err) : 0;
+}
+
+/* Running sums of step statistics. */
+typedef struct acc {
+    double loss, mae, bce, bpv, gnorm, voxels;
+    long n;
+} acc;
+
+static void acc_add(acc *a, const sv_train_stats *s)
+{
+    a->loss += s->loss, a->mae += s->mae, a->bce += s->bce, a->bpv += s->bpv, a->gnorm += s->grad_norm;
+    a->voxels += (double)s->voxels;
+    a->n++;
+}
+
+static void fmt_time(double s, char *buf, size_t n)
+{
+    long t = s > 0 && s < 1e9 ? (long)(s + 0.5) : 0;
+    if (t >= 3600) snprintf(buf, n, "%ldh%02ldm", t / 3600, t / 60 % 60);
+    else if (t >= 60) snprintf(buf, n, "%ldm%02lds", t / 60, t % 60);
+    else snprintf(buf, n, "%lds", t);
+}
+
+/* Checkpoint: trainer state, sampler sidecar, and the model as it stands. */
+static int checkpoint(const sv_trainer *t, const char *ckpt, const char *side, const char *out, sidecar *sc)
+{
+    sv_snc_model m;
+    sc->step = sv_trainer_steps(t);
+    if (sv_trainer_save_state(t, ckpt) || sidecar_write(side, sc)) return -1;
+    if (sv_trainer_export(t, &m)) return -1;
+    int rc = sv_snc_model_save(&m, out);
+    sv_snc_model_free(&m);
+    return rc;
+}
+
+static int write_record(const char *path, int argc, char **argv, const train_args *a, size_t nmeshes,
+                        const char *cache, const sidecar *sc, long first, double session_s, const sv_cl *cl,
+                        const acc *fin, const val_ctx *v, const val_result *vr, int have_val)
+{
+    char *text = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&text, &len);
+    if (!f) return sv_fail("out of memory");
+    fprintf(f, "sirvdb train record (sirvdb %s)\n\ncommand: sirvdb", SIRVDB_VERSION);
+    for (int i = 0; i < argc; i++) fprintf(f, strpbrk(argv[i], " \t'\"") ? " '%s'" : " %s", argv[i]);
+    time_t now = time(NULL);
+    char date[64];
+    strftime(date, sizeof date, "%Y-%m-%d %H:%M:%S UTC", gmtime(&now));
+    char res[128], wall[32];
+    res_list(a, res, sizeof res);
+    fmt_time(sc->wall_s, wall, sizeof wall);
+    fprintf(f, "\nfinished: %s\n", date);
+    fprintf(f, "model: %s\n", a->out);
+    fprintf(f, "data: %s (%zu meshes), SIR cache %s\n", a->data, nmeshes, cache);
+    fprintf(f, "resolutions K: %s (band 1.0)\n", res);
+    fprintf(f, "crops: window 64..96 around a surface voxel, 2000..150000 voxels, 48 cube symmetries, offsets 0..28 step 4\n");
+    fprintf(f, "lambda: %.6g\n", a->lambda);
+    fprintf(f, "learning rate: Adam, peak %.3g, linear warm-up over %ld steps, cosine decay to %.3g at step %ld\n", a->lr,
+            a->steps / 10 < WARMUP_STEPS ? a->steps / 10 : WARMUP_STEPS, a->lr * FINAL_LR, a->steps);
+    fprintf(f, "init: %s\n", a->init ? a->init : "random (He-normal, the seed)");
+    fprintf(f, "steps: %" PRIu64 " (this session from step %ld)\n", sc->step, first);
+    fprintf(f, "wall time: %s in all (%.1f s this session)\n", wall, session_s);
+    fprintf(f, "seed: %" PRIu64 "\n", sc->seed);
+    fprintf(f, "device: %s (%s)\n", cl->info.name, cl->info.platform);
+    if (fin->n)
+        fprintf(f, "final losses (mean of the last %ld steps): loss %.6g, mae %.6g, bce %.6g bits, rate %.6g bits per voxel, grad norm %.4g, %.0f voxels per crop\n",
+                fin->n, fin->loss / fin->n, fin->mae / fin->n, fin->bce / fin->n, fin->bpv / fin->n, fin->gnorm / fin->n,
+                fin->voxels / fin->n);
+    if (have_val) {
+        fprintf(f, "validation: %s, ", a->val);
+        val_print(f, v, vr, sc->step);
+    } else {
+        fprintf(f, "validation: none\n");
+    }
+    fclose(f);
+    int rc = sv_write_file(path, text, len);
+    free(text);
+    return rc;
+}
+
+int cmd_train(int argc, char **argv)
+{
+    const char *cmd = "train";
+    train_args a;
+    int u = parse_args(argc, argv, &a);
+    if (u) return u < 0 ? 0 : u;
+
+    size_t ol = strlen(a.out);
+    char *ckpt = malloc(ol + 16), *side = malloc(ol + 16), *record = malloc(ol + 16), *cache = malloc(ol + 16);
+    if (!ckpt || !side || !record || !cache) {
+        free(ckpt), free(side), free(record), free(cache);
+        sv_fail("out of memory");
+        return cli_report(cmd);
+    }
+    snprintf(ckpt, ol + 16, "%s.ckpt", a.out);
+    snprintf(side, ol + 16, "%s.ckpt.data", a.out);
+    snprintf(record, ol + 16, "%.*s.txt", (int)(ol - 4), a.out);
+    snprintf(cache, ol + 16, "%s.cache", a.out);
+    if (a.resume && !sv_file_exists(ckpt)) {
+        sv_fail("--resume: no checkpoint %s", ckpt);
+        free(ckpt), free(side), free(record), free(cache);
+        return cli_report(cmd);
+    }
+
+    int rc = 0;
+    sv_dataset *d = NULL;
+    val_ctx v;
+    memset(&v, 0, sizeof v);
+    sv_snc_model init;
+    memset(&init, 0, sizeof init);
+    sv_cl cl;
+    memset(&cl, 0, sizeof cl);
+    sv_trainer *t = NULL;
+    sidecar sc = {.seed = a.seed, .lambda = a.lambda};
+    res_list(&a, sc.res, sizeof sc.res);
+    sv_td_opts to;
+    sv_td_defaults(&to);
+    to.cache_dir = a.cache ? a.cache : cache;
+    to.threads = (int)a.threads;
+    to.progress = 1;
+
+    if (a.resume) {
+        sidecar old;
+        rc = sidecar_read(side, &old);
+        if (!rc) {
+            if (a.have_seed && old.seed != a.seed)
+                printf("note: the checkpoint was made with seed %" PRIu64 "; continuing with it\n", old.seed);
+            if (strcmp(old.res, sc.res)) printf("note: the checkpoint was made with --res %s, now %s\n", old.res, sc.res);
+            if (a.have_lambda && old.lambda != a.lambda)
+                printf("note: the checkpoint was made with lambda %g; continuing with it\n", old.lambda);
+            sc.seed = old.seed;
+            a.lambda = sc.lambda = old.lambda;
+            sc.wall_s = old.wall_s;
+        }
+    }
+    if (!rc) rc = sv_dataset_open(&d, a.data, &to);
+    if (!rc) rc = sv_cl_open(&cl, a.device);
+    if (!rc && a.val) rc = val_open(&v, a.val, &to, &a, &cl);
+    sv_snc_arch arch = sv_snc_default_arch();
+    if (!rc) rc = a.init ? sv_model_open(a.init, &init) : sv_snc_model_init(&init, &arch, sc.seed);
+    if (!rc) {
+        sv_train_opts o;
+        sv_train_defaults(&o);
+        o.lambda = a.lambda;
+        o.lr = a.lr;
+        o.seed = sc.seed;
+        rc = sv_trainer_create(&t, &init, &o, &cl);
+    }
+    /* the trainer's options (lambda, seed) come back with its state */
+    if (!rc && a.resume) rc = sv_trainer_load_state(t, ckpt);
+    if (rc) goto done;
+
+    long first = (long)sv_trainer_steps(t);
+    if (a.resume) printf("resuming %s at step %ld of %ld\n", ckpt, first, a.steps);
+    else if (sv_file_exists(ckpt)) printf("note: starting afresh; %s will be overwritten (--resume continues it)\n", ckpt);
+    printf("training %s: %zu meshes in %s, K %s, lambda %g, %ld steps, device %s, cache %s\n", a.out,
+           sv_dataset_count(d), a.data, sc.res, a.lambda, a.steps, cl.info.name, to.cache_dir);
+    fflush(stdout);
+
+    struct sigaction sa, old_int, old_term;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    interrupted = 0;
+    sigaction(SIGINT, &sa, &old_int);
+    sigaction(SIGTERM, &sa, &old_term);
+
+    double t_start = cli_now(), t_print = t_start, t_ckpt = t_start;
+    acc win = {0}, fin = {0};
+    sv_train_stats ring[RING];
+    long nring = 0;
+    double train_s = 0.0; /* time in sampling and steps since the last line (not validation) */
+    val_result vr;
+    int have_val = 0;
+    prefetch pf = {.d = d, .res = a.res, .nres = a.nres};
+    if (first < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)first));
+    for (long step = first; step < a.steps && !interrupted && !rc; step++) {
+        double ts = cli_now();
+        double lr = lr_at(a.lr, step, a.steps);
+        sv_trainer_set_lr(t, lr);
+        sv_sparse crop;
+        sv_train_stats st;
+        rc = prefetch_take(&pf, &crop);
+        if (!rc && step + 1 < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)step + 1));
+        if (!rc) rc = sv_trainer_step(t, &crop, &st);
+        sv_sparse_free(&crop);
+        if (rc) break;
+        train_s += cli_now() - ts;
+        acc_add(&win, &st);
+        ring[nring++ % RING] = st;
+        double now = cli_now();
+        int last = step + 1 == a.steps;
+        if (now - t_print >= PRINT_S || last || step == first || (a.log_every && (step + 1) % a.log_every == 0)) {
+            double rate = train_s > 0 ? win.voxels / train_s : 0.0;
+            double per_step = (now - t_start) / (double)(step + 1 - first);
+            char eta[32];
+            fmt_time(per_step * (double)(a.steps - step - 1), eta, sizeof eta);
+            printf("step %ld/%ld  loss %.5f  mae %.5f  bce %.4f  bpv %.4f  |g| %.3g  lr %.3g  %.3gk vox/s  ETA %s\n",
+                   step + 1, a.steps, win.loss / win.n, win.mae / win.n, win.bce / win.n, win.bpv / win.n,
+                   win.gnorm / win.n, lr, rate / 1000.0, eta);
+            fflush(stdout);
+            memset(&win, 0, sizeof win);
+            train_s = 0.0;
+            t_print = now;
+        }
+        if (a.val && a.val_every && (step + 1) % a.val_every == 0 && !last) {
+            if ((rc = validate(&v, t, &vr))) break;
+            val_print(stdout, &v, &vr, (uint64_t)step + 1);
+            fflush(stdout);
+        }
+        if (a.ckpt_min > 0 && cli_now() - t_ckpt >= 60.0 * a.ckpt_min && !last) {
+            sc.wall_s += cli_now() - t_ckpt;
+            t_ckpt = cli_now();
+            if ((rc = checkpoint(t, ckpt, side, a.out, &sc))) break;
+            printf("checkpoint at step %ld: %s, %s\n", step + 1, ckpt, a.out);
+            fflush(stdout);
+        }
+    }
+    if (pf.running) { /* interrupted or failed: drop the crop under way, keep the error */
+        pthread_join(pf.th, NULL);
+        sv_sparse_free(&pf.crop);
+    }
+    sigaction(SIGINT, &old_int, NULL);
+    sigaction(SIGTERM, &old_term, NULL);
+    if (rc) goto done;
+
+    sc.wall_s += cli_now() - t_ckpt;
+    if ((rc = checkpoint(t, ckpt, side, a.out, &sc))) goto done;
+    if (interrupted) {
+        sv_fail("interrupted at step %" PRIu64 "; checkpoint %s and model %s written (continue with --resume)",
+                sv_trainer_steps(t), ckpt, a.out);
+        rc = -1;
+        goto done;
+    }
+    if (a.val) {
+        if ((rc = validate(&v, t, &vr))) goto done;
+        val_print(stdout, &v, &vr, sv_trainer_steps(t));
+        have_val = 1;
+    }
+    for (long k = 0; k < (nring < RING ? nring : RING); k++) acc_add(&fin, &ring[k]);
+    rc = write_record(record, argc, argv, &a, sv_dataset_count(d), to.cache_dir, &sc, first, cli_now() - t_start, &cl,
+                      &fin, &v, &vr, have_val);
+    if (!rc) printf("wrote %s (%" PRIu64 " steps), %s, record %s\n", a.out, sv_trainer_steps(t), ckpt, record);
+
+done:
+    sv_trainer_free(t);
+    sv_snc_model_free(&init);
+    val_close(&v);
+    sv_dataset_free(d);
+    sv_cl_close(&cl);
+    free(ckpt), free(side), free(record), free(cache);
+    return rc ? cli_report(cmd) : 0;
+}

@@ -1,0 +1,1093 @@
+/* Training the SNC network (snc_train.h). The training forward computes the network of
+ * snc_net.c layer by layer on the OpenCL kernels, recording every op on a tape with the
+ * activations its backward needs; the backward walks the tape in reverse on the backward
+ * kernels (nn_cl_bwd.h). Host work: kernel maps (as snc_net.c), the rate and its
+ * gradient (the latents are few), the occupancy BCE and top-k (logits are one float per
+ * candidate), the MAE, gradient clipping and Adam. */
+#include "snc_train.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "bytes.h"
+#include "checksum.h"
+#include "entropy_model.h"
+#include "error.h"
+#include "nn_cl.h"
+#include "nn_cl_bwd.h"
+#include "nn_grad_maps.h"
+#include "nn_ref.h"
+#include "path_util.h"
+#include "snc_arch.h"
+
+#define LN2 0.69314718055994530942
+
+void sv_train_defaults(sv_train_opts *o)
+{
+    *o = (sv_train_opts){.lambda = 0.01, .lr = 1e-4, .bce_weight = 0.01, .clip = 1.0, .seed = 1};
+}
+
+/* ---- device buffer pool: buffers persist across steps and are reused by size ---- */
+
+typedef struct pbuf {
+    cl_mem m;
+    size_t bytes;
+    int busy, used;
+} pbuf;
+
+enum { OP_LIN, OP_RELU, OP_SCONV, OP_ADD, OP_DOWN, OP_UP };
+
+/* A tensor of the tape: n x c floats in x; g its gradient once one arrived. */
+typedef struct tens {
+    cl_mem x, g;
+    size_t n;
+    int c;
+    int nograd;   /* no gradient wanted (the network's input) */
+    int gborrow;  /* g belongs to another tensor (a residual's branch) */
+} tens;
+
+typedef struct op {
+    int kind, layer;
+    int in, in2, out;
+    cl_mem map, map2; /* kmap | down map + inverse | up children */
+} op;
+
+#define MAX_LEVELS 9
+
+struct sv_trainer {
+    sv_train_opts o;
+    const sv_cl *cl;
+    sv_cl_nn nn;
+    sv_cl_nn_bwd bwd;
+    sv_snc_arch arch;
+    size_t nlayers, dec_start;
+    sv_layer_desc *desc;
+    size_t *off_w, *off_b, ent_off, nparams;
+    float *p, *g, *m, *v; /* masters, gradient, Adam moments */
+    float *wq;            /* the forward's weights (fake-quantised) */
+    cl_mem *dw, *db, *gw, *gb; /* per layer: weights, biases, their gradients */
+    int *layer_done;
+    uint64_t steps;
+    unsigned debug;
+
+    pbuf *pool;
+    size_t npool, cappool;
+    tens *t;
+    size_t nt, capt;
+    op *ops;
+    size_t nops, capops;
+    void **host; /* host arrays that back enqueued writes, freed at the end of a step */
+    size_t nhost, caphost;
+    size_t next; /* next layer of the forward */
+};
+
+static int grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+    if (need <= *cap) return 0;
+    size_t nc = *cap ? *cap * 2 : 64;
+    while (nc < need) nc *= 2;
+    void *q = realloc(*p, nc * elem);
+    if (!q) return sv_fail("out of memory");
+    *p = q, *cap = nc;
+    return 0;
+}
+
+static cl_mem pool_get(sv_trainer *t, size_t bytes)
+{
+    if (bytes < 4) bytes = 4;
+    size_t best = SIZE_MAX;
+    for (size_t i = 0; i < t->npool; i++) {
+        pbuf *b = &t->pool[i];
+        if (!b->busy && b->bytes >= bytes && b->bytes <= 2 * bytes + 65536 &&
+            (best == SIZE_MAX || b->bytes < t->pool[best].bytes))
+            best = i;
+    }
+    if (best != SIZE_MAX) {
+        t->pool[best].busy = t->pool[best].used = 1;
+        return t->pool[best].m;
+    }
+    if (grow((void **)&t->pool, &t->cappool, t->npool + 1, sizeof *t->pool)) return NULL;
+    cl_int err;
+    cl_mem m = clCreateBuffer(t->cl->ctx, CL_MEM_READ_WRITE, bytes, NULL, &err);
+    if (err != CL_SUCCESS) {
+        sv_fail("clCreateBuffer (%zu bytes): %s", bytes, sv_cl_errstr(err));
+        return NULL;
+    }
+    t->pool[t->npool++] = (pbuf){m, bytes, 1, 1};
+    return m;
+}
+
+static void pool_put(sv_trainer *t, cl_mem m)
+{
+    for (size_t i = 0; m && i < t->npool; i++)
+        if (t->pool[i].m == m) {
+            t->pool[i].busy = 0;
+            return;
+        }
+}
+
+/* End of a step: every buffer is free again; those this step did not use are released. */
+static void pool_end_step(sv_trainer *t)
+{
+    size_t j = 0;
+    for (size_t i = 0; i < t->npool; i++) {
+        pbuf b = t->pool[i];
+        if (!b.used) {
+            clReleaseMemObject(b.m);
+            continue;
+        }
+        b.busy = b.used = 0;
+        t->pool[j++] = b;
+    }
+    t->npool = j;
+}
+
+static void pool_free(sv_trainer *t)
+{
+    for (size_t i = 0; i < t->npool; i++) clReleaseMemObject(t->pool[i].m);
+    free(t->pool);
+    t->pool = NULL, t->npool = t->cappool = 0;
+}
+
+/* Keeps host array a alive (freed at the end of the step); returns a, NULL on failure. */
+static void *keep_host(sv_trainer *t, void *a)
+{
+    if (!a) return sv_fail("out of memory"), NULL;
+    if (grow((void **)&t->host, &t->caphost, t->nhost + 1, sizeof *t->host)) {
+        free(a);
+        return NULL;
+    }
+    t->host[t->nhost++] = a;
+    return a;
+}
+
+static int enq_write(sv_trainer *t, cl_mem m, const void *src, size_t bytes)
+{
+    if (!bytes) return 0;
+    cl_int err = clEnqueueWriteBuffer(t->cl->queue, m, CL_FALSE, 0, bytes, src, 0, NULL, NULL);
+    return err == CL_SUCCESS ? 0 : sv_fail("clEnqueueWriteBuffer: %s", sv_cl_errstr(err));
+}
+
+static int read_now(sv_trainer *t, cl_mem m, void *dst, size_t bytes)
+{
+    if (!bytes) return 0;
+    cl_int err = clEnqueueReadBuffer(t->cl->queue, m, CL_TRUE, 0, bytes, dst, 0, NULL, NULL);
+    return err == CL_SUCCESS ? 0 : sv_fail("clEnqueueReadBuffer: %s", sv_cl_errstr(err));
+}
+
+/* A device copy of host array a (kept alive until the end of the step). */
+static cl_mem upload(sv_trainer *t, void *a, size_t bytes)
+{
+    if (!keep_host(t, a)) return NULL;
+    cl_mem m = pool_get(t, bytes);
+    if (m && enq_write(t, m, a, bytes)) return NULL;
+    return m;
+}
+
+/* ---- the tape ---- */
+
+static int new_tens(sv_trainer *t, size_t n, int c, cl_mem share)
+{
+    if (grow((void **)&t->t, &t->capt, t->nt + 1, sizeof *t->t)) return -1;
+    cl_mem x = share ? share : pool_get(t, n * (size_t)c * sizeof(float));
+    if (!x) return -1;
+    t->t[t->nt] = (tens){.x = x, .n = n, .c = c};
+    return (int)t->nt++;
+}
+
+static int record(sv_trainer *t, op o)
+{
+    if (grow((void **)&t->ops, &t->capops, t->nops + 1, sizeof *t->ops)) return -1;
+    t->ops[t->nops++] = o;
+    return 0;
+}
+
+static int take(sv_trainer *t, sv_layer_kind kind, int cin)
+{
+    if (t->next >= t->nlayers) return sv_fail("train: too few layers");
+    const sv_layer_desc *d = &t->desc[t->next];
+    if (d->kind != kind || d->cin != cin)
+        return sv_fail("train: layer %zu (%s) is not the expected kind/shape", t->next, d->name);
+    return (int)t->next++;
+}
+
+#define NN (&t->nn)
+
+static int f_lin(sv_trainer *t, int in)
+{
+    int L = take(t, SV_LAYER_LIN, t->t[in].c);
+    if (L < 0) return -1;
+    size_t n = t->t[in].n;
+    int cout = t->desc[L].cout, out = new_tens(t, n, cout, NULL);
+    if (out < 0) return -1;
+    if (sv_cl_lin(NN, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x)) return -1;
+    return record(t, (op){OP_LIN, L, in, -1, out, NULL, NULL}) ? -1 : out;
+}
+
+static int f_relu(sv_trainer *t, int in)
+{
+    if (in < 0) return -1;
+    size_t count = t->t[in].n * (size_t)t->t[in].c;
+    int out = new_tens(t, t->t[in].n, t->t[in].c, t->t[in].x);
+    if (out < 0) return -1;
+    if (sv_cl_relu(NN, count, t->t[out].x, t->t[out].x)) return -1;
+    return record(t, (op){OP_RELU, -1, in, -1, out, NULL, NULL}) ? -1 : out;
+}
+
+static int f_mlp(sv_trainer *t, int x)
+{
+    if (x < 0) return -1;
+    x = f_relu(t, f_lin(t, x));
+    if (x < 0) return -1;
+    x = f_relu(t, f_lin(t, x));
+    return x < 0 ? -1 : f_lin(t, x);
+}
+
+static int f_sconv(sv_trainer *t, int in, cl_mem kmap)
+{
+    if (in < 0) return -1;
+    int L = take(t, SV_LAYER_SCONV3, t->t[in].c);
+    if (L < 0) return -1;
+    size_t n = t->t[in].n;
+    int cout = t->desc[L].cout, out = new_tens(t, n, cout, NULL);
+    if (out < 0) return -1;
+    if (sv_cl_sconv3(NN, kmap, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x))
+        return -1;
+    return record(t, (op){OP_SCONV, L, in, -1, out, kmap, NULL}) ? -1 : out;
+}
+
+static int f_block(sv_trainer *t, int x, cl_mem kmap)
+{
+    x = x < 0 ? -1 : f_lin(t, x);
+    for (int r = 0; x >= 0 && r < t->arch.res_units; r++) {
+        int h = f_relu(t, f_sconv(t, x, kmap));
+        int g = f_sconv(t, h, kmap);
+        if (g < 0) return -1;
+        if (t->t[g].c != t->t[x].c) return sv_fail("train: residual width mismatch");
+        int out = new_tens(t, t->t[x].n, t->t[x].c, NULL);
+        if (out < 0) return -1;
+        if (sv_cl_add(NN, t->t[x].n * (size_t)t->t[x].c, t->t[x].x, t->t[g].x, t->t[out].x)) return -1;
+        if (record(t, (op){OP_ADD, -1, x, g, out, NULL, NULL})) return -1;
+        x = out;
+    }
+    return x < 0 ? -1 : f_lin(t, x);
+}
+
+/* Down (map [nout][8], inv [nin][2]) or Up (map [nout][2], children [nin][8]). */
+static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, cl_mem map, cl_mem map2,
+                      size_t nout)
+{
+    if (in < 0) return -1;
+    int L = take(t, kind, t->t[in].c);
+    if (L < 0) return -1;
+    int cout = t->desc[L].cout, out = new_tens(t, nout, cout, NULL);
+    if (out < 0) return -1;
+    int rc = (kind == SV_LAYER_DOWN ? sv_cl_down : sv_cl_up)(NN, map, nout, t->t[in].x, t->t[in].c,
+                                                             t->dw[L], t->db[L], cout, t->t[out].x);
+    if (rc) return -1;
+    /* the backward gathers through the inverse (Down) or the children (Up) */
+    return record(t, (op){kind == SV_LAYER_DOWN ? OP_DOWN : OP_UP, L, in, -1, out,
+                          kind == SV_LAYER_DOWN ? map : map2, kind == SV_LAYER_DOWN ? map2 : NULL})
+               ? -1
+               : out;
+}
+
+static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
+{
+    if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t)) / 2) return sv_fail("train: too many voxels"), NULL;
+    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
+    if (!map) return sv_fail("out of memory for a kernel map"), NULL;
+    if (sv_kmap_build(coords, n, map)) {
+        free(map);
+        return NULL;
+    }
+    return upload(t, map, n * SV_KMAP_K * sizeof *map);
+}
+
+/* ---- backward ---- */
+
+/* Hands buffer buf (owned) to tensor i as (a part of) its gradient. */
+static int give_grad(sv_trainer *t, int i, cl_mem buf)
+{
+    tens *x = &t->t[i];
+    if (x->nograd) {
+        pool_put(t, buf);
+        return 0;
+    }
+    if (!x->g) {
+        x->g = buf;
+        return 0;
+    }
+    if (sv_cl_add(NN, x->n * (size_t)x->c, x->g, buf, x->g)) return -1;
+    pool_put(t, buf);
+    return 0;
+}
+
+static void drop_grad(sv_trainer *t, int i)
+{
+    if (!t->t[i].gborrow) pool_put(t, t->t[i].g);
+    t->t[i].g = NULL, t->t[i].gborrow = 0;
+}
+
+static int backward_op(sv_trainer *t, const op *o)
+{
+    tens *out = &t->t[o->out], *in = &t->t[o->in];
+    if (!out->g) return 0; /* no gradient reached this op */
+    sv_cl_nn_bwd *B = &t->bwd;
+    if (o->kind == OP_RELU) {
+        if (sv_cl_relu_bwd(B, out->n * (size_t)out->c, out->x, out->g, out->g)) return -1;
+        cl_mem g = out->g;
+        int borrowed = out->gborrow;
+        out->g = NULL, out->gborrow = 0;
+        if (borrowed) return sv_fail("train: internal: borrowed gradient into a ReLU");
+        return give_grad(t, o->in, g);
+    }
+    if (o->kind == OP_ADD) {
+        tens *br = &t->t[o->in2];
+        cl_mem g = out->g;
+        out->g = NULL;
+        if (!in->g) {
+            in->g = g; /* the branch reads it before anything adds to it (in-order queue) */
+            br->g = g, br->gborrow = 1;
+        } else {
+            if (sv_cl_add(NN, in->n * (size_t)in->c, in->g, g, in->g)) return -1;
+            br->g = g, br->gborrow = 0;
+        }
+        return 0;
+    }
+    int L = o->layer, cin = in->c, cout = out->c;
+    int rc = 0;
+    switch (o->kind) {
+    case OP_LIN: rc = sv_cl_lin_bwd_weight(B, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_SCONV: rc = sv_cl_sconv3_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_DOWN: rc = sv_cl_down_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_UP: rc = sv_cl_up_bwd_weight(B, o->map, in->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    default: return sv_fail("train: internal: bad op");
+    }
+    if (rc || sv_cl_bias_bwd(B, out->n, out->g, cout, t->gb[L])) return -1;
+    t->layer_done[L] = 1;
+    if (!in->nograd) {
+        cl_mem d = pool_get(t, in->n * (size_t)cin * sizeof(float));
+        if (!d) return -1;
+        switch (o->kind) {
+        case OP_LIN: rc = sv_cl_lin_bwd_data(B, out->n, out->g, cin, t->dw[L], cout, d); break;
+        case OP_SCONV: rc = sv_cl_sconv3_bwd_data(B, o->map, out->n, out->g, cin, t->dw[L], cout, d); break;
+        case OP_DOWN: rc = sv_cl_down_bwd_data(B, o->map2, in->n, out->g, cin, t->dw[L], cout, d); break;
+        default: rc = sv_cl_up_bwd_data(B, o->map, in->n, out->g, cin, t->dw[L], cout, d); break;
+        }
+        if (rc || give_grad(t, o->in, d)) return -1;
+    }
+    drop_grad(t, o->out);
+    return 0;
+}
+
+/* ---- the factorized prior in double, with its gradient ---- */
+
+static const int ewidth[5] = {1, 3, 3, 3, 1};
+static const int mat_at[4] = {0, 3, 12, 21};
+static const int bias_at[4] = {24, 27, 30, 33};
+static const int factor_at[3] = {34, 37, 40};
+
+typedef struct ent_ch {
+    double p[SV_ENTROPY_PARAMS];
+    double sp[24], sg[24]; /* softplus and sigmoid of the matrices */
+    double tf[9];          /* tanh of the factors */
+} ent_ch;
+
+static double softplus(double x) { return fmax(x, 0.0) + log1p(exp(-fabs(x))); }
+static double sigmoid(double x) { return x >= 0 ? 1.0 / (1.0 + exp(-x)) : exp(x) / (1.0 + exp(x)); }
+/* sigma'(x) = sigma(x) sigma(-x), stable */
+static double dsigmoid(double x)
+{
+    double e = exp(-fabs(x));
+    return e / ((1.0 + e) * (1.0 + e));
+}
+
+static void ent_prepare(ent_ch *e, const float *p)
+{
+    for (int i = 0; i < SV_ENTROPY_PARAMS; i++) e->p[i] = p[i];
+    for (int i = 0; i < 24; i++) e->sp[i] = softplus(e->p[i]), e->sg[i] = sigmoid(e->p[i]);
+    for (int i = 0; i < 9; i++) e->tf[i] = tanh(e->p[34 + i]);
+}
+
+typedef struct ent_cache {
+    double hin[4][3], gg[4][3];
+} ent_cache;
+
+static double ent_logit(const ent_ch *e, double x, ent_cache *c)
+{
+    double h[3] = {x, 0.0, 0.0};
+    for (int l = 0; l < 4; l++) {
+        int in = ewidth[l], out = ewidth[l + 1];
+        for (int i = 0; i < in; i++) c->hin[l][i] = h[i];
+        for (int o = 0; o < out; o++) {
+            double s = e->p[bias_at[l] + o];
+            for (int i = 0; i < in; i++) s += e->sp[mat_at[l] + o * in + i] * c->hin[l][i];
+            c->gg[l][o] = s;
+        }
+        for (int o = 0; o < out; o++)
+            h[o] = l < 3 ? c->gg[l][o] + e->tf[factor_at[l] - 34 + o] * tanh(c->gg[l][o]) : c->gg[l][o];
+    }
+    return h[0];
+}
+
+/* Adds d(logit)/d(params) * dout to dp[43]; returns d(logit)/dx * dout. */
+static double ent_logit_bwd(const ent_ch *e, const ent_cache *c, double dout, double *dp)
+{
+    double dh[3] = {dout, 0.0, 0.0};
+    for (int l = 3; l >= 0; l--) {
+        int in = ewidth[l], out = ewidth[l + 1];
+        double dg[3], din[3] = {0.0, 0.0, 0.0};
+        for (int o = 0; o < out; o++) {
+            if (l < 3) {
+                double th = tanh(c->gg[l][o]), tf = e->tf[factor_at[l] - 34 + o];
+                dg[o] = dh[o] * (1.0 + tf * (1.0 - th * th));
+                dp[factor_at[l] + o] += dh[o] * (1.0 - tf * tf) * th;
+            } else {
+                dg[o] = dh[o];
+            }
+            dp[bias_at[l] + o] += dg[o];
+            for (int i = 0; i < in; i++) {
+                int k = mat_at[l] + o * in + i;
+                din[i] += dg[o] * e->sp[k];
+                dp[k] += dg[o] * c->hin[l][i] * e->sg[k];
+            }
+        }
+        for (int i = 0; i < 3; i++) dh[i] = din[i];
+    }
+    return dh[0];
+}
+
+/* -log2 p(x) of one value; adds scale * its gradient to dp[43] and returns the x gradient
+ * (times scale) in *dx. */
+static double ent_bits(const ent_ch *e, double x, double scale, double *dp, double *dx)
+{
+    ent_cache cl, ch;
+    double lo = ent_logit(e, x - 0.5, &cl), hi = ent_logit(e, x + 0.5, &ch);
+    double sign = lo + hi > 0.0 ? -1.0 : 1.0;
+    double p = fabs(sigmoid(sign * hi) - sigmoid(sign * lo));
+    if (!(p > SV_LIKELIHOOD_BOUND)) {
+        *dx = 0.0;
+        return -log2(SV_LIKELIHOOD_BOUND);
+    }
+    double db = -scale / (p * LN2); /* d bits / dp */
+    double dhi = db * dsigmoid(hi), dlo = -db * dsigmoid(lo);
+    *dx = ent_logit_bwd(e, &ch, dhi, dp) + ent_logit_bwd(e, &cl, dlo, dp);
+    return -log2(p);
+}
+
+/* ---- noise ---- */
+
+static uint64_t splitmix(uint64_t *s)
+{
+    uint64_t z = (*s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+/* ---- quantiser (as snc_model.c) ---- */
+
+static float quantise(const float *w, size_t n, float *wq, int8_t *q)
+{
+    float mx = 0.0f;
+    for (size_t i = 0; i < n; i++)
+        if (fabsf(w[i]) > mx) mx = fabsf(w[i]);
+    float scale = mx > 0.0f ? mx / 127.0f : 1.0f;
+    for (size_t i = 0; i < n; i++) {
+        double v = nearbyint((double)w[i] / (double)scale);
+        if (v > 127.0) v = 127.0;
+        if (v < -127.0) v = -127.0;
+        if (q) q[i] = (int8_t)v;
+        if (wq) wq[i] = (float)v * scale;
+    }
+    return scale;
+}
+
+/* ---- create / free ---- */
+
+static size_t layer_weights(const sv_layer_desc *d) { return sv_layer_weights(d); }
+
+void sv_trainer_free(sv_trainer *t)
+{
+    if (!t) return;
+    if (t->cl) clFinish(t->cl->queue);
+    for (size_t i = 0; i < t->nlayers; i++) {
+        if (t->dw && t->dw[i]) clReleaseMemObject(t->dw[i]);
+        if (t->db && t->db[i]) clReleaseMemObject(t->db[i]);
+        if (t->gw && t->gw[i]) clReleaseMemObject(t->gw[i]);
+        if (t->gb && t->gb[i]) clReleaseMemObject(t->gb[i]);
+    }
+    pool_free(t);
+    for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
+    free(t->host);
+    free(t->t);
+    free(t->ops);
+    free(t->dw), free(t->db), free(t->gw), free(t->gb);
+    free(t->layer_done);
+    free(t->desc), free(t->off_w), free(t->off_b);
+    free(t->p), free(t->g), free(t->m), free(t->v), free(t->wq);
+    sv_cl_nn_bwd_free(&t->bwd);
+    sv_cl_nn_free(&t->nn);
+    free(t);
+}
+
+static int opts_ok(const sv_train_opts *o)
+{
+    if (!(isfinite(o->lambda) && o->lambda >= 0.0)) return sv_fail("train: lambda must be finite and >= 0");
+    if (!(isfinite(o->lr) && o->lr >= 0.0)) return sv_fail("train: lr must be finite and >= 0");
+    if (!(isfinite(o->bce_weight) && o->bce_weight >= 0.0))
+        return sv_fail("train: bce_weight must be finite and >= 0");
+    if (!(isfinite(o->clip) && o->clip >= 0.0)) return sv_fail("train: clip must be finite and >= 0");
+    return 0;
+}
+
+static cl_mem dev_buf(const sv_cl *cl, size_t bytes)
+{
+    cl_int err;
+    cl_mem m = clCreateBuffer(cl->ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, &err);
+    if (err != CL_SUCCESS) {
+        sv_fail("clCreateBuffer (%zu bytes): %s", bytes, sv_cl_errstr(err));
+        return NULL;
+    }
+    return m;
+}
+
+int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train_opts *o,
+                      const sv_cl *cl)
+{
+    *out = NULL;
+    if (!init || !init->layers || !init->entropy || !o || !cl) return sv_fail("train: bad arguments");
+    if (opts_ok(o)) return -1;
+    const sv_snc_arch *a = &init->arch;
+    if (a->width < 1 || a->width > 4096 || a->res_units < 0 || a->res_units > 64 || a->stages < 1 ||
+        a->stages > MAX_LEVELS - 1)
+        return sv_fail("train: unsupported architecture");
+    sv_trainer *t = calloc(1, sizeof *t);
+    if (!t) return sv_fail("out of memory");
+    t->o = *o, t->cl = cl, t->arch = *a;
+    t->nlayers = sv_snc_layers(a, NULL, 0);
+    size_t L = t->nlayers;
+    t->desc = malloc(L * sizeof *t->desc);
+    t->off_w = malloc(L * sizeof *t->off_w);
+    t->off_b = malloc(L * sizeof *t->off_b);
+    t->dw = calloc(L, sizeof *t->dw), t->db = calloc(L, sizeof *t->db);
+    t->gw = calloc(L, sizeof *t->gw), t->gb = calloc(L, sizeof *t->gb);
+    t->layer_done = calloc(L, sizeof *t->layer_done);
+    if (!t->desc || !t->off_w || !t->off_b || !t->dw || !t->db || !t->gw || !t->gb || !t->layer_done) {
+        sv_trainer_free(t);
+        return sv_fail("out of memory");
+    }
+    sv_snc_layers(a, t->desc, L);
+    if (init->nlayers != L) {
+        sv_trainer_free(t);
+        return sv_fail("train: the initial model has %zu layers, its architecture %zu", init->nlayers, L);
+    }
+    size_t off = 0;
+    t->dec_start = L;
+    for (size_t i = 0; i < L; i++) {
+        const sv_layer_desc *d = &init->layers[i].desc;
+        if (d->kind != t->desc[i].kind || d->cin != t->desc[i].cin || d->cout != t->desc[i].cout ||
+            !init->layers[i].w || !init->layers[i].b) {
+            sv_trainer_free(t);
+            return sv_fail("train: initial model layer %zu (%s) does not match the architecture", i,
+                           t->desc[i].name);
+        }
+        if (t->dec_start == L && strncmp(t->desc[i].name, "dec.", 4) == 0) t->dec_start = i;
+        t->off_w[i] = off, off += layer_weights(d);
+        t->off_b[i] = off, off += (size_t)d->cout;
+    }
+    t->ent_off = off;
+    t->nparams = off + (size_t)a->width * SV_ENTROPY_PARAMS;
+    size_t np = t->nparams;
+    t->p = malloc(np * sizeof *t->p), t->g = calloc(np, sizeof *t->g);
+    t->m = calloc(np, sizeof *t->m), t->v = calloc(np, sizeof *t->v);
+    t->wq = malloc(np * sizeof *t->wq);
+    if (!t->p || !t->g || !t->m || !t->v || !t->wq) {
+        sv_trainer_free(t);
+        return sv_fail("out of memory");
+    }
+    for (size_t i = 0; i < L; i++) {
+        const sv_snc_layer *l = &init->layers[i];
+        memcpy(t->p + t->off_w[i], l->w, layer_weights(&l->desc) * sizeof(float));
+        memcpy(t->p + t->off_b[i], l->b, (size_t)l->desc.cout * sizeof(float));
+    }
+    memcpy(t->p + t->ent_off, init->entropy, (size_t)a->width * SV_ENTROPY_PARAMS * sizeof(float));
+    for (size_t i = 0; i < np; i++)
+        if (!isfinite(t->p[i])) {
+            sv_trainer_free(t);
+            return sv_fail("train: the initial model has a non-finite parameter");
+        }
+    if (sv_cl_nn_init(&t->nn, cl) || sv_cl_nn_bwd_init(&t->bwd, cl)) {
+        sv_trainer_free(t);
+        return -1;
+    }
+    for (size_t i = 0; i < L; i++) {
+        size_t nw = layer_weights(&t->desc[i]) * sizeof(float), nb = (size_t)t->desc[i].cout * sizeof(float);
+        if (!(t->dw[i] = dev_buf(cl, nw)) || !(t->db[i] = dev_buf(cl, nb)) || !(t->gw[i] = dev_buf(cl, nw)) ||
+            !(t->gb[i] = dev_buf(cl, nb))) {
+            sv_trainer_free(t);
+            return -1;
+        }
+    }
+    *out = t;
+    return 0;
+}
+
+void sv_trainer_set_lr(sv_trainer *t, double lr) { t->o.lr = lr; }
+uint64_t sv_trainer_steps(const sv_trainer *t) { return t->steps; }
+int sv_trainer_set_opts(sv_trainer *t, const sv_train_opts *o)
+{
+    if (opts_ok(o)) return -1;
+    t->o = *o;
+    return 0;
+}
+void sv_trainer_set_debug(sv_trainer *t, unsigned flags) { t->debug = flags; }
+float *sv_trainer_params(sv_trainer *t, size_t *n)
+{
+    if (n) *n = t->nparams;
+    return t->p;
+}
+const float *sv_trainer_grads(const sv_trainer *t) { return t->g; }
+
+/* ---- one forward + backward ---- */
+
+static int cmp3(const int32_t *a, const int32_t *b)
+{
+    for (int k = 0; k < 3; k++)
+        if (a[k] != b[k]) return a[k] < b[k] ? -1 : 1;
+    return 0;
+}
+
+/* idx[i] = the row of gt equal to cand[i], or -1 (both canonical). */
+static void match(const int32_t *cand, size_t n, const int32_t *gt, size_t ngt, int32_t *idx)
+{
+    size_t j = 0;
+    for (size_t i = 0; i < n; i++) {
+        while (j < ngt && cmp3(gt + 3 * j, cand + 3 * i) < 0) j++;
+        idx[i] = j < ngt && cmp3(gt + 3 * j, cand + 3 * i) == 0 ? (int32_t)j : -1;
+    }
+}
+
+static void end_step(sv_trainer *t)
+{
+    clFinish(t->cl->queue);
+    for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
+    t->nhost = 0;
+    t->nt = t->nops = 0;
+    pool_end_step(t);
+}
+
+static int check_crop(const sv_sparse *c)
+{
+    if (!c || c->n == 0 || c->c != 1 || !c->coords || !c->feats)
+        return sv_fail("train: the crop needs at least one voxel of 1 channel");
+    if (c->n > (size_t)INT32_MAX / 64) return sv_fail("train: crop too large (%zu voxels)", c->n);
+    for (size_t i = 0; i < c->n; i++) {
+        const int32_t *p = c->coords + 3 * i;
+        for (int k = 0; k < 3; k++)
+            if (p[k] < 0 || p[k] >= (1 << 29)) return sv_fail("train: crop coordinate out of range");
+        if (i && cmp3(p - 3, p) >= 0) return sv_fail("train: crop coordinates are not in canonical order");
+        if (!isfinite(c->feats[i])) return sv_fail("train: crop value %zu is not finite", i);
+    }
+    return 0;
+}
+
+static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
+{
+    memset(st, 0, sizeof *st);
+    if (check_crop(crop)) return -1;
+    const int S = t->arch.stages, W = t->arch.width;
+    int32_t *lv[MAX_LEVELS] = {0}; /* ground truth per stride 2^s (lv[0] borrowed) */
+    size_t lvn[MAX_LEVELS] = {0};
+    int logit_t[MAX_LEVELS];
+    float *dlog[MAX_LEVELS] = {0};
+    size_t ncand[MAX_LEVELS] = {0};
+    int rc = -1;
+    t->next = 0;
+    memset(t->layer_done, 0, t->nlayers * sizeof *t->layer_done);
+
+    /* weights: fake-quantised per tensor; biases as they are */
+    for (size_t i = 0; i < t->nlayers; i++) {
+        size_t nw = layer_weights(&t->desc[i]);
+        if (t->debug & SV_TRAIN_DBG_NO_QUANT) memcpy(t->wq + t->off_w[i], t->p + t->off_w[i], nw * sizeof(float));
+        else quantise(t->p + t->off_w[i], nw, t->wq + t->off_w[i], NULL);
+        memcpy(t->wq + t->off_b[i], t->p + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float));
+        if (enq_write(t, t->dw[i], t->wq + t->off_w[i], nw * sizeof(float)) ||
+            enq_write(t, t->db[i], t->wq + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float)))
+            goto done;
+    }
+
+    /* ---- encoder ---- */
+    size_t n = crop->n;
+    lv[0] = crop->coords, lvn[0] = n;
+    float *in = malloc(n * sizeof *in);
+    if (in) memcpy(in, crop->feats, n * sizeof *in);
+    cl_mem inm = upload(t, in, n * sizeof *in);
+    if (!inm) goto done;
+    int x = new_tens(t, n, 1, inm);
+    if (x < 0) goto done;
+    t->t[x].nograd = 1;
+    x = f_mlp(t, x);
+    for (int s = 0; x >= 0; s++) {
+        cl_mem km = kmap_of(t, lv[s], lvn[s]);
+        x = km ? f_block(t, x, km) : -1;
+        if (x < 0 || s == S) break;
+        int32_t *dmap = NULL, *next = NULL;
+        size_t nn = 0;
+        if (sv_down_map(lv[s], lvn[s], &next, &nn, &dmap)) goto done;
+        lv[s + 1] = next, lvn[s + 1] = nn;
+        int32_t *inv = malloc(lvn[s] * 2 * sizeof *inv);
+        if (!inv || sv_down_inverse(dmap, nn, lvn[s], inv)) {
+            free(inv), free(dmap);
+            if (!inv) sv_fail("out of memory");
+            goto done;
+        }
+        cl_mem dm = upload(t, dmap, nn * SV_DOWN_K * sizeof *dmap);
+        cl_mem im = dm ? upload(t, inv, lvn[s] * 2 * sizeof *inv) : (free(inv), NULL);
+        x = im ? f_resample(t, SV_LAYER_DOWN, x, dm, im, nn) : -1;
+    }
+    x = f_mlp(t, x);
+    if (x < 0) goto done;
+    if (t->next != t->dec_start || t->t[x].c != W) {
+        sv_fail("train: the encoder's layers do not match the architecture");
+        goto done;
+    }
+    const int enc_out = x;
+    const size_t enc_ops = t->nops;
+    const size_t nlat = lvn[S];
+    st->voxels = crop->n, st->latents = nlat;
+
+    /* ---- latents + noise, the rate ---- */
+    float *yt = keep_host(t, malloc(nlat * (size_t)W * sizeof *yt));
+    float *dyr = keep_host(t, malloc(nlat * (size_t)W * sizeof *dyr));
+    if (!yt || !dyr || read_now(t, t->t[enc_out].x, yt, nlat * (size_t)W * sizeof *yt)) goto done;
+    {
+        uint64_t rs = t->o.seed * 0xD1B54A32D192ED03ull ^
+                      ((t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1) * 0x9E3779B97F4A7C15ull;
+        for (size_t i = 0; i < nlat * (size_t)W; i++) {
+            float u = (float)(((double)(splitmix(&rs) >> 40) + 0.5) / 16777216.0 - 0.5);
+            yt[i] += u;
+        }
+        double rscale = t->o.lambda / (double)crop->n, bits = 0.0;
+        for (int c = 0; c < W; c++) {
+            ent_ch e;
+            ent_prepare(&e, t->p + t->ent_off + (size_t)c * SV_ENTROPY_PARAMS);
+            double dp[SV_ENTROPY_PARAMS] = {0};
+            for (size_t i = 0; i < nlat; i++) {
+                double dx;
+                bits += ent_bits(&e, yt[i * W + c], rscale, dp, &dx);
+                dyr[i * W + c] = (float)dx;
+            }
+            for (int k = 0; k < SV_ENTROPY_PARAMS; k++)
+                t->g[t->ent_off + (size_t)c * SV_ENTROPY_PARAMS + k] = (float)dp[k];
+        }
+        st->bits = bits, st->bpv = bits / (double)crop->n;
+    }
+
+    /* ---- decoder ---- */
+    cl_mem ytm = pool_get(t, nlat * (size_t)W * sizeof(float));
+    if (!ytm || enq_write(t, ytm, yt, nlat * (size_t)W * sizeof *yt)) goto done;
+    const int dec_in = new_tens(t, nlat, W, ytm);
+    if (dec_in < 0) goto done;
+    x = f_mlp(t, dec_in);
+    {
+        cl_mem km = x >= 0 ? kmap_of(t, lv[S], nlat) : NULL;
+        x = km ? f_block(t, x, km) : -1;
+    }
+    if (x < 0) goto done;
+    const int32_t *cur = lv[S];
+    int32_t *kept = NULL; /* rows of x kept (NULL: all) */
+    size_t nkept = nlat;
+    double bce_sum = 0.0;
+    size_t bce_count = 0;
+    int32_t *label0 = NULL, *kept0 = NULL;
+    const int32_t *cand0 = NULL;
+    for (int s = S - 1; s >= 0; s--) {
+        size_t nup = 8 * nkept, nrows = t->t[x].n;
+        int32_t *upc = keep_host(t, malloc(nup * 3 * sizeof *upc));
+        int32_t *map = keep_host(t, malloc(nup * 2 * sizeof *map));
+        int32_t *ch = keep_host(t, malloc(nrows * 8 * sizeof *ch));
+        if (!upc || !map || !ch || sv_up_map(cur, nkept, upc, map)) goto done;
+        if (kept)
+            for (size_t o = 0; o < nup; o++) map[2 * o] = kept[map[2 * o]];
+        if (sv_up_children(map, nup, nrows, ch)) goto done;
+        cl_mem mm = pool_get(t, nup * 2 * sizeof *map), cm = pool_get(t, nrows * 8 * sizeof *ch);
+        if (!mm || !cm || enq_write(t, mm, map, nup * 2 * sizeof *map) ||
+            enq_write(t, cm, ch, nrows * 8 * sizeof *ch))
+            goto done;
+        x = f_resample(t, SV_LAYER_UP, x, mm, cm, nup);
+        cl_mem km = x >= 0 ? kmap_of(t, upc, nup) : NULL;
+        x = km ? f_block(t, x, km) : -1;
+        if (x < 0) goto done;
+        int lg = f_lin(t, f_relu(t, f_lin(t, f_relu(t, f_lin(t, x)))));
+        if (lg < 0) goto done;
+        if (t->t[lg].c != 1) { sv_fail("train: occupancy head has %d outputs", t->t[lg].c); goto done; }
+        logit_t[s] = lg, ncand[s] = nup;
+        float *z = keep_host(t, malloc(nup * sizeof *z));
+        int32_t *lab = keep_host(t, malloc(nup * sizeof *lab));
+        uint8_t *keep = keep_host(t, malloc(nup));
+        dlog[s] = keep_host(t, malloc(nup * sizeof *dlog[s]));
+        if (!z || !lab || !keep || !dlog[s] || read_now(t, t->t[lg].x, z, nup * sizeof *z)) goto done;
+        match(upc, nup, lv[s], lvn[s], lab);
+        for (size_t i = 0; i < nup; i++) {
+            double zz = z[i], y = lab[i] >= 0 ? 1.0 : 0.0;
+            bce_sum += (softplus(zz) - y * zz) / LN2;
+            dlog[s][i] = (float)((sigmoid(zz) - y) / LN2); /* scaled below */
+        }
+        bce_count += nup;
+        if (t->debug & SV_TRAIN_DBG_KEEP_GT) memset(keep, 0, nup);
+        else if (sv_ref_topk(z, nup, lvn[s] < nup ? lvn[s] : nup, keep)) goto done;
+        int32_t *kr = keep_host(t, malloc(nup * sizeof *kr));
+        int32_t *kc = keep_host(t, malloc(nup * 3 * sizeof *kc));
+        if (!kr || !kc) goto done;
+        size_t j = 0;
+        for (size_t i = 0; i < nup; i++)
+            if (keep[i] || lab[i] >= 0) {
+                kr[j] = (int32_t)i;
+                memcpy(kc + 3 * j, upc + 3 * i, 3 * sizeof *kc);
+                j++;
+            }
+        kept = kr, nkept = j, cur = kc;
+        if (s == 0) label0 = lab, kept0 = kr, cand0 = upc;
+    }
+    (void)cand0;
+    x = f_mlp(t, x);
+    if (x < 0) goto done;
+    if (t->t[x].c != 1 || t->next != t->nlayers) {
+        sv_fail("train: the decoder's layers do not end in a 1-channel MLP");
+        goto done;
+    }
+    {
+        size_t nc = t->t[x].n;
+        float *th = keep_host(t, malloc(nc * sizeof *th));
+        float *dt = keep_host(t, calloc(nc, sizeof *dt));
+        if (!th || !dt || read_now(t, t->t[x].x, th, nc * sizeof *th)) goto done;
+        size_t common = 0;
+        double mae = 0.0;
+        for (size_t j = 0; j < nkept; j++)
+            if (label0[kept0[j]] >= 0) common++;
+        for (size_t j = 0; j < nkept; j++) {
+            size_t i = (size_t)kept0[j];
+            if (label0[i] < 0) continue;
+            double d = (double)th[i] - (double)crop->feats[label0[i]];
+            mae += fabs(d);
+            dt[i] = (float)((d > 0) - (d < 0)) / (float)common;
+        }
+        st->mae = common ? mae / (double)common : 0.0;
+        st->bce = bce_count ? bce_sum / (double)bce_count : 0.0;
+        st->loss = st->mae + t->o.bce_weight * st->bce + t->o.lambda * st->bpv;
+        cl_mem g = pool_get(t, nc * sizeof *dt);
+        if (!g || enq_write(t, g, dt, nc * sizeof *dt)) goto done;
+        t->t[x].g = g;
+        float sc = (float)(t->o.bce_weight / (double)(bce_count ? bce_count : 1));
+        for (int s = 0; s < S; s++) {
+            for (size_t i = 0; i < ncand[s]; i++) dlog[s][i] *= sc;
+            cl_mem gl = pool_get(t, ncand[s] * sizeof(float));
+            if (!gl || enq_write(t, gl, dlog[s], ncand[s] * sizeof(float))) goto done;
+            if (give_grad(t, logit_t[s], gl)) goto done;
+        }
+    }
+
+    /* ---- backward ---- */
+    for (size_t k = t->nops; k-- > enc_ops;)
+        if (backward_op(t, &t->ops[k])) goto done;
+    {
+        float *gy = keep_host(t, malloc(nlat * (size_t)W * sizeof *gy));
+        if (!gy) goto done;
+        if (t->t[dec_in].g) {
+            if (read_now(t, t->t[dec_in].g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
+        } else {
+            memset(gy, 0, nlat * (size_t)W * sizeof *gy);
+        }
+        for (size_t i = 0; i < nlat * (size_t)W; i++) gy[i] += dyr[i];
+        cl_mem g = pool_get(t, nlat * (size_t)W * sizeof *gy);
+        if (!g || enq_write(t, g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
+        t->t[enc_out].g = g;
+    }
+    for (size_t k = enc_ops; k-- > 0;)
+        if (backward_op(t, &t->ops[k])) goto done;
+    for (size_t i = 0; i < t->nlayers; i++) {
+        size_t nw = layer_weights(&t->desc[i]), nb = (size_t)t->desc[i].cout;
+        if (!t->layer_done[i]) {
+            memset(t->g + t->off_w[i], 0, nw * sizeof(float));
+            memset(t->g + t->off_b[i], 0, nb * sizeof(float));
+            continue;
+        }
+        cl_int e1 = clEnqueueReadBuffer(t->cl->queue, t->gw[i], CL_FALSE, 0, nw * sizeof(float),
+                                        t->g + t->off_w[i], 0, NULL, NULL);
+        cl_int e2 = clEnqueueReadBuffer(t->cl->queue, t->gb[i], CL_FALSE, 0, nb * sizeof(float),
+                                        t->g + t->off_b[i], 0, NULL, NULL);
+        if (e1 != CL_SUCCESS || e2 != CL_SUCCESS) {
+            sv_fail("clEnqueueReadBuffer: %s", sv_cl_errstr(e1 != CL_SUCCESS ? e1 : e2));
+            goto done;
+        }
+    }
+    {
+        cl_int err = clFinish(t->cl->queue);
+        if (err != CL_SUCCESS) {
+            sv_fail("clFinish: %s", sv_cl_errstr(err));
+            goto done;
+        }
+    }
+    double gn = 0.0;
+    for (size_t i = 0; i < t->nparams; i++) gn += (double)t->g[i] * (double)t->g[i];
+    st->grad_norm = sqrt(gn);
+    if (!isfinite(st->grad_norm) || !isfinite(st->loss)) {
+        sv_fail("train: the loss or its gradient is not finite (loss %g, gradient norm %g)", st->loss,
+                st->grad_norm);
+        goto done;
+    }
+    rc = 0;
+done:
+    end_step(t);
+    for (int s = 1; s < MAX_LEVELS; s++) free(lv[s]);
+    return rc;
+}
+
+int sv_trainer_eval(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
+{
+    return forward_backward(t, crop, st);
+}
+
+int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
+{
+    sv_train_stats tmp;
+    if (!st) st = &tmp;
+    if (forward_backward(t, crop, st)) return -1;
+    double scale = 1.0;
+    if (t->o.clip > 0.0 && st->grad_norm > t->o.clip) scale = t->o.clip / st->grad_norm;
+    const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
+    double step = (double)(t->steps + 1);
+    double c1 = 1.0 - pow(b1, step), c2 = 1.0 - pow(b2, step), lr = t->o.lr;
+    for (size_t i = 0; i < t->nparams; i++) {
+        double g = (double)t->g[i] * scale;
+        double m = b1 * (double)t->m[i] + (1.0 - b1) * g;
+        double v = b2 * (double)t->v[i] + (1.0 - b2) * g * g;
+        t->m[i] = (float)m, t->v[i] = (float)v;
+        t->p[i] = (float)((double)t->p[i] - lr * (m / c1) / (sqrt(v / c2) + eps));
+    }
+    t->steps++;
+    return 0;
+}
+
+/* ---- export ---- */
+
+int sv_trainer_export(const sv_trainer *t, sv_snc_model *out)
+{
+    memset(out, 0, sizeof *out);
+    if (sv_snc_model_init(out, &t->arch, 1)) return -1;
+    for (size_t i = 0; i < t->nlayers; i++) {
+        sv_snc_layer *l = &out->layers[i];
+        size_t nw = layer_weights(&l->desc);
+        l->scale = quantise(t->p + t->off_w[i], nw, l->w, l->q);
+        memcpy(l->b, t->p + t->off_b[i], (size_t)l->desc.cout * sizeof(float));
+    }
+    memcpy(out->entropy, t->p + t->ent_off, (size_t)t->arch.width * SV_ENTROPY_PARAMS * sizeof(float));
+    if (sv_entropy_export(out) || sv_snc_model_refresh_id(out)) {
+        sv_snc_model_free(out);
+        return -1;
+    }
+    return 0;
+}
+
+/* ---- checkpoints ---- */
+
+static const uint8_t ck_magic[8] = {'S', 'N', 'C', 'T', 'R', 'A', 'I', 'N'};
+#define CK_VERSION 1u
+#define CK_HEAD 80u /* magic 8, version 4, arch 12, step 8, options 40, nparams 8 */
+
+int sv_trainer_save_state(const sv_trainer *t, const char *path)
+{
+    size_t np = t->nparams, n = CK_HEAD + 12 * np + 4;
+    uint8_t *b = malloc(n);
+    if (!b) return sv_fail("out of memory");
+    memcpy(b, ck_magic, 8);
+    sv_put_u32(b + 8, CK_VERSION);
+    sv_put_u32(b + 12, (uint32_t)t->arch.width);
+    sv_put_u32(b + 16, (uint32_t)t->arch.res_units);
+    sv_put_u32(b + 20, (uint32_t)t->arch.stages);
+    sv_put_u64(b + 24, t->steps);
+    sv_put_f64(b + 32, t->o.lambda);
+    sv_put_f64(b + 40, t->o.lr);
+    sv_put_f64(b + 48, t->o.bce_weight);
+    sv_put_f64(b + 56, t->o.clip);
+    sv_put_u64(b + 64, t->o.seed);
+    sv_put_u64(b + 72, (uint64_t)np);
+    uint8_t *q = b + CK_HEAD;
+    const float *arr[3] = {t->p, t->m, t->v};
+    for (int a = 0; a < 3; a++)
+        for (size_t i = 0; i < np; i++, q += 4) sv_put_f32(q, arr[a][i]);
+    sv_put_u32(q, sv_crc32(b, n - 4));
+    int rc = sv_write_file(path, b, n);
+    free(b);
+    return rc;
+}
+
+int sv_trainer_load_state(sv_trainer *t, const char *path)
+{
+    size_t np = t->nparams, want = CK_HEAD + 12 * np + 4, n = 0;
+    unsigned char *b = NULL;
+    if (sv_read_file(path, want + 1, "training checkpoint", &b, &n)) return -1;
+    int rc = -1;
+    float *tmp = NULL;
+    if (n < CK_HEAD + 4 || memcmp(b, ck_magic, 8) != 0) {
+        sv_fail("%s: not a training checkpoint", path);
+        goto out;
+    }
+    if (sv_get_u32(b + 8) != CK_VERSION) {
+        sv_fail("%s: checkpoint version %u is not supported (want %u)", path, sv_get_u32(b + 8), CK_VERSION);
+        goto out;
+    }
+    if (sv_get_u32(b + 12) != (uint32_t)t->arch.width || sv_get_u32(b + 16) != (uint32_t)t->arch.res_units ||
+        sv_get_u32(b + 20) != (uint32_t)t->arch.stages) {
+        sv_fail("%s: checkpoint of another architecture (%u, %u, %u)", path, sv_get_u32(b + 12),
+                sv_get_u32(b + 16), sv_get_u32(b + 20));
+        goto out;
+    }
+    if (sv_get_u64(b + 72) != (uint64_t)np) {
+        sv_fail("%s: checkpoint holds %llu parameters, the trainer %zu", path,
+                (unsigned long long)sv_get_u64(b + 72), np);
+        goto out;
+    }
+    if (n != want) {
+        sv_fail("%s: checkpoint is %zu bytes, expected %zu (truncated or trailing bytes)", path, n, want);
+        goto out;
+    }
+    if (sv_crc32(b, n - 4) != sv_get_u32(b + n - 4)) {
+        sv_fail("%s: checkpoint CRC mismatch (corrupt file)", path);
+        goto out;
+    }
+    sv_train_opts o = {
+        .lambda = sv_get_f64(b + 32), .lr = sv_get_f64(b + 40), .bce_weight = sv_get_f64(b + 48),
+        .clip = sv_get_f64(b + 56), .seed = sv_get_u64(b + 64),
+    };
+    if (opts_ok(&o)) {
+        sv_fail("%s: checkpoint options are invalid: %s", path, sv_last_error());
+        goto out;
+    }
+    tmp = malloc(3 * np * sizeof *tmp);
+    if (!tmp) {
+        sv_fail("out of memory");
+        goto out;
+    }
+    const uint8_t *q = b + CK_HEAD;
+    for (size_t i = 0; i < 3 * np; i++, q += 4) {
+        tmp[i] = sv_get_f32(q);
+        if (!isfinite(tmp[i]) || (i >= 2 * np && tmp[i] < 0.0f)) {
+            sv_fail("%s: checkpoint value %zu is invalid", path, i);
+            goto out;
+        }
+    }
+    memcpy(t->p, tmp, np * sizeof *tmp);
+    memcpy(t->m, tmp + np, np * sizeof *tmp);
+    memcpy(t->v, tmp + 2 * np, np * sizeof *tmp);
+    t->o = o;
+    t->steps = sv_get_u64(b + 24);
+    rc = 0;
+out:
+    free(tmp);
+    free(b);
+    return rc;
+}

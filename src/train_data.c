@@ -1,0 +1,427 @@
+/* Training data: mesh folder -> cached SIRs -> random symmetric crops (train_data.h). */
+#include "train_data.h"
+
+#include <dirent.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "error.h"
+#include "mesh_io.h"
+#include "sdf.h"
+#include "sirvdb_vdb.h"
+
+#define MAX_PATH 4096
+
+typedef struct lru_entry {
+    size_t mesh;
+    int res;
+    uint64_t tick; /* last use; 0: empty slot */
+    sv_sir sir;
+} lru_entry;
+
+struct sv_dataset {
+    sv_td_opts o;
+    char *cache_dir;
+    char dir_tag[16]; /* hash of the folder's real path: one cache may serve many folders */
+    char **paths; /* sorted */
+    size_t n;
+    lru_entry *lru;
+    uint64_t tick;
+    size_t builds;
+};
+
+void sv_td_defaults(sv_td_opts *o)
+{
+    memset(o, 0, sizeof *o);
+    o->band = 1.0;
+    o->win_min = 64;
+    o->win_max = 96;
+    o->min_voxels = 2000;
+    o->max_voxels = 150000;
+    o->max_tries = 64;
+    o->lru = 8;
+}
+
+/* ---- random numbers: splitmix64, so a crop is a pure function of its seed ---- */
+
+static uint64_t mix64(uint64_t z)
+{
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+}
+
+uint64_t sv_td_hash(uint64_t seed, uint64_t n)
+{
+    return mix64(mix64(seed + 0x9e3779b97f4a7c15ULL) ^ (n * 0xd1342543de82ef95ULL + 1));
+}
+
+typedef struct rng {
+    uint64_t s;
+} rng;
+
+static uint64_t rng_next(rng *r)
+{
+    r->s += 0x9e3779b97f4a7c15ULL;
+    return mix64(r->s);
+}
+
+/* Uniform in [0, n) (n > 0); the modulo bias is below 2^-40 for any n we use. */
+static uint64_t rng_below(rng *r, uint64_t n) { return rng_next(r) % n; }
+
+/* ---- the folder ---- */
+
+static int cmp_str(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+static char *dup_str(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *d = malloc(n);
+    if (d) memcpy(d, s, n);
+    return d;
+}
+
+static int is_regular(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+int sv_dataset_open(sv_dataset **out, const char *dir, const sv_td_opts *o)
+{
+    *out = NULL;
+    if (!o->cache_dir || !*o->cache_dir) return sv_fail("training data: no cache folder given");
+    if (o->win_min < 4 || o->win_max < o->win_min || o->lru < 1 || o->max_tries < 1 ||
+        !(o->band > 0.0) || o->max_voxels < o->min_voxels)
+        return sv_fail("training data: invalid crop options");
+    DIR *dp = opendir(dir);
+    if (!dp) return sv_fail("%s: cannot read the mesh folder: %s", dir, strerror(errno));
+    sv_dataset *d = calloc(1, sizeof *d);
+    if (!d) {
+        closedir(dp);
+        return sv_fail("out of memory");
+    }
+    d->o = *o;
+    size_t cap = 0;
+    int rc = 0;
+    struct dirent *e;
+    while (!rc && (e = readdir(dp)) != NULL) {
+        if (e->d_name[0] == '.' || !sv_mesh_readable_ext(e->d_name)) continue;
+        char path[MAX_PATH];
+        if (snprintf(path, sizeof path, "%s/%s", dir, e->d_name) >= (int)sizeof path) continue;
+        if (!is_regular(path)) continue;
+        if (d->n == cap) {
+            cap = cap ? 2 * cap : 64;
+            char **p = realloc(d->paths, cap * sizeof *p);
+            if (!p) {
+                rc = sv_fail("out of memory listing %s", dir);
+                break;
+            }
+            d->paths = p;
+        }
+        if (!(d->paths[d->n] = dup_str(path))) rc = sv_fail("out of memory listing %s", dir);
+        else d->n++;
+    }
+    closedir(dp);
+    if (!rc && d->n == 0) rc = sv_fail("%s: no mesh files (.obj .ply .off .stl) in the folder", dir);
+    if (!rc) {
+        /* same-named meshes of two folders must not share a cache file */
+        char key[MAX_PATH] = "";
+        if (dir[0] != '/' && getcwd(key, sizeof key - 1)) strcat(key, "/");
+        uint32_t h = 2166136261u; /* FNV-1a of the absolute path */
+        for (int part = 0; part < 2; part++)
+            for (const unsigned char *c = (const unsigned char *)(part ? dir : key); *c; c++)
+                h = (h ^ *c) * 16777619u;
+        snprintf(d->dir_tag, sizeof d->dir_tag, "%08x", (unsigned)h);
+        qsort(d->paths, d->n, sizeof *d->paths, cmp_str);
+        d->cache_dir = dup_str(o->cache_dir);
+        d->lru = calloc((size_t)o->lru, sizeof *d->lru);
+        if (!d->cache_dir || !d->lru) rc = sv_fail("out of memory");
+    }
+    if (!rc && mkdir(d->cache_dir, 0777) != 0 && errno != EEXIST)
+        rc = sv_fail("%s: cannot create the cache folder: %s", d->cache_dir, strerror(errno));
+    struct stat st;
+    if (!rc && (stat(d->cache_dir, &st) != 0 || !S_ISDIR(st.st_mode)))
+        rc = sv_fail("%s: the cache path is not a folder", d->cache_dir);
+    d->o.cache_dir = d->cache_dir;
+    if (rc) {
+        sv_dataset_free(d);
+        return -1;
+    }
+    *out = d;
+    return 0;
+}
+
+void sv_dataset_free(sv_dataset *d)
+{
+    if (!d) return;
+    for (size_t i = 0; i < d->n; i++) free(d->paths[i]);
+    if (d->lru)
+        for (int i = 0; i < d->o.lru; i++) sv_sir_free(&d->lru[i].sir);
+    free(d->paths);
+    free(d->lru);
+    free(d->cache_dir);
+    free(d);
+}
+
+size_t sv_dataset_count(const sv_dataset *d) { return d->n; }
+
+const char *sv_dataset_path(const sv_dataset *d, size_t i) { return i < d->n ? d->paths[i] : NULL; }
+
+size_t sv_dataset_builds(const sv_dataset *d) { return d->builds; }
+
+int sv_dataset_cache_path(const sv_dataset *d, size_t i, int res, char *buf, size_t n)
+{
+    if (i >= d->n) return sv_fail("mesh index %zu out of range", i);
+    const char *base = strrchr(d->paths[i], '/');
+    base = base ? base + 1 : d->paths[i];
+    /* the extension stays in the name: a.obj and a.ply are different meshes */
+    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.vdb", d->cache_dir, base, d->dir_tag, res, d->o.band) >= (int)n)
+        return sv_fail("cache path too long for %s", d->paths[i]);
+    return 0;
+}
+
+/* ---- the cache ---- */
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* 1 if the cache file exists and is not older than the mesh. */
+static int cache_fresh(const char *cache, const char *mesh)
+{
+    struct stat sc, sm;
+    if (stat(cache, &sc) != 0 || stat(mesh, &sm) != 0) return 0;
+    return sc.st_mtime >= sm.st_mtime;
+}
+
+/* Reads a cache file; 0 on success, 1 when it is not what we want (rebuild it). */
+static int cache_read(const char *path, int res, double band, sv_sir *out)
+{
+    sv_levelset ls;
+    if (sv_vdb_read(path, NULL, &ls)) return 1;
+    int r = 1;
+    if (ls.has_meta && ls.res == res && fabs(ls.band - band) <= 1e-9 * band)
+        r = sv_levelset_to_sir(&ls, out) == 0 ? 0 : 1;
+    sv_levelset_free(&ls);
+    return r;
+}
+
+static int cache_build(sv_dataset *d, size_t i, int res, const char *cache)
+{
+    double t0 = now_s();
+    sv_mesh m = {0};
+    if (sv_mesh_read(d->paths[i], &m)) return -1;
+    if (sv_mesh_validate(&m, d->paths[i])) {
+        sv_mesh_free(&m);
+        return -1;
+    }
+    sv_sdf_opts so;
+    sv_sdf_defaults(&so);
+    so.res = res;
+    so.band = d->o.band;
+    so.threads = d->o.threads;
+    sv_sir s = {0};
+    int rc = sv_mesh_to_sir(&m, &so, &s, NULL);
+    sv_mesh_free(&m);
+    if (rc) return sv_fail("%s: %s", d->paths[i], sv_last_error());
+    sv_levelset ls;
+    rc = sv_sir_to_levelset(&s, &ls);
+    size_t nvox = s.n;
+    sv_sir_free(&s);
+    if (!rc) rc = sv_vdb_write(cache, &ls), sv_levelset_free(&ls);
+    if (rc) return -1;
+    d->builds++;
+    if (d->o.progress) {
+        fprintf(stderr, "cache: %s K=%d: %zu voxels (%.1f s) -> %s\n", d->paths[i], res, nvox,
+                now_s() - t0, cache);
+        fflush(stderr);
+    }
+    return 0;
+}
+
+/* The cached SIR of (i, res) into out, building it first when needed. */
+static int load_sir(sv_dataset *d, size_t i, int res, sv_sir *out)
+{
+    char cache[MAX_PATH];
+    if (sv_dataset_cache_path(d, i, res, cache, sizeof cache)) return -1;
+    if (cache_fresh(cache, d->paths[i]) && cache_read(cache, res, d->o.band, out) == 0) return 0;
+    if (cache_build(d, i, res, cache)) return -1;
+    /* read back what was written, so a fresh build and a later run see the same floats */
+    if (cache_read(cache, res, d->o.band, out))
+        return sv_fail("%s: the cache file just written does not read back", cache);
+    return 0;
+}
+
+int sv_dataset_sir(sv_dataset *d, size_t i, int res, const sv_sir **out)
+{
+    if (i >= d->n) return sv_fail("mesh index %zu out of range", i);
+    if (res < SV_RES_MIN || res > SV_RES_MAX) return sv_fail("resolution %d out of range", res);
+    lru_entry *victim = &d->lru[0];
+    for (int k = 0; k < d->o.lru; k++) {
+        lru_entry *e = &d->lru[k];
+        if (e->tick && e->mesh == i && e->res == res) {
+            e->tick = ++d->tick;
+            *out = &e->sir;
+            return 0;
+        }
+        if (e->tick < victim->tick) victim = e;
+    }
+    sv_sir_free(&victim->sir);
+    victim->tick = 0;
+    if (load_sir(d, i, res, &victim->sir)) return -1;
+    victim->mesh = i;
+    victim->res = res;
+    victim->tick = ++d->tick;
+    *out = &victim->sir;
+    return 0;
+}
+
+int sv_dataset_prepare(sv_dataset *d, const int *res, int nres)
+{
+    for (int r = 0; r < nres; r++)
+        for (size_t i = 0; i < d->n; i++) {
+            char cache[MAX_PATH];
+            if (sv_dataset_cache_path(d, i, res[r], cache, sizeof cache)) return -1;
+            if (cache_fresh(cache, d->paths[i])) continue; /* checked again when used */
+            if (cache_build(d, i, res[r], cache)) return -1;
+        }
+    return 0;
+}
+
+/* ---- crops ---- */
+
+static const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+
+void sv_td_symmetry(int sym, int w, const int32_t in[3], int32_t out[3])
+{
+    const int *p = perms[(sym / 8) % 6];
+    for (int a = 0; a < 3; a++) {
+        int32_t v = in[p[a]];
+        out[a] = (sym >> a & 1) ? w - 1 - v : v;
+    }
+}
+
+/* First voxel of s with i >= x (s is sorted by i first). */
+static size_t lower_i(const sv_sir *s, int32_t x)
+{
+    size_t lo = 0, hi = s->n;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (s->ijk[3 * mid] < x) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
+}
+
+static int inside(const int32_t *p, const int32_t lo[3], int w)
+{
+    for (int a = 0; a < 3; a++)
+        if (p[a] < lo[a] || p[a] >= lo[a] + w) return 0;
+    return 1;
+}
+
+static size_t window_count(const sv_sir *s, const int32_t lo[3], int w)
+{
+    size_t c = 0;
+    for (size_t v = lower_i(s, lo[0]); v < s->n && s->ijk[3 * v] < lo[0] + w; v++)
+        c += (size_t)inside(&s->ijk[3 * v], lo, w);
+    return c;
+}
+
+int sv_td_crop(const sv_sir *s, const int32_t lo[3], int w, int sym, const int32_t offset[3],
+               sv_sparse *out)
+{
+    memset(out, 0, sizeof *out);
+    if (w < 1 || sym < 0 || sym >= SV_TD_SYMMETRIES) return sv_fail("invalid crop window");
+    size_t n = window_count(s, lo, w);
+    if (sv_sparse_alloc(out, n, 1)) return -1;
+    double tau = sv_sir_tau(s->res, s->band);
+    size_t k = 0;
+    for (size_t v = lower_i(s, lo[0]); v < s->n && s->ijk[3 * v] < lo[0] + w; v++) {
+        const int32_t *p = &s->ijk[3 * v];
+        if (!inside(p, lo, w)) continue;
+        int32_t local[3] = {p[0] - lo[0], p[1] - lo[1], p[2] - lo[2]};
+        int32_t *q = &out->coords[3 * k];
+        sv_td_symmetry(sym, w, local, q);
+        for (int a = 0; a < 3; a++) q[a] += offset[a];
+        /* the symmetries move points, not values: inside stays negative */
+        double t = s->dist[v] / tau;
+        out->feats[k++] = (float)(t < -1.0 ? -1.0 : t > 1.0 ? 1.0 : t);
+    }
+    if (sv_sparse_sort(out)) {
+        sv_sparse_free(out);
+        return -1;
+    }
+    return 0;
+}
+
+/* Corner of a window of side w around centre c on a K grid: a multiple of 4 in
+ * [0, K - w] (0 when the window is the whole grid). */
+static int32_t window_corner(int32_t c, int w, int res)
+{
+    int32_t lo = c - w / 2, top = res - w;
+    if (lo > top) lo = top;
+    if (lo < 0) lo = 0;
+    return lo & ~(int32_t)3;
+}
+
+int sv_dataset_sample(sv_dataset *d, const int *res, int nres, uint64_t seed, sv_sparse *crop,
+                      sv_crop_info *info)
+{
+    memset(crop, 0, sizeof *crop);
+    if (nres < 1) return sv_fail("no resolution to sample from");
+    rng r = {sv_td_hash(seed, 0x7472616e)};
+    const sv_sir *s = NULL;
+    sv_crop_info ci = {0};
+    size_t best = 0;
+    for (int t = 0; t < d->o.max_tries; t++) {
+        /* a few windows per mesh, then another mesh: one without enough surface at this
+         * K (or at all) cannot stall sampling */
+        if (t % 8 == 0) {
+            ci.mesh = (size_t)rng_below(&r, d->n);
+            ci.res = res[rng_below(&r, (uint64_t)nres)];
+            if (sv_dataset_sir(d, ci.mesh, ci.res, &s)) return -1;
+        }
+        int w = d->o.win_min + (int)rng_below(&r, (uint64_t)(d->o.win_max - d->o.win_min + 1));
+        w = w / 4 * 4;
+        if (w < 4) w = 4;
+        if (w > ci.res) w = ci.res;
+        uint64_t pick = rng_below(&r, s->n ? s->n : 1);
+        int32_t jit[3];
+        for (int a = 0; a < 3; a++) jit[a] = (int32_t)rng_below(&r, (uint64_t)(w / 2 + 1)) - w / 4;
+        if (s->n == 0) continue;
+        const int32_t *c = &s->ijk[3 * pick];
+        size_t cnt;
+        for (;;) {
+            for (int a = 0; a < 3; a++) ci.lo[a] = window_corner(c[a] + jit[a], w, ci.res);
+            cnt = window_count(s, ci.lo, w);
+            if (cnt <= d->o.max_voxels || w <= 16) break;
+            w -= 8; /* too much surface here for the step time: a smaller window */
+        }
+        if (cnt > best) best = cnt;
+        if (cnt < d->o.min_voxels || cnt > d->o.max_voxels) continue;
+        ci.window = w;
+        ci.tries = t + 1;
+        ci.sym = (int)rng_below(&r, SV_TD_SYMMETRIES);
+        for (int a = 0; a < 3; a++) ci.offset[a] = 4 * (int32_t)rng_below(&r, 8);
+        if (sv_td_crop(s, ci.lo, w, ci.sym, ci.offset, crop)) return -1;
+        if (info) *info = ci;
+        return 0;
+    }
+    return sv_fail("no crop with %zu to %zu voxels in %d tries (the largest held %zu); the meshes "
+                   "have too little surface at these resolutions",
+                   d->o.min_voxels, d->o.max_voxels, d->o.max_tries, best);
+}

@@ -1,0 +1,388 @@
+/* test_train: the SNC trainer (src/snc_train.c) on PoCL.
+ * (1) the gradient of the whole loss against central differences (float forward, fake
+ *     quantisation off, fixed noise, kept set = ground truth so the loss is smooth);
+ * (2) overfitting one small crop drives the loss and the MAE down;
+ * (3) the same seed gives bit-identical runs (two trainers);
+ * (4) export -> save -> load -> encode/decode; checkpoint save/load resumes exactly;
+ *     truncated and flipped checkpoints are rejected.
+ * Prints the step time of a larger crop. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "check.h"
+#include "cl_device.h"
+#include "error.h"
+#include "nn_cl.h"
+#include "path_util.h"
+#include "snc_arch.h"
+#include "snc_net.h"
+#include "snc_train.h"
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* A sphere shell of radius r around (c, c, c): t = clamp((|p - c| - r) / tau, -1, 1)
+ * over |dist| < tau, tau = sqrt(3) voxels; canonical order. */
+static int shell(sv_sparse *s, double c, double r)
+{
+    double tau = sqrt(3.0);
+    int hi = (int)ceil(c + r + tau) + 1;
+    size_t n = 0, cap = 1024;
+    s->c = 1;
+    s->coords = malloc(cap * 3 * sizeof *s->coords);
+    s->feats = malloc(cap * sizeof *s->feats);
+    for (int x = 0; x <= hi; x++)
+        for (int y = 0; y <= hi; y++)
+            for (int z = 0; z <= hi; z++) {
+                double d = sqrt((x - c) * (x - c) + (y - c) * (y - c) + (z - c) * (z - c)) - r;
+                if (fabs(d) >= tau) continue;
+                if (n == cap) {
+                    cap *= 2;
+                    s->coords = realloc(s->coords, cap * 3 * sizeof *s->coords);
+                    s->feats = realloc(s->feats, cap * sizeof *s->feats);
+                }
+                s->coords[3 * n] = x, s->coords[3 * n + 1] = y, s->coords[3 * n + 2] = z;
+                double t = d / tau;
+                s->feats[n++] = (float)(t < -1 ? -1 : t > 1 ? 1 : t);
+            }
+    s->n = n;
+    return 0;
+}
+
+static int same_stats(const sv_train_stats *a, const sv_train_stats *b)
+{
+    return a->loss == b->loss && a->mae == b->mae && a->bce == b->bce && a->bits == b->bits &&
+           a->grad_norm == b->grad_norm && a->voxels == b->voxels && a->latents == b->latents;
+}
+
+/* Offsets of layer `name`'s weights and biases in the parameter array. */
+static int find_layer(const sv_layer_desc *d, size_t nl, const char *name, size_t *w, size_t *nw, size_t *b)
+{
+    size_t off = 0;
+    for (size_t i = 0; i < nl; i++) {
+        size_t k = sv_layer_weights(&d[i]);
+        if (strcmp(d[i].name, name) == 0) {
+            *w = off, *nw = k, *b = off + k;
+            return 0;
+        }
+        off += k + (size_t)d[i].cout;
+    }
+    return -1;
+}
+
+static sv_trainer *grad_check(const sv_snc_model *m, const sv_cl *dev, const sv_sparse *crop)
+{
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    o.lambda = 0.2, o.bce_weight = 0.5; /* every term carries weight */
+    sv_trainer *t = NULL;
+    CHECK(sv_trainer_create(&t, m, &o, dev) == 0, "%s", sv_last_error());
+    if (!t) return NULL;
+    sv_trainer_set_debug(t, SV_TRAIN_DBG_NO_QUANT | SV_TRAIN_DBG_FIXED_NOISE | SV_TRAIN_DBG_KEEP_GT);
+    /* larger activations than the model's init (gradients ~1, far above the float noise of
+     * the differences): plain He gain 2 everywhere, the residual branches' last convs at
+     * 0.1 of that */
+    size_t np0;
+    float *p0 = sv_trainer_params(t, &np0), *orig = malloc(np0 * sizeof *orig);
+    memcpy(orig, p0, np0 * sizeof *orig);
+    {
+        size_t nl0 = m->nlayers, off = 0;
+        for (size_t l = 0; l < nl0; l++) {
+            const sv_layer_desc *d = &m->layers[l].desc;
+            size_t k = sv_layer_weights(d), len = strlen(d->name);
+            int relu_after = strstr(d->name, "lin1") || strstr(d->name, "lin2") || strstr(d->name, "conv1");
+            float f = len >= 5 && !strcmp(d->name + len - 5, "conv2") ? 0.1f * sqrtf(10.0f)
+                      : relu_after                                 ? 1.0f
+                                                                   : sqrtf(2.0f);
+            for (size_t i = 0; i < k; i++) p0[off + i] *= f;
+            off += k + (size_t)d->cout;
+        }
+    }
+    sv_train_stats st;
+    CHECK(sv_trainer_eval(t, crop, &st) == 0, "%s", sv_last_error());
+    printf("gradcheck crop: %zu voxels, %zu latents, loss %.6f (mae %.4f bce %.4f bpv %.4f)\n", st.voxels,
+           st.latents, st.loss, st.mae, st.bce, st.bpv);
+    size_t np;
+    float *p = sv_trainer_params(t, &np);
+    float *g = malloc(np * sizeof *g);
+    memcpy(g, sv_trainer_grads(t), np * sizeof *g);
+
+    sv_snc_arch arch = m->arch;
+    size_t nl = sv_snc_layers(&arch, NULL, 0);
+    sv_layer_desc *d = malloc(nl * sizeof *d);
+    sv_snc_layers(&arch, d, nl);
+    const char *names[] = {"enc.mlp_in.lin1", "enc.block0.res0.conv1", "enc.down1.conv", "enc.block2.res4.conv2",
+                           "enc.mlp_out.lin3", "dec.mlp_in.lin1", "dec.block0.lin_in", "dec.up1.conv",
+                           "dec.block1.res2.conv1", "dec.occ1.lin3", "dec.up2.conv", "dec.occ2.lin1",
+                           "dec.block2.lin_out", "dec.mlp_out.lin3"};
+    size_t idx[40], ni = 0;
+    for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
+        size_t w, nw, b;
+        if (find_layer(d, nl, names[k], &w, &nw, &b)) {
+            CHECK(0, "no layer %s", names[k]);
+            continue;
+        }
+        size_t best = w;
+        for (size_t i = w; i < w + nw; i++)
+            if (fabsf(g[i]) > fabsf(g[best])) best = i;
+        idx[ni++] = best;
+        if (k % 3 == 0) idx[ni++] = b; /* a bias too */
+    }
+    /* entropy parameters: the largest gradient and two more */
+    size_t ent = np - (size_t)arch.width * SV_ENTROPY_PARAMS, best = ent;
+    for (size_t i = ent; i < np; i++)
+        if (fabsf(g[i]) > fabsf(g[best])) best = i;
+    idx[ni++] = best, idx[ni++] = ent + 24, idx[ni++] = np - 5;
+
+    if (getenv("TEST_TRAIN_BREAK_GRAD")) /* the check must be able to fail: it does */
+        g[idx[0]] *= 1.1f, g[idx[ni - 1]] *= 1.1f, g[idx[ni / 2]] = -g[idx[ni / 2]];
+    int bad = 0;
+    for (size_t k = 0; k < ni; k++) {
+        size_t i = idx[k];
+        float p0 = p[i];
+        double eps = 2e-3 * fmax(1.0, fabs(p0));
+        sv_train_stats a, b;
+        p[i] = (float)(p0 + eps);
+        double ep = (double)p[i] - p0;
+        int r1 = sv_trainer_eval(t, crop, &a);
+        p[i] = (float)(p0 - eps);
+        double em = p0 - (double)p[i];
+        int r2 = sv_trainer_eval(t, crop, &b);
+        p[i] = p0;
+        CHECK(r1 == 0 && r2 == 0, "%s", sv_last_error());
+        double fd = (a.loss - b.loss) / (ep + em);
+        double err = fabs(fd - g[i]), tol = 0.03 * fmax(fabs(fd), fabs((double)g[i])) + 1e-5;
+        if (err > tol) bad++;
+        if (err > tol || getenv("TEST_TRAIN_VERBOSE"))
+            printf("  param %7zu: analytic %+.6e  numeric %+.6e  err %.2e (tol %.2e)%s\n", i, (double)g[i], fd,
+                   err, tol, err > tol ? "  MISMATCH" : "");
+    }
+    CHECK(bad == 0, "%d of %zu gradient entries differ from central differences", bad, ni);
+    printf("gradcheck: %zu parameters, %d mismatches\n", ni, bad);
+    free(d);
+    free(g);
+    sv_trainer_set_debug(t, 0);
+    memcpy(p0, orig, np0 * sizeof *orig); /* the overfitting test starts from the init */
+    free(orig);
+    return t;
+}
+
+/* t: a fresh trainer (the gradient check's, given the default options) */
+static void overfit(sv_trainer *t, const sv_sparse *crop)
+{
+    if (!t) return;
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    o.lr = 1e-3;
+    CHECK(sv_trainer_set_opts(t, &o) == 0, "%s", sv_last_error());
+    sv_train_stats first = {0}, st = {0};
+    double t0 = now();
+    int steps = 80;
+    for (int s = 0; s < steps; s++) {
+        if (sv_trainer_step(t, crop, &st)) {
+            CHECK(0, "step %d: %s", s, sv_last_error());
+            break;
+        }
+        if (s == 0) first = st;
+    }
+    double dt = now() - t0;
+    printf("overfit: %d steps on %zu voxels (%zu latents), %.1f ms/step: loss %.4f -> %.4f, mae %.4f -> %.4f, "
+           "bce %.4f -> %.4f, bpv %.4f -> %.4f\n",
+           steps, st.voxels, st.latents, 1e3 * dt / steps, first.loss, st.loss, first.mae, st.mae, first.bce,
+           st.bce, first.bpv, st.bpv);
+    CHECK(st.loss < 0.5 * first.loss, "loss %g -> %g", first.loss, st.loss);
+    CHECK(st.mae < 0.5 * first.mae, "mae %g -> %g", first.mae, st.mae);
+    CHECK(sv_trainer_steps(t) == (uint64_t)steps, "steps %llu", (unsigned long long)sv_trainer_steps(t));
+}
+
+/* Two trainers of the same seed run bit-identically: a fresh one (kept in *pa) and b, an
+ * older trainer (kernels are built once per trainer, seconds on PoCL) reset to a's state by
+ * loading a checkpoint of a taken before its first step. */
+static void determinism(const sv_snc_model *m, const sv_cl *dev, const sv_sparse *crop, sv_trainer **pa,
+                        sv_trainer *b, const char *ck)
+{
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    o.lr = 1e-3, o.seed = 7;
+    sv_trainer *a = NULL;
+    CHECK(sv_trainer_create(&a, m, &o, dev) == 0, "%s", sv_last_error());
+    *pa = a;
+    if (!a || !b) return;
+    CHECK(sv_trainer_save_state(a, ck) == 0 && sv_trainer_load_state(b, ck) == 0, "%s", sv_last_error());
+    remove(ck);
+    CHECK(sv_trainer_steps(b) == 0, "steps %llu", (unsigned long long)sv_trainer_steps(b));
+    int same = 1;
+    double bits0 = 0.0, bits1 = 0.0;
+    for (int s = 0; s < 3; s++) {
+        sv_train_stats x, y;
+        CHECK(sv_trainer_step(a, crop, &x) == 0 && sv_trainer_step(b, crop, &y) == 0, "%s", sv_last_error());
+        same &= same_stats(&x, &y);
+        if (s == 0) bits0 = x.bits;
+        if (s == 1) bits1 = x.bits;
+    }
+    size_t np;
+    float *pa_ = sv_trainer_params(a, &np), *pb_ = sv_trainer_params(b, NULL);
+    CHECK(same, "two runs of the same seed differ in their stats");
+    CHECK(memcmp(pa_, pb_, np * sizeof *pa_) == 0, "two runs of the same seed differ in their parameters");
+    CHECK(bits0 != bits1, "the noise did not change between steps (%g bits)", bits0);
+    printf("determinism: %s\n", same ? "bit-identical" : "DIFFERENT");
+}
+
+static int write_bytes(const char *path, const unsigned char *b, size_t n)
+{
+    FILE *f = fopen(path, "wb");
+    if (!f) return -1;
+    size_t w = fwrite(b, 1, n, f);
+    return fclose(f) == 0 && w == n ? 0 : -1;
+}
+
+/* a, b: the determinism test's trainers (same options, same state) */
+static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev, const sv_sparse *crop)
+{
+    if (!a || !b) return;
+    char model_path[256], ck_path[256], bad_path[256];
+    const char *tmp = getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
+    snprintf(model_path, sizeof model_path, "%s/test_train_%d.snc", tmp, (int)getpid());
+    snprintf(ck_path, sizeof ck_path, "%s/test_train_%d.ckpt", tmp, (int)getpid());
+    snprintf(bad_path, sizeof bad_path, "%s/test_train_%d_bad.ckpt", tmp, (int)getpid());
+    sv_train_stats st;
+    for (int s = 0; s < 2; s++) CHECK(sv_trainer_step(a, crop, &st) == 0, "%s", sv_last_error());
+    uint64_t saved = sv_trainer_steps(a);
+
+    /* export -> save -> load -> encode / decode */
+    sv_snc_model e, l;
+    CHECK(sv_trainer_export(a, &e) == 0, "%s", sv_last_error());
+    CHECK(e.ncdf > 0, "no CDF tables exported");
+    CHECK(sv_snc_model_save(&e, model_path) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_model_load(model_path, &l) == 0, "%s", sv_last_error());
+    CHECK(memcmp(e.id, l.id, 32) == 0, "the loaded model's id differs from the exported one");
+    sv_cl_nn nn;
+    CHECK(sv_cl_nn_init(&nn, dev) == 0, "%s", sv_last_error());
+    sv_nn_backend be;
+    sv_nn_backend_cl(&be, &nn);
+    sv_sparse y = {0}, th = {0};
+    size_t counts[8];
+    CHECK(sv_snc_encode(&be, &l, crop, &y, counts) == 0, "%s", sv_last_error());
+    sv_snc_round(&y);
+    CHECK(y.n > 0, "no latents");
+    CHECK(y.n == st.latents, "encode gave %zu latents, the trainer %zu", y.n, st.latents);
+    CHECK(sv_snc_decode(&be, &l, &y, counts, &th) == 0, "%s", sv_last_error());
+    CHECK(th.n == crop->n, "decode gave %zu voxels of %zu", th.n, crop->n);
+    sv_sparse_free(&y), sv_sparse_free(&th);
+    sv_cl_nn_free(&nn);
+    sv_snc_model_free(&e), sv_snc_model_free(&l);
+    remove(model_path);
+
+    /* checkpoint: a fresh trainer resumes exactly */
+    CHECK(sv_trainer_save_state(a, ck_path) == 0, "%s", sv_last_error());
+    sv_trainer_set_lr(b, 0.5); /* restored from the checkpoint */
+    {
+        CHECK(sv_trainer_load_state(b, ck_path) == 0, "%s", sv_last_error());
+        CHECK(sv_trainer_steps(b) == saved, "steps %llu after load", (unsigned long long)sv_trainer_steps(b));
+        sv_train_stats x, z;
+        CHECK(sv_trainer_step(a, crop, &x) == 0 && sv_trainer_step(b, crop, &z) == 0, "%s", sv_last_error());
+        CHECK(same_stats(&x, &z), "the resumed step differs: loss %.17g vs %.17g", x.loss, z.loss);
+        size_t np;
+        const float *p1 = sv_trainer_params(a, &np), *p2 = sv_trainer_params(b, NULL);
+        CHECK(memcmp(p1, p2, np * sizeof(float)) == 0,
+              "parameters differ after the resumed step");
+    }
+
+    /* hostile checkpoints */
+    unsigned char *buf = NULL;
+    size_t n = 0;
+    CHECK(sv_read_file(ck_path, (size_t)1 << 30, "checkpoint", &buf, &n) == 0, "%s", sv_last_error());
+    if (buf && b) {
+        size_t cuts[] = {0, 7, 8, 40, 79, 80, 81, n / 2, n - 5, n - 4, n - 1};
+        for (size_t k = 0; k < sizeof cuts / sizeof cuts[0]; k++) {
+            CHECK(write_bytes(bad_path, buf, cuts[k]) == 0, "write");
+            CHECK(sv_trainer_load_state(b, bad_path) != 0, "a checkpoint cut at %zu bytes was accepted", cuts[k]);
+        }
+        size_t flips[] = {0, 5, 8, 12, 16, 20, 26, 35, 45, 60, 70, 76, 100, n / 3, n - 8, n - 2};
+        for (size_t k = 0; k < sizeof flips / sizeof flips[0]; k++) {
+            buf[flips[k]] ^= 0x10;
+            CHECK(write_bytes(bad_path, buf, n) == 0, "write");
+            CHECK(sv_trainer_load_state(b, bad_path) != 0, "a checkpoint with byte %zu flipped was accepted",
+                  flips[k]);
+            buf[flips[k]] ^= 0x10;
+        }
+        unsigned char *big = malloc(n + 3);
+        memcpy(big, buf, n), memset(big + n, 0, 3);
+        CHECK(write_bytes(bad_path, big, n + 3) == 0, "write");
+        CHECK(sv_trainer_load_state(b, bad_path) != 0, "a checkpoint with trailing bytes was accepted");
+        free(big);
+        CHECK(sv_trainer_load_state(b, "/nonexistent/dir/x.ckpt") != 0, "a missing checkpoint was accepted");
+        /* after all those failures b still works and still holds its state */
+        sv_train_stats x, z;
+        CHECK(sv_trainer_step(a, crop, &x) == 0 && sv_trainer_step(b, crop, &z) == 0, "%s", sv_last_error());
+        CHECK(same_stats(&x, &z), "a rejected checkpoint changed the trainer");
+    }
+    free(buf);
+    remove(ck_path), remove(bad_path);
+    printf("export and checkpoint: done\n");
+}
+
+static void timing(const sv_snc_model *m, const sv_cl *dev, double r)
+{
+    sv_sparse crop = {0};
+    shell(&crop, r + 3, r);
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    sv_trainer *t = NULL;
+    CHECK(sv_trainer_create(&t, m, &o, dev) == 0, "%s", sv_last_error());
+    if (t) {
+        sv_train_stats st;
+        CHECK(sv_trainer_step(t, &crop, &st) == 0, "%s", sv_last_error()); /* warm-up */
+        int steps = 3;
+        double t0 = now();
+        for (int s = 0; s < steps; s++) CHECK(sv_trainer_step(t, &crop, &st) == 0, "%s", sv_last_error());
+        double dt = (now() - t0) / steps;
+        printf("timing: %zu voxels (%zu latents): %.1f ms/step\n", crop.n, st.latents, 1e3 * dt);
+    }
+    sv_trainer_free(t);
+    sv_sparse_free(&crop);
+}
+
+int main(void)
+{
+    sv_cl dev;
+    CHECK(sv_cl_open(&dev, NULL) == 0, "%s", sv_last_error());
+    if (check_failures) return check_result("test_train");
+    sv_snc_arch arch = sv_snc_default_arch();
+    sv_snc_model m;
+    CHECK(sv_snc_model_init(&m, &arch, 11) == 0, "%s", sv_last_error());
+    sv_sparse small = {0}, crop = {0};
+    shell(&small, 5.0, 3.2);
+    shell(&crop, 8.0, 5.5);
+    printf("crops: %zu and %zu voxels\n", small.n, crop.n);
+
+    /* every trainer builds its kernels (seconds on PoCL without a cache): reuse them */
+    double t0 = now();
+    sv_trainer *t = grad_check(&m, &dev, &small);
+    double t1 = now();
+    overfit(t, &crop);
+    double t2 = now();
+    sv_trainer *a = NULL;
+    char ck[256];
+    snprintf(ck, sizeof ck, "%s/test_train_%d_0.ckpt", getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp", (int)getpid());
+    determinism(&m, &dev, &small, &a, t, ck);
+    double t3 = now();
+    export_and_checkpoint(a, t, &dev, &small);
+    sv_trainer_free(a), sv_trainer_free(t);
+    printf("times: gradcheck %.1f s, overfit %.1f s, determinism %.1f s, export/checkpoint %.1f s\n", t1 - t0,
+           t2 - t1, t3 - t2, now() - t3);
+    if (getenv("TEST_TRAIN_TIMING")) timing(&m, &dev, atof(getenv("TEST_TRAIN_TIMING")));
+
+    sv_sparse_free(&small), sv_sparse_free(&crop);
+    sv_snc_model_free(&m);
+    sv_cl_close(&dev);
+    return check_result("test_train");
+}
