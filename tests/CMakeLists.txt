@@ -62,8 +62,8 @@ add_test(NAME test_grad COMMAND test_grad)
 
 # The training data: SIR cache, crops, the 48 cube symmetries, bad folders.
 add_executable(test_train_data test_train_data.c)
-target_link_libraries(test_train_data PRIVATE sirvdb_cl)
-add_test(NAME test_train_data COMMAND test_train_data ${SIRVDB_MESHES} ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+target_link_libraries(test_train_data PRIVATE sirvdb_cl sirvdb_test_shapes)
+add_test(NAME test_train_data COMMAND test_train_data ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 
 # The SNC trainer (src/snc_train.c): whole-loss gradient check, overfitting, determinism,
 # export and checkpoints.

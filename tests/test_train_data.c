@@ -1,7 +1,9 @@
 /* The training data (src/train_data.h): the SIR cache is built once and reused, crops
  * are canonical, inside their window and a pure function of the seed, the 48 cube
  * symmetries map the grid onto itself exactly, and bad folders fail clearly.
- * usage: test_train_data MESH_DIR EXAMPLE_MESH */
+ * The data folder holds two procedural meshes and the shipped example, so the test needs
+ * no corpus.
+ * usage: test_train_data EXAMPLE_MESH */
 #include <dirent.h>
 #include <fcntl.h>
 #include <stdio.h>
@@ -12,6 +14,8 @@
 
 #include "check.h"
 #include "error.h"
+#include "mesh_io.h"
+#include "shapes.h"
 #include "train_data.h"
 
 static char tmp[256];
@@ -195,8 +199,8 @@ static void expect_open_error(const char *dir, const sv_td_opts *o, const char *
 
 int main(int argc, char **argv)
 {
-    if (argc < 3) {
-        fprintf(stderr, "usage: test_train_data MESH_DIR EXAMPLE_MESH\n");
+    if (argc < 2) {
+        fprintf(stderr, "usage: test_train_data EXAMPLE_MESH\n");
         return 2;
     }
     snprintf(tmp, sizeof tmp, "/tmp/sv_train_data_XXXXXX");
@@ -205,16 +209,20 @@ int main(int argc, char **argv)
     snprintf(data, sizeof data, "%s/data", tmp);
     snprintf(cache, sizeof cache, "%s/cache", tmp);
     mkdir(data, 0777);
-    const char *names[2] = {"cad__gen-cable_clip_v0.ply", "animals__0ad-crow.ply"};
     int copied = 0;
-    for (int i = 0; i < 2; i++) {
-        char from[1024];
-        snprintf(from, sizeof from, "%s/test/%s", argv[1], names[i]);
-        snprintf(p, sizeof p, "%s/%s", data, names[i]);
-        copied += copy_file(from, p) == 0;
+    sv_mesh shape;
+    if (shape_torus(&shape, 0.6, 0.25, 48, 24) == 0) {
+        snprintf(p, sizeof p, "%s/a_torus.ply", data);
+        copied += sv_mesh_write(p, &shape) == 0;
+        sv_mesh_free(&shape);
+    }
+    if (shape_sphere(&shape, 0.8, 48, 24, 2.0) == 0) {
+        snprintf(p, sizeof p, "%s/b_sphere.ply", data);
+        copied += sv_mesh_write(p, &shape) == 0;
+        sv_mesh_free(&shape);
     }
     snprintf(p, sizeof p, "%s/zz_homer.ply", data);
-    copied += copy_file(argv[2], p) == 0;
+    copied += copy_file(argv[1], p) == 0;
     CHECK(copied == 3, "copied %d meshes", copied);
     snprintf(p, sizeof p, "%s/README.txt", data);
     write_text(p, "not a mesh\n"); /* ignored */
@@ -229,7 +237,7 @@ int main(int argc, char **argv)
     uint64_t h1[NSAMPLES], h2[NSAMPLES], h3[NSAMPLES];
     CHECK(sv_dataset_open(&d, data, &o) == 0, "open: %s", sv_last_error());
     CHECK(sv_dataset_count(d) == 3, "%zu meshes", sv_dataset_count(d));
-    CHECK(strstr(sv_dataset_path(d, 0), "animals__0ad-crow") && strstr(sv_dataset_path(d, 2), "zz_homer"),
+    CHECK(strstr(sv_dataset_path(d, 0), "a_torus") && strstr(sv_dataset_path(d, 2), "zz_homer"),
           "mesh order: %s, ..., %s", sv_dataset_path(d, 0), sv_dataset_path(d, 2));
     CHECK(sv_dataset_builds(d) == 0, "built before use");
     sample_run(d, &o, 7, h1);
@@ -276,7 +284,7 @@ int main(int argc, char **argv)
     snprintf(data2, sizeof data2, "%s/data2", tmp);
     mkdir(data2, 0777);
     snprintf(p, sizeof p, "%s/zz_homer.ply", data2);
-    CHECK(copy_file(argv[2], p) == 0, "copy to %s", p);
+    CHECK(copy_file(argv[1], p) == 0, "copy to %s", p);
     CHECK(sv_dataset_open(&d, data, &o) == 0, "reopen: %s", sv_last_error());
     sv_dataset_cache_path(d, 2, 64, c0, sizeof c0);
     sv_dataset_free(d);
