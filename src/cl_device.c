@@ -193,6 +193,26 @@ int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *
     return 0;
 }
 
+int sv_cl_build_kernels(const sv_cl *cl, const char *const *names, int nsrc,
+                        const char *const *kernel_names, int nk, cl_program *prog, cl_kernel *k)
+{
+    const char *srcs[16];
+    if (nsrc > 16) return sv_fail("too many kernel sources (%d)", nsrc);
+    for (int i = 0; i < nsrc; i++)
+        if (!(srcs[i] = sv_cl_source(names[i])))
+            return sv_fail("kernel source cl/%s.cl is not embedded in this build", names[i]);
+    if (sv_cl_build(cl, srcs, nsrc, "-cl-std=CL1.2", prog)) return -1;
+    for (int i = 0; i < nk; i++) {
+        cl_int err;
+        k[i] = clCreateKernel(*prog, kernel_names[i], &err);
+        if (err != CL_SUCCESS) {
+            k[i] = NULL;
+            return sv_fail("clCreateKernel %s: %s", kernel_names[i], sv_cl_errstr(err));
+        }
+    }
+    return 0;
+}
+
 const char *sv_cl_source(const char *name)
 {
     for (const sv_embedded *e = sv_cl_embedded_sources; e->name; e++)

@@ -47,6 +47,12 @@ void sv_cl_close(sv_cl *cl);
 int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *options,
                 cl_program *out);
 
+/* Builds one program from the embedded sources names[0..nsrc-1] (cl/NAME.cl) and creates
+ * its kernels kernel_names[0..nk-1] into k (unset entries stay NULL on failure, for the
+ * caller's free function to release what was made). */
+int sv_cl_build_kernels(const sv_cl *cl, const char *const *names, int nsrc,
+                        const char *const *kernel_names, int nk, cl_program *prog, cl_kernel *k);
+
 /* The text of an embedded cl/NAME.cl (name without ".cl"), or NULL. */
 const char *sv_cl_source(const char *name);
 

@@ -18,21 +18,11 @@ int sv_cl_nn_init(sv_cl_nn *nn, const sv_cl *cl)
 {
     memset(nn, 0, sizeof *nn);
     nn->cl = cl;
-    const char *names[] = {"sconv", "lin", "eltwise", "resample", "topk"};
-    enum { NSRC = sizeof names / sizeof names[0] };
-    const char *srcs[NSRC];
-    for (int i = 0; i < NSRC; i++)
-        if (!(srcs[i] = sv_cl_source(names[i])))
-            return sv_fail("kernel source cl/%s.cl is not embedded in this build", names[i]);
-    if (sv_cl_build(cl, srcs, NSRC, "-cl-std=CL1.2", &nn->prog)) return -1;
-    for (int i = 0; i < SV_CLK_COUNT; i++) {
-        cl_int err;
-        nn->k[i] = clCreateKernel(nn->prog, kernel_names[i], &err);
-        if (err != CL_SUCCESS) {
-            nn->k[i] = NULL;
-            sv_cl_nn_free(nn);
-            return sv_fail("clCreateKernel %s: %s", kernel_names[i], sv_cl_errstr(err));
-        }
+    static const char *const names[] = {"sconv", "lin", "eltwise", "resample", "topk"};
+    if (sv_cl_build_kernels(cl, names, sizeof names / sizeof *names, kernel_names, SV_CLK_COUNT, &nn->prog,
+                            nn->k)) {
+        sv_cl_nn_free(nn);
+        return -1;
     }
     cl_int err;
     nn->hist = clCreateBuffer(cl->ctx, CL_MEM_READ_WRITE, 256 * sizeof(cl_uint), NULL, &err);

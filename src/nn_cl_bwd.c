@@ -27,21 +27,11 @@ int sv_cl_nn_bwd_init(sv_cl_nn_bwd *b, const sv_cl *cl)
 {
     memset(b, 0, sizeof *b);
     b->cl = cl;
-    const char *names[] = {"sconv_bwd", "lin_bwd", "eltwise_bwd", "resample_bwd", "wgrad_bwd"};
-    enum { NSRC = sizeof names / sizeof names[0] };
-    const char *srcs[NSRC];
-    for (int i = 0; i < NSRC; i++)
-        if (!(srcs[i] = sv_cl_source(names[i])))
-            return sv_fail("kernel source cl/%s.cl is not embedded in this build", names[i]);
-    if (sv_cl_build(cl, srcs, NSRC, "-cl-std=CL1.2", &b->prog)) return -1;
-    for (int i = 0; i < SV_CLB_COUNT; i++) {
-        cl_int err;
-        b->k[i] = clCreateKernel(b->prog, kernel_names[i], &err);
-        if (err != CL_SUCCESS) {
-            b->k[i] = NULL;
-            sv_cl_nn_bwd_free(b);
-            return sv_fail("clCreateKernel %s: %s", kernel_names[i], sv_cl_errstr(err));
-        }
+    static const char *const names[] = {"sconv_bwd", "lin_bwd", "eltwise_bwd", "resample_bwd", "wgrad_bwd"};
+    if (sv_cl_build_kernels(cl, names, sizeof names / sizeof *names, kernel_names, SV_CLB_COUNT, &b->prog,
+                            b->k)) {
+        sv_cl_nn_bwd_free(b);
+        return -1;
     }
     return 0;
 }

@@ -114,8 +114,7 @@ static int model_alloc(sv_snc_model *m, const sv_snc_arch *arch)
     return 0;
 }
 
-/* Quantises float weights w (n) in place to int8 q with one symmetric scale. */
-static float quantise(float *w, int8_t *q, size_t n)
+float sv_snc_quantise(const float *w, size_t n, float *wq, int8_t *q)
 {
     float mx = 0.0f;
     for (size_t i = 0; i < n; i++)
@@ -125,8 +124,8 @@ static float quantise(float *w, int8_t *q, size_t n)
         double v = nearbyint((double)w[i] / (double)scale);
         if (v > 127.0) v = 127.0;
         if (v < -127.0) v = -127.0;
-        q[i] = (int8_t)v;
-        w[i] = (float)q[i] * scale;
+        if (q) q[i] = (int8_t)v;
+        if (wq) wq[i] = (float)(int8_t)v * scale; /* in float, exactly as a loader dequantises */
     }
     return scale;
 }
@@ -170,7 +169,7 @@ int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed)
         size_t nw = sv_layer_weights(&l->desc);
         double sd = sqrt(init_gain(&l->desc, arch) / (double)(layer_taps(l->desc.kind) * (size_t)l->desc.cin));
         for (size_t k = 0; k < nw; k++) l->w[k] = (float)(sd * rng_normal(&r));
-        l->scale = quantise(l->w, l->q, nw);
+        l->scale = sv_snc_quantise(l->w, nw, l->w, l->q);
     }
     /* Balle et al. 2018 factorized prior, filters (1, 3, 3, 3, 1), init scale 8. */
     static const int filt[5] = {1, 3, 3, 3, 1};

@@ -38,6 +38,12 @@ typedef struct sv_snc_model {
  * int8, entropy parameters at the paper's init (scale 8). */
 int sv_snc_model_init(sv_snc_model *m, const sv_snc_arch *arch, uint64_t seed);
 
+/* Symmetric per-tensor int8 quantisation of n weights: the scale max|w| / 127 (1 for an
+ * all-zero tensor) is returned, q (may be NULL) gets round(w / scale) in [-127, 127] and
+ * wq (may be NULL, may equal w) the dequantised q * scale. The one quantiser of both the
+ * model file and the trainer's fake quantisation. */
+float sv_snc_quantise(const float *w, size_t n, float *wq, int8_t *q);
+
 /* Sets m->id to the SHA-256 of the file image m would be saved as (after changing m,
  * e.g. exporting CDF tables). Returns 0 or -1. */
 int sv_snc_model_refresh_id(sv_snc_model *m);

@@ -487,23 +487,6 @@ static uint64_t splitmix(uint64_t *s)
     return z ^ (z >> 31);
 }
 
-/* ---- quantiser (as snc_model.c) ---- */
-
-static float quantise(const float *w, size_t n, float *wq, int8_t *q)
-{
-    float mx = 0.0f;
-    for (size_t i = 0; i < n; i++)
-        if (fabsf(w[i]) > mx) mx = fabsf(w[i]);
-    float scale = mx > 0.0f ? mx / 127.0f : 1.0f;
-    for (size_t i = 0; i < n; i++) {
-        double v = nearbyint((double)w[i] / (double)scale);
-        if (v > 127.0) v = 127.0;
-        if (v < -127.0) v = -127.0;
-        if (q) q[i] = (int8_t)v;
-        if (wq) wq[i] = (float)v * scale;
-    }
-    return scale;
-}
 
 /* ---- create / free ---- */
 
@@ -712,7 +695,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     for (size_t i = 0; i < t->nlayers; i++) {
         size_t nw = layer_weights(&t->desc[i]);
         if (t->debug & SV_TRAIN_DBG_NO_QUANT) memcpy(t->wq + t->off_w[i], t->p + t->off_w[i], nw * sizeof(float));
-        else quantise(t->p + t->off_w[i], nw, t->wq + t->off_w[i], NULL);
+        else sv_snc_quantise(t->p + t->off_w[i], nw, t->wq + t->off_w[i], NULL);
         memcpy(t->wq + t->off_b[i], t->p + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float));
         if (enq_write(t, t->dw[i], t->wq + t->off_w[i], nw * sizeof(float)) ||
             enq_write(t, t->db[i], t->wq + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float)))
@@ -981,7 +964,7 @@ int sv_trainer_export(const sv_trainer *t, sv_snc_model *out)
     for (size_t i = 0; i < t->nlayers; i++) {
         sv_snc_layer *l = &out->layers[i];
         size_t nw = layer_weights(&l->desc);
-        l->scale = quantise(t->p + t->off_w[i], nw, l->w, l->q);
+        l->scale = sv_snc_quantise(t->p + t->off_w[i], nw, l->w, l->q);
         memcpy(l->b, t->p + t->off_b[i], (size_t)l->desc.cout * sizeof(float));
     }
     memcpy(out->entropy, t->p + t->ent_off, (size_t)t->arch.width * SV_ENTROPY_PARAMS * sizeof(float));
