@@ -8,3 +8,6 @@ target_link_libraries(bench_net PRIVATE sirvdb_cl)
 find_package(ZLIB REQUIRED)
 add_executable(bench_coords bench_coords.c)
 target_link_libraries(bench_coords PRIVATE sirvdb_core ZLIB::ZLIB)
+# BD-rate (Bjontegaard) and the tables of benchmarks/rd.sh (bdrate --self-test is a ctest).
+add_executable(bdrate bdrate.c)
+target_link_libraries(bdrate PRIVATE m)

@@ -8,7 +8,7 @@ pkgs=(
   libboost-iostreams-dev zlib1g-dev
   libopenmesh-dev
   ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
-  draco
+  draco gnuplot-nox
 )
 sudo=""
 [ "$(id -u)" = 0 ] || sudo="sudo"

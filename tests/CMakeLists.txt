@@ -72,3 +72,5 @@ target_link_libraries(test_train PRIVATE sirvdb_cl)
 add_test(NAME test_train COMMAND test_train)
 set_tests_properties(test_train PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
+# BD-rate on synthetic curves: half the rate -> -50%, identical -> 0%, no overlap -> n/c.
+add_test(NAME test_bdrate COMMAND $<TARGET_FILE:bdrate> --self-test)
