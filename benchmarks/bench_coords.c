@@ -229,7 +229,7 @@ typedef struct row {
 
 int main(int argc, char **argv)
 {
-    const char *dir = "/work/shared/meshes/test", *only = NULL, *cache = NULL;
+    const char *dir = "../shared/meshes/test", *only = NULL, *cache = NULL;
     int ks[MAXK] = {128, 256, 512}, nk = 3, every = 1, reps = 3, baselines = 1;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--dir") && i + 1 < argc) dir = argv[++i];

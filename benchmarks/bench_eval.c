@@ -16,7 +16,7 @@
 #include "metrics.h"
 #include "parallel.h"
 
-#define DEFAULT_REF "/work/shared/meshes/hires/objects__sh3d-katorlegaz-towel_rack-sub2.ply"
+#define DEFAULT_REF "../shared/meshes/hires/objects__sh3d-katorlegaz-towel_rack-sub2.ply"
 #define RUNS 3
 
 static double now(void)
