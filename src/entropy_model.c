@@ -14,7 +14,7 @@ static const int factor_at[3] = {34, 37, 40};
 
 static double softplus(double x) { return fmax(x, 0.0) + log1p(exp(-fabs(x))); }
 
-double sv_entropy_logit(const float *p, double x)
+double sv_entropy_logit_d(const double *p, double x)
 {
     double h[3] = {x, 0.0, 0.0}, g[3];
     for (int l = 0; l < 4; l++) {
@@ -30,15 +30,29 @@ double sv_entropy_logit(const float *p, double x)
     return h[0];
 }
 
+double sv_entropy_logit(const float *p, double x)
+{
+    double pd[SV_ENTROPY_PARAMS];
+    for (int i = 0; i < SV_ENTROPY_PARAMS; i++) pd[i] = p[i];
+    return sv_entropy_logit_d(pd, x);
+}
+
 static double sigmoid(double x) { return 1.0 / (1.0 + exp(-x)); }
 
-double sv_entropy_likelihood(const float *p, double s)
+double sv_entropy_likelihood_d(const double *p, double s)
 {
-    double lo = sv_entropy_logit(p, s - 0.5), hi = sv_entropy_logit(p, s + 0.5);
+    double lo = sv_entropy_logit_d(p, s - 0.5), hi = sv_entropy_logit_d(p, s + 0.5);
     /* evaluate on the side of the median where the sigmoids are far from 1 (precision) */
     double sign = lo + hi > 0.0 ? -1.0 : 1.0;
     double l = fabs(sigmoid(sign * hi) - sigmoid(sign * lo));
     return l > SV_LIKELIHOOD_BOUND ? l : SV_LIKELIHOOD_BOUND;
+}
+
+double sv_entropy_likelihood(const float *p, double s)
+{
+    double pd[SV_ENTROPY_PARAMS];
+    for (int i = 0; i < SV_ENTROPY_PARAMS; i++) pd[i] = p[i];
+    return sv_entropy_likelihood_d(pd, s);
 }
 
 /* The x where the logit reaches target (the logit is increasing in x). */

@@ -26,6 +26,10 @@ double sv_entropy_logit(const float *params, double x);
  * below by SV_LIKELIHOOD_BOUND). */
 double sv_entropy_likelihood(const float *params, double s);
 
+/* The same two with the parameters in double precision (gradient checks perturb them). */
+double sv_entropy_logit_d(const double *params, double x);
+double sv_entropy_likelihood_d(const double *params, double s);
+
 /* Computes the model's integer CDF tables from its entropy parameters (replacing any it
  * had): one symbol range [cdf_min, cdf_min + ncdf) shared by all channels, covering
  * every symbol of likelihood >= 2^-20 in any channel (capped at SV_CDF_MAX_SYMBOLS),

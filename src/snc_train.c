@@ -487,6 +487,11 @@ static uint64_t splitmix(uint64_t *s)
     return z ^ (z >> 31);
 }
 
+void sv_train_noise(uint64_t seed, uint64_t stream, float *u, size_t count)
+{
+    uint64_t rs = seed * 0xD1B54A32D192ED03ull ^ stream * 0x9E3779B97F4A7C15ull;
+    for (size_t i = 0; i < count; i++) u[i] = (float)(((double)(splitmix(&rs) >> 40) + 0.5) / 16777216.0 - 0.5);
+}
 
 /* ---- create / free ---- */
 
@@ -747,12 +752,10 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     float *dyr = keep_host(t, malloc(nlat * (size_t)W * sizeof *dyr));
     if (!yt || !dyr || read_now(t, t->t[enc_out].x, yt, nlat * (size_t)W * sizeof *yt)) goto done;
     {
-        uint64_t rs = t->o.seed * 0xD1B54A32D192ED03ull ^
-                      ((t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1) * 0x9E3779B97F4A7C15ull;
-        for (size_t i = 0; i < nlat * (size_t)W; i++) {
-            float u = (float)(((double)(splitmix(&rs) >> 40) + 0.5) / 16777216.0 - 0.5);
-            yt[i] += u;
-        }
+        float *u = keep_host(t, malloc(nlat * (size_t)W * sizeof *u));
+        if (!u) goto done;
+        sv_train_noise(t->o.seed, (t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1, u, nlat * (size_t)W);
+        for (size_t i = 0; i < nlat * (size_t)W; i++) yt[i] += u[i];
         double rscale = t->o.lambda / (double)crop->n, bits = 0.0;
         for (int c = 0; c < W; c++) {
             ent_ch e;

@@ -92,6 +92,10 @@ enum {
 };
 void sv_trainer_set_debug(sv_trainer *t, unsigned flags);
 
+/* The rate noise u ~ U(-0.5, 0.5) added to the latents: count values of stream under
+ * seed; step k uses stream k + 1 (stream 0 with SV_TRAIN_DBG_FIXED_NOISE). */
+void sv_train_noise(uint64_t seed, uint64_t stream, float *u, size_t count);
+
 /* Loss and gradient of the current parameters on crop, without updating anything (the
  * gradient is left in sv_trainer_grads; stats as sv_trainer_step). Returns 0 or -1. */
 int sv_trainer_eval(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);

@@ -56,8 +56,10 @@ set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_C
 
 # The backward references against double-precision central differences (no device needed;
 # links sirvdb_cl for the sparse maps and the references).
+add_library(sirvdb_test_twin STATIC twin.c)
+target_link_libraries(sirvdb_test_twin PUBLIC sirvdb_cl)
 add_executable(test_grad test_grad.c)
-target_link_libraries(test_grad PRIVATE sirvdb_cl)
+target_link_libraries(test_grad PRIVATE sirvdb_test_twin)
 add_test(NAME test_grad COMMAND test_grad)
 
 # The training data: SIR cache, crops, the 48 cube symmetries, bad folders.
@@ -68,9 +70,16 @@ add_test(NAME test_train_data COMMAND test_train_data ${CMAKE_SOURCE_DIR}/exampl
 # The SNC trainer (src/snc_train.c): whole-loss gradient check, overfitting, determinism,
 # export and checkpoints.
 add_executable(test_train test_train.c)
-target_link_libraries(test_train PRIVATE sirvdb_cl)
+target_link_libraries(test_train PRIVATE sirvdb_test_twin)
 add_test(NAME test_train COMMAND test_train)
 set_tests_properties(test_train PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
+
+# The whole network's gradient (trainer on the device) against central differences of a
+# double-precision twin of the whole loss.
+add_executable(test_grad_net test_grad_net.c)
+target_link_libraries(test_grad_net PRIVATE sirvdb_test_twin)
+add_test(NAME test_grad_net COMMAND test_grad_net)
+set_tests_properties(test_grad_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # BD-rate on synthetic curves: half the rate -> -50%, identical -> 0%, no overlap -> n/c.
 add_test(NAME test_bdrate COMMAND $<TARGET_FILE:bdrate> --self-test)

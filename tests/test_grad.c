@@ -26,6 +26,7 @@
 #include "nn_ref.h"
 #include "nn_ref_bwd.h"
 #include "sparse.h"
+#include "twin.h"
 
 #define TOL_FWD 1e-5  /* float forward against its double twin, relative to max |out| */
 #define TOL_GRAD 1e-5 /* float analytic gradient against the central difference */
@@ -113,68 +114,6 @@ static void free_set(set *s)
 {
     free(s->coords), free(s->kmap), free(s->down), free(s->inv), free(s->up), free(s->children);
     free(s->keep), free(s->pchild);
-}
-
-/* ---- double-precision twins of the forwards (written from the definitions in nn_ref.h) ---- */
-
-static void d_sconv3(const int32_t *kmap, size_t n, const double *in, int cin, const double *w,
-                     const double *b, int cout, double *out)
-{
-    for (size_t i = 0; i < n; i++)
-        for (int o = 0; o < cout; o++) {
-            double acc = b[o];
-            for (int k = 0; k < 27; k++) {
-                int32_t j = kmap[i * 27 + (size_t)k];
-                if (j >= 0)
-                    for (int c = 0; c < cin; c++)
-                        acc += in[(size_t)j * cin + c] * w[((size_t)k * cin + c) * cout + o];
-            }
-            out[i * cout + o] = acc;
-        }
-}
-
-static void d_lin(size_t n, const double *in, int cin, const double *w, const double *b, int cout,
-                  double *out)
-{
-    for (size_t i = 0; i < n; i++)
-        for (int o = 0; o < cout; o++) {
-            double acc = b[o];
-            for (int c = 0; c < cin; c++) acc += in[i * cin + c] * w[c * cout + o];
-            out[i * cout + o] = acc;
-        }
-}
-
-static void d_relu(size_t count, const double *in, double *out)
-{
-    for (size_t i = 0; i < count; i++) out[i] = in[i] > 0.0 ? in[i] : 0.0;
-}
-
-static void d_down(const int32_t *map, size_t nout, const double *in, int cin, const double *w,
-                   const double *b, int cout, double *out)
-{
-    for (size_t p = 0; p < nout; p++)
-        for (int o = 0; o < cout; o++) {
-            double acc = b[o];
-            for (int t = 0; t < 8; t++) {
-                int32_t j = map[p * 8 + (size_t)t];
-                if (j >= 0)
-                    for (int c = 0; c < cin; c++)
-                        acc += in[(size_t)j * cin + c] * w[((size_t)t * cin + c) * cout + o];
-            }
-            out[p * cout + o] = acc;
-        }
-}
-
-static void d_up(const int32_t *map, size_t nout, const double *in, int cin, const double *w,
-                 const double *b, int cout, double *out)
-{
-    for (size_t q = 0; q < nout; q++)
-        for (int o = 0; o < cout; o++) {
-            size_t p = (size_t)map[2 * q], t = (size_t)map[2 * q + 1];
-            double acc = b[o];
-            for (int c = 0; c < cin; c++) acc += in[p * cin + c] * w[(t * cin + c) * cout + o];
-            out[q * cout + o] = acc;
-        }
 }
 
 /* ---- a problem: its tensors, the double forward, the float forward and gradient ---- */

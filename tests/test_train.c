@@ -1,9 +1,8 @@
-/* test_train: the SNC trainer (src/snc_train.c) on PoCL.
- * (1) the gradient of the whole loss against central differences (float forward, fake
- *     quantisation off, fixed noise, kept set = ground truth so the loss is smooth);
- * (2) overfitting one small crop drives the loss and the MAE down;
- * (3) the same seed gives bit-identical runs (two trainers);
- * (4) export -> save -> load -> encode/decode; checkpoint save/load resumes exactly;
+/* test_train: the SNC trainer (src/snc_train.c) on PoCL (its gradient is checked in
+ * double precision by test_grad_net):
+ * (1) overfitting one small crop drives the loss and the MAE down;
+ * (2) the same seed gives bit-identical runs (two trainers);
+ * (3) export -> save -> load -> encode/decode; checkpoint save/load resumes exactly;
  *     truncated and flipped checkpoints are rejected.
  * Prints the step time of a larger crop. */
 #include <math.h>
@@ -21,6 +20,7 @@
 #include "snc_arch.h"
 #include "snc_net.h"
 #include "snc_train.h"
+#include "twin.h"
 
 static double now(void)
 {
@@ -29,153 +29,13 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* A sphere shell of radius r around (c, c, c): t = clamp((|p - c| - r) / tau, -1, 1)
- * over |dist| < tau, tau = sqrt(3) voxels; canonical order. */
-static int shell(sv_sparse *s, double c, double r)
-{
-    double tau = sqrt(3.0);
-    int hi = (int)ceil(c + r + tau) + 1;
-    size_t n = 0, cap = 1024;
-    s->c = 1;
-    s->coords = malloc(cap * 3 * sizeof *s->coords);
-    s->feats = malloc(cap * sizeof *s->feats);
-    for (int x = 0; x <= hi; x++)
-        for (int y = 0; y <= hi; y++)
-            for (int z = 0; z <= hi; z++) {
-                double d = sqrt((x - c) * (x - c) + (y - c) * (y - c) + (z - c) * (z - c)) - r;
-                if (fabs(d) >= tau) continue;
-                if (n == cap) {
-                    cap *= 2;
-                    s->coords = realloc(s->coords, cap * 3 * sizeof *s->coords);
-                    s->feats = realloc(s->feats, cap * sizeof *s->feats);
-                }
-                s->coords[3 * n] = x, s->coords[3 * n + 1] = y, s->coords[3 * n + 2] = z;
-                double t = d / tau;
-                s->feats[n++] = (float)(t < -1 ? -1 : t > 1 ? 1 : t);
-            }
-    s->n = n;
-    return 0;
-}
-
 static int same_stats(const sv_train_stats *a, const sv_train_stats *b)
 {
     return a->loss == b->loss && a->mae == b->mae && a->bce == b->bce && a->bits == b->bits &&
            a->grad_norm == b->grad_norm && a->voxels == b->voxels && a->latents == b->latents;
 }
 
-/* Offsets of layer `name`'s weights and biases in the parameter array. */
-static int find_layer(const sv_layer_desc *d, size_t nl, const char *name, size_t *w, size_t *nw, size_t *b)
-{
-    size_t off = 0;
-    for (size_t i = 0; i < nl; i++) {
-        size_t k = sv_layer_weights(&d[i]);
-        if (strcmp(d[i].name, name) == 0) {
-            *w = off, *nw = k, *b = off + k;
-            return 0;
-        }
-        off += k + (size_t)d[i].cout;
-    }
-    return -1;
-}
-
-static sv_trainer *grad_check(const sv_snc_model *m, const sv_cl *dev, const sv_sparse *crop)
-{
-    sv_train_opts o;
-    sv_train_defaults(&o);
-    o.lambda = 0.2, o.bce_weight = 0.5; /* every term carries weight */
-    sv_trainer *t = NULL;
-    CHECK(sv_trainer_create(&t, m, &o, dev) == 0, "%s", sv_last_error());
-    if (!t) return NULL;
-    sv_trainer_set_debug(t, SV_TRAIN_DBG_NO_QUANT | SV_TRAIN_DBG_FIXED_NOISE | SV_TRAIN_DBG_KEEP_GT);
-    /* larger activations than the model's init (gradients ~1, far above the float noise of
-     * the differences): plain He gain 2 everywhere, the residual branches' last convs at
-     * 0.1 of that */
-    size_t np0;
-    float *p0 = sv_trainer_params(t, &np0), *orig = malloc(np0 * sizeof *orig);
-    memcpy(orig, p0, np0 * sizeof *orig);
-    {
-        size_t nl0 = m->nlayers, off = 0;
-        for (size_t l = 0; l < nl0; l++) {
-            const sv_layer_desc *d = &m->layers[l].desc;
-            size_t k = sv_layer_weights(d), len = strlen(d->name);
-            int relu_after = strstr(d->name, "lin1") || strstr(d->name, "lin2") || strstr(d->name, "conv1");
-            float f = len >= 5 && !strcmp(d->name + len - 5, "conv2") ? 0.1f * sqrtf(10.0f)
-                      : relu_after                                 ? 1.0f
-                                                                   : sqrtf(2.0f);
-            for (size_t i = 0; i < k; i++) p0[off + i] *= f;
-            off += k + (size_t)d->cout;
-        }
-    }
-    sv_train_stats st;
-    CHECK(sv_trainer_eval(t, crop, &st) == 0, "%s", sv_last_error());
-    printf("gradcheck crop: %zu voxels, %zu latents, loss %.6f (mae %.4f bce %.4f bpv %.4f)\n", st.voxels,
-           st.latents, st.loss, st.mae, st.bce, st.bpv);
-    size_t np;
-    float *p = sv_trainer_params(t, &np);
-    float *g = malloc(np * sizeof *g);
-    memcpy(g, sv_trainer_grads(t), np * sizeof *g);
-
-    sv_snc_arch arch = m->arch;
-    size_t nl = sv_snc_layers(&arch, NULL, 0);
-    sv_layer_desc *d = malloc(nl * sizeof *d);
-    sv_snc_layers(&arch, d, nl);
-    const char *names[] = {"enc.mlp_in.lin1", "enc.block0.res0.conv1", "enc.down1.conv", "enc.block2.res4.conv2",
-                           "enc.mlp_out.lin3", "dec.mlp_in.lin1", "dec.block0.lin_in", "dec.up1.conv",
-                           "dec.block1.res2.conv1", "dec.occ1.lin3", "dec.up2.conv", "dec.occ2.lin1",
-                           "dec.block2.lin_out", "dec.mlp_out.lin3"};
-    size_t idx[40], ni = 0;
-    for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
-        size_t w, nw, b;
-        if (find_layer(d, nl, names[k], &w, &nw, &b)) {
-            CHECK(0, "no layer %s", names[k]);
-            continue;
-        }
-        size_t best = w;
-        for (size_t i = w; i < w + nw; i++)
-            if (fabsf(g[i]) > fabsf(g[best])) best = i;
-        idx[ni++] = best;
-        if (k % 3 == 0) idx[ni++] = b; /* a bias too */
-    }
-    /* entropy parameters: the largest gradient and two more */
-    size_t ent = np - (size_t)arch.width * SV_ENTROPY_PARAMS, best = ent;
-    for (size_t i = ent; i < np; i++)
-        if (fabsf(g[i]) > fabsf(g[best])) best = i;
-    idx[ni++] = best, idx[ni++] = ent + 24, idx[ni++] = np - 5;
-
-    if (getenv("TEST_TRAIN_BREAK_GRAD")) /* the check must be able to fail: it does */
-        g[idx[0]] *= 1.1f, g[idx[ni - 1]] *= 1.1f, g[idx[ni / 2]] = -g[idx[ni / 2]];
-    int bad = 0;
-    for (size_t k = 0; k < ni; k++) {
-        size_t i = idx[k];
-        float p0 = p[i];
-        double eps = 2e-3 * fmax(1.0, fabs(p0));
-        sv_train_stats a, b;
-        p[i] = (float)(p0 + eps);
-        double ep = (double)p[i] - p0;
-        int r1 = sv_trainer_eval(t, crop, &a);
-        p[i] = (float)(p0 - eps);
-        double em = p0 - (double)p[i];
-        int r2 = sv_trainer_eval(t, crop, &b);
-        p[i] = p0;
-        CHECK(r1 == 0 && r2 == 0, "%s", sv_last_error());
-        double fd = (a.loss - b.loss) / (ep + em);
-        double err = fabs(fd - g[i]), tol = 0.03 * fmax(fabs(fd), fabs((double)g[i])) + 1e-5;
-        if (err > tol) bad++;
-        if (err > tol || getenv("TEST_TRAIN_VERBOSE"))
-            printf("  param %7zu: analytic %+.6e  numeric %+.6e  err %.2e (tol %.2e)%s\n", i, (double)g[i], fd,
-                   err, tol, err > tol ? "  MISMATCH" : "");
-    }
-    CHECK(bad == 0, "%d of %zu gradient entries differ from central differences", bad, ni);
-    printf("gradcheck: %zu parameters, %d mismatches\n", ni, bad);
-    free(d);
-    free(g);
-    sv_trainer_set_debug(t, 0);
-    memcpy(p0, orig, np0 * sizeof *orig); /* the overfitting test starts from the init */
-    free(orig);
-    return t;
-}
-
-/* t: a fresh trainer (the gradient check's, given the default options) */
+/* t: a fresh trainer with the default options */
 static void overfit(sv_trainer *t, const sv_sparse *crop)
 {
     if (!t) return;
@@ -333,7 +193,7 @@ static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev
 static void timing(const sv_snc_model *m, const sv_cl *dev, double r)
 {
     sv_sparse crop = {0};
-    shell(&crop, r + 3, r);
+    test_shell(&crop, r + 3, r);
     sv_train_opts o;
     sv_train_defaults(&o);
     sv_trainer *t = NULL;
@@ -360,13 +220,17 @@ int main(void)
     sv_snc_model m;
     CHECK(sv_snc_model_init(&m, &arch, 11) == 0, "%s", sv_last_error());
     sv_sparse small = {0}, crop = {0};
-    shell(&small, 5.0, 3.2);
-    shell(&crop, 8.0, 5.5);
+    test_shell(&small, 5.0, 3.2);
+    test_shell(&crop, 8.0, 5.5);
     printf("crops: %zu and %zu voxels\n", small.n, crop.n);
 
     /* every trainer builds its kernels (seconds on PoCL without a cache): reuse them */
     double t0 = now();
-    sv_trainer *t = grad_check(&m, &dev, &small);
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    sv_trainer *t = NULL;
+    CHECK(sv_trainer_create(&t, &m, &o, &dev) == 0, "%s", sv_last_error());
+    if (!t) return check_result("test_train");
     double t1 = now();
     overfit(t, &crop);
     double t2 = now();
@@ -377,7 +241,7 @@ int main(void)
     double t3 = now();
     export_and_checkpoint(a, t, &dev, &small);
     sv_trainer_free(a), sv_trainer_free(t);
-    printf("times: gradcheck %.1f s, overfit %.1f s, determinism %.1f s, export/checkpoint %.1f s\n", t1 - t0,
+    printf("times: create %.1f s, overfit %.1f s, determinism %.1f s, export/checkpoint %.1f s\n", t1 - t0,
            t2 - t1, t3 - t2, now() - t3);
     if (getenv("TEST_TRAIN_TIMING")) timing(&m, &dev, atof(getenv("TEST_TRAIN_TIMING")));
 
