@@ -1,6 +1,7 @@
 #include "cl_device.h"
 
 #include <ctype.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -218,4 +219,26 @@ const char *sv_cl_source(const char *name)
     for (const sv_embedded *e = sv_cl_embedded_sources; e->name; e++)
         if (!strcmp(e->name, name)) return (const char *)e->data;
     return NULL;
+}
+
+int sv_cl_launch(const sv_cl *cl, cl_kernel k, const char *name, size_t items, size_t local,
+                 const sv_cl_arg *args, int nargs)
+{
+    if (!k) return sv_fail("OpenCL kernel %s not initialised", name);
+    for (int a = 0; a < nargs; a++) {
+        cl_int err = clSetKernelArg(k, (cl_uint)a, args[a].size, args[a].p);
+        if (err != CL_SUCCESS) return sv_fail("%s: argument %d: %s", name, a, sv_cl_errstr(err));
+    }
+    if (items == 0) return 0;
+    size_t global = (items + local - 1) / local * local;
+    cl_int err = clEnqueueNDRangeKernel(cl->queue, k, 1, NULL, &global, &local, 0, NULL, NULL);
+    if (err != CL_SUCCESS) return sv_fail("%s: enqueue: %s", name, sv_cl_errstr(err));
+    return 0;
+}
+
+int sv_cl_check_rows(size_t n, int cin, int cout)
+{
+    if (n > UINT_MAX / 27) return sv_fail("too many voxels for one launch (%zu)", n);
+    if (cin < 1 || cout < 1 || cin > 4096 || cout > 4096) return sv_fail("bad channel counts %d -> %d", cin, cout);
+    return 0;
 }

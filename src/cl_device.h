@@ -56,6 +56,22 @@ int sv_cl_build_kernels(const sv_cl *cl, const char *const *names, int nsrc,
 /* The text of an embedded cl/NAME.cl (name without ".cl"), or NULL. */
 const char *sv_cl_source(const char *name);
 
+/* One kernel argument: its size and a pointer to its value (SV_CL_ARG(x) for a variable). */
+typedef struct sv_cl_arg {
+    size_t size;
+    const void *p;
+} sv_cl_arg;
+#define SV_CL_ARG(x) {sizeof(x), &(x)}
+
+/* Sets kernel k's arguments and enqueues items work-items in groups of local (items
+ * rounded up to a multiple; the kernel checks its bound); name labels errors. items 0
+ * only sets the arguments. Returns 0 or -1. */
+int sv_cl_launch(const sv_cl *cl, cl_kernel k, const char *name, size_t items, size_t local,
+                 const sv_cl_arg *args, int nargs);
+
+/* Checks n rows of cin -> cout channels fit one launch's 32-bit index maths. */
+int sv_cl_check_rows(size_t n, int cin, int cout);
+
 /* The OpenCL error code's name ("CL_OUT_OF_RESOURCES"), or "CL_ERROR(<n>)". */
 const char *sv_cl_errstr(cl_int err);
 

@@ -43,42 +43,18 @@ void sv_cl_nn_free(sv_cl_nn *nn)
     memset(nn, 0, sizeof *nn);
 }
 
-/* Sets the arguments from a list of (size, pointer) pairs and enqueues over items. */
-typedef struct arg {
-    size_t size;
-    const void *p;
-} arg;
+typedef sv_cl_arg arg;
+#define A(x) SV_CL_ARG(x)
 
 static int launch(sv_cl_nn *nn, int which, size_t items, const arg *args, int nargs)
 {
-    cl_kernel k = nn->k[which];
-    if (!k) return sv_fail("OpenCL kernels not initialised");
-    for (int a = 0; a < nargs; a++) {
-        cl_int err = clSetKernelArg(k, (cl_uint)a, args[a].size, args[a].p);
-        if (err != CL_SUCCESS)
-            return sv_fail("%s: argument %d: %s", kernel_names[which], a, sv_cl_errstr(err));
-    }
-    if (items == 0) return 0;
-    size_t local = LOCAL, global = (items + LOCAL - 1) / LOCAL * LOCAL;
-    cl_int err = clEnqueueNDRangeKernel(nn->cl->queue, k, 1, NULL, &global, &local, 0, NULL, NULL);
-    if (err != CL_SUCCESS) return sv_fail("%s: enqueue: %s", kernel_names[which], sv_cl_errstr(err));
-    return 0;
-}
-
-#define A(x) {sizeof(x), &(x)}
-
-static int check_n(size_t n, int cin, int cout)
-{
-    if (n > UINT_MAX / 27) return sv_fail("too many voxels for one launch (%zu)", n);
-    if (cin < 1 || cout < 1 || cin > 4096 || cout > 4096)
-        return sv_fail("bad channel counts %d -> %d", cin, cout);
-    return 0;
+    return sv_cl_launch(nn->cl, nn->k[which], kernel_names[which], items, LOCAL, args, nargs);
 }
 
 int sv_cl_sconv3(sv_cl_nn *nn, cl_mem kmap, size_t n, cl_mem in, int cin, cl_mem w,
                  cl_mem bias, int cout, cl_mem out)
 {
-    if (check_n(n, cin, cout)) return -1;
+    if (sv_cl_check_rows(n, cin, cout)) return -1;
     cl_uint un = (cl_uint)n;
     if ((cin == 16 || cin == 1) && (cout == 16 || cout == 1) && cin + cout > 2) {
         arg a[] = {A(un), A(kmap), A(in), A(w), A(bias), A(out)};
@@ -93,7 +69,7 @@ int sv_cl_sconv3(sv_cl_nn *nn, cl_mem kmap, size_t n, cl_mem in, int cin, cl_mem
 int sv_cl_lin(sv_cl_nn *nn, size_t n, cl_mem in, int cin, cl_mem w, cl_mem bias, int cout,
               cl_mem out)
 {
-    if (check_n(n, cin, cout)) return -1;
+    if (sv_cl_check_rows(n, cin, cout)) return -1;
     cl_uint un = (cl_uint)n;
     if ((cin == 16 || cin == 1) && (cout == 16 || cout == 1) && cin + cout > 2) {
         arg a[] = {A(un), A(in), A(w), A(bias), A(out)};
@@ -124,7 +100,7 @@ int sv_cl_add(sv_cl_nn *nn, size_t count, cl_mem a, cl_mem b, cl_mem out)
 int sv_cl_down(sv_cl_nn *nn, cl_mem map, size_t nout, cl_mem in, int cin, cl_mem w,
                cl_mem bias, int cout, cl_mem out)
 {
-    if (check_n(nout, cin, cout)) return -1;
+    if (sv_cl_check_rows(nout, cin, cout)) return -1;
     cl_uint un = (cl_uint)nout;
     if (cin == 16 && cout == 16) {
         arg a[] = {A(un), A(map), A(in), A(w), A(bias), A(out)};
@@ -138,7 +114,7 @@ int sv_cl_down(sv_cl_nn *nn, cl_mem map, size_t nout, cl_mem in, int cin, cl_mem
 int sv_cl_up(sv_cl_nn *nn, cl_mem map, size_t nout, cl_mem in, int cin, cl_mem w,
              cl_mem bias, int cout, cl_mem out)
 {
-    if (check_n(nout, cin, cout)) return -1;
+    if (sv_cl_check_rows(nout, cin, cout)) return -1;
     cl_uint un = (cl_uint)nout;
     if (cin == 16 && cout == 16) {
         arg a[] = {A(un), A(map), A(in), A(w), A(bias), A(out)};

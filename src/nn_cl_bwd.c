@@ -64,36 +64,12 @@ static int reserve(sv_cl_nn_bwd *b, cl_mem *m, size_t *have, size_t need)
     return 0;
 }
 
-typedef struct arg {
-    size_t size;
-    const void *p;
-} arg;
+typedef sv_cl_arg arg;
+#define A(x) SV_CL_ARG(x)
 
-/* Sets the arguments and enqueues items work-items (rounded up to local). */
 static int launch(sv_cl_nn_bwd *b, int which, size_t items, size_t local, const arg *args, int nargs)
 {
-    cl_kernel k = b->k[which];
-    if (!k) return sv_fail("OpenCL backward kernels not initialised");
-    for (int a = 0; a < nargs; a++) {
-        cl_int err = clSetKernelArg(k, (cl_uint)a, args[a].size, args[a].p);
-        if (err != CL_SUCCESS)
-            return sv_fail("%s: argument %d: %s", kernel_names[which], a, sv_cl_errstr(err));
-    }
-    if (items == 0) return 0;
-    size_t global = (items + local - 1) / local * local;
-    cl_int err = clEnqueueNDRangeKernel(b->cl->queue, k, 1, NULL, &global, &local, 0, NULL, NULL);
-    if (err != CL_SUCCESS) return sv_fail("%s: enqueue: %s", kernel_names[which], sv_cl_errstr(err));
-    return 0;
-}
-
-#define A(x) {sizeof(x), &(x)}
-
-static int check_n(size_t n, int cin, int cout)
-{
-    if (n > UINT_MAX / 27) return sv_fail("too many voxels for one launch (%zu)", n);
-    if (cin < 1 || cout < 1 || cin > 4096 || cout > 4096)
-        return sv_fail("bad channel counts %d -> %d", cin, cout);
-    return 0;
+    return sv_cl_launch(b->cl, b->k[which], kernel_names[which], items, local, args, nargs);
 }
 
 static int is16(int cin, int cout) { return cin == 16 && cout == 16; }
@@ -122,7 +98,7 @@ enum { GATHER_A, GATHER_B, GATHER_NONE };
 static int wgrad(sv_cl_nn_bwd *b, int mode, size_t rows, cl_uint taps, cl_mem map, cl_mem in,
                  int cin, cl_mem dout, int cout, cl_mem dw)
 {
-    if (check_n(rows, cin, cout)) return -1;
+    if (sv_cl_check_rows(rows, cin, cout)) return -1;
     size_t parts = (rows + SLICE - 1) / SLICE, count = (size_t)taps * (size_t)cin * (size_t)cout;
     if (parts * count > UINT_MAX - LOCAL_PART)
         return sv_fail("weight gradient too large (%zu partial sums)", parts * count);
@@ -161,7 +137,7 @@ static int wgrad(sv_cl_nn_bwd *b, int mode, size_t rows, cl_uint taps, cl_mem ma
 
 int sv_cl_bias_bwd(sv_cl_nn_bwd *b, size_t n, cl_mem dout, int cout, cl_mem dbias)
 {
-    if (check_n(n, 1, cout)) return -1;
+    if (sv_cl_check_rows(n, 1, cout)) return -1;
     size_t parts = (n + SLICE - 1) / SLICE;
     if (reserve(b, &b->part, &b->part_bytes, parts * (size_t)cout * sizeof(cl_float))) return -1;
     cl_uint r = (cl_uint)n, s = SLICE;
@@ -181,7 +157,7 @@ int sv_cl_bias_bwd(sv_cl_nn_bwd *b, size_t n, cl_mem dout, int cout, cl_mem dbia
 static int data_grad(sv_cl_nn_bwd *b, int k16, int kany, cl_uint taps, int flip, int has_map,
                      cl_mem map, size_t n, cl_mem dout, int cin, cl_mem w, int cout, cl_mem din)
 {
-    if (check_n(n, cin, cout)) return -1;
+    if (sv_cl_check_rows(n, cin, cout)) return -1;
     cl_uint un = (cl_uint)n;
     if (is16(cin, cout)) {
         if (transpose(b, taps, cin, cout, flip, w)) return -1;
@@ -219,7 +195,7 @@ int sv_cl_lin_bwd_data(sv_cl_nn_bwd *b, size_t n, cl_mem dout, int cin, cl_mem w
 {
     if (cin * cout == 16 && (cin == 1 || cout == 1)) {
         /* the 16 weights as they are: no transpose needed for a vector */
-        if (check_n(n, cin, cout)) return -1;
+        if (sv_cl_check_rows(n, cin, cout)) return -1;
         cl_uint un = (cl_uint)n;
         arg a[] = {A(un), A(dout), A(w), A(din)};
         return launch(b, cout == 1 ? SV_CLB_LIN_DATA_16_1 : SV_CLB_LIN_DATA_1_16, n, LOCAL, a, 4);
