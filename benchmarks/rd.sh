@@ -109,7 +109,7 @@ trap 'rm -rf "$work"' EXIT
 cols='mesh\tcategory\tfaces\tcodec\tsetting\tbytes\tenc_s\tdec_s\tchamfer_l1\tfscore\tnormal_consistency\thausdorff\tsurface_chamfer_l1\tsurface_fscore\tsurface_hausdorff\n'
 devopt=()
 [ -z "$device" ] || devopt=(--device "$device")
-now() { date +%s.%N; }
+. "$root/benchmarks/common.sh"
 sub() { awk -v a="$1" -v b="$2" 'BEGIN{printf "%.4f", a - b}'; }
 add() { awk -v a="$1" -v b="$2" 'BEGIN{printf "%.4f", a + b}'; }
 

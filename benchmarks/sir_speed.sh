@@ -16,6 +16,8 @@ while [ $# -gt 0 ]; do
     --res) res=$2; shift 2 ;;
     --reps) reps=$2; shift 2 ;;
     --sirvdb) sirvdb=$2; shift 2 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+    -*) echo "sir_speed.sh: unknown option $1" >&2; exit 2 ;;
     *) break ;;
   esac
 done
@@ -26,9 +28,7 @@ meshes=("$@")
 command -v vdb_tool >/dev/null || { echo "sir_speed.sh: vdb_tool not installed (libopenvdb-tools)" >&2; exit 1; }
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-median() { sort -g | awk '{a[NR]=$1} END{print (NR%2)?a[(NR+1)/2]:(a[NR/2]+a[NR/2+1])/2}'; }
-now() { date +%s.%N; }
-ratio() { awk -v a="$1" -v b="$2" 'BEGIN{print a / b}'; }
+. "$root/benchmarks/common.sh"
 printf '%-34s %7s %9s | %-30s | %-30s\n' mesh faces voxels "mesh2vdb ours/vdb_tool: core, whole" "vdb2mesh ours/vdb_tool: core, whole"
 for m in "${meshes[@]}"; do
   : >"$tmp/a"; : >"$tmp/b"; : >"$tmp/c"; : >"$tmp/d"; : >"$tmp/e"; : >"$tmp/f"; : >"$tmp/g"; : >"$tmp/h"
@@ -38,20 +38,20 @@ for m in "${meshes[@]}"; do
     awk -v a="$t1" -v b="$t0" 'BEGIN{print a-b}' >>"$tmp/b"
     vs=$(sed -n 's/.*voxel size \([0-9.e+-]*\).*/\1/p' "$tmp/m2v.txt")
     t0=$(now); vdb_tool -read "$m" -mesh2ls voxel="$vs" -write "$tmp/theirs.vdb" >"$tmp/vt.txt" 2>&1; t1=$(now)
-    sed -n 's/.*Mesh -> SDF.* in \([0-9.]*\) milli.*/\1/p' "$tmp/vt.txt" | awk '{print $1/1000}' >>"$tmp/c"
+    vtsecs 'Mesh -> SDF' "$tmp/vt.txt" >>"$tmp/c"
     awk -v a="$t1" -v b="$t0" 'BEGIN{print a-b}' >>"$tmp/d"
     t0=$(now); "$sirvdb" vdb2mesh "$tmp/ours.vdb" "$tmp/ours.obj" >"$tmp/v2m.txt"; t1=$(now)
     sed -n 's/.* marching cubes \([0-9.]*\) s.*/\1/p' "$tmp/v2m.txt" >>"$tmp/e"
     awk -v a="$t1" -v b="$t0" 'BEGIN{print a-b}' >>"$tmp/f"
     t0=$(now); vdb_tool -read "$tmp/ours.vdb" -ls2mesh -write "$tmp/theirs.obj" >"$tmp/vt2.txt" 2>&1; t1=$(now)
-    sed -n 's/.*SDF -> mesh.* in \([0-9.]*\) milli.*/\1/p' "$tmp/vt2.txt" | awk '{print $1/1000}' >>"$tmp/g"
+    vtsecs 'SDF -> mesh' "$tmp/vt2.txt" >>"$tmp/g"
     awk -v a="$t1" -v b="$t0" 'BEGIN{print a-b}' >>"$tmp/h"
   done
   faces=$(sed -n 's/.*: \([0-9]*\) faces.*/\1/p' "$tmp/m2v.txt")
   vox=$(sed -n 's/.* -> \([0-9]*\) voxels.*/\1/p' "$tmp/m2v.txt")
   a=$(median <"$tmp/a"); b=$(median <"$tmp/b"); c=$(median <"$tmp/c"); d=$(median <"$tmp/d")
   e=$(median <"$tmp/e"); f=$(median <"$tmp/f"); g=$(median <"$tmp/g"); hh=$(median <"$tmp/h")
-  printf '%-34s %7s %9s | %5.3f/%5.3f=%4.2f, %5.3f/%5.3f=%4.2f | %5.3f/%5.3f=%4.2f, %5.3f/%5.3f=%4.2f\n' \
+  printf '%-34s %7s %9s | %5.3f/%5.3f=%4s, %5.3f/%5.3f=%4s | %5.3f/%5.3f=%4s, %5.3f/%5.3f=%4s\n' \
     "$(basename "$m" | cut -c1-34)" "$faces" "$vox" "$a" "$c" "$(ratio "$a" "$c")" "$b" "$d" "$(ratio "$b" "$d")" \
     "$e" "$g" "$(ratio "$e" "$g")" "$f" "$hh" "$(ratio "$f" "$hh")"
 done

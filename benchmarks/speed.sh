@@ -48,16 +48,11 @@ fi
 mkdir -p "$(dirname "$out")"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-now() { date +%s.%N; }
-median() { sort -g | awk '{a[NR]=$1} END{if (NR == 0) print "nan"; else print (NR%2)?a[(NR+1)/2]:(a[NR/2]+a[NR/2+1])/2}'; }
+. "$root/benchmarks/common.sh"
 wall() { awk -v a="$1" -v b="$2" 'BEGIN{print a - b}'; }
-ratio() { awk -v a="$1" -v b="$2" 'BEGIN{if (b > 0) printf "%.2f", a / b; else print "nan"}'; }
 # stage NAME SECONDS: append one sample
 stage() { echo "$2" >>"$tmp/s.$1"; }
 secs() { sed -n "s/.*$1 \([0-9.]*\) s.*/\1/p" "$2" | head -1; }
-# vdb_tool's timer line "WHAT ... completed in 872.3 milliseconds" or "in 1 second and
-# 439.878 milliseconds (1439.878ms)" -> seconds
-vtsecs() { grep -F "$1" "$2" | head -1 | sed -n 's/.*(\([0-9.]*\)ms).*/\1/p; t; s/.* in \([0-9.]*\) milli.*/\1/p' | awk '{print $1/1000}'; }
 printf 'mesh\tfaces\tvoxels\tstage\tmedian_s\treps\n' >"$out"
 echo "uptime: $(uptime)"
 echo
