@@ -35,7 +35,7 @@ static const char train_help[] =
     "usage: sirvdb train --lambda L --out MODEL.snc [--data DIR] [--res K1,K2,...]\n"
     "                    [--steps N] [--lr LR] [--init MODEL] [--resume] [--seed S]\n"
     "                    [--device D] [--val DIR] [--val-every N] [--checkpoint-minutes M]\n"
-    "                    [--cache DIR] [--threads N]\n"
+    "                    [--cache DIR] [--threads N] [--profile]\n"
     "\n"
     "Trains an SNC model (DESIGN.md) for one rate weight lambda on a folder of meshes.\n"
     "Each mesh becomes its narrow-band SDF (SIR, as mesh2vdb makes it) at every K it is\n"
@@ -86,7 +86,10 @@ static const char train_help[] =
     "  --checkpoint-minutes M  minutes between checkpoints (default 5; 0: only at the end)\n"
     "  --cache DIR    SIR cache folder (default MODEL.snc.cache next to the model)\n"
     "  --log-every N  also print a progress line every N steps (default 0: by time only)\n"
-    "  --threads N    threads for building SIRs and for validation metrics (default: all)\n";
+    "  --threads N    threads for building SIRs and for validation metrics (default: all)\n"
+    "  --profile      at the end, where the steps' time went (waiting for crops, weights,\n"
+    "                 forward and backward kernels, host maps, host loss terms, update);\n"
+    "                 drains the device queue between phases, so steps run a little slower\n";
 
 /* ---- options ---- */
 
@@ -97,7 +100,7 @@ typedef struct train_args {
     long steps, val_every, val_count, val_res, val_samples, log_every, threads;
     double ckpt_min;
     uint64_t seed;
-    int resume, have_lambda, have_seed;
+    int resume, have_lambda, have_seed, profile;
     int val_default; /* --val not given */
 } train_args;
 
@@ -147,9 +150,10 @@ static int parse_args(int argc, char **argv, train_args *a)
             fputs(train_help, stdout);
             return -1;
         }
-        /* every option but --resume takes a value */
-        if (strcmp(o, "--resume") == 0) {
-            a->resume = 1;
+        /* every option but --resume and --profile takes a value */
+        if (strcmp(o, "--resume") == 0 || strcmp(o, "--profile") == 0) {
+            if (o[2] == 'r') a->resume = 1;
+            else a->profile = 1;
             continue;
         }
         if (strncmp(o, "--", 2) != 0) return cli_usage_error(cmd, "unexpected argument '%s'", o);
@@ -511,6 +515,23 @@ static int write_record(const char *path, int argc, char **argv, const train_arg
     return rc;
 }
 
+/* --profile: the share of each phase in the steps' wall time. */
+static void print_profile(sv_trainer *t, uint64_t steps, double steps_s, double wait_s)
+{
+    const char *const *names;
+    const double *p = sv_trainer_profile(t, &names);
+    if (!steps || steps_s <= 0.0) return;
+    printf("profile over %" PRIu64 " steps, %.1f s (%.1f ms per step):\n", steps, steps_s, 1e3 * steps_s / (double)steps);
+    double sum = wait_s;
+    printf("  %-38s %8.1f s  %5.1f%%\n", "waiting for the next crop", wait_s, 100.0 * wait_s / steps_s);
+    for (int i = 0; i < SV_TRAIN_T_COUNT; i++) {
+        printf("  %-38s %8.1f s  %5.1f%%\n", names[i], p[i], 100.0 * p[i] / steps_s);
+        sum += p[i];
+    }
+    printf("  %-38s %8.1f s  %5.1f%%\n", "other (learning rate, statistics)", steps_s - sum,
+           100.0 * (steps_s - sum) / steps_s);
+}
+
 int cmd_train(int argc, char **argv)
 {
     const char *cmd = "train";
@@ -603,6 +624,8 @@ int cmd_train(int argc, char **argv)
     sv_train_stats ring[RING];
     long nring = 0;
     double train_s = 0.0; /* time in sampling and steps since the last line (not validation) */
+    double wait_s = 0.0, steps_s = 0.0; /* waiting for crops; whole steps (for --profile) */
+    if (a.profile) sv_trainer_set_profile(t, 1);
     val_result vr;
     int have_val = 0;
     prefetch pf = {.d = d, .res = a.res, .nres = a.nres};
@@ -613,12 +636,15 @@ int cmd_train(int argc, char **argv)
         sv_trainer_set_lr(t, lr);
         sv_sparse crop;
         sv_train_stats st;
+        double tw = cli_now();
         rc = prefetch_take(&pf, &crop);
+        wait_s += cli_now() - tw;
         if (!rc && step + 1 < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)step + 1));
         if (!rc) rc = sv_trainer_step(t, &crop, &st);
         sv_sparse_free(&crop);
         if (rc) break;
         train_s += cli_now() - ts;
+        steps_s += cli_now() - ts;
         acc_add(&win, &st);
         ring[nring++ % RING] = st;
         double now = cli_now();
@@ -655,6 +681,7 @@ int cmd_train(int argc, char **argv)
     }
     sigaction(SIGINT, &old_int, NULL);
     sigaction(SIGTERM, &old_term, NULL);
+    if (a.profile && !rc) print_profile(t, sv_trainer_steps(t) - (uint64_t)first, steps_s, wait_s);
     if (rc) goto done;
 
     sc.wall_s += cli_now() - t_ckpt;

@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "bytes.h"
 #include "checksum.h"
@@ -80,7 +81,44 @@ struct sv_trainer {
     void **host; /* host arrays that back enqueued writes, freed at the end of a step */
     size_t nhost, caphost;
     size_t next; /* next layer of the forward */
+
+    int prof_on, prof_phase; /* phase SV_TRAIN_T_COUNT: outside the trainer */
+    double prof_t, prof[SV_TRAIN_T_COUNT + 1];
 };
+
+static double mono_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Profiling: charges the time since the last switch to the current phase, then enters
+ * phase next (after draining the queue, so that kernels count where they were queued). */
+static void phase(sv_trainer *t, int next)
+{
+    if (!t->prof_on) return;
+    clFinish(t->cl->queue);
+    double n = mono_now();
+    t->prof[t->prof_phase] += n - t->prof_t;
+    t->prof_t = n, t->prof_phase = next;
+}
+
+void sv_trainer_set_profile(sv_trainer *t, int on)
+{
+    t->prof_on = on;
+    memset(t->prof, 0, sizeof t->prof);
+    t->prof_phase = SV_TRAIN_T_COUNT, t->prof_t = mono_now();
+}
+
+const double *sv_trainer_profile(const sv_trainer *t, const char *const **names)
+{
+    static const char *const label[SV_TRAIN_T_COUNT] = {
+        "weights: quantise + upload", "forward kernels", "sparse maps (host)",
+        "rate, labels, BCE, top-k, MAE (host)", "backward kernels", "gradients back + Adam"};
+    if (names) *names = label;
+    return t->prof;
+}
 
 static int grow(void **p, size_t *cap, size_t need, size_t elem)
 {
@@ -293,16 +331,20 @@ static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, cl_mem map, cl_
                : out;
 }
 
+/* (called from the forward only: the time goes to the maps, then back to the forward) */
 static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
 {
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t)) / 2) return sv_fail("train: too many voxels"), NULL;
+    phase(t, SV_TRAIN_T_MAPS);
     int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
     if (!map) return sv_fail("out of memory for a kernel map"), NULL;
     if (sv_kmap_build(coords, n, map)) {
         free(map);
         return NULL;
     }
-    return upload(t, map, n * SV_KMAP_K * sizeof *map);
+    cl_mem m = upload(t, map, n * SV_KMAP_K * sizeof *map);
+    phase(t, SV_TRAIN_T_FORWARD);
+    return m;
 }
 
 /* ---- backward ---- */
@@ -696,6 +738,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     t->next = 0;
     memset(t->layer_done, 0, t->nlayers * sizeof *t->layer_done);
 
+    phase(t, SV_TRAIN_T_WEIGHTS);
     /* weights: fake-quantised per tensor; biases as they are */
     for (size_t i = 0; i < t->nlayers; i++) {
         size_t nw = layer_weights(&t->desc[i]);
@@ -708,6 +751,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     }
 
     /* ---- encoder ---- */
+    phase(t, SV_TRAIN_T_FORWARD);
     size_t n = crop->n;
     lv[0] = crop->coords, lvn[0] = n;
     float *in = malloc(n * sizeof *in);
@@ -724,6 +768,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         if (x < 0 || s == S) break;
         int32_t *dmap = NULL, *next = NULL;
         size_t nn = 0;
+        phase(t, SV_TRAIN_T_MAPS);
         if (sv_down_map(lv[s], lvn[s], &next, &nn, &dmap)) goto done;
         lv[s + 1] = next, lvn[s + 1] = nn;
         int32_t *inv = malloc(lvn[s] * 2 * sizeof *inv);
@@ -734,6 +779,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         }
         cl_mem dm = upload(t, dmap, nn * SV_DOWN_K * sizeof *dmap);
         cl_mem im = dm ? upload(t, inv, lvn[s] * 2 * sizeof *inv) : (free(inv), NULL);
+        phase(t, SV_TRAIN_T_FORWARD);
         x = im ? f_resample(t, SV_LAYER_DOWN, x, dm, im, nn) : -1;
     }
     x = f_mlp(t, x);
@@ -751,6 +797,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     float *yt = keep_host(t, malloc(nlat * (size_t)W * sizeof *yt));
     float *dyr = keep_host(t, malloc(nlat * (size_t)W * sizeof *dyr));
     if (!yt || !dyr || read_now(t, t->t[enc_out].x, yt, nlat * (size_t)W * sizeof *yt)) goto done;
+    phase(t, SV_TRAIN_T_HOST);
     {
         float *u = keep_host(t, malloc(nlat * (size_t)W * sizeof *u));
         if (!u) goto done;
@@ -773,6 +820,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     }
 
     /* ---- decoder ---- */
+    phase(t, SV_TRAIN_T_FORWARD);
     cl_mem ytm = pool_get(t, nlat * (size_t)W * sizeof(float));
     if (!ytm || enq_write(t, ytm, yt, nlat * (size_t)W * sizeof *yt)) goto done;
     const int dec_in = new_tens(t, nlat, W, ytm);
@@ -795,10 +843,12 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         int32_t *upc = keep_host(t, malloc(nup * 3 * sizeof *upc));
         int32_t *map = keep_host(t, malloc(nup * 2 * sizeof *map));
         int32_t *ch = keep_host(t, malloc(nrows * 8 * sizeof *ch));
+        phase(t, SV_TRAIN_T_MAPS);
         if (!upc || !map || !ch || sv_up_map(cur, nkept, upc, map)) goto done;
         if (kept)
             for (size_t o = 0; o < nup; o++) map[2 * o] = kept[map[2 * o]];
         if (sv_up_children(map, nup, nrows, ch)) goto done;
+        phase(t, SV_TRAIN_T_FORWARD);
         cl_mem mm = pool_get(t, nup * 2 * sizeof *map), cm = pool_get(t, nrows * 8 * sizeof *ch);
         if (!mm || !cm || enq_write(t, mm, map, nup * 2 * sizeof *map) ||
             enq_write(t, cm, ch, nrows * 8 * sizeof *ch))
@@ -816,6 +866,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         uint8_t *keep = keep_host(t, malloc(nup));
         dlog[s] = keep_host(t, malloc(nup * sizeof *dlog[s]));
         if (!z || !lab || !keep || !dlog[s] || read_now(t, t->t[lg].x, z, nup * sizeof *z)) goto done;
+        phase(t, SV_TRAIN_T_HOST);
         match(upc, nup, lv[s], lvn[s], lab);
         for (size_t i = 0; i < nup; i++) {
             double zz = z[i], y = lab[i] >= 0 ? 1.0 : 0.0;
@@ -837,6 +888,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             }
         kept = kr, nkept = j, cur = kc;
         if (s == 0) label0 = lab, kept0 = kr, cand0 = upc;
+        phase(t, SV_TRAIN_T_FORWARD);
     }
     (void)cand0;
     x = f_mlp(t, x);
@@ -850,6 +902,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         float *th = keep_host(t, malloc(nc * sizeof *th));
         float *dt = keep_host(t, calloc(nc, sizeof *dt));
         if (!th || !dt || read_now(t, t->t[x].x, th, nc * sizeof *th)) goto done;
+        phase(t, SV_TRAIN_T_HOST);
         size_t common = 0;
         double mae = 0.0;
         for (size_t j = 0; j < nkept; j++)
@@ -877,6 +930,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     }
 
     /* ---- backward ---- */
+    phase(t, SV_TRAIN_T_BACKWARD);
     for (size_t k = t->nops; k-- > enc_ops;)
         if (backward_op(t, &t->ops[k])) goto done;
     {
@@ -894,6 +948,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     }
     for (size_t k = enc_ops; k-- > 0;)
         if (backward_op(t, &t->ops[k])) goto done;
+    phase(t, SV_TRAIN_T_UPDATE);
     for (size_t i = 0; i < t->nlayers; i++) {
         size_t nw = layer_weights(&t->desc[i]), nb = (size_t)t->desc[i].cout;
         if (!t->layer_done[i]) {
@@ -929,12 +984,15 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
 done:
     end_step(t);
     for (int s = 1; s < MAX_LEVELS; s++) free(lv[s]);
+    phase(t, rc ? SV_TRAIN_T_COUNT : SV_TRAIN_T_UPDATE); /* the update follows in a step */
     return rc;
 }
 
 int sv_trainer_eval(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
 {
-    return forward_backward(t, crop, st);
+    int rc = forward_backward(t, crop, st);
+    phase(t, SV_TRAIN_T_COUNT);
+    return rc;
 }
 
 int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
@@ -955,6 +1013,7 @@ int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
         t->p[i] = (float)((double)t->p[i] - lr * (m / c1) / (sqrt(v / c2) + eps));
     }
     t->steps++;
+    phase(t, SV_TRAIN_T_COUNT);
     return 0;
 }
 

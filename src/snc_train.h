@@ -96,6 +96,23 @@ void sv_trainer_set_debug(sv_trainer *t, unsigned flags);
  * seed; step k uses stream k + 1 (stream 0 with SV_TRAIN_DBG_FIXED_NOISE). */
 void sv_train_noise(uint64_t seed, uint64_t stream, float *u, size_t count);
 
+/* Where the time of the steps goes, for `sirvdb train --profile`. With profiling on the
+ * queue is drained at every switch between phases, so device time is charged to the phase
+ * that queued it (and overlap between host and device work is lost). */
+enum {
+    SV_TRAIN_T_WEIGHTS,  /* fake quantisation and upload of the weights */
+    SV_TRAIN_T_FORWARD,  /* forward kernels of encoder and decoder, activations' transfers */
+    SV_TRAIN_T_MAPS,     /* sparse maps on the host: kernel, down, up, children */
+    SV_TRAIN_T_HOST,     /* on the host: rate, labels, BCE, top-k, MAE */
+    SV_TRAIN_T_BACKWARD, /* backward kernels */
+    SV_TRAIN_T_UPDATE,   /* gradients back to the host, their norm, Adam */
+    SV_TRAIN_T_COUNT
+};
+/* Turns profiling on (resetting the times) or off. */
+void sv_trainer_set_profile(sv_trainer *t, int on);
+/* Seconds spent per phase (SV_TRAIN_T_*) since profiling went on; *names their labels. */
+const double *sv_trainer_profile(const sv_trainer *t, const char *const **names);
+
 /* Loss and gradient of the current parameters on crop, without updating anything (the
  * gradient is left in sv_trainer_grads; stats as sv_trainer_step). Returns 0 or -1. */
 int sv_trainer_eval(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
