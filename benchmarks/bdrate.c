@@ -614,6 +614,8 @@ static int cmd_summary(int argc, char **argv, int curves)
         const row *r = &rows[i];
         const char *g = gcol >= 0 ? str(r, gcol) : "all";
         double s = num(r, cs);
+        /* a union curve (sirvdb:best, settings MODEL@K) has no per-setting median */
+        if (isnan(s) && *str(r, cs)) continue;
         int k;
         for (k = 0; k < nk; k++)
             if (!strcmp(keys[k].group, g) && !strcmp(keys[k].codec, str(r, cc)) &&
@@ -654,7 +656,7 @@ static int cmd_summary(int argc, char **argv, int curves)
             const char *g = gcol >= 0 ? str(r, gcol) : "all";
             double s = num(r, cs);
             if (!strcmp(g, keys[k].group) && !strcmp(str(r, cc), keys[k].codec) &&
-                (s == keys[k].setting || (isnan(s) && isnan(keys[k].setting))))
+                (s == keys[k].setting || (isnan(s) && !*str(r, cs) && isnan(keys[k].setting))))
                 sel[n++] = i;
         }
         int nb = 0;

@@ -13,11 +13,16 @@
 #   nvdb          the same grid as NanoVDB with adaptive bit width (vdb_tool bits=N, absolute
 #                 tolerance --nvdb-tol voxels, codec=blosc), read back by vdb_tool [K]
 #   floor         the mesh against itself: the paper protocol's sampling floor (no rate)
+#   sirvdb:best   with several models: all their points together (setting MODEL@K), the
+#                 curve of a user who picks the best model and K for each size
+# Default grid: K 128 192 256 per model, native VDB at K 128 256. K 384 and 512 are there
+# (--res "128 192 256 384 512" --vdb-res "128 256 512") but cost about 4x the run time
+# here (the network's work grows with K^2).
 # Encode/decode seconds are the wall time of the commands (mesh file -> compressed file ->
 # mesh file). Then prints the summary and the BD-rate tables (benchmarks/bdrate.c).
 #
-# usage: benchmarks/rd.sh [--dir DIR] [--models "default m.snc ..."] [--res "128 192 256 384 512"]
-#          [--vdb-res "128 256 512"] [--qp "6 7 8 9 10 11 12 13 14"] [--codecs "sirvdb draco vdb vdb-half nvdb"]
+# usage: benchmarks/rd.sh [--dir DIR] [--models "default m.snc ..."] [--res "128 192 256"]
+#          [--vdb-res "128 256"] [--qp "6 7 8 9 10 11 12 13 14"] [--codecs "sirvdb draco vdb vdb-half nvdb"]
 #          [--meshes N] [--jobs N] [--samples N] [--nvdb-tol T] [--quick] [--out FILE.tsv]
 #          [--sirvdb PATH] [--bdrate PATH] [--device D] [MESH...]
 #   MESH...: these meshes instead of the folder (category from the manifest next to their folder)
@@ -27,8 +32,8 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 dir="$root/../shared/meshes/test"
 models="default"
-res="128 192 256 384 512"
-vdb_res="128 256 512"
+res="128 192 256"
+vdb_res="128 256"
 qps="6 7 8 9 10 11 12 13 14"
 codecs="sirvdb draco vdb vdb-half nvdb"
 max_meshes=0
@@ -42,13 +47,15 @@ bdrate=""
 device=""
 args=()
 vdb_res_set=0
+res_set=0
+qp_set=0
 while [ $# -gt 0 ]; do
   case $1 in
     --dir) dir=$2; shift 2 ;;
     --models) models=$2; shift 2 ;;
-    --res) res=$2; shift 2 ;;
+    --res) res=$2; res_set=1; shift 2 ;;
     --vdb-res) vdb_res=$2; vdb_res_set=1; shift 2 ;;
-    --qp) qps=$2; shift 2 ;;
+    --qp) qps=$2; qp_set=1; shift 2 ;;
     --codecs) codecs=$2; shift 2 ;;
     --meshes) max_meshes=$2; shift 2 ;;
     --jobs) jobs=$2; shift 2 ;;
@@ -65,7 +72,9 @@ while [ $# -gt 0 ]; do
   esac
 done
 if [ $quick = 1 ]; then
-  res="128 256"; qps="7 10 13"
+  # fewer points, unless given explicitly
+  [ $res_set = 1 ] || res="128 256"
+  [ $qp_set = 1 ] || qps="7 10 13"
   [ $vdb_res_set = 1 ] || vdb_res="128 256"
 fi
 
@@ -221,6 +230,10 @@ done
 wait
 echo >&2
 { printf "$cols"; for f in "$parts"/*.tsv; do cat "$f"; done; } >"$out"
+if [ "$(echo $models | wc -w)" -gt 1 ]; then
+  awk -F'\t' -v OFS='\t' 'NR > 1 && $4 ~ /^sirvdb:/ {$5 = substr($4, 8) "@" $5; $4 = "sirvdb:best"; print}' "$out" >"$out.best"
+  cat "$out.best" >>"$out"; rm -f "$out.best"
+fi
 sort -u "$parts/untrained.list" 2>/dev/null >"$out.untrained" || true
 rm -rf "$parts"
 elapsed=$(sub "$(now)" "$start")
