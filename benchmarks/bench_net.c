@@ -61,7 +61,7 @@ static int pass(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse 
     if (sv_snc_encode(be, m, in, &y, counts)) return -1;
     double t1 = now();
     sv_snc_round(&y);
-    int rc = sv_snc_decode(be, m, &y, counts, &t);
+    int rc = sv_snc_decode(be, m, &y, counts, &t, NULL);
     double t2 = now();
     *te = t1 - t0, *td = t2 - t1, *nlat = y.n, *nout = t.n;
     sv_sparse_free(&y);

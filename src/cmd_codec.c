@@ -250,7 +250,7 @@ int cmd_decompress(int argc, char **argv)
     double t1 = cli_now();
     sv_sir sir;
     sv_codec_stats st;
-    int rc = sv_codec_decode(buf, n, pos[0], &m, &b.be, &sir, &st);
+    int rc = sv_codec_decode(buf, n, pos[0], &m, &b.be, &sir, &st, NULL);
     free(buf);
     double t2 = cli_now(), t3 = t2;
     size_t faces = 0;

@@ -274,6 +274,8 @@ typedef struct val_result {
     double bits_per_vertex;      /* means over the evaluated meshes */
     double bytes;
     double surface_chamfer, chamfer;
+    int stages;
+    double kept_right[SV_SIRZ_MAX_STAGES]; /* share of the true voxels the decoder kept, per level */
     double seconds;
 } val_result;
 
@@ -299,6 +301,43 @@ static int sir_mesh(const sv_sir *s, sv_mesh *m)
     return rc;
 }
 
+/* Voxels common to two coordinate lists, both in canonical (lexicographic) order. */
+static size_t common_voxels(const int32_t *a, size_t na, const int32_t *b, size_t nb)
+{
+    size_t i = 0, j = 0, common = 0;
+    while (i < na && j < nb) {
+        int c = 0;
+        for (int d = 0; d < 3 && !c; d++) c = a[3 * i + d] < b[3 * j + d] ? -1 : a[3 * i + d] > b[3 * j + d];
+        if (c <= 0) i++;
+        if (c >= 0) j++;
+        common += c == 0;
+    }
+    return common;
+}
+
+/* Adds to right[s] the share of the true voxels at stride 2^s (the SIR's, coarsened by
+ * Down) that the decoder kept there. */
+static int kept_right(const sv_sir *sir, const sv_sparse *kept, int stages, double *right)
+{
+    int32_t *level = NULL;
+    size_t n = sir->n;
+    const int32_t *truth = sir->ijk;
+    for (int s = 0; s < stages; s++) {
+        if (s > 0) {
+            int32_t *coarse = NULL, *map = NULL;
+            size_t nc = 0;
+            int rc = sv_down_map(truth, n, &coarse, &nc, &map);
+            free(map);
+            free(level);
+            if (rc) return -1;
+            truth = level = coarse, n = nc;
+        }
+        if (n) right[s] += (double)common_voxels(truth, n, kept[s].coords, kept[s].n) / (double)n;
+    }
+    free(level);
+    return 0;
+}
+
 static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
 {
     memset(r, 0, sizeof *r);
@@ -317,11 +356,15 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         uint8_t *buf = NULL;
         size_t nb = 0;
         sv_sir dec = {0};
+        sv_sparse kept[SV_SIRZ_MAX_STAGES] = {{0}};
         sv_mesh test = {0};
         sv_metrics met;
+        r->stages = m.arch.stages;
         rc = sv_dataset_sir(v->d, v->idx[k], v->res, &sir);
         if (!rc) rc = sv_codec_encode(sir, &m, &v->be, &buf, &nb, NULL);
-        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, &dec, NULL);
+        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, &dec, NULL, kept);
+        if (!rc) rc = kept_right(sir, kept, r->stages, r->kept_right);
+        for (int s = 0; s < r->stages; s++) sv_sparse_free(&kept[s]);
         if (!rc) rc = sir_mesh(&dec, &test);
         if (!rc && test.nfaces == 0) r->empty++; /* an untrained model may decode nothing */
         else if (!rc && !(rc = sv_eval(&v->ref[k], &test, &v->eo, &met))) {
@@ -341,6 +384,7 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         r->bits_per_vertex /= r->meshes, r->bytes /= r->meshes;
         r->surface_chamfer /= r->meshes, r->chamfer /= r->meshes;
     }
+    for (int s = 0; s < r->stages && v->n; s++) r->kept_right[s] /= v->n;
     r->seconds = cli_now() - t0;
     return rc;
 }
@@ -354,6 +398,9 @@ static void val_print(FILE *f, const val_ctx *v, const val_result *r, uint64_t s
     else
         fprintf(f, "no surface decoded");
     if (r->empty) fprintf(f, " (%d decoded to an empty surface)", r->empty);
+    fprintf(f, "; true voxels kept:");
+    for (int s = 0; s < r->stages; s++)
+        fprintf(f, "%s %.1f%% at stride %d", s ? "," : "", 100 * r->kept_right[s], 1 << s);
     fprintf(f, " [%.1f s]\n", r->seconds);
 }
 

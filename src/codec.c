@@ -135,7 +135,7 @@ done:
 }
 
 int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
-                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st)
+                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st, sv_sparse *kept_levels)
 {
     memset(out, 0, sizeof *out);
     sv_codec_stats local;
@@ -146,7 +146,7 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
     size_t counts[SV_SIRZ_MAX_STAGES];
     if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
     double t0 = now();
-    int rc = sv_snc_decode(be, m, &y, counts, &t);
+    int rc = sv_snc_decode(be, m, &y, counts, &t, kept_levels);
     sv_sparse_free(&y);
     if (rc) return -1;
     st->net_s = now() - t0;

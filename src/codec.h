@@ -41,8 +41,9 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                             size_t *counts, sv_codec_stats *st);
 
 /* Decompresses a .sirz image into a SIR (voxels inside the K^3 grid, distances clamped to
- * the band) with model m on backend be. Returns 0 or -1. */
+ * the band) with model m on backend be. kept_levels: NULL, or the decoder's kept voxels
+ * per level (sv_snc_decode). Returns 0 or -1. */
 int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
-                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st);
+                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st, sv_sparse *kept_levels);
 
 #endif

@@ -522,10 +522,12 @@ done:
 }
 
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, sv_sparse *t_hat)
+                  const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels)
 {
     memset(t_hat, 0, sizeof *t_hat);
     if (check_model(m)) return -1;
+    if (kept_levels)
+        for (int s = 0; s < m->arch.stages; s++) memset(&kept_levels[s], 0, sizeof *kept_levels);
     if (!y_hat || y_hat->n == 0 || y_hat->c != m->arch.width)
         return sv_fail("decode: the latents need at least one voxel of %d channels", m->arch.width);
     fwd f;
@@ -614,6 +616,10 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
         prof_end(&f, SV_NN_OP_MAPS, t0, 0);
         if (j != k) { sv_fail("decode: top-k kept %zu of %zu", j, k); goto done; }
         nkept = k;
+        if (kept_levels) {
+            if (sv_sparse_alloc(&kept_levels[s], k, 0)) goto done;
+            memcpy(kept_levels[s].coords, cur, k * 3 * sizeof *cur);
+        }
     }
 
     /* the output MLP over every candidate of the finest level, then the kept ones */
@@ -641,7 +647,11 @@ done:
     release(&f, logits);
     release(&f, keepm);
     fwd_close(&f);
-    if (rc) sv_sparse_free(t_hat);
+    if (rc) {
+        sv_sparse_free(t_hat);
+        if (kept_levels)
+            for (int s = 0; s < m->arch.stages; s++) sv_sparse_free(&kept_levels[s]);
+    }
     return rc;
 }
 

@@ -91,9 +91,11 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
 /* Decoder: MLP(w,w,w), Block, (Up, Block, Occ keep top-k) x stages, MLP(w,w,1).
  * y_hat: the rounded latents in canonical order. counts as written by sv_snc_encode
  * (counts[stages - s] is kept after the s-th Up). t_hat gets the kept voxels at stride 1
- * in canonical order, exactly min(counts[0], candidates) of them, 1 channel. */
+ * in canonical order, exactly min(counts[0], candidates) of them, 1 channel.
+ * kept_levels (NULL, or stages tensors): kept_levels[s] gets the coordinates (0 channels)
+ * kept at stride 2^s, for measuring the occupancy heads against the true sets. */
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, sv_sparse *t_hat);
+                  const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels);
 
 /* y_hat = round(y) in place, ties to even (as torch.round). */
 void sv_snc_round(sv_sparse *y);

@@ -95,9 +95,14 @@ int main(int argc, char **argv)
     /* the file's latents through both decoders: the same surface up to float32
      * accumulation order (compared before the codec clamps to the band, which would
      * hide differences) */
-    sv_sparse ta = {0}, tb = {0};
-    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, &ta) == 0, "%s", sv_last_error());
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb) == 0, "%s", sv_last_error());
+    sv_sparse ta = {0}, tb = {0}, kept[2] = {{0}};
+    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, &ta, kept) == 0, "%s", sv_last_error());
+    /* the kept sets it reports: level 0 is the output's voxels, each level its coded count */
+    CHECK(kept[0].n == ta.n && !memcmp(kept[0].coords, ta.coords, ta.n * 3 * sizeof *ta.coords),
+          "level-0 kept set = the output's voxels");
+    CHECK(kept[1].n == fcounts[1], "level-1 kept set has the coded count (%zu of %zu)", kept[1].n, fcounts[1]);
+    sv_sparse_free(&kept[0]), sv_sparse_free(&kept[1]);
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
     if (!check_failures) {
         size_t i = 0, j = 0, common = 0;
         double d = 0.0, mag = 0.0;
@@ -120,7 +125,7 @@ int main(int argc, char **argv)
     }
     sv_sparse_free(&ta), sv_sparse_free(&tb);
     sv_sir out;
-    CHECK(sv_codec_decode(file, n, "file", &m, &cl, &out, NULL) == 0 && out.n > 0 && out.res == 64,
+    CHECK(sv_codec_decode(file, n, "file", &m, &cl, &out, NULL, NULL) == 0 && out.n > 0 && out.res == 64,
           "%s", sv_last_error());
     if (!check_failures) sv_sir_free(&out);
 

@@ -134,7 +134,7 @@ static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev
     sv_snc_round(&y);
     CHECK(y.n > 0, "no latents");
     CHECK(y.n == st.latents, "encode gave %zu latents, the trainer %zu", y.n, st.latents);
-    CHECK(sv_snc_decode(&be, &l, &y, counts, &th) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&be, &l, &y, counts, &th, NULL) == 0, "%s", sv_last_error());
     CHECK(th.n == crop->n, "decode gave %zu voxels of %zu", th.n, crop->n);
     sv_sparse_free(&y), sv_sparse_free(&th);
     sv_cl_nn_free(&nn);
