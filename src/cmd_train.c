@@ -49,12 +49,14 @@ static const char train_help[] =
     "\n"
     "Every 10 s a progress line gives the step, the loss and its terms (MAE of the\n"
     "truncated SDF, occupancy BCE in bits, rate in bits per input voxel), the gradient\n"
-    "norm, the learning rate, voxels per second and the time left. Every M minutes the\n"
+    "norm, the learning rate, voxels per second, the network's nominal GFLOP/s (forward and\n"
+    "backward, 27 taps per SConv3) and the time left. Every M minutes the\n"
     "trainer's state goes to MODEL.snc.ckpt and the current model to MODEL.snc (an\n"
     "interrupted run, Ctrl-C included, still leaves a usable model). Validation encodes\n"
     "and decodes whole SIRs with the exported model through the real codec (compress /\n"
     "decompress) and reports bits per input vertex, file bytes and Chamfer-L1 (surface\n"
-    "and paper protocols of `sirvdb eval`) against the input meshes. At the end the model\n"
+    "and paper protocols of `sirvdb eval`) against the input meshes, and the share of the\n"
+    "true voxels the decoder kept at each level (the occupancy heads). At the end the model\n"
     "(int8 weights and integer CDF tables) is written to MODEL.snc and a text record of\n"
     "the run to MODEL.txt. Files are written atomically.\n"
     "\n"
@@ -88,7 +90,8 @@ static const char train_help[] =
     "  --log-every N  also print a progress line every N steps (default 0: by time only)\n"
     "  --threads N    threads for building SIRs and for validation metrics (default: all)\n"
     "  --profile      at the end, where the steps' time went (waiting for crops, weights,\n"
-    "                 forward and backward kernels, host maps, host loss terms, update);\n"
+    "                 forward and backward kernels, host maps, host loss terms, update)\n"
+    "                 and the FLOP rate, nominal and over the neighbours present;\n"
     "                 drains the device queue between phases, so steps run a little slower\n";
 
 /* ---- options ---- */
@@ -486,14 +489,14 @@ static int prefetch_take(prefetch *f, sv_sparse *crop)
 
 /* Running sums of step statistics. */
 typedef struct acc {
-    double loss, mae, bce, bpv, gnorm, voxels;
+    double loss, mae, bce, bpv, gnorm, voxels, flops, useful_flops;
     long n;
 } acc;
 
 static void acc_add(acc *a, const sv_train_stats *s)
 {
     a->loss += s->loss, a->mae += s->mae, a->bce += s->bce, a->bpv += s->bpv, a->gnorm += s->grad_norm;
-    a->voxels += (double)s->voxels;
+    a->voxels += (double)s->voxels, a->flops += s->flops, a->useful_flops += s->useful_flops;
     a->n++;
 }
 
@@ -519,7 +522,8 @@ static int checkpoint(const sv_trainer *t, const char *ckpt, const char *side, c
 
 static int write_record(const char *path, int argc, char **argv, const train_args *a, size_t nmeshes,
                         const char *cache, const sidecar *sc, long first, double session_s, const sv_cl *cl,
-                        const acc *fin, const val_ctx *v, const val_result *vr, int have_val)
+                        const acc *fin, const acc *all, double steps_s, const val_ctx *v, const val_result *vr,
+                        int have_val)
 {
     char *text = NULL;
     size_t len = 0;
@@ -550,6 +554,11 @@ static int write_record(const char *path, int argc, char **argv, const train_arg
         fprintf(f, "final losses (mean of the last %ld steps): loss %.6g, mae %.6g, bce %.6g bits, rate %.6g bits per voxel, grad norm %.4g, %.0f voxels per crop\n",
                 fin->n, fin->loss / fin->n, fin->mae / fin->n, fin->bce / fin->n, fin->bpv / fin->n, fin->gnorm / fin->n,
                 fin->voxels / fin->n);
+    if (all->voxels > 0 && steps_s > 0)
+        fprintf(f, "throughput (this session): %.0f voxels/s, %.1f GFLOP/s nominal (%.2f MFLOP per voxel), %.1f GFLOP/s "
+                "useful (neighbours present: %.2f MFLOP per voxel)\n",
+                all->voxels / steps_s, all->flops / steps_s / 1e9, all->flops / all->voxels / 1e6,
+                all->useful_flops / steps_s / 1e9, all->useful_flops / all->voxels / 1e6);
     if (have_val) {
         fprintf(f, "validation: %s, ", a->val);
         val_print(f, v, vr, sc->step);
@@ -563,7 +572,7 @@ static int write_record(const char *path, int argc, char **argv, const train_arg
 }
 
 /* --profile: the share of each phase in the steps' wall time. */
-static void print_profile(sv_trainer *t, uint64_t steps, double steps_s, double wait_s)
+static void print_profile(sv_trainer *t, uint64_t steps, double steps_s, double wait_s, const acc *all)
 {
     const char *const *names;
     const double *p = sv_trainer_profile(t, &names);
@@ -577,6 +586,12 @@ static void print_profile(sv_trainer *t, uint64_t steps, double steps_s, double 
     }
     printf("  %-38s %8.1f s  %5.1f%%\n", "other (learning rate, statistics)", steps_s - sum,
            100.0 * (steps_s - sum) / steps_s);
+    double kern = p[SV_TRAIN_T_FORWARD] + p[SV_TRAIN_T_BACKWARD];
+    if (all->voxels > 0 && kern > 0)
+        printf("throughput: %.0f voxels/s; nominal %.2f MFLOP per voxel, %.1f GFLOP/s over whole steps, %.1f in the "
+               "kernel phases; useful (neighbours present) %.2f MFLOP per voxel, %.1f GFLOP/s, %.1f in the kernel phases\n",
+               all->voxels / steps_s, all->flops / all->voxels / 1e6, all->flops / steps_s / 1e9, all->flops / kern / 1e9,
+               all->useful_flops / all->voxels / 1e6, all->useful_flops / steps_s / 1e9, all->useful_flops / kern / 1e9);
 }
 
 int cmd_train(int argc, char **argv)
@@ -667,7 +682,7 @@ int cmd_train(int argc, char **argv)
     sigaction(SIGTERM, &sa, &old_term);
 
     double t_start = cli_now(), t_print = t_start, t_ckpt = t_start;
-    acc win = {0}, fin = {0};
+    acc win = {0}, fin = {0}, all = {0}; /* the print window, the last steps, this session */
     sv_train_stats ring[RING];
     long nring = 0;
     double train_s = 0.0; /* time in sampling and steps since the last line (not validation) */
@@ -693,17 +708,19 @@ int cmd_train(int argc, char **argv)
         train_s += cli_now() - ts;
         steps_s += cli_now() - ts;
         acc_add(&win, &st);
+        acc_add(&all, &st);
         ring[nring++ % RING] = st;
         double now = cli_now();
         int last = step + 1 == a.steps;
         if (now - t_print >= PRINT_S || last || step == first || (a.log_every && (step + 1) % a.log_every == 0)) {
             double rate = train_s > 0 ? win.voxels / train_s : 0.0;
+            double gflops = train_s > 0 ? win.flops / train_s / 1e9 : 0.0;
             double per_step = (now - t_start) / (double)(step + 1 - first);
             char eta[32];
             fmt_time(per_step * (double)(a.steps - step - 1), eta, sizeof eta);
-            printf("step %ld/%ld  loss %.5f  mae %.5f  bce %.4f  bpv %.4f  |g| %.3g  lr %.3g  %.3gk vox/s  ETA %s\n",
+            printf("step %ld/%ld  loss %.5f  mae %.5f  bce %.4f  bpv %.4f  |g| %.3g  lr %.3g  %.3gk vox/s  %.3g GFLOP/s  ETA %s\n",
                    step + 1, a.steps, win.loss / win.n, win.mae / win.n, win.bce / win.n, win.bpv / win.n,
-                   win.gnorm / win.n, lr, rate / 1000.0, eta);
+                   win.gnorm / win.n, lr, rate / 1000.0, gflops, eta);
             fflush(stdout);
             memset(&win, 0, sizeof win);
             train_s = 0.0;
@@ -728,7 +745,7 @@ int cmd_train(int argc, char **argv)
     }
     sigaction(SIGINT, &old_int, NULL);
     sigaction(SIGTERM, &old_term, NULL);
-    if (a.profile && !rc) print_profile(t, sv_trainer_steps(t) - (uint64_t)first, steps_s, wait_s);
+    if (a.profile && !rc) print_profile(t, sv_trainer_steps(t) - (uint64_t)first, steps_s, wait_s, &all);
     if (rc) goto done;
 
     sc.wall_s += cli_now() - t_ckpt;
@@ -746,7 +763,7 @@ int cmd_train(int argc, char **argv)
     }
     for (long k = 0; k < (nring < RING ? nring : RING); k++) acc_add(&fin, &ring[k]);
     rc = write_record(record, argc, argv, &a, sv_dataset_count(d), to.cache_dir, &sc, first, cli_now() - t_start, &cl,
-                      &fin, &v, &vr, have_val);
+                      &fin, &all, steps_s, &v, &vr, have_val);
     if (!rc) printf("wrote %s (%" PRIu64 " steps), %s, record %s\n", a.out, sv_trainer_steps(t), ckpt, record);
 
 done:

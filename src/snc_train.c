@@ -78,6 +78,8 @@ struct sv_trainer {
     size_t nt, capt;
     op *ops;
     size_t nops, capops;
+    struct { cl_mem map; size_t pairs; } kmaps[2 * MAX_LEVELS + 2]; /* this step's, for the FLOPs */
+    int nkmaps;
     void **host; /* host arrays that back enqueued writes, freed at the end of a step */
     size_t nhost, caphost;
     size_t next; /* next layer of the forward */
@@ -331,6 +333,28 @@ static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, cl_mem map, cl_
                : out;
 }
 
+/* The step's FLOPs: 2 per multiply-add of the recorded forward, times 3 for the
+ * backward's data and weight gradients. Nominal: 27 taps per SConv3 row, 8 per Down row
+ * (the convention of DESIGN.md's 1.6 MFLOP per voxel); useful: only the neighbours and
+ * children present, the work the kernels do. */
+static void step_flops(const sv_trainer *t, double *nominal, double *useful)
+{
+    double nom = 0.0, use = 0.0;
+    for (size_t k = 0; k < t->nops; k++) {
+        const op *o = &t->ops[k];
+        if (o->layer < 0) continue; /* ReLU, add: no multiply-adds */
+        double rows = (double)t->t[o->out].n, cc = (double)t->t[o->in].c * (double)t->t[o->out].c;
+        double taps = o->kind == OP_SCONV ? 27.0 : o->kind == OP_DOWN ? 8.0 : 1.0;
+        double present = rows * taps;
+        if (o->kind == OP_SCONV)
+            for (int i = 0; i < t->nkmaps; i++)
+                if (t->kmaps[i].map == o->map) present = (double)t->kmaps[i].pairs;
+        if (o->kind == OP_DOWN) present = (double)t->t[o->in].n; /* every input is one child */
+        nom += rows * taps * cc, use += present * cc;
+    }
+    *nominal = 6.0 * nom, *useful = 6.0 * use;
+}
+
 /* (called from the forward only: the time goes to the maps, then back to the forward) */
 static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
 {
@@ -342,7 +366,10 @@ static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
         free(map);
         return NULL;
     }
+    size_t pairs = sv_kmap_pairs(map, n);
     cl_mem m = upload(t, map, n * SV_KMAP_K * sizeof *map);
+    if (m && t->nkmaps < (int)(sizeof t->kmaps / sizeof t->kmaps[0]))
+        t->kmaps[t->nkmaps].map = m, t->kmaps[t->nkmaps++].pairs = pairs;
     phase(t, SV_TRAIN_T_FORWARD);
     return m;
 }
@@ -706,6 +733,7 @@ static void end_step(sv_trainer *t)
     for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
     t->nhost = 0;
     t->nt = t->nops = 0;
+    t->nkmaps = 0;
     pool_end_step(t);
 }
 
@@ -897,6 +925,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         sv_fail("train: the decoder's layers do not end in a 1-channel MLP");
         goto done;
     }
+    step_flops(t, &st->flops, &st->useful_flops);
     {
         size_t nc = t->t[x].n;
         float *th = keep_host(t, malloc(nc * sizeof *th));

@@ -40,6 +40,9 @@ typedef struct sv_train_stats {
     double bits;       /* -sum log2 p(y + u) over the crop's latents */
     double bpv;        /* bits per input voxel (= R) */
     double grad_norm;  /* before clipping */
+    double flops;        /* nominal FLOPs of forward and backward: 3 x 2 x the forward's multiply-adds
+                            (27 taps per SConv3 row, 8 per Down row) */
+    double useful_flops; /* the same over the neighbours and children present only */
     size_t voxels;     /* input voxels */
     size_t latents;
 } sv_train_stats;

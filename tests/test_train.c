@@ -61,6 +61,11 @@ static void overfit(sv_trainer *t, const sv_sparse *crop)
     CHECK(st.loss < 0.5 * first.loss, "loss %g -> %g", first.loss, st.loss);
     CHECK(st.mae < 0.5 * first.mae, "mae %g -> %g", first.mae, st.mae);
     CHECK(sv_trainer_steps(t) == (uint64_t)steps, "steps %llu", (unsigned long long)sv_trainer_steps(t));
+    /* the FLOP count: at least the encoder's 10 full-resolution 16x16 SConv3 per input
+     * voxel (x 6: forward and backward), the useful part no more than the nominal */
+    double floor = 6.0 * 10 * 27 * 16 * 16 * (double)st.voxels;
+    CHECK(st.flops >= floor && st.useful_flops > 0.3 * floor && st.useful_flops <= st.flops,
+          "flops: nominal %.3g, useful %.3g, floor %.3g", st.flops, st.useful_flops, floor);
 }
 
 /* Two trainers of the same seed run bit-identically: a fresh one (kept in *pa) and b, an
