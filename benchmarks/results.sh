@@ -223,7 +223,9 @@ bdcell() {
     hlabel=$(awk -F'\t' 'NR > 1 && $4 ~ /^sirvdb/ {print $4; exit}' "$hirestsv")
     echo "## High-poly meshes"
     echo
-    echo "$hmeshes meshes of \`../shared/meshes/hires\` (30k to 300k faces: the > 50k band, which the"
+    hf=$(tail -n +2 "$hirestsv" | awk -F'\t' '!s[$1]++ {print $3}' | sort -n)
+    hrange="$(echo "$hf" | head -1 | awk '{printf "%.0fk", $1 / 1000}') to $(echo "$hf" | tail -1 | awk '{printf "%.0fk", $1 / 1000}')"
+    echo "$hmeshes meshes of \`../shared/meshes/hires\` ($hrange faces, $(echo "$hf" | awk '$1 > 50000' | wc -l) of them in the > 50k band, which the"
     echo "test split barely has), \`$hlabel\` at K = $(awk -F'\t' -v c="$hlabel" 'NR>1 && $4==c {print $5}' "$hirestsv" | sort -un | tr '\n' ' ')against Draco qp 6..14,"
     echo "in $(awk -v s="$hsecs" 'BEGIN{printf "%.1f", s / 60}') min (\`rd.sh --dir ../shared/meshes/hires --models default --codecs \"sirvdb draco\"\`)."
     echo "Draco spends bytes per vertex, sirvdb per unit of area, so this is where the curves move."

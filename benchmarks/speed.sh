@@ -112,7 +112,7 @@ echo "(median of $reps runs; K = $res; model $model; device: $(sed -n 's/.*encod
 echo "uptime: $(uptime)"
 if [ -n "$ck" ] && [ "$ck" != none ] && [ -x "$ck" ]; then
   echo
-  echo "### Kernel checker: $ck --bench"
+  echo "### Kernel checker: tests/checkkernels --bench"
   echo
   echo '```'
   "$ck" --bench 2>&1 | tail -n +1
