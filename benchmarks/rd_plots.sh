@@ -55,6 +55,8 @@ curves() {
 codecs=$(tail -n +2 "$tsv" | cut -f4 | grep -v '^floor$' | sort -u)
 style() { # a fixed colour and point type per codec
   case $1 in
+    sirvdb:low) echo "lc rgb '#ff9896' pt 7" ;;
+    sirvdb:high) echo "lc rgb '#8c1a1a' pt 7" ;;
     sirvdb*) echo "lc rgb '#d62728' pt 7" ;;
     draco) echo "lc rgb '#1f77b4' pt 5" ;;
     vdb) echo "lc rgb '#2ca02c' pt 9" ;;
