@@ -49,16 +49,6 @@ static double frand(double lo, double hi)
     return (double)(float)(lo + (hi - lo) * (double)(rnd64() >> 11) * 0x1p-53);
 }
 
-static void *xmalloc(size_t bytes)
-{
-    void *p = malloc(bytes ? bytes : 1);
-    if (!p) {
-        printf("FAIL out of memory\n");
-        exit(1);
-    }
-    return p;
-}
-
 /* ---- the voxel set and all its maps ---- */
 
 typedef struct set {
@@ -72,7 +62,7 @@ typedef struct set {
 static void make_set(set *s, int side, double density)
 {
     memset(s, 0, sizeof *s);
-    s->coords = xmalloc((size_t)side * side * side * 3 * sizeof *s->coords);
+    s->coords = test_xmalloc((size_t)side * side * side * 3 * sizeof *s->coords);
     int lo = -side / 2;
     for (int x = lo; x < lo + side; x++) /* x, y, z order: canonical */
         for (int y = lo; y < lo + side; y++)
@@ -82,20 +72,20 @@ static void make_set(set *s, int side, double density)
                     c[0] = x, c[1] = y, c[2] = z;
                 }
     size_t n = s->n;
-    int32_t *dcoords = NULL, *ucoords = xmalloc(8 * n * 3 * sizeof *ucoords);
-    s->kmap = xmalloc(n * 27 * sizeof *s->kmap);
-    s->inv = xmalloc(n * 2 * sizeof *s->inv);
-    s->up = xmalloc(8 * n * 2 * sizeof *s->up);
-    s->children = xmalloc(n * 8 * sizeof *s->children);
-    s->keep = xmalloc(8 * n * sizeof *s->keep);
-    s->pchild = xmalloc(n * 8 * sizeof *s->pchild);
+    int32_t *dcoords = NULL, *ucoords = test_xmalloc(8 * n * 3 * sizeof *ucoords);
+    s->kmap = test_xmalloc(n * 27 * sizeof *s->kmap);
+    s->inv = test_xmalloc(n * 2 * sizeof *s->inv);
+    s->up = test_xmalloc(8 * n * 2 * sizeof *s->up);
+    s->children = test_xmalloc(n * 8 * sizeof *s->children);
+    s->keep = test_xmalloc(8 * n * sizeof *s->keep);
+    s->pchild = test_xmalloc(n * 8 * sizeof *s->pchild);
     int rc = sv_kmap_build(s->coords, n, s->kmap) || sv_down_map(s->coords, n, &dcoords, &s->nd, &s->down) ||
              sv_down_inverse(s->down, s->nd, n, s->inv) || sv_up_map(s->coords, n, ucoords, s->up) ||
              sv_up_children(s->up, 8 * n, n, s->children);
     CHECK(rc == 0, "maps: %s", sv_last_error());
     if (rc) exit(1);
     /* keep about 3 in 4 of the Up's outputs, as the occupancy pruning would */
-    int32_t *pmap = xmalloc(8 * n * 2 * sizeof *pmap);
+    int32_t *pmap = test_xmalloc(8 * n * 2 * sizeof *pmap);
     for (size_t o = 0; o < 8 * n; o++)
         if (rnd64() % 4) {
             s->keep[s->nkeep] = (int32_t)o;
@@ -133,8 +123,8 @@ struct problem {
     void (*grad)(const problem *p, float *const *t, const float *r, float *const *g);
 };
 
-static double *dalloc(size_t count) { return xmalloc(count * sizeof(double)); }
-static float *falloc(size_t count) { return xmalloc(count * sizeof(float)); }
+static double *dalloc(size_t count) { return test_xmalloc(count * sizeof(double)); }
+static float *falloc(size_t count) { return test_xmalloc(count * sizeof(float)); }
 
 /* Adds a tensor of count values uniform in [-scale, scale], kept away from 0 by gap. */
 static void add_tensor(problem *p, const char *name, size_t count, double scale, double gap)

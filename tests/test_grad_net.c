@@ -54,17 +54,7 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static void *xmalloc(size_t bytes)
-{
-    void *p = malloc(bytes ? bytes : 1);
-    if (!p) {
-        printf("FAIL out of memory\n");
-        exit(1);
-    }
-    return p;
-}
-
-static double *dalloc(size_t count) { return xmalloc(count * sizeof(double)); }
+static double *dalloc(size_t count) { return test_xmalloc(count * sizeof(double)); }
 
 /* ---- the double-precision twin of the training loss ---- */
 
@@ -135,7 +125,7 @@ static double *t_sconv(twin *T, const double *x, const int32_t *kmap, size_t n, 
 /* Block: Lin, res_units x (x + SConv(ReLU(SConv(x)))), Lin (DESIGN.md). */
 static double *t_block(twin *T, double *x, const int32_t *coords, size_t n, int *c)
 {
-    int32_t *kmap = xmalloc(n * SV_KMAP_K * sizeof *kmap);
+    int32_t *kmap = test_xmalloc(n * SV_KMAP_K * sizeof *kmap);
     if (sv_kmap_build(coords, n, kmap)) {
         printf("FAIL twin: %s\n", sv_last_error());
         exit(1);
@@ -222,7 +212,7 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
     /* decoder */
     x = t_mlp(T, x, nlat, &c);
     x = t_block(T, x, lv[S], nlat, &c);
-    int32_t *cur = xmalloc(nlat * 3 * sizeof *cur), *kept = NULL;
+    int32_t *cur = test_xmalloc(nlat * 3 * sizeof *cur), *kept = NULL;
     memcpy(cur, lv[S], nlat * 3 * sizeof *cur);
     size_t nkept = nlat, ncand = 0;
     long *lab = NULL;
@@ -231,7 +221,7 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
     for (int s = S - 1; s >= 0; s--) {
         size_t nup = 8 * nkept;
         nkept_prev = nkept;
-        int32_t *upc = xmalloc(nup * 3 * sizeof *upc), *map = xmalloc(nup * 2 * sizeof *map);
+        int32_t *upc = test_xmalloc(nup * 3 * sizeof *upc), *map = test_xmalloc(nup * 2 * sizeof *map);
         if (sv_up_map(cur, nkept, upc, map)) {
             printf("FAIL twin: %s\n", sv_last_error());
             exit(1);
@@ -251,10 +241,10 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
         int cz = c;
         z = t_mlp(T, z, nup, &cz);
         free(lab);
-        lab = xmalloc(nup * sizeof *lab);
+        lab = test_xmalloc(nup * sizeof *lab);
         free(kept);
-        kept = xmalloc(nup * sizeof *kept);
-        int32_t *kc = xmalloc(nup * 3 * sizeof *kc);
+        kept = test_xmalloc(nup * sizeof *kept);
+        int32_t *kc = test_xmalloc(nup * 3 * sizeof *kc);
         size_t j = 0;
         for (size_t i = 0; i < nup; i++) {
             lab[i] = find(lv[s], lvn[s], upc + 3 * i);
@@ -304,7 +294,7 @@ typedef struct stats {
 static void check_range(twin *T, double *p, const sv_sparse *crop, const float *g, size_t lo, size_t hi,
                         const char *name, stats *st)
 {
-    signed char *v = xmalloc(hi - lo);
+    signed char *v = test_xmalloc(hi - lo);
     double an = 0.0, norm = 0.0;
     size_t big = lo;
     for (size_t i = lo; i < hi; i++) {
@@ -375,13 +365,13 @@ int main(int argc, char **argv)
     CHECK(sv_trainer_eval(tr, &crop, &ts) == 0, "%s", sv_last_error());
     size_t np;
     const float *pf = sv_trainer_params(tr, &np);
-    float *g = xmalloc(np * sizeof *g);
+    float *g = test_xmalloc(np * sizeof *g);
     memcpy(g, sv_trainer_grads(tr), np * sizeof *g);
 
     size_t nl = sv_snc_layers(&arch, NULL, 0);
-    sv_layer_desc *d = xmalloc(nl * sizeof *d);
+    sv_layer_desc *d = test_xmalloc(nl * sizeof *d);
     sv_snc_layers(&arch, d, nl);
-    size_t *ow = xmalloc(nl * sizeof *ow), *ob = xmalloc(nl * sizeof *ob), off = 0;
+    size_t *ow = test_xmalloc(nl * sizeof *ow), *ob = test_xmalloc(nl * sizeof *ob), off = 0;
     for (size_t l = 0; l < nl; l++) {
         ow[l] = off, off += sv_layer_weights(&d[l]);
         ob[l] = off, off += (size_t)d[l].cout;
@@ -389,7 +379,7 @@ int main(int argc, char **argv)
     CHECK(off + (size_t)arch.width * SV_ENTROPY_PARAMS == np, "parameter layout: %zu + entropy != %zu", off, np);
     double *p = dalloc(np);
     for (size_t i = 0; i < np; i++) p[i] = pf[i];
-    float *noise = xmalloc(crop.n * (size_t)arch.width * sizeof *noise);
+    float *noise = test_xmalloc(crop.n * (size_t)arch.width * sizeof *noise);
     sv_train_noise(o.seed, 0, noise, crop.n * (size_t)arch.width);
     twin T = {arch, d, nl, 0, ow, ob, off, p, o.lambda, o.bce_weight, noise};
 

@@ -2,6 +2,7 @@
 #include "twin.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 void d_sconv3(const int32_t *kmap, size_t n, const double *in, int cin, const double *w,
@@ -92,4 +93,14 @@ int test_shell(sv_sparse *s, double c, double r)
             }
     s->n = n;
     return 0;
+}
+
+void *test_xmalloc(size_t bytes)
+{
+    void *p = malloc(bytes ? bytes : 1);
+    if (!p) {
+        printf("FAIL out of memory\n");
+        exit(1);
+    }
+    return p;
 }

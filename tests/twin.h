@@ -29,4 +29,7 @@ void d_up(const int32_t *map, size_t nout, const double *in, int cin, const doub
  * (out of memory; free with sv_sparse_free either way). */
 int test_shell(sv_sparse *s, double c, double r);
 
+/* malloc that ends the test with "FAIL out of memory" instead of returning NULL. */
+void *test_xmalloc(size_t bytes);
+
 #endif
