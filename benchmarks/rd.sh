@@ -133,16 +133,19 @@ run_mesh() {
   faces=$(awk -F'\t' -v f="$name" '{n=split($2,a,"/"); if (a[n]==f) print $8}' "$manifest" | head -1)
   if [ -z "$faces" ]; then faces=$("$sirvdb" info "$m" 2>/dev/null | sed -n 's/.* \([0-9]*\) faces.*/\1/p' | head -1); fi
   [ -n "$faces" ] || faces=NA
-  # row CODEC SETTING BYTES ENC DEC DECODED_MESH
+  # row CODEC SETTING BYTES ENC DEC DECODED_MESH: the decoded mesh is kept (moved aside)
+  # and evaluated with all the others of this mesh by one `sirvdb eval` at the end, which
+  # samples and indexes the reference once (same figures as one call per row)
+  local nrows=0
   row() {
-    local metrics="NA\tNA\tNA\tNA\tNA\tNA\tNA"
-    if [ -n "$6" ] && [ -s "$6" ] && "$sirvdb" eval "$m" "$6" --samples "$samples" --json >"$t/e.json" 2>"$t/e.err"; then
-      local g; g() { sed -n "s/^  \"$1\": \([^,]*\),\{0,1\}$/\1/p" "$t/e.json"; }
-      metrics="$(g chamfer_l1)\t$(g fscore)\t$(g normal_consistency)\t$(g hausdorff)\t$(g surface_chamfer_l1)\t$(g surface_fscore)\t$(g surface_hausdorff)"
+    local kept=""
+    if [ -n "$6" ] && [ -s "$6" ]; then
+      nrows=$((nrows + 1))
+      if [ "$6" = "$m" ]; then kept=$m; else kept="$t/row$nrows.${6##*.}"; mv "$6" "$kept"; fi
     else
-      echo "rd.sh: $name $1 $2: no decoded mesh or eval failed" >&2
+      echo "rd.sh: $name $1 $2: no decoded mesh" >&2
     fi
-    printf "%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t$metrics\n" "$name" "$cat" "$faces" "$1" "$2" "$3" "$4" "$5" >>"$tsv"
+    printf "%s\t%s\t%s\t%s\t%s\t%s\n" "$1" "$2" "$3" "$4" "$5" "$kept" >>"$t/rows"
   }
   row floor 0 NA NA NA "$m"
   local model k q t0 t1 t2 enc dec vs tol
@@ -214,6 +217,27 @@ run_mesh() {
       fi
     done
   fi
+  # one eval for every decoded mesh; an unreadable one comes back as {"error": ...}
+  local tests=()
+  mapfile -t tests < <(cut -f6 "$t/rows" | grep -v '^$' || true)
+  : >"$t/e.json"
+  if [ ${#tests[@]} -gt 0 ]; then
+    "$sirvdb" eval "$m" "${tests[@]}" --samples "$samples" --json >"$t/e.json" 2>"$t/e.err" ||
+      sed "s/^/rd.sh: $name: /" "$t/e.err" >&2
+  fi
+  # metrics per test path, in the order of the TSV columns
+  awk -F'\t' -v OFS='\t' -v name="$name" -v cat="$cat" -v faces="$faces" '
+    function strip(v) { sub(/,$/, "", v); gsub(/"/, "", v); return v }
+    NR == FNR {
+      if ($0 ~ /^\{/) { delete f; next }
+      if ($0 ~ /^  "/) { k = $0; sub(/^  "/, "", k); sub(/":.*/, "", k); v = $0; sub(/^[^:]*: /, "", v); f[k] = strip(v); next }
+      if ($0 ~ /^\}/ && ("test" in f) && !("error" in f))
+        got[f["test"]] = f["chamfer_l1"] OFS f["fscore"] OFS f["normal_consistency"] OFS f["hausdorff"] OFS \
+                         f["surface_chamfer_l1"] OFS f["surface_fscore"] OFS f["surface_hausdorff"]
+      next
+    }
+    { metrics = ($6 != "" && ($6 in got)) ? got[$6] : "NA\tNA\tNA\tNA\tNA\tNA\tNA"
+      print name, cat, faces, $1, $2, $3, $4, $5, metrics }' FS='\n' "$t/e.json" FS='\t' "$t/rows" >>"$tsv"
   rm -rf "$t"
 }
 

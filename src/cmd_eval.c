@@ -22,12 +22,14 @@
 #define MAX_GRIDS 256         /* grids listed per .vdb file */
 
 static const char eval_help[] =
-    "usage: sirvdb eval REF TEST [--samples N] [--seed S] [--json]\n"
+    "usage: sirvdb eval REF TEST [TEST...] [--samples N] [--seed S] [--json]\n"
     "\n"
-    "Geometric error of TEST against REF. Each is a mesh (.obj .ply .off .stl) or a .vdb\n"
-    "level set (its zero surface is extracted with sparse marching cubes first). Both are\n"
-    "normalised by REF's bounding box (centred, largest side 1.99), so every distance is\n"
-    "in those units. N points are sampled by area on each surface.\n"
+    "Geometric error of each TEST against REF. Each is a mesh (.obj .ply .off .stl) or a\n"
+    ".vdb level set (its zero surface is extracted with sparse marching cubes first).\n"
+    "All are normalised by REF's bounding box (centred, largest side 1.99), so every\n"
+    "distance is in those units. N points are sampled by area on each surface. REF is\n"
+    "read, sampled and indexed once for all TESTs; each TEST gets the same figures as\n"
+    "on its own.\n"
     "\n"
     "Paper protocol: each sample's distance to the nearest sample of the other set.\n"
     "  Chamfer-L1 (mean of the two mean distances), F-score at 0.005 with precision\n"
@@ -37,10 +39,14 @@ static const char eval_help[] =
     "Surface protocol: each sample's exact distance to the other surface. No floor: a\n"
     "  surface against itself gives 0.\n"
     "\n"
+    "A TEST that cannot be read or evaluated is reported (in --json, an object with\n"
+    "\"error\") and the others still are; the exit status is then 1.\n"
+    "\n"
     "options:\n"
     "  --samples N  points per surface (default 100000)\n"
     "  --seed S     random seed (default 1); a seed always gives the same numbers\n"
-    "  --json       print one JSON object instead of a table\n";
+    "  --json       one JSON object (several TESTs: an array of them, in order)\n"
+    "               instead of a table\n";
 
 static const char info_help[] =
     "usage: sirvdb info FILE...\n"
@@ -78,6 +84,18 @@ static void json_string(const char *s)
         else putchar(*c);
     }
     putchar('"');
+}
+
+/* {"ref": ..., "test": ..., "error": MSG}: a TEST that could not be evaluated. */
+static void print_json_error(const char *ref, const char *test, const char *msg)
+{
+    printf("{\n  \"ref\": ");
+    json_string(ref);
+    printf(",\n  \"test\": ");
+    json_string(test);
+    printf(",\n  \"error\": ");
+    json_string(msg);
+    printf("\n}");
 }
 
 static void print_json(const char *ref, const char *test, const sv_mesh *mr, const sv_mesh *mt,
@@ -118,7 +136,7 @@ static void print_json(const char *ref, const char *test, const sv_mesh *mr, con
     size_t n = sizeof rows / sizeof *rows;
     for (size_t i = 0; i < n; i++)
         printf("  \"%s\": %.10g%s\n", rows[i].key, rows[i].v, i + 1 < n ? "," : "");
-    printf("}\n");
+    printf("}");
 }
 
 static void print_table(const char *ref, const char *test, const sv_eval_opts *o,
@@ -146,41 +164,76 @@ static void print_table(const char *ref, const char *test, const sv_eval_opts *o
 int cmd_eval(int argc, char **argv)
 {
     const char *cmd = "eval";
-    const char *paths[2] = {NULL, NULL};
-    int npaths = 0, json = 0;
+    int json = 0;
     sv_eval_opts o = sv_eval_defaults();
+    /* REF then the TESTs: at most argc - 1 positionals */
+    const char **paths = malloc((size_t)argc * sizeof *paths);
+    if (!paths) {
+        sv_fail("out of memory");
+        return cli_report(cmd);
+    }
+    int npaths = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         long v;
         if (cli_is_help(a)) {
             fputs(eval_help, stdout);
+            free(paths);
             return 0;
         } else if (strcmp(a, "--samples") == 0) {
-            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1, MAX_SAMPLES, &v)) return 2;
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1, MAX_SAMPLES, &v)) goto usage;
             o.samples = (size_t)v;
         } else if (strcmp(a, "--seed") == 0) {
-            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, LONG_MAX, &v)) return 2;
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, LONG_MAX, &v)) goto usage;
             o.seed = (uint64_t)v;
         } else if (strcmp(a, "--json") == 0) {
             json = 1;
-        } else if (cli_positional(cmd, a, paths, &npaths, 2)) {
-            return 2;
+        } else if (cli_positional(cmd, a, paths, &npaths, argc)) {
+            goto usage;
         }
     }
-    if (npaths < 2) return cli_usage_error(cmd, "needs two files, REF and TEST");
+    if (npaths < 2) {
+        free(paths);
+        return cli_usage_error(cmd, "needs two files, REF and TEST");
+    }
 
-    sv_mesh ref = {0}, test = {0};
-    sv_metrics r;
-    int rc = 0;
-    if (load_surface(paths[0], &ref) || load_surface(paths[1], &test) || sv_eval(&ref, &test, &o, &r))
-        rc = cli_report(cmd);
-    else if (json)
-        print_json(paths[0], paths[1], &ref, &test, &o, &r);
-    else
-        print_table(paths[0], paths[1], &o, &r);
+    sv_mesh ref = {0};
+    sv_eval_ref *prepared = NULL;
+    if (load_surface(paths[0], &ref) || !(prepared = sv_eval_ref_new(&ref, &o))) {
+        int rc = cli_report(cmd);
+        sv_mesh_free(&ref);
+        free(paths);
+        return rc;
+    }
+    int ntests = npaths - 1, failed = 0;
+    if (json && ntests > 1) printf("[\n");
+    for (int k = 1; k <= ntests; k++) {
+        sv_mesh test = {0};
+        sv_metrics r;
+        int ok = !load_surface(paths[k], &test) && !sv_eval_test(prepared, &test, &r);
+        if (!ok) {
+            failed++;
+            /* in an array, the failed TEST keeps its place */
+            if (json && ntests > 1) print_json_error(paths[0], paths[k], sv_last_error());
+            cli_report(cmd);
+        } else if (json) {
+            print_json(paths[0], paths[k], &ref, &test, &o, &r);
+        } else {
+            if (k > 1) putchar('\n');
+            print_table(paths[0], paths[k], &o, &r);
+        }
+        if (json && (ok || ntests > 1)) fputs(k < ntests ? ",\n" : "\n", stdout);
+        fflush(stdout);
+        sv_mesh_free(&test);
+    }
+    if (json && ntests > 1) printf("]\n");
+    sv_eval_ref_free(prepared);
     sv_mesh_free(&ref);
-    sv_mesh_free(&test);
-    return rc;
+    free(paths);
+    return failed ? 1 : 0;
+usage:
+    free(paths);
+    return 2;
 }
 
 /* ---- info: one entry per kind of file; a new file format adds a probe and a printer ---- */

@@ -65,15 +65,21 @@ static void summarise(const double *v, size_t n, double threshold, double *mean,
 
 static double fscore(double p, double r) { return p + r > 0 ? 2 * p * r / (p + r) : 0; }
 
-/* The four search structures, built concurrently since they are independent:
- * tasks 0 and 1 are the BVHs (the slowest, so they start first), 2 and 3 the k-d trees;
- * even tasks are the reference's. Errors are recorded per thread, so each task keeps its
- * own message. */
+/* One side of a comparison: a mesh, samples drawn on it, and the search structures
+ * over both (a BVH over the mesh, a k-d tree over the samples). */
 typedef struct {
-    const sv_mesh *mesh[2];
-    const sv_samples *samples[2];
-    sv_bvh *bvh[2];
-    sv_kdtree *kd[2];
+    const sv_mesh *mesh;
+    const sv_samples *samples;
+    sv_bvh *bvh;
+    sv_kdtree *kd;
+} side;
+
+/* Builds the structures of n sides concurrently (they are independent): tasks
+ * [0, n) are the BVHs (the slowest, so they start first), [n, 2n) the k-d trees.
+ * Errors are recorded per thread, so each task keeps its own message. */
+typedef struct {
+    side *sides[2];
+    int n;
     char err[4][256];
 } structures;
 
@@ -82,44 +88,56 @@ static void build_range(void *ctx, size_t begin, size_t end, int tid)
     (void)tid;
     structures *st = ctx;
     for (size_t task = begin; task < end; task++) {
-        int side = (int)(task & 1), ok;
-        if (task < 2) {
-            const sv_mesh *m = st->mesh[side];
-            ok = (st->bvh[side] = sv_bvh_build(m->verts, m->nverts, m->faces, m->nfaces)) != NULL;
+        side *sd = st->sides[task % (size_t)st->n];
+        int ok;
+        if (task < (size_t)st->n) {
+            const sv_mesh *m = sd->mesh;
+            ok = (sd->bvh = sv_bvh_build(m->verts, m->nverts, m->faces, m->nfaces)) != NULL;
         } else {
-            const sv_samples *s = st->samples[side];
-            ok = (st->kd[side] = sv_kdtree_build(s->p, s->n)) != NULL;
+            ok = (sd->kd = sv_kdtree_build(sd->samples->p, sd->samples->n)) != NULL;
         }
         if (!ok) snprintf(st->err[task], sizeof st->err[task], "%s", sv_last_error());
     }
 }
 
-int sv_metrics_compute(const sv_mesh *ref, const sv_samples *rs, const sv_mesh *test,
-                       const sv_samples *ts, double threshold, int threads, sv_metrics *out)
+static void side_free(side *sd)
 {
-    memset(out, 0, sizeof *out);
-    if (rs->n == 0 || ts->n == 0) return sv_fail("no samples to evaluate");
-    int rc = -1;
-    structures st = {{ref, test}, {rs, ts}, {NULL, NULL}, {NULL, NULL}, {""}};
-    sv_parallel_for(4, 1, threads, build_range, &st);
-    double *buf = NULL;
-    for (int task = 0; task < 4; task++) {
-        int built = task < 2 ? st.bvh[task & 1] != NULL : st.kd[task & 1] != NULL;
-        if (!built) {
+    sv_bvh_free(sd->bvh);
+    sv_kdtree_free(sd->kd);
+    sd->bvh = NULL;
+    sd->kd = NULL;
+}
+
+/* Builds the structures of a (and of b when not NULL); on failure frees them all. */
+static int sides_build(side *a, side *b, int threads)
+{
+    structures st = {{a, b}, b ? 2 : 1, {""}};
+    for (int i = 0; i < st.n; i++)
+        if (st.sides[i]->samples->n == 0) return sv_fail("no samples to evaluate");
+    sv_parallel_for(2 * (size_t)st.n, 1, threads, build_range, &st);
+    for (int task = 0; task < 2 * st.n; task++) {
+        const side *sd = st.sides[task % st.n];
+        if (!(task < st.n ? sd->bvh != NULL : sd->kd != NULL)) {
             sv_fail("%s", st.err[task]);
-            goto done;
+            for (int i = 0; i < st.n; i++) side_free(st.sides[i]);
+            return -1;
         }
     }
-    buf = malloc(3 * (rs->n + ts->n) * sizeof *buf);
-    if (!buf) {
-        sv_fail("out of memory for %zu samples", rs->n + ts->n);
-        goto done;
-    }
+    return 0;
+}
+
+/* Both protocols between two built sides. */
+static int compare(const side *ref, const side *test, double threshold, int threads, sv_metrics *out)
+{
+    memset(out, 0, sizeof *out);
+    const sv_samples *rs = ref->samples, *ts = test->samples;
+    double *buf = malloc(3 * (rs->n + ts->n) * sizeof *buf);
+    if (!buf) return sv_fail("out of memory for %zu samples", rs->n + ts->n);
 
     /* Forward: reference samples against the test set and mesh; backward: the reverse. */
-    direction fwd = {rs, ts, st.kd[1], st.bvh[1], buf, buf + rs->n, buf + 2 * rs->n};
+    direction fwd = {rs, ts, test->kd, test->bvh, buf, buf + rs->n, buf + 2 * rs->n};
     double *bb = buf + 3 * rs->n;
-    direction bwd = {ts, rs, st.kd[0], st.bvh[0], bb, bb + ts->n, bb + 2 * ts->n};
+    direction bwd = {ts, rs, ref->kd, ref->bvh, bb, bb + ts->n, bb + 2 * ts->n};
     sv_parallel_for(rs->n, GRAIN, threads, direction_range, &fwd);
     sv_parallel_for(ts->n, GRAIN, threads, direction_range, &bwd);
 
@@ -145,13 +163,19 @@ int sv_metrics_compute(const sv_mesh *ref, const sv_samples *rs, const sv_mesh *
     out->surface_hausdorff = fmax > bmax ? fmax : bmax;
     out->surface_hausdorff_ref_to_test = fmax;
     out->surface_hausdorff_test_to_ref = bmax;
-    rc = 0;
-done:
     free(buf);
-    for (int side = 0; side < 2; side++) {
-        sv_bvh_free(st.bvh[side]);
-        sv_kdtree_free(st.kd[side]);
-    }
+    return 0;
+}
+
+int sv_metrics_compute(const sv_mesh *ref, const sv_samples *rs, const sv_mesh *test,
+                       const sv_samples *ts, double threshold, int threads, sv_metrics *out)
+{
+    memset(out, 0, sizeof *out);
+    side r = {ref, rs, NULL, NULL}, t = {test, ts, NULL, NULL};
+    if (sides_build(&r, &t, threads)) return -1;
+    int rc = compare(&r, &t, threshold, threads, out);
+    side_free(&r);
+    side_free(&t);
     return rc;
 }
 
@@ -183,32 +207,80 @@ static int fail_with_prefix(const char *what)
     return sv_fail("%s: %s", what, msg);
 }
 
-int sv_eval(const sv_mesh *ref, const sv_mesh *test, const sv_eval_opts *o, sv_metrics *out)
+struct sv_eval_ref {
+    sv_eval_opts opts;
+    sv_norm norm;
+    sv_mesh mesh; /* in its own normalised frame */
+    sv_samples samples;
+    side side;
+};
+
+void sv_eval_ref_free(sv_eval_ref *r)
+{
+    if (!r) return;
+    side_free(&r->side);
+    sv_samples_free(&r->samples);
+    sv_mesh_free(&r->mesh);
+    free(r);
+}
+
+sv_eval_ref *sv_eval_ref_new(const sv_mesh *ref, const sv_eval_opts *o)
+{
+    if (sv_mesh_validate(ref, "reference mesh")) return NULL;
+    sv_eval_ref *r = calloc(1, sizeof *r);
+    if (!r) {
+        sv_fail("out of memory");
+        return NULL;
+    }
+    r->opts = *o;
+    r->norm = sv_norm_from_mesh(ref);
+    /* Stream 0 for the reference, 1 for every test: the two sets are independent even
+     * for identical meshes, and each test sees the same reference samples. */
+    if (normalised_copy(ref, &r->norm, &r->mesh)) goto fail;
+    if (sv_sample_surface(&r->mesh, o->samples, o->seed, 0, &r->samples)) {
+        fail_with_prefix("reference mesh");
+        goto fail;
+    }
+    r->side = (side){&r->mesh, &r->samples, NULL, NULL};
+    if (sides_build(&r->side, NULL, o->threads)) goto fail;
+    return r;
+fail:
+    sv_eval_ref_free(r);
+    return NULL;
+}
+
+int sv_eval_test(const sv_eval_ref *r, const sv_mesh *test, sv_metrics *out)
 {
     memset(out, 0, sizeof *out);
-    if (sv_mesh_validate(ref, "reference mesh") || sv_mesh_validate(test, "test mesh"))
-        return -1;
-    sv_norm norm = sv_norm_from_mesh(ref);
-    sv_mesh nref = {0}, ntest = {0};
-    sv_samples rs = {0}, ts = {0};
+    if (sv_mesh_validate(test, "test mesh")) return -1;
+    sv_mesh ntest = {0};
+    sv_samples ts = {0};
+    side t = {&ntest, &ts, NULL, NULL};
     int rc = -1;
-    if (normalised_copy(ref, &norm, &nref) || normalised_copy(test, &norm, &ntest)) goto done;
-    /* Streams 0 and 1: the two sets are independent even for identical meshes. */
-    if (sv_sample_surface(&nref, o->samples, o->seed, 0, &rs)) {
-        fail_with_prefix("reference mesh");
-        goto done;
-    }
-    if (sv_sample_surface(&ntest, o->samples, o->seed, 1, &ts)) {
+    if (normalised_copy(test, &r->norm, &ntest)) goto done;
+    if (sv_sample_surface(&ntest, r->opts.samples, r->opts.seed, 1, &ts)) {
         fail_with_prefix("test mesh");
         goto done;
     }
-    if (sv_metrics_compute(&nref, &rs, &ntest, &ts, o->threshold, o->threads, out)) goto done;
-    out->norm = norm;
+    if (sides_build(&t, NULL, r->opts.threads)) goto done;
+    if (compare(&r->side, &t, r->opts.threshold, r->opts.threads, out)) goto done;
+    out->norm = r->norm;
     rc = 0;
 done:
-    sv_samples_free(&rs);
+    side_free(&t);
     sv_samples_free(&ts);
-    sv_mesh_free(&nref);
     sv_mesh_free(&ntest);
+    return rc;
+}
+
+int sv_eval(const sv_mesh *ref, const sv_mesh *test, const sv_eval_opts *o, sv_metrics *out)
+{
+    memset(out, 0, sizeof *out);
+    /* both checked before any work, so a bad test mesh fails at once */
+    if (sv_mesh_validate(ref, "reference mesh") || sv_mesh_validate(test, "test mesh")) return -1;
+    sv_eval_ref *r = sv_eval_ref_new(ref, o);
+    if (!r) return -1;
+    int rc = sv_eval_test(r, test, out);
+    sv_eval_ref_free(r);
     return rc;
 }

@@ -64,4 +64,16 @@ int sv_metrics_compute(const sv_mesh *ref, const sv_samples *rs, const sv_mesh *
  * Fails with a clear error for a mesh without faces or without surface area. */
 int sv_eval(const sv_mesh *ref, const sv_mesh *test, const sv_eval_opts *o, sv_metrics *out);
 
+/* A reference prepared once (normalised, sampled, indexed) for several tests. */
+typedef struct sv_eval_ref sv_eval_ref;
+
+/* Validates and prepares ref under the options o; NULL with an error recorded on failure. */
+sv_eval_ref *sv_eval_ref_new(const sv_mesh *ref, const sv_eval_opts *o);
+
+/* sv_eval of the prepared reference against test: the very same figures. */
+int sv_eval_test(const sv_eval_ref *r, const sv_mesh *test, sv_metrics *out);
+
+/* Frees r (NULL is fine). */
+void sv_eval_ref_free(sv_eval_ref *r);
+
 #endif

@@ -65,6 +65,19 @@ else
   echo "skip: vdb_tool not installed"
 fi
 
+# --- eval: several TESTs against one reference give the figures of one call each ---
+"$sirvdb" eval "$ref" "$dir/h.ply" --samples 3000 --json >"$dir/one.json"
+"$sirvdb" eval "$ref" "$ref" "$dir/nofile.ply" "$dir/h.ply" --samples 3000 --json >"$dir/many.json" 2>"$dir/stderr"
+rc=$?
+g() { grep "\"$1\":" "$2" | sed 's/,$//'; }
+if [ $rc = 1 ] && [ "$(grep -c '^{' "$dir/many.json")" = 3 ] && head -1 "$dir/many.json" | grep -q '^\[$' &&
+   [ "$(g error "$dir/many.json" | grep -c nofile.ply)" = 1 ] && grep -q "nofile.ply" "$dir/stderr" &&
+   g surface_chamfer_l1 "$dir/many.json" | head -1 | awk '{exit !($2 < 1e-12)}' &&
+   [ -n "$(g surface_chamfer_l1 "$dir/one.json")" ] &&
+   [ "$(g surface_chamfer_l1 "$dir/many.json" | tail -1)" = "$(g surface_chamfer_l1 "$dir/one.json")" ] &&
+   [ "$(g chamfer_l1 "$dir/many.json" | tail -1)" = "$(g chamfer_l1 "$dir/one.json")" ]; then ok
+else bad "eval with several TESTs (exit $rc): $(cat "$dir/many.json" "$dir/stderr")"; fi
+
 # --- bad input ---
 printf 'v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n' >"$dir/degenerate.obj"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\n' >"$dir/nofaces.obj"

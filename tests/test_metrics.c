@@ -354,6 +354,36 @@ static void test_repeatable(void)
     sv_mesh_free(&b);
 }
 
+/* A reference prepared once gives every test the figures of its own sv_eval, in any
+ * order, and a bad test fails without spoiling the next one. */
+static void test_prepared_reference(void)
+{
+    sv_mesh ref = sphere(30, 20), t1 = sphere(33, 17), t2 = cube(0.01), empty = {0};
+    sv_eval_opts o = sv_eval_defaults();
+    o.samples = 20000;
+    o.seed = 9;
+    sv_metrics e1, e2, p1, p2, q;
+    CHECK(sv_eval(&ref, &t1, &o, &e1) == 0 && sv_eval(&ref, &t2, &o, &e2) == 0, "%s", sv_last_error());
+    sv_eval_ref *r = sv_eval_ref_new(&ref, &o);
+    CHECK(r != NULL, "%s", sv_last_error());
+    if (r) {
+        CHECK(sv_eval_test(r, &t2, &p2) == 0, "%s", sv_last_error());
+        CHECK(sv_eval_test(r, &empty, &q) != 0 && strstr(sv_last_error(), "faces"),
+              "an empty test mesh: %s", sv_last_error());
+        CHECK(sv_eval_test(r, &t1, &p1) == 0, "%s", sv_last_error());
+        CHECK(memcmp(&e1, &p1, sizeof e1) == 0 && memcmp(&e2, &p2, sizeof e2) == 0,
+              "prepared reference: chamfer %.17g %.17g, on their own %.17g %.17g", p1.chamfer_l1,
+              p2.chamfer_l1, e1.chamfer_l1, e2.chamfer_l1);
+        CHECK(p1.surface_chamfer_l1 != p2.surface_chamfer_l1, "two tests gave the same figures");
+    }
+    sv_eval_ref_free(r);
+    CHECK(sv_eval_ref_new(&empty, &o) == NULL && strstr(sv_last_error(), "faces"), "an empty reference: %s",
+          sv_last_error());
+    sv_mesh_free(&ref);
+    sv_mesh_free(&t1);
+    sv_mesh_free(&t2);
+}
+
 static void test_errors(void)
 {
     sv_eval_opts o = sv_eval_defaults();
@@ -443,6 +473,7 @@ int main(void)
     test_identical();
     test_shifted();
     test_repeatable();
+    test_prepared_reference();
     test_errors();
     test_topology();
     return check_result("test_metrics");
