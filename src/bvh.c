@@ -12,14 +12,17 @@
 #define WINDING_BETA 2.0
 #define PI 3.14159265358979323846 /* far-field accuracy: use the dipole when dist > beta * radius */
 
+/* 128 bytes on a 64-byte boundary: what a distance query reads (box, first, count) is
+ * in the first cache line, the winding-number moments in the second. */
 typedef struct {
-    double lo[3], hi[3];
+    _Alignas(64) double lo[3];
+    double hi[3];
+    uint32_t first;     /* leaf: first triangle; inner: left child (right = left + 1) */
+    uint32_t count;     /* leaf: triangle count; inner: 0 */
     double normal[3];   /* sum over the node's faces of area * unit normal */
     double centroid[3]; /* area-weighted centroid */
     double radius;      /* bounds every face point's distance from centroid */
     double area;        /* total face area */
-    uint32_t first;     /* leaf: first triangle; inner: left child (right = left + 1) */
-    uint32_t count;     /* leaf: triangle count; inner: 0 */
 } node;
 
 struct sv_bvh {
@@ -50,8 +53,10 @@ static void lerp3(const double a[3], const double d[3], double t, double o[3])
     for (int k = 0; k < 3; k++) o[k] = a[k] + t * d[k];
 }
 
-double sv_point_tri_d2(const double p[3], const double a[3], const double b[3], const double c[3],
-                       double q[3], int *feature)
+/* The body of sv_point_tri_d2, inlined into the BVH queries (their inner loop). */
+static inline __attribute__((always_inline)) double point_tri_d2(const double p[3], const double a[3],
+                                                                  const double b[3], const double c[3],
+                                                                  double q[3], int *feature)
 {
     double ab[3], ac[3], ap[3], bp[3], cp[3];
     sub3(b, a, ab);
@@ -112,6 +117,12 @@ done:;
     double d[3];
     sub3(p, q, d);
     return dot3(d, d);
+}
+
+double sv_point_tri_d2(const double p[3], const double a[3], const double b[3], const double c[3],
+                       double q[3], int *feature)
+{
+    return point_tri_d2(p, a, b, c, q, feature);
 }
 
 /* ---- build ---- */
@@ -258,7 +269,7 @@ sv_bvh *sv_bvh_build(const float *verts, size_t nverts, const uint32_t *faces, s
     }
     sv_bvh *b = calloc(1, sizeof *b);
     builder bd = {verts, faces, malloc(nfaces * 3 * sizeof(double)), malloc(nfaces * sizeof(uint32_t)),
-                  malloc(2 * nfaces * sizeof(node)), 1};
+                  aligned_alloc(_Alignof(node), 2 * nfaces * sizeof(node)), 1};
     if (b) {
         b->tri = malloc(nfaces * 9 * sizeof(double));
         b->face = malloc(nfaces * sizeof(uint32_t));
@@ -301,11 +312,15 @@ void sv_bvh_free(sv_bvh *b)
 
 /* ---- queries ---- */
 
-static double box_d2(const node *nd, const double p[3])
+/* Squared distance from p to the node's box (0 inside). Written as max operations
+ * (maxsd, not a call to fmax) and inlined: the queries spend most of their time here. */
+static inline __attribute__((always_inline)) double box_d2(const node *nd, const double p[3])
 {
     double d2 = 0;
     for (int k = 0; k < 3; k++) {
-        double d = p[k] < nd->lo[k] ? nd->lo[k] - p[k] : (p[k] > nd->hi[k] ? p[k] - nd->hi[k] : 0);
+        double below = nd->lo[k] - p[k], above = p[k] - nd->hi[k];
+        double d = below > above ? below : above;
+        d = d > 0 ? d : 0;
         d2 += d * d;
     }
     return d2;
@@ -313,20 +328,26 @@ static double box_d2(const node *nd, const double p[3])
 
 int sv_bvh_closest(const sv_bvh *b, const double p[3], double max_d2, sv_closest *hit)
 {
-    uint32_t stack[STACK_MAX];
+    /* each entry keeps its box distance, computed when it was pushed */
+    struct {
+        uint32_t node;
+        double d2;
+    } stack[STACK_MAX];
     int sp = 0, found = 0;
     double best = max_d2;
-    stack[sp++] = 0;
+    stack[sp].node = 0;
+    stack[sp++].d2 = box_d2(&b->nodes[0], p);
     while (sp) {
-        const node *nd = &b->nodes[stack[--sp]];
+        sp--;
         /* a box exactly at the best distance may hold a lower face index: keep it */
-        if (box_d2(nd, p) > best) continue;
+        if (stack[sp].d2 > best) continue;
+        const node *nd = &b->nodes[stack[sp].node];
         if (nd->count) {
             for (uint32_t i = nd->first; i < nd->first + nd->count; i++) {
                 const double *t = b->tri + 9 * (size_t)i;
                 double q[3];
                 int feat;
-                double d2 = sv_point_tri_d2(p, t, t + 3, t + 6, q, &feat);
+                double d2 = point_tri_d2(p, t, t + 3, t + 6, q, &feat);
                 if (d2 < best || (found && d2 == best && b->face[i] < hit->face)) {
                     best = d2;
                     found = 1;
@@ -341,12 +362,15 @@ int sv_bvh_closest(const sv_bvh *b, const double p[3], double max_d2, sv_closest
         uint32_t l = nd->first, r = l + 1;
         double dl = box_d2(&b->nodes[l], p), dr = box_d2(&b->nodes[r], p);
         /* push the farther child first so the nearer one is searched first */
-        if (dl < dr) {
-            if (dr <= best) stack[sp++] = r;
-            if (dl <= best) stack[sp++] = l;
-        } else {
-            if (dl <= best) stack[sp++] = l;
-            if (dr <= best) stack[sp++] = r;
+        uint32_t near = dl < dr ? l : r, far = dl < dr ? r : l;
+        double dnear = dl < dr ? dl : dr, dfar = dl < dr ? dr : dl;
+        if (dfar <= best) {
+            stack[sp].node = far;
+            stack[sp++].d2 = dfar;
+        }
+        if (dnear <= best) {
+            stack[sp].node = near;
+            stack[sp++].d2 = dnear;
         }
     }
     return found;

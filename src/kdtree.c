@@ -16,7 +16,8 @@
  * Every node keeps the tight bounding box of its points: for queries far from the
  * points, it prunes much better than the splitting planes would. */
 typedef struct {
-    double lo[3], hi[3];
+    _Alignas(64) double lo[3]; /* one node per cache line */
+    double hi[3];
     uint32_t begin, end;
     uint32_t left; /* 0 for a leaf */
 } node;
@@ -127,7 +128,7 @@ sv_kdtree *sv_kdtree_build(const double *points, size_t n)
     if (!t) goto oom;
     t->pts = malloc(3 * n * sizeof *t->pts);
     t->idx = malloc(n * sizeof *t->idx);
-    t->nodes = malloc(count_nodes(n) * sizeof *t->nodes);
+    t->nodes = aligned_alloc(_Alignof(node), count_nodes(n) * sizeof *t->nodes);
     if (!t->pts || !t->idx || !t->nodes) goto oom;
     memcpy(t->pts, points, 3 * n * sizeof *t->pts);
     for (size_t i = 0; i < n; i++) t->idx[i] = (uint32_t)i;
@@ -152,11 +153,15 @@ void sv_kdtree_free(sv_kdtree *t)
 /* Squared distance from q to the box of nd, summed in the order point distances are:
  * per axis it is at most the point's offset, so by monotone rounding it never exceeds the
  * computed distance of a point in the box. */
-static double box_d2(const node *nd, const double q[3])
+static inline __attribute__((always_inline)) double box_d2(const node *nd, const double q[3])
 {
+    /* max operations (maxsd) rather than branches: the queries spend a third of their time here */
     double d[3];
-    for (int k = 0; k < 3; k++)
-        d[k] = q[k] < nd->lo[k] ? nd->lo[k] - q[k] : q[k] > nd->hi[k] ? q[k] - nd->hi[k] : 0;
+    for (int k = 0; k < 3; k++) {
+        double below = nd->lo[k] - q[k], above = q[k] - nd->hi[k];
+        d[k] = below > above ? below : above;
+        d[k] = d[k] > 0 ? d[k] : 0;
+    }
     return d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 }
 
