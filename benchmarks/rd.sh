@@ -19,7 +19,9 @@
 # (--res "128 192 256 384 512" --vdb-res "128 256 512") but cost about 4x the run time
 # here (the network's work grows with K^2).
 # Encode/decode seconds are the wall time of the commands (mesh file -> compressed file ->
-# mesh file). Then prints the summary and the BD-rate tables (benchmarks/bdrate.c).
+# mesh file). All decoded meshes of a mesh are evaluated by one `sirvdb eval REF TEST...`
+# (the reference sampled and indexed once; the same figures as one call per row).
+# Then prints the summary and the BD-rate tables (benchmarks/bdrate.c).
 #
 # usage: benchmarks/rd.sh [--dir DIR] [--models "default m.snc ..."] [--res "128 192 256"]
 #          [--vdb-res "128 256"] [--qp "6 7 8 9 10 11 12 13 14"] [--codecs "sirvdb draco vdb vdb-half nvdb"]
