@@ -41,6 +41,24 @@ __kernel void sconv3_bwd_data_16_16(const uint n, __global const int *restrict k
     din[j] = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));
 }
 
+/* cin = 16, cout = 1 (the SDF head): w[27][16][1] is one float16 row per tap, so a
+ * voxel's gradient is a sum of 27 scaled rows, in tap order like the generic kernel. */
+__kernel void sconv3_bwd_data_16_1(const uint n, __global const int *restrict kmap,
+                                   __global const float *restrict dout,
+                                   __global const float16 *restrict w,
+                                   __global float16 *restrict din)
+{
+    uint j = get_global_id(0);
+    if (j >= n) return;
+    __global const int *m = kmap + (size_t)j * 27;
+    float16 a = (float16)(0.0f);
+    for (int k = 0; k < 27; k++) {
+        int i = m[k];
+        if (i >= 0) a = mad((float16)(dout[i]), w[26 - k], a);
+    }
+    din[j] = a;
+}
+
 /* Any other cin, cout: straight from w[27][cin][cout]. */
 __kernel void sconv3_bwd_data_any(const uint n, const int cin, const int cout,
                                   __global const int *restrict kmap,

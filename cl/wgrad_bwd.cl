@@ -76,6 +76,27 @@ inline void bwd_wgrad_any(const uint rows, const uint taps, const int cin, const
     part[(((size_t)p * taps + t) * cin + c) * cout + o] = s;
 }
 
+/* SConv3 1->16 (the first layer): dw[t][0][o] = sum_r a[map[r][t]] * b[r][o]. One
+ * work-item per (slice, tap) with a float16 sum over the output channels; the generic
+ * kernel's 16 work-items per (slice, tap) each repeated the gather. */
+__kernel void wgrad_gather_a_1_16(const uint rows, const uint taps, const uint slice,
+                                  __global const int *restrict map,
+                                  __global const float *restrict a,
+                                  __global const float16 *restrict b,
+                                  __global float16 *restrict part)
+{
+    uint id = get_global_id(0);
+    uint t = id % taps, p = id / taps;
+    if ((size_t)p * slice >= rows) return;
+    uint r0 = p * slice, r1 = min(rows, r0 + slice);
+    float16 s = (float16)(0.0f);
+    for (uint r = r0; r < r1; r++) {
+        int ia = map[(size_t)r * taps + t];
+        if (ia >= 0) s = mad((float16)(a[ia]), b[r], s);
+    }
+    part[(size_t)p * taps + t] = s;
+}
+
 /* Thin entry points, so that each mode is compiled with its branches folded away. */
 __kernel void wgrad_gather_a_16_16(const uint rows, const uint taps, const uint slice,
                                    __global const int *restrict map,

@@ -6,10 +6,10 @@
 #include "error.h"
 
 static const char *const kernel_names[SV_CLB_COUNT] = {
-    "sconv3_bwd_data_16_16", "sconv3_bwd_data_any", "lin_bwd_data_16_16", "lin_bwd_data_16_1",
-    "lin_bwd_data_1_16", "lin_bwd_data_any", "down_bwd_data_16_16", "down_bwd_data_any",
-    "up_bwd_data_16_16", "up_bwd_data_any", "relu_bwd", "wgrad_gather_a_16_16",
-    "wgrad_gather_b_16_16", "wgrad_rows_16_16", "wgrad_gather_a_any", "wgrad_gather_b_any",
+    "sconv3_bwd_data_16_16", "sconv3_bwd_data_16_1", "sconv3_bwd_data_any", "lin_bwd_data_16_16",
+    "lin_bwd_data_16_1", "lin_bwd_data_1_16", "lin_bwd_data_any", "down_bwd_data_16_16",
+    "down_bwd_data_any", "up_bwd_data_16_16", "up_bwd_data_any", "relu_bwd", "wgrad_gather_a_16_16",
+    "wgrad_gather_a_1_16", "wgrad_gather_b_16_16", "wgrad_rows_16_16", "wgrad_gather_a_any", "wgrad_gather_b_any",
     "wgrad_rows_any", "wgrad_rows_vec16", "bias_partial", "bias_partial_16", "bwd_reduce",
     "bwd_transpose",
 };
@@ -116,6 +116,9 @@ static int wgrad(sv_cl_nn_bwd *b, int mode, size_t rows, cl_uint taps, cl_mem ma
             rc = launch(b, mode == GATHER_A ? SV_CLB_WGRAD_A_16_16 : SV_CLB_WGRAD_B_16_16, items,
                         LOCAL_PART, a, 7);
         }
+    } else if (mode == GATHER_A && cin == 1 && cout == 16) {
+        arg a[] = {A(r), A(taps), A(s), A(map), A(in), A(dout), A(b->part)};
+        rc = launch(b, SV_CLB_WGRAD_A_1_16, parts * taps, LOCAL_PART, a, 7);
     } else if (mode == GATHER_NONE && cin * cout == 16 && (cin == 1 || cout == 1)) {
         /* Lin 1->16: in is the scalar side, dout the vector; 16->1 the other way round */
         cl_mem sc = cin == 1 ? in : dout, vec = cin == 1 ? dout : in;
@@ -180,6 +183,12 @@ static int data_grad(sv_cl_nn_bwd *b, int k16, int kany, cl_uint taps, int flip,
 int sv_cl_sconv3_bwd_data(sv_cl_nn_bwd *b, cl_mem kmap, size_t n, cl_mem dout, int cin,
                           cl_mem w, int cout, cl_mem din)
 {
+    if (cin == 16 && cout == 1) {
+        if (sv_cl_check_rows(n, cin, cout)) return -1;
+        cl_uint un = (cl_uint)n;
+        arg a[] = {A(un), A(kmap), A(dout), A(w), A(din)};
+        return launch(b, SV_CLB_SCONV3_DATA_16_1, n, LOCAL, a, 5);
+    }
     return data_grad(b, SV_CLB_SCONV3_DATA_16_16, SV_CLB_SCONV3_DATA_ANY, 27, 1, 1, kmap, n, dout,
                      cin, w, cout, din);
 }
