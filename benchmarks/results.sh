@@ -276,7 +276,7 @@ bdcell() {
     echo "  $(bdcell "$bd_sd" "$sirlabel" "band < 5k faces" draco), 5k-50k $(bdcell "$bd_sd" "$sirlabel" "band 5k-50k faces" draco)."
     echo "  At K = 256 the median file of \`sirvdb:medium\` is $(mb sirvdb:medium 256) bytes at a surface Chamfer-L1"
     echo "  of $(md_ sirvdb:medium 256); Draco at qp 11 needs $(mb draco 11) bytes for $(md_ draco 11). The models"
-    echo "  were trained for about two and a half hours on 2 CPU cores (models/README.md), the paper's for a GPU-day."
+    echo "  were trained for CPU-hours (how long: models/README.md), the paper's for a GPU-day."
   fi
   echo "- **Against Draco on small meshes, by construction**: Draco's rate grows with the vertex"
   echo "  count (median $(mb draco 11) bytes at qp 11 here), sirvdb's with the surface area at a given K"
