@@ -35,7 +35,7 @@ static void common_help(void)
 }
 
 static const char compress_help[] =
-    "usage: sirvdb compress IN OUT.sirz [--res K] [--model M] [--device D]\n"
+    "usage: sirvdb compress IN OUT.sirz [--res K] [--rate R] [--model M] [--device D]\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one is resampled through its zero surface). The\n"
@@ -45,7 +45,10 @@ static const char compress_help[] =
     "the time of each stage. The output is written atomically.\n"
     "\n"
     "options:\n"
-    "  --res K      grid resolution, 16..2048 (default 256; a .vdb of ours: its own K)\n";
+    "  --res K      grid resolution, 16..2048 (default 256; a .vdb of ours: its own K)\n"
+    "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
+    "               row (best quality), fractions interpolate (default: the model's middle;\n"
+    "               a one-rate model takes only 0)\n";
 
 static const char decompress_help[] =
     "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply) [--model M] [--device D]\n"
@@ -150,6 +153,7 @@ int cmd_compress(int argc, char **argv)
     const char *pos[2] = {NULL, NULL}, *model = NULL, *device = NULL;
     int npos = 0;
     long res = 0;
+    double rate = -1.0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -161,6 +165,8 @@ int cmd_compress(int argc, char **argv)
             if (c < 0) return 2;
         } else if (!strcmp(a, "--res")) {
             if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, SV_RES_MIN, SV_RES_MAX, &res)) return 2;
+        } else if (!strcmp(a, "--rate")) {
+            if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0.0, SV_SNC_MAX_RATES - 1, &rate)) return 2;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
@@ -170,6 +176,13 @@ int cmd_compress(int argc, char **argv)
     double t0 = cli_now();
     sv_snc_model m;
     if (sv_model_open(model, &m)) return cli_report(cmd);
+    if (rate < 0.0) rate = sv_snc_default_rate(&m);
+    if (rate > (m.nrates > 0 ? m.nrates - 1 : 0)) {
+        int top = m.nrates - 1;
+        sv_snc_model_free(&m);
+        if (top < 0) return cli_usage_error(cmd, "--rate %g: this model has one rate (0)", rate);
+        return cli_usage_error(cmd, "--rate %g: this model's rates are 0 to %d", rate, top);
+    }
     backend b;
     if (backend_open(device, &b)) {
         sv_snc_model_free(&m);
@@ -187,7 +200,7 @@ int cmd_compress(int argc, char **argv)
     if (!rc) {
         printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
         fflush(stdout);
-        rc = sv_codec_encode(&sir, &m, &b.be, &buf, &n, &st);
+        rc = sv_codec_encode(&sir, &m, &b.be, rate, &buf, &n, &st);
     }
     if (!rc) rc = sv_write_file(pos[1], buf, n);
     if (!rc) {

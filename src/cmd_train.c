@@ -32,12 +32,15 @@
 #define FINAL_LR 0.1     /* the cosine decay ends at this fraction of --lr */
 
 static const char train_help[] =
-    "usage: sirvdb train --lambda L --out MODEL.snc [--data DIR] [--res K1,K2,...]\n"
+    "usage: sirvdb train --lambda L[,HI] --out MODEL.snc [--rates N] [--data DIR] [--res K1,K2,...]\n"
     "                    [--steps N] [--lr LR] [--init MODEL] [--resume] [--seed S]\n"
     "                    [--device D] [--val DIR] [--val-every N] [--checkpoint-minutes M]\n"
     "                    [--cache DIR] [--threads N] [--profile]\n"
     "\n"
-    "Trains an SNC model (DESIGN.md) for one rate weight lambda on a folder of meshes.\n"
+    "Trains an SNC model (DESIGN.md) on a folder of meshes, for one rate weight lambda or,\n"
+    "with --rates N, one variable-rate model: N rows of per-channel latent gains, lambda\n"
+    "log-spaced over LO..HI, one row drawn per step (row 0: the highest lambda, the\n"
+    "smallest files; `sirvdb compress --rate R` interpolates between rows).\n"
     "Each mesh becomes its narrow-band SDF (SIR, as mesh2vdb makes it) at every K it is\n"
     "drawn at, built on first use and cached as a .vdb file, so a second run starts at\n"
     "once. Each step trains on one crop: a random mesh and K, a window of 64 to 96 voxels\n"
@@ -61,7 +64,13 @@ static const char train_help[] =
     "the run to MODEL.txt. Files are written atomically.\n"
     "\n"
     "options:\n"
-    "  --lambda L     rate weight in the loss (bits per input voxel), 0..1000 (required)\n"
+    "  --lambda L[,HI]  rate weight in the loss as the reference implementation means it:\n"
+    "                 L per 8192 bits of the crop's whole mesh band (the reference's\n"
+    "                 entropy_weight, 0.01 there), i.e. L x N / 8192 per input voxel for a\n"
+    "                 band of N voxels; LO,HI: the range of a variable-rate model (required)\n"
+    "  --lambda-voxel L  instead: L per input voxel whatever the band (one rate; the\n"
+    "                 convention of the models made before the reference's)\n"
+    "  --rates N      rate rows of a variable-rate model, 2..64, with --lambda LO,HI\n"
     "  --out MODEL    output model, must end in .snc (required)\n"
     "  --data DIR     folder of training meshes (.obj .ply .off .stl; default\n"
     "                 ../shared/meshes/train)\n"
@@ -99,7 +108,9 @@ static const char train_help[] =
 typedef struct train_args {
     const char *data, *out, *init, *device, *val, *cache;
     int res[MAX_RES], nres;
-    double lambda, lr;
+    double lambda, lambda_hi, lr; /* lambda: the reference's lambda_kb (lowest of a range) */
+    int nrates;                   /* rate rows of a variable-rate model (0: one rate) */
+    int per_voxel;                /* --lambda-voxel: lambda per input voxel, as before */
     long steps, val_every, val_count, val_res, val_samples, log_every, threads;
     double ckpt_min;
     uint64_t seed;
@@ -161,7 +172,7 @@ static int parse_args(int argc, char **argv, train_args *a)
         }
         if (strncmp(o, "--", 2) != 0) return cli_usage_error(cmd, "unexpected argument '%s'", o);
         static const char *const valued[] = {"--data", "--out", "--init", "--device", "--val", "--cache",
-                                             "--res", "--lambda", "--lr", "--steps", "--val-every",
+                                             "--res", "--lambda", "--lambda-voxel", "--rates", "--lr", "--steps", "--val-every",
                                              "--val-count", "--val-res", "--val-samples", "--log-every",
                                              "--threads", "--checkpoint-minutes", "--seed"};
         int known = 0;
@@ -178,8 +189,20 @@ static int parse_args(int argc, char **argv, train_args *a)
         else if (!strcmp(o, "--res")) {
             if (parse_res(cmd, v, a)) return 2;
         } else if (!strcmp(o, "--lambda")) {
+            char lo[64];
+            const char *comma = strchr(v, ',');
+            snprintf(lo, sizeof lo, "%.*s", comma ? (int)(comma - v) : (int)strlen(v), v);
+            if (cli_double(cmd, o, lo, 0.0, 1000.0, &a->lambda)) return 2;
+            a->lambda_hi = a->lambda;
+            if (comma && cli_double(cmd, o, comma + 1, a->lambda, 1000.0, &a->lambda_hi)) return 2;
+            a->have_lambda = 1, a->per_voxel = 0;
+        } else if (!strcmp(o, "--lambda-voxel")) {
             if (cli_double(cmd, o, v, 0.0, 1000.0, &a->lambda)) return 2;
-            a->have_lambda = 1;
+            a->lambda_hi = a->lambda;
+            a->have_lambda = 1, a->per_voxel = 1;
+        } else if (!strcmp(o, "--rates")) {
+            if (cli_int(cmd, o, v, 1, SV_SNC_MAX_RATES, &n)) return 2;
+            a->nrates = n == 1 ? 0 : (int)n;
         } else if (!strcmp(o, "--lr")) {
             if (cli_double(cmd, o, v, 1e-9, 1.0, &a->lr)) return 2;
         } else if (!strcmp(o, "--checkpoint-minutes")) {
@@ -206,6 +229,11 @@ static int parse_args(int argc, char **argv, train_args *a)
         }
     }
     if (!a->have_lambda && !a->resume) return cli_usage_error(cmd, "needs --lambda L");
+    if (a->have_lambda && a->lambda_hi > a->lambda && a->nrates < 2)
+        return cli_usage_error(cmd, "--lambda LO,HI needs --rates N (2 or more rate rows)");
+    if (a->nrates >= 2 && a->per_voxel) return cli_usage_error(cmd, "--rates takes --lambda LO,HI, not --lambda-voxel");
+    if (a->have_lambda && a->nrates >= 2 && !(a->lambda > 0.0 && a->lambda_hi > a->lambda))
+        return cli_usage_error(cmd, "--rates %d needs --lambda LO,HI with 0 < LO < HI", a->nrates);
     if (!a->out) return cli_usage_error(cmd, "needs --out MODEL.snc");
     if (!sv_path_has_ext(a->out, ".snc")) return cli_usage_error(cmd, "--out must end in .snc: %s", a->out);
     if (!is_dir(a->data)) return cli_usage_error(cmd, "--data: no such folder: %s", a->data);
@@ -237,29 +265,72 @@ static double lr_at(double lr, long step, long steps)
  * already spent for the record. */
 typedef struct sidecar {
     uint64_t seed, step;
-    double lambda, wall_s;
+    double lambda, lambda_hi, wall_s;
+    int nrates, per_voxel;
     char res[128];
 } sidecar;
 
 static int sidecar_write(const char *path, const sidecar *s)
 {
-    char buf[512];
-    int n = snprintf(buf, sizeof buf, "sirvdb-train 1\nseed %" PRIu64 "\nstep %" PRIu64 "\nlambda %.17g\nwall_s %.3f\nres %s\n",
-                     s->seed, s->step, s->lambda, s->wall_s, s->res);
+    char buf[640];
+    int n = snprintf(buf, sizeof buf,
+                     "sirvdb-train 2\nseed %" PRIu64 "\nstep %" PRIu64 "\nlambda %.17g\nwall_s %.3f\nres %s\n"
+                     "lambda_hi %.17g\nrates %d\nper_voxel %d\n",
+                     s->seed, s->step, s->lambda, s->wall_s, s->res, s->lambda_hi, s->nrates, s->per_voxel);
     return sv_write_file(path, buf, (size_t)n);
 }
 
+/* Reads version 2, or version 1 (one rate, lambda per voxel). */
 static int sidecar_read(const char *path, sidecar *s)
 {
     memset(s, 0, sizeof *s);
     FILE *f = fopen(path, "r");
     if (!f) return sv_fail("%s: cannot read the checkpoint's sampler state", path);
     char magic[32] = "";
-    int ok = fscanf(f, "%31s 1 seed %" SCNu64 " step %" SCNu64 " lambda %lf wall_s %lf res %127s", magic, &s->seed,
-                    &s->step, &s->lambda, &s->wall_s, s->res) == 6 &&
-             !strcmp(magic, "sirvdb-train");
+    int version = 0;
+    int ok = fscanf(f, "%31s %d seed %" SCNu64 " step %" SCNu64 " lambda %lf wall_s %lf res %127s", magic, &version,
+                    &s->seed, &s->step, &s->lambda, &s->wall_s, s->res) == 7 &&
+             !strcmp(magic, "sirvdb-train") && (version == 1 || version == 2);
+    s->lambda_hi = s->lambda, s->per_voxel = 1;
+    if (ok && version == 2)
+        ok = fscanf(f, " lambda_hi %lf rates %d per_voxel %d", &s->lambda_hi, &s->nrates, &s->per_voxel) == 3 &&
+             s->nrates >= 0 && s->nrates <= SV_SNC_MAX_RATES && s->lambda_hi >= s->lambda;
     fclose(f);
     return ok ? 0 : sv_fail("%s: not a sirvdb training state file", path);
+}
+
+/* lambda of rate row r: log-spaced from the range's top (row 0, the smallest files) to its
+ * bottom (the last row, the best quality). */
+static double row_lambda(const sidecar *s, int r)
+{
+    if (s->nrates < 2) return s->lambda;
+    return s->lambda_hi * pow(s->lambda / s->lambda_hi, (double)r / (double)(s->nrates - 1));
+}
+
+/* The rate row of a step: drawn from the seed and the step, so --resume repeats it. */
+static int step_row(const sidecar *s, long step)
+{
+    return s->nrates < 2 ? 0 : (int)(sv_td_hash(s->seed ^ 0x72617465ull, (uint64_t)step) % (uint64_t)s->nrates);
+}
+
+/* A model that has no rate rows yet gets nrates, with gains that start each row near its
+ * lambda (about a third of the bits' scale per factor of lambda: g ~ lambda^(-1/3) against
+ * INIT_LAMBDA, the one-rate model's operating point), inverse gains their reciprocals. */
+#define INIT_LAMBDA 0.0015
+static int init_rates(sv_snc_model *m, const sidecar *s)
+{
+    if (m->nrates == s->nrates) return 0;
+    if (m->nrates != 0)
+        return sv_fail("the initial model has %d rate rows, the run %d", m->nrates, s->nrates);
+    if (sv_snc_model_set_rates(m, s->nrates)) return -1;
+    for (int r = 0; r < s->nrates; r++) {
+        double g = pow(row_lambda(s, r) / INIT_LAMBDA, -1.0 / 3.0);
+        for (int c = 0; c < m->arch.width; c++) {
+            m->gain[(size_t)r * (size_t)m->arch.width + (size_t)c] = (float)g;
+            m->igain[(size_t)r * (size_t)m->arch.width + (size_t)c] = (float)(1.0 / g);
+        }
+    }
+    return 0;
 }
 
 static void res_list(const train_args *a, char *buf, size_t n)
@@ -364,7 +435,7 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         sv_metrics met;
         r->stages = m.arch.stages;
         rc = sv_dataset_sir(v->d, v->idx[k], v->res, &sir);
-        if (!rc) rc = sv_codec_encode(sir, &m, &v->be, &buf, &nb, NULL);
+        if (!rc) rc = sv_codec_encode(sir, &m, &v->be, sv_snc_default_rate(&m), &buf, &nb, NULL);
         if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, &dec, NULL, kept);
         if (!rc) rc = kept_right(sir, kept, r->stages, r->kept_right);
         for (int s = 0; s < r->stages; s++) sv_sparse_free(&kept[s]);
@@ -454,6 +525,8 @@ typedef struct prefetch {
     int nres;
     uint64_t seed;
     sv_sparse crop;
+    sv_crop_info info;
+    size_t band;   /* voxels of the whole band the crop came from */
     int rc, running;
     char err[512];
     pthread_t th;
@@ -462,7 +535,8 @@ typedef struct prefetch {
 static void *prefetch_run(void *p)
 {
     prefetch *f = p;
-    f->rc = sv_dataset_sample(f->d, f->res, f->nres, f->seed, &f->crop, NULL);
+    f->rc = sv_dataset_sample(f->d, f->res, f->nres, f->seed, &f->crop, &f->info);
+    f->band = f->rc ? 0 : f->info.band;
     if (f->rc) snprintf(f->err, sizeof f->err, "%s", sv_last_error());
     return NULL;
 }
@@ -477,8 +551,9 @@ static int prefetch_start(prefetch *f, uint64_t seed)
 }
 
 /* Waits for the crop under way and hands it over (crop owns it then). */
-static int prefetch_take(prefetch *f, sv_sparse *crop)
+static int prefetch_take(prefetch *f, sv_sparse *crop, size_t *band)
 {
+    *band = f->band;
     if (!f->running) return sv_fail("no crop under way");
     pthread_join(f->th, NULL);
     f->running = 0;
@@ -542,7 +617,12 @@ static int write_record(const char *path, int argc, char **argv, const train_arg
     fprintf(f, "data: %s (%zu meshes), SIR cache %s\n", a->data, nmeshes, cache);
     fprintf(f, "resolutions K: %s (band 1.0)\n", res);
     fprintf(f, "crops: window 64..96 around a surface voxel, 2000..150000 voxels, 48 cube symmetries, offsets 0..28 step 4\n");
-    fprintf(f, "lambda: %.6g\n", a->lambda);
+    if (sc->nrates >= 2)
+        fprintf(f, "lambda: %d rate rows, %.6g (row 0) to %.6g (row %d), log-spaced, per 8192 bits of a mesh's whole band "
+                "(the reference's entropy_weight), one row drawn per step\n",
+                sc->nrates, sc->lambda_hi, sc->lambda, sc->nrates - 1);
+    else
+        fprintf(f, "lambda: %.6g %s\n", a->lambda, sc->per_voxel ? "per input voxel" : "per 8192 bits of a mesh's whole band");
     fprintf(f, "learning rate: Adam, peak %.3g, linear warm-up over %ld steps, cosine decay to %.3g at step %ld\n", a->lr,
             a->steps / 10 < WARMUP_STEPS ? a->steps / 10 : WARMUP_STEPS, a->lr * FINAL_LR, a->steps);
     fprintf(f, "init: %s\n", a->init ? a->init : "random (He-normal, the seed)");
@@ -627,7 +707,8 @@ int cmd_train(int argc, char **argv)
     sv_cl cl;
     memset(&cl, 0, sizeof cl);
     sv_trainer *t = NULL;
-    sidecar sc = {.seed = a.seed, .lambda = a.lambda};
+    sidecar sc = {.seed = a.seed, .lambda = a.lambda, .lambda_hi = a.lambda_hi, .nrates = a.nrates,
+                  .per_voxel = a.per_voxel};
     res_list(&a, sc.res, sizeof sc.res);
     sv_td_opts to;
     sv_td_defaults(&to);
@@ -642,10 +723,15 @@ int cmd_train(int argc, char **argv)
             if (a.have_seed && old.seed != a.seed)
                 printf("note: the checkpoint was made with seed %" PRIu64 "; continuing with it\n", old.seed);
             if (strcmp(old.res, sc.res)) printf("note: the checkpoint was made with --res %s, now %s\n", old.res, sc.res);
-            if (a.have_lambda && old.lambda != a.lambda)
-                printf("note: the checkpoint was made with lambda %g; continuing with it\n", old.lambda);
+            if (a.have_lambda && (old.lambda != a.lambda || old.lambda_hi != a.lambda_hi ||
+                                  old.per_voxel != a.per_voxel || old.nrates != a.nrates))
+                printf("note: the checkpoint was made with lambda %g..%g%s, %d rate rows; continuing with it\n",
+                       old.lambda, old.lambda_hi, old.per_voxel ? " per voxel" : "", old.nrates);
             sc.seed = old.seed;
             a.lambda = sc.lambda = old.lambda;
+            a.lambda_hi = sc.lambda_hi = old.lambda_hi;
+            a.nrates = sc.nrates = old.nrates;
+            a.per_voxel = sc.per_voxel = old.per_voxel;
             sc.wall_s = old.wall_s;
         }
     }
@@ -654,6 +740,7 @@ int cmd_train(int argc, char **argv)
     if (!rc && a.val) rc = val_open(&v, a.val, &to, &a, &cl);
     sv_snc_arch arch = sv_snc_default_arch();
     if (!rc) rc = a.init ? sv_model_open(a.init, &init) : sv_snc_model_init(&init, &arch, sc.seed);
+    if (!rc) rc = init_rates(&init, &sc);
     if (!rc) {
         sv_train_opts o;
         sv_train_defaults(&o);
@@ -669,8 +756,15 @@ int cmd_train(int argc, char **argv)
     long first = (long)sv_trainer_steps(t);
     if (a.resume) printf("resuming %s at step %ld of %ld\n", ckpt, first, a.steps);
     else if (sv_file_exists(ckpt)) printf("note: starting afresh; %s will be overwritten (--resume continues it)\n", ckpt);
-    printf("training %s: %zu meshes in %s, K %s, lambda %g, %ld steps, device %s, cache %s\n", a.out,
-           sv_dataset_count(d), a.data, sc.res, a.lambda, a.steps, cl.info.name, to.cache_dir);
+    if (sc.nrates >= 2)
+        printf("training %s: %zu meshes in %s, K %s, %d rates, lambda %g..%g (per 8192 bits of a mesh), %ld steps, "
+               "device %s, cache %s\n",
+               a.out, sv_dataset_count(d), a.data, sc.res, sc.nrates, sc.lambda, sc.lambda_hi, a.steps, cl.info.name,
+               to.cache_dir);
+    else
+        printf("training %s: %zu meshes in %s, K %s, lambda %g%s, %ld steps, device %s, cache %s\n", a.out,
+               sv_dataset_count(d), a.data, sc.res, a.lambda, sc.per_voxel ? " per input voxel" : " per 8192 bits of a mesh",
+               a.steps, cl.info.name, to.cache_dir);
     fflush(stdout);
 
     struct sigaction sa, old_int, old_term;
@@ -698,10 +792,18 @@ int cmd_train(int argc, char **argv)
         sv_trainer_set_lr(t, lr);
         sv_sparse crop;
         sv_train_stats st;
+        size_t band = 0;
         double tw = cli_now();
-        rc = prefetch_take(&pf, &crop);
+        rc = prefetch_take(&pf, &crop, &band);
         wait_s += cli_now() - tw;
         if (!rc && step + 1 < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)step + 1));
+        if (!rc) { /* this step's rate row and its weight per input voxel */
+            sv_train_opts so = *sv_trainer_opts(t);
+            so.rate = step_row(&sc, step);
+            double lk = row_lambda(&sc, so.rate);
+            so.lambda = sc.per_voxel ? lk : sv_train_lambda_voxel(lk, band);
+            rc = sv_trainer_set_opts(t, &so);
+        }
         if (!rc) rc = sv_trainer_step(t, &crop, &st);
         sv_sparse_free(&crop);
         if (rc) break;

@@ -28,7 +28,9 @@ int sv_codec_input(const sv_sir *sir, sv_sparse *t)
     return 0;
 }
 
-int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be,
+double sv_codec_rate_of(uint32_t field) { return (double)field / (double)SV_SIRZ_RATE_ONE; }
+
+int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                     uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
     *out = NULL, *out_n = 0;
@@ -38,6 +40,13 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
     if (m->arch.stages > SV_SIRZ_MAX_STAGES) return sv_fail("model has %d stages", m->arch.stages);
     if (m->ncdf <= 0) return sv_fail("the model has no CDF tables (not exported for coding)");
     if (sir->n == 0) return sv_fail("nothing to compress: no voxel lies within the band");
+    /* the position travels as a fixed-point field: the gains are those of the stored value */
+    double top = m->nrates > 0 ? (double)(m->nrates - 1) : 0.0;
+    if (!(rate >= 0.0 && rate <= top)) return sv_fail("rate %g outside the model's range 0..%g", rate, top);
+    uint32_t rate_field = (uint32_t)nearbyint(rate * SV_SIRZ_RATE_ONE);
+    float gain[SV_SNC_MAX_WIDTH];
+    if (m->arch.width > SV_SNC_MAX_WIDTH || sv_snc_rate_gains(m, sv_codec_rate_of(rate_field), gain, NULL))
+        return -1;
     sv_sparse in = {0}, y = {0};
     size_t counts[SV_SIRZ_MAX_STAGES] = {0};
     int32_t *sym = NULL;
@@ -51,7 +60,7 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
     sym = malloc((count ? count : 1) * sizeof *sym);
     if (!sym) { sv_fail("out of memory"); goto done; }
     for (size_t i = 0; i < count; i++) {
-        float v = nearbyintf(y.feats[i]); /* ties to even, as the decoder's y_hat */
+        float v = nearbyintf(y.feats[i] * gain[i % (size_t)y.c]); /* ties to even */
         sym[i] = !(v >= -SV_LATENT_MAX) ? -SV_LATENT_MAX : v > SV_LATENT_MAX ? SV_LATENT_MAX : (int32_t)v;
     }
     if (sv_octree_encode(y.coords, y.n, &cs, &cl) || sv_latent_encode(m, sym, y.n, &fs, &fl)) goto done;
@@ -60,6 +69,7 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
     h.res = sir->res, h.band = sir->band, h.scale = sir->norm.scale, h.stages = m->arch.stages;
     memcpy(h.center, sir->norm.center, sizeof h.center);
     h.nlatent = y.n;
+    h.rate = rate_field;
     for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
     h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl;
     if (sv_sirz_pack(&h, out, out_n)) goto done;
@@ -93,6 +103,12 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                        "with --model", what, a, b);
     }
     if (h->stages != m->arch.stages) return sv_fail("%s: %d stages, the model has %d", what, h->stages, m->arch.stages);
+    float igain[SV_SNC_MAX_WIDTH];
+    if (m->arch.width > SV_SNC_MAX_WIDTH ||
+        (uint64_t)h->rate > (uint64_t)(m->nrates > 0 ? m->nrates - 1 : 0) * SV_SIRZ_RATE_ONE ||
+        sv_snc_rate_gains(m, sv_codec_rate_of(h->rate), NULL, igain))
+        return sv_fail("%s: rate position %g outside the model's range (corrupt file)", what,
+                       sv_codec_rate_of(h->rate));
     /* the feature stream must be able to hold nlatent voxels before they are allocated */
     double minbits = sv_latent_min_bits(m);
     if ((double)h->nlatent * minbits > 8.0 * (double)h->feats_len + 64.0)
@@ -123,7 +139,7 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
     }
     if (sv_sparse_alloc(y_hat, nc, w)) goto done;
     memcpy(y_hat->coords, coords, nc * 3 * sizeof *coords);
-    for (size_t i = 0; i < nc * (size_t)w; i++) y_hat->feats[i] = (float)sym[i];
+    for (size_t i = 0; i < nc * (size_t)w; i++) y_hat->feats[i] = (float)sym[i] * igain[i % (size_t)w];
     for (int s = 0; s < h->stages; s++) counts[s] = (size_t)h->counts[s];
     if (st) st->latents = nc, st->coords_bytes = h->coords_len, st->feats_bytes = h->feats_len,
         st->file_bytes = n, st->coding_s = now() - t0;

@@ -29,12 +29,16 @@ typedef struct sv_codec_stats {
 int sv_codec_input(const sv_sir *sir, sv_sparse *t);
 
 /* Compresses sir with model m (which must have CDF tables) on backend be into a
- * malloc'd .sirz image. st may be NULL. Returns 0 or -1. */
-int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be,
+ * malloc'd .sirz image, at rate position rate (0..m->nrates - 1, 0 for a one-rate
+ * model; see sv_snc_rate_gains). st may be NULL. Returns 0 or -1. */
+int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                     uint8_t **out, size_t *out_n, sv_codec_stats *st);
 
-/* Decodes the latents of a .sirz image: its header (hdr), the rounded y_hat (float,
- * canonical order) and the per-level counts, after checking the image and that it was
+/* The rate position a .sirz header's field stands for. */
+double sv_codec_rate_of(uint32_t field);
+
+/* Decodes the latents of a .sirz image: its header (hdr), the rounded y_hat times the
+ * model's inverse rate gains (float, canonical order: the decoder network's input) and the per-level counts, after checking the image and that it was
  * made with model m. what names the input in errors. Returns 0 or -1. */
 int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                             const sv_snc_model *m, sv_sirz *hdr, sv_sparse *y_hat,

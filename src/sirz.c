@@ -12,7 +12,8 @@
 #include "error.h"
 #include "sir.h"
 
-#define FIXED_LEN 108u /* header bytes besides the per-stage counts */
+#define FIXED_LEN_V1 108u /* header bytes besides the per-stage counts, version 1 */
+#define FIXED_LEN 112u    /* version 2: + the rate position */
 #define MAX_BAND 16.0
 #define MAX_STREAM 0xFFFFFFFFu
 
@@ -46,6 +47,7 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     uint8_t *p = b + 100 + 8 * h->stages;
     sv_put_u32(p, (uint32_t)h->coords_len);
     sv_put_u32(p + 4, (uint32_t)h->feats_len);
+    sv_put_u32(p + 8, h->rate);
     if (h->coords_len) memcpy(b + hl, h->coords, h->coords_len);
     if (h->feats_len) memcpy(b + hl + h->coords_len, h->feats, h->feats_len);
     sv_put_u32(b + total - 4, sv_crc32(b, total - 4));
@@ -58,13 +60,13 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     memset(h, 0, sizeof *h);
     if (n < 12 || memcmp(buf, "SIRZ", 4) != 0) return sv_fail("%s: not a sirvdb compressed file (bad magic)", what);
     uint32_t version = sv_get_u32(buf + 4);
-    if (version != SV_SIRZ_VERSION)
-        return sv_fail("%s: format version %u, this sirvdb reads version %d", what, version, SV_SIRZ_VERSION);
+    if (version != 1 && version != SV_SIRZ_VERSION)
+        return sv_fail("%s: format version %u, this sirvdb reads versions 1 to %d", what, version, SV_SIRZ_VERSION);
     if (n < 92) return sv_fail("%s: truncated header (%zu bytes)", what, n);
     uint32_t stages = sv_get_u32(buf + 88);
     if (stages < 1 || stages > SV_SIRZ_MAX_STAGES) return sv_fail("%s: %u stages (corrupt header)", what, stages);
     h->stages = (int)stages;
-    size_t hl = sv_sirz_header_len(h->stages);
+    size_t hl = (version == 1 ? FIXED_LEN_V1 : FIXED_LEN) + 8u * (size_t)h->stages;
     if (sv_get_u32(buf + 8) != hl) return sv_fail("%s: header length %u, expected %zu", what, sv_get_u32(buf + 8), hl);
     if (n < hl + 4) return sv_fail("%s: truncated header (%zu bytes)", what, n);
     memcpy(h->model_id, buf + 12, 32);
@@ -96,6 +98,7 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     const uint8_t *p = buf + 100 + 8 * h->stages;
     h->coords_len = sv_get_u32(p);
     h->feats_len = sv_get_u32(p + 4);
+    h->rate = version == 1 ? 0 : sv_get_u32(p + 8); /* checked against the model by the codec */
     uint64_t want = (uint64_t)hl + h->coords_len + h->feats_len + 4;
     if (want != n)
         return sv_fail("%s: %s (%zu bytes, the header says %llu)", what, n < want ? "truncated" : "trailing bytes",

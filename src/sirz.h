@@ -8,7 +8,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define SV_SIRZ_VERSION 1
+#define SV_SIRZ_VERSION 2 /* version 1 lacks the rate field; still read */
+#define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES 4
 
 typedef struct sv_sirz {
@@ -19,13 +20,14 @@ typedef struct sv_sirz {
     int stages;           /* the model's Down steps */
     uint64_t nlatent;     /* latent voxels (stride 2^stages) */
     uint64_t counts[SV_SIRZ_MAX_STAGES]; /* voxels to keep per decoder level, finest first */
+    uint32_t rate;        /* the model's rate position times SV_SIRZ_RATE_ONE (0 in version 1) */
     const uint8_t *coords; /* the coordinate stream (points into the parsed buffer) */
     size_t coords_len;
     const uint8_t *feats;  /* the feature stream */
     size_t feats_len;
 } sv_sirz;
 
-/* Bytes of the header for a given stage count. */
+/* Bytes of the header (the current version) for a given stage count. */
 size_t sv_sirz_header_len(int stages);
 
 /* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it).

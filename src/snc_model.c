@@ -14,10 +14,11 @@
 #include "path_util.h"
 
 
-#define SNC_VERSION 1u
+#define SNC_VERSION 1u       /* a one-rate model */
+#define SNC_VERSION_RATES 2u /* version 1 + the rate gain section */
 #define SNC_HEADER_LEN 28u   /* magic .. layer count */
 #define SNC_LAYER_HEAD 9u    /* kind u8, cin u16, cout u16, scale f32 */
-#define SNC_MAX_WIDTH 64
+#define SNC_MAX_WIDTH SV_SNC_MAX_WIDTH
 #define SNC_MAX_RES 16
 #define SNC_MAX_STAGES 4
 #define SNC_MAX_NCDF 4096u
@@ -72,6 +73,8 @@ void sv_snc_model_free(sv_snc_model *m)
     free(m->layers);
     free(m->entropy);
     free(m->cdf);
+    free(m->gain);
+    free(m->igain);
     memset(m, 0, sizeof *m);
 }
 
@@ -128,6 +131,50 @@ float sv_snc_quantise(const float *w, size_t n, float *wq, int8_t *q)
         if (wq) wq[i] = (float)(int8_t)v * scale; /* in float, exactly as a loader dequantises */
     }
     return scale;
+}
+
+int sv_snc_model_set_rates(sv_snc_model *m, int nrates)
+{
+    if (nrates < 0 || nrates > SV_SNC_MAX_RATES) return sv_fail("%d rate rows (at most %d)", nrates, SV_SNC_MAX_RATES);
+    free(m->gain), free(m->igain);
+    m->gain = m->igain = NULL;
+    m->nrates = 0;
+    if (nrates == 0) return 0;
+    size_t n = (size_t)nrates * (size_t)m->arch.width;
+    m->gain = malloc(n * sizeof *m->gain);
+    m->igain = malloc(n * sizeof *m->igain);
+    if (!m->gain || !m->igain) {
+        free(m->gain), free(m->igain);
+        m->gain = m->igain = NULL;
+        return sv_fail("out of memory");
+    }
+    for (size_t i = 0; i < n; i++) m->gain[i] = m->igain[i] = 1.0f;
+    m->nrates = nrates;
+    return 0;
+}
+
+double sv_snc_default_rate(const sv_snc_model *m) { return m->nrates > 0 ? (double)((m->nrates - 1) / 2) : 0.0; }
+
+int sv_snc_rate_gains(const sv_snc_model *m, double r, float *gain, float *igain)
+{
+    int w = m->arch.width;
+    double top = m->nrates > 0 ? (double)(m->nrates - 1) : 0.0;
+    if (!(r >= 0.0 && r <= top)) return sv_fail("rate %g outside the model's range 0..%g", r, top);
+    if (m->nrates == 0) {
+        for (int c = 0; c < w; c++) {
+            if (gain) gain[c] = 1.0f;
+            if (igain) igain[c] = 1.0f;
+        }
+        return 0;
+    }
+    int lo = (int)floor(r), hi = lo + 1 < m->nrates ? lo + 1 : lo;
+    double l = r - (double)lo;
+    for (int c = 0; c < w; c++) {
+        size_t a = (size_t)lo * (size_t)w + (size_t)c, b = (size_t)hi * (size_t)w + (size_t)c;
+        if (gain) gain[c] = (float)exp((1.0 - l) * log((double)m->gain[a]) + l * log((double)m->gain[b]));
+        if (igain) igain[c] = (float)exp((1.0 - l) * log((double)m->igain[a]) + l * log((double)m->igain[b]));
+    }
+    return 0;
 }
 
 static size_t serialized_size(const sv_snc_model *m);
@@ -211,6 +258,7 @@ static size_t serialized_size(const sv_snc_model *m)
     for (size_t i = 0; i < m->nlayers; i++) s += layers_bytes(&m->layers[i].desc, 1);
     s += 4 * (size_t)m->arch.width * SV_ENTROPY_PARAMS;
     s += 8 + 2 * (size_t)m->arch.width * ((size_t)m->ncdf + 1);
+    if (m->nrates > 0) s += 4 + 8 * (size_t)m->nrates * (size_t)m->arch.width;
     return s + 4;
 }
 
@@ -219,7 +267,7 @@ static void serialize(const sv_snc_model *m, uint8_t *buf, size_t n)
 {
     uint8_t *p = buf;
     memcpy(p, "SNC1", 4);
-    sv_put_u32(p + 4, SNC_VERSION);
+    sv_put_u32(p + 4, m->nrates > 0 ? SNC_VERSION_RATES : SNC_VERSION);
     sv_put_u32(p + 8, SNC_HEADER_LEN);
     sv_put_u32(p + 12, (uint32_t)m->arch.width);
     sv_put_u32(p + 16, (uint32_t)m->arch.res_units);
@@ -245,13 +293,21 @@ static void serialize(const sv_snc_model *m, uint8_t *buf, size_t n)
     p += 8;
     size_t nc = (size_t)m->arch.width * ((size_t)m->ncdf + 1);
     for (size_t k = 0; k < nc; k++, p += 2) sv_put_u16(p, m->cdf ? m->cdf[k] : 0);
+    if (m->nrates > 0) {
+        size_t ng = (size_t)m->nrates * (size_t)m->arch.width;
+        sv_put_u32(p, (uint32_t)m->nrates);
+        p += 4;
+        for (size_t k = 0; k < ng; k++, p += 4) sv_put_f32(p, m->gain[k]);
+        for (size_t k = 0; k < ng; k++, p += 4) sv_put_f32(p, m->igain[k]);
+    }
     sv_put_u32(p, sv_crc32(buf, n - 4));
 }
 
 int sv_snc_model_save(const sv_snc_model *m, const char *path)
 {
     if (!m->layers || !m->entropy || m->nlayers != sv_snc_layers(&m->arch, NULL, 0) || m->ncdf < 0 ||
-        (unsigned)m->ncdf > SNC_MAX_NCDF || (m->ncdf > 0 && !m->cdf))
+        (unsigned)m->ncdf > SNC_MAX_NCDF || (m->ncdf > 0 && !m->cdf) || m->nrates < 0 ||
+        m->nrates > SV_SNC_MAX_RATES || (m->nrates > 0 && (!m->gain || !m->igain)))
         return sv_fail("%s: model is incomplete or inconsistent, not saved", path);
     size_t n = serialized_size(m);
     uint8_t *buf = malloc(n);
@@ -278,8 +334,9 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
     if (n < SNC_HEADER_LEN)
         return sv_fail("%s: truncated SNC header (%zu bytes, needs %u)", what, n, SNC_HEADER_LEN);
     uint32_t version = sv_get_u32(buf + 4), hlen = sv_get_u32(buf + 8);
-    if (version != SNC_VERSION)
-        return sv_fail("%s: unsupported SNC format version %u (this build reads %u)", what, version, SNC_VERSION);
+    if (version != SNC_VERSION && version != SNC_VERSION_RATES)
+        return sv_fail("%s: unsupported SNC format version %u (this build reads %u and %u)", what, version,
+                       SNC_VERSION, SNC_VERSION_RATES);
     if (hlen != SNC_HEADER_LEN)
         return sv_fail("%s: bad SNC header length %u (version 1 has %u)", what, hlen, SNC_HEADER_LEN);
     uint32_t aw = sv_get_u32(buf + 12), ar = sv_get_u32(buf + 16), as = sv_get_u32(buf + 20);
@@ -309,7 +366,20 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
         free(d);
         return sv_fail("%s: CDF table of %u symbols (at most %u)", what, ncdf, SNC_MAX_NCDF);
     }
-    size_t total = cdf_at + 8 + 2 * (size_t)aw * (ncdf + 1) + 4;
+    size_t rates_at = cdf_at + 8 + 2 * (size_t)aw * (ncdf + 1), total = rates_at + 4;
+    uint32_t nrates = 0;
+    if (version == SNC_VERSION_RATES) {
+        if (n < rates_at + 8) {
+            free(d);
+            return sv_fail("%s: truncated (%zu bytes, the rate section starts at %zu)", what, n, rates_at);
+        }
+        nrates = sv_get_u32(buf + rates_at);
+        if (nrates < 1 || nrates > SV_SNC_MAX_RATES) {
+            free(d);
+            return sv_fail("%s: %u rate rows (1..%d in version 2)", what, nrates, SV_SNC_MAX_RATES);
+        }
+        total += 4 + 8 * (size_t)nrates * aw;
+    }
     if (n < total) {
         free(d);
         return sv_fail("%s: truncated (%zu bytes, needs %zu)", what, n, total);
@@ -375,6 +445,13 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
                 return sv_fail("%s: CDF table of channel %u decreases at entry %u", what, c, k);
         /* the last entry is a u16, so the escape keeps 65536 - last >= 1 */
     }
+    size_t ng = (size_t)nrates * aw;
+    for (size_t k = 0; k < 2 * ng; k++) {
+        float g = sv_get_f32(buf + rates_at + 4 + 4 * k);
+        if (!isfinite(g) || !(g > 0.0f) || g > 1e6f || g < 1e-6f)
+            return sv_fail("%s: rate %s %zu is %g (must lie in [1e-6, 1e6])", what, k < ng ? "gain" : "inverse gain",
+                           k % ng, (double)g);
+    }
     /* all valid: build the model */
     if (model_alloc(m, &arch)) return -1;
     p = buf + SNC_HEADER_LEN;
@@ -400,6 +477,14 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
             return sv_fail("out of memory");
         }
         for (size_t k = 0; k < nc; k++) m->cdf[k] = (uint16_t)sv_get_u16(p + 2 * k);
+    }
+    if (nrates > 0) {
+        if (sv_snc_model_set_rates(m, (int)nrates)) {
+            sv_snc_model_free(m);
+            return -1;
+        }
+        for (size_t k = 0; k < ng; k++) m->gain[k] = sv_get_f32(buf + rates_at + 4 + 4 * k);
+        for (size_t k = 0; k < ng; k++) m->igain[k] = sv_get_f32(buf + rates_at + 4 + 4 * (ng + k));
     }
     sv_sha256(buf, n, m->id);
     return 0;

@@ -28,8 +28,29 @@ typedef struct sv_snc_model {
     int cdf_min;            /* first symbol of every table */
     int ncdf;               /* symbols per table (0: none) */
     uint16_t *cdf;          /* [arch.width][ncdf + 1] cumulative frequencies */
+    /* rate gains (variable-rate model; nrates = 0: a one-rate model): latents are coded
+     * as round(y * gain[r]) and decoded as y_hat * igain[r], r interpolated between rows
+     * (sv_snc_rate_gains); row 0 is the lowest rate */
+    int nrates;
+    float *gain;            /* [nrates][arch.width], > 0 */
+    float *igain;           /* [nrates][arch.width], > 0 */
     uint8_t id[32];         /* identity: hash of the file's bytes (set by save and load) */
 } sv_snc_model;
+
+#define SV_SNC_MAX_RATES 64
+#define SV_SNC_MAX_WIDTH 64 /* the file format's limit on arch.width */
+
+/* Gives m nrates rows of rate gains, all 1 (nrates 0 removes them). Returns 0 or -1. */
+int sv_snc_model_set_rates(sv_snc_model *m, int nrates);
+
+/* The rate position compress uses by default: the middle row (0 for a one-rate model). */
+double sv_snc_default_rate(const sv_snc_model *m);
+
+/* The per-channel gain and inverse gain at rate position r in [0, nrates - 1]:
+ * exponential interpolation between rows floor(r) and ceil(r), done in double so that
+ * encoder and decoder builds agree. A model without gains gives 1 (r must be 0).
+ * gain or igain may be NULL. Returns 0, or -1 for r outside the range. */
+int sv_snc_rate_gains(const sv_snc_model *m, double r, float *gain, float *igain);
 
 /* A randomly initialised model of arch: normal weights of std sqrt(gain / fan_in), gain 2
  * (He) before a ReLU, 1 elsewhere and 1 / res_units on each residual branch's last conv

@@ -26,7 +26,15 @@
 
 void sv_train_defaults(sv_train_opts *o)
 {
-    *o = (sv_train_opts){.lambda = 0.01, .lr = 1e-4, .bce_weight = 0.01, .clip = 1.0, .seed = 1};
+    *o = (sv_train_opts){.lambda = 0.01, .lr = 1e-4, .bce_weight = 0.01, .clip = 1.0, .seed = 1, .rate = 0};
+}
+
+/* The reference adds lambda_kb * (bits of the whole mesh) / 8192 to a mean MAE: per input
+ * voxel of a band of N voxels that is lambda_kb * N / 8192. */
+#define REF_BITS_UNIT 8192.0
+double sv_train_lambda_voxel(double lambda_kb, size_t band_voxels)
+{
+    return lambda_kb * (double)band_voxels / REF_BITS_UNIT;
 }
 
 /* ---- device buffer pool: buffers persist across steps and are reused by size ---- */
@@ -64,7 +72,8 @@ struct sv_trainer {
     sv_snc_arch arch;
     size_t nlayers, dec_start;
     sv_layer_desc *desc;
-    size_t *off_w, *off_b, ent_off, nparams;
+    size_t *off_w, *off_b, ent_off, gain_off, nparams;
+    int nrates;
     float *p, *g, *m, *v; /* masters, gradient, Adam moments */
     float *wq;            /* the forward's weights (fake-quantised) */
     cl_mem *dw, *db, *gw, *gb; /* per layer: weights, biases, their gradients */
@@ -592,6 +601,7 @@ void sv_trainer_free(sv_trainer *t)
 
 static int opts_ok(const sv_train_opts *o)
 {
+    if (o->rate < 0 || o->rate >= SV_SNC_MAX_RATES) return sv_fail("train: rate row %d out of range", o->rate);
     if (!(isfinite(o->lambda) && o->lambda >= 0.0)) return sv_fail("train: lambda must be finite and >= 0");
     if (!(isfinite(o->lr) && o->lr >= 0.0)) return sv_fail("train: lr must be finite and >= 0");
     if (!(isfinite(o->bce_weight) && o->bce_weight >= 0.0))
@@ -618,7 +628,7 @@ int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train
     if (!init || !init->layers || !init->entropy || !o || !cl) return sv_fail("train: bad arguments");
     if (opts_ok(o)) return -1;
     const sv_snc_arch *a = &init->arch;
-    if (a->width < 1 || a->width > 4096 || a->res_units < 0 || a->res_units > 64 || a->stages < 1 ||
+    if (a->width < 1 || a->width > SV_SNC_MAX_WIDTH || a->res_units < 0 || a->res_units > 64 || a->stages < 1 ||
         a->stages > MAX_LEVELS - 1)
         return sv_fail("train: unsupported architecture");
     sv_trainer *t = calloc(1, sizeof *t);
@@ -656,7 +666,17 @@ int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train
         t->off_b[i] = off, off += (size_t)d->cout;
     }
     t->ent_off = off;
-    t->nparams = off + (size_t)a->width * SV_ENTROPY_PARAMS;
+    t->gain_off = off + (size_t)a->width * SV_ENTROPY_PARAMS;
+    t->nrates = init->nrates;
+    if (init->nrates < 0 || init->nrates > SV_SNC_MAX_RATES || (init->nrates && (!init->gain || !init->igain))) {
+        sv_trainer_free(t);
+        return sv_fail("train: the initial model's rate gains are inconsistent");
+    }
+    t->nparams = t->gain_off + 2 * (size_t)init->nrates * (size_t)a->width;
+    if (o->rate >= (t->nrates > 0 ? t->nrates : 1)) {
+        sv_trainer_free(t);
+        return sv_fail("train: rate row %d, the model has %d", o->rate, t->nrates);
+    }
     size_t np = t->nparams;
     t->p = malloc(np * sizeof *t->p), t->g = calloc(np, sizeof *t->g);
     t->m = calloc(np, sizeof *t->m), t->v = calloc(np, sizeof *t->v);
@@ -671,6 +691,11 @@ int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train
         memcpy(t->p + t->off_b[i], l->b, (size_t)l->desc.cout * sizeof(float));
     }
     memcpy(t->p + t->ent_off, init->entropy, (size_t)a->width * SV_ENTROPY_PARAMS * sizeof(float));
+    size_t ng = (size_t)init->nrates * (size_t)a->width;
+    for (size_t i = 0; i < ng; i++) { /* log domain: gains stay positive */
+        t->p[t->gain_off + i] = logf(init->gain[i]);
+        t->p[t->gain_off + ng + i] = logf(init->igain[i]);
+    }
     for (size_t i = 0; i < np; i++)
         if (!isfinite(t->p[i])) {
             sv_trainer_free(t);
@@ -697,10 +722,13 @@ uint64_t sv_trainer_steps(const sv_trainer *t) { return t->steps; }
 int sv_trainer_set_opts(sv_trainer *t, const sv_train_opts *o)
 {
     if (opts_ok(o)) return -1;
+    if (o->rate >= (t->nrates > 0 ? t->nrates : 1))
+        return sv_fail("train: rate row %d, the model has %d", o->rate, t->nrates);
     t->o = *o;
     return 0;
 }
 void sv_trainer_set_debug(sv_trainer *t, unsigned flags) { t->debug = flags; }
+const sv_train_opts *sv_trainer_opts(const sv_trainer *t) { return &t->o; }
 float *sv_trainer_params(sv_trainer *t, size_t *n)
 {
     if (n) *n = t->nparams;
@@ -821,16 +849,24 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     const size_t nlat = lvn[S];
     st->voxels = crop->n, st->latents = nlat;
 
-    /* ---- latents + noise, the rate ---- */
+    /* ---- latents: gains, noise, the rate ---- */
     float *yt = keep_host(t, malloc(nlat * (size_t)W * sizeof *yt));
     float *dyr = keep_host(t, malloc(nlat * (size_t)W * sizeof *dyr));
-    if (!yt || !dyr || read_now(t, t->t[enc_out].x, yt, nlat * (size_t)W * sizeof *yt)) goto done;
+    float *y0 = keep_host(t, malloc(nlat * (size_t)W * sizeof *y0)); /* the encoder's y */
+    if (!yt || !dyr || !y0 || read_now(t, t->t[enc_out].x, y0, nlat * (size_t)W * sizeof *y0)) goto done;
     phase(t, SV_TRAIN_T_HOST);
+    float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
+    const float *lg_gain = t->p + t->gain_off + (size_t)t->o.rate * (size_t)W;
+    const float *lg_igain = lg_gain + (size_t)t->nrates * (size_t)W;
+    for (int c = 0; c < W; c++) {
+        gain[c] = t->nrates ? expf(lg_gain[c]) : 1.0f;
+        igain[c] = t->nrates ? expf(lg_igain[c]) : 1.0f;
+    }
     {
         float *u = keep_host(t, malloc(nlat * (size_t)W * sizeof *u));
         if (!u) goto done;
         sv_train_noise(t->o.seed, (t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1, u, nlat * (size_t)W);
-        for (size_t i = 0; i < nlat * (size_t)W; i++) yt[i] += u[i];
+        for (size_t i = 0; i < nlat * (size_t)W; i++) yt[i] = y0[i] * gain[i % (size_t)W] + u[i];
         double rscale = t->o.lambda / (double)crop->n, bits = 0.0;
         for (int c = 0; c < W; c++) {
             ent_ch e;
@@ -846,11 +882,17 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         }
         st->bits = bits, st->bpv = bits / (double)crop->n;
     }
+    float *zin = yt; /* the decoder's input: (y g + u) ig */
+    if (t->nrates) {
+        zin = keep_host(t, malloc(nlat * (size_t)W * sizeof *zin));
+        if (!zin) goto done;
+        for (size_t i = 0; i < nlat * (size_t)W; i++) zin[i] = yt[i] * igain[i % (size_t)W];
+    }
 
     /* ---- decoder ---- */
     phase(t, SV_TRAIN_T_FORWARD);
     cl_mem ytm = pool_get(t, nlat * (size_t)W * sizeof(float));
-    if (!ytm || enq_write(t, ytm, yt, nlat * (size_t)W * sizeof *yt)) goto done;
+    if (!ytm || enq_write(t, ytm, zin, nlat * (size_t)W * sizeof *zin)) goto done;
     const int dec_in = new_tens(t, nlat, W, ytm);
     if (dec_in < 0) goto done;
     x = f_mlp(t, dec_in);
@@ -862,8 +904,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     const int32_t *cur = lv[S];
     int32_t *kept = NULL; /* rows of x kept (NULL: all) */
     size_t nkept = nlat;
-    double bce_sum = 0.0;
-    size_t bce_count = 0;
+    double bce_level[MAX_LEVELS] = {0}; /* each level's BCE sum, then mean */
     int32_t *label0 = NULL, *kept0 = NULL;
     const int32_t *cand0 = NULL;
     for (int s = S - 1; s >= 0; s--) {
@@ -898,10 +939,10 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         match(upc, nup, lv[s], lvn[s], lab);
         for (size_t i = 0; i < nup; i++) {
             double zz = z[i], y = lab[i] >= 0 ? 1.0 : 0.0;
-            bce_sum += (softplus(zz) - y * zz) / LN2;
+            bce_level[s] += (softplus(zz) - y * zz) / LN2;
             dlog[s][i] = (float)((sigmoid(zz) - y) / LN2); /* scaled below */
         }
-        bce_count += nup;
+        bce_level[s] /= (double)nup;
         if (t->debug & SV_TRAIN_DBG_KEEP_GT) memset(keep, 0, nup);
         else if (sv_ref_topk(z, nup, lvn[s] < nup ? lvn[s] : nup, keep)) goto done;
         int32_t *kr = keep_host(t, malloc(nup * sizeof *kr));
@@ -944,13 +985,17 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             dt[i] = (float)((d > 0) - (d < 0)) / (float)common;
         }
         st->mae = common ? mae / (double)common : 0.0;
-        st->bce = bce_count ? bce_sum / (double)bce_count : 0.0;
+        st->bce = 0.0;
+        for (int s = 0; s < S; s++) {
+            st->bce += bce_level[s];
+            if (s < (int)(sizeof st->bce_level / sizeof st->bce_level[0])) st->bce_level[s] = bce_level[s];
+        }
         st->loss = st->mae + t->o.bce_weight * st->bce + t->o.lambda * st->bpv;
         cl_mem g = pool_get(t, nc * sizeof *dt);
         if (!g || enq_write(t, g, dt, nc * sizeof *dt)) goto done;
         t->t[x].g = g;
-        float sc = (float)(t->o.bce_weight / (double)(bce_count ? bce_count : 1));
         for (int s = 0; s < S; s++) {
+            float sc = (float)(t->o.bce_weight / (double)ncand[s]); /* the level's mean */
             for (size_t i = 0; i < ncand[s]; i++) dlog[s][i] *= sc;
             cl_mem gl = pool_get(t, ncand[s] * sizeof(float));
             if (!gl || enq_write(t, gl, dlog[s], ncand[s] * sizeof(float))) goto done;
@@ -970,7 +1015,22 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         } else {
             memset(gy, 0, nlat * (size_t)W * sizeof *gy);
         }
-        for (size_t i = 0; i < nlat * (size_t)W; i++) gy[i] += dyr[i];
+        /* through z = (y g + u) ig and the rate's input y g + u, to y and the log gains */
+        float *dlg = t->nrates ? t->g + t->gain_off + (size_t)t->o.rate * (size_t)W : NULL;
+        float *dlig = dlg ? dlg + (size_t)t->nrates * (size_t)W : NULL;
+        double dg[SV_SNC_MAX_WIDTH] = {0}, dig[SV_SNC_MAX_WIDTH] = {0};
+        for (size_t i = 0; i < nlat * (size_t)W; i++) {
+            size_t c = i % (size_t)W;
+            double dz = gy[i];
+            dig[c] += dz * (double)zin[i];
+            double dq = dz * (double)igain[c] + (double)dyr[i]; /* d/d(y g + u) */
+            dg[c] += dq * (double)y0[i] * (double)gain[c];
+            gy[i] = (float)(dq * (double)gain[c]);
+        }
+        if (t->nrates) {
+            memset(t->g + t->gain_off, 0, 2 * (size_t)t->nrates * (size_t)W * sizeof *t->g);
+            for (int c = 0; c < W; c++) dlg[c] = (float)dg[c], dlig[c] = (float)dig[c];
+        }
         cl_mem g = pool_get(t, nlat * (size_t)W * sizeof *gy);
         if (!g || enq_write(t, g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
         t->t[enc_out].g = g;
@@ -1059,6 +1119,15 @@ int sv_trainer_export(const sv_trainer *t, sv_snc_model *out)
         memcpy(l->b, t->p + t->off_b[i], (size_t)l->desc.cout * sizeof(float));
     }
     memcpy(out->entropy, t->p + t->ent_off, (size_t)t->arch.width * SV_ENTROPY_PARAMS * sizeof(float));
+    if (sv_snc_model_set_rates(out, t->nrates)) {
+        sv_snc_model_free(out);
+        return -1;
+    }
+    size_t ng = (size_t)t->nrates * (size_t)t->arch.width;
+    for (size_t i = 0; i < ng; i++) {
+        out->gain[i] = expf(t->p[t->gain_off + i]);
+        out->igain[i] = expf(t->p[t->gain_off + ng + i]);
+    }
     if (sv_entropy_export(out) || sv_snc_model_refresh_id(out)) {
         sv_snc_model_free(out);
         return -1;

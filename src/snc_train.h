@@ -3,9 +3,13 @@
  * (forward: nn_cl.h, backward: nn_cl_bwd.h).
  *
  * Loss per step: L = MAE(t_hat, t) over voxels present in both the output and the target
- *   + bce_weight * BCE(occupancy logits, every decoder level, in bits, mean per candidate)
- *   + lambda * R, R = -sum log2 p(y + u) / (input voxels), u ~ U(-0.5, 0.5),
- * so R is in bits per input voxel and lambda is comparable across crop sizes. The
+ *   + bce_weight * sum over the decoder levels of that level's mean BCE (in bits; each
+ *     level weighs the same, as the reference implementation)
+ *   + lambda * R, R = -sum log2 p(y g + u) / (input voxels), u ~ U(-0.5, 0.5),
+ * so R is in bits per input voxel; the caller sets lambda per step (the reference's
+ * whole-mesh weight lambda_kb / 8192 times the crop's band size, sv_train_lambda_voxel).
+ * A variable-rate model (init->nrates > 0) scales the latents by the gains g of the
+ * step's rate row and the decoder's input by its inverse gains. The
  * decoder's pruning keeps top-k UNION the ground-truth voxels (k = the true count).
  * Weights are fake-quantised to int8 per tensor in the forward pass (symmetric, one
  * scale per tensor) with a straight-through gradient to float master weights; Adam
@@ -27,7 +31,12 @@ typedef struct sv_train_opts {
     double bce_weight; /* 0.01 as DESIGN.md */
     double clip;       /* max global gradient L2 norm (0: no clipping) */
     uint64_t seed;     /* noise u and any other randomness of the step */
+    int rate;          /* the step's rate row of a variable-rate model (0 for a one-rate one) */
 } sv_train_opts;
+
+/* The rate weight per input voxel of the reference convention (DESIGN.md): lambda_kb per
+ * 8192 bits of the whole mesh, for a crop from a band of band_voxels voxels. */
+double sv_train_lambda_voxel(double lambda_kb, size_t band_voxels);
 
 /* Defaults: lambda 0.01, lr 1e-4, bce_weight 0.01, clip 1.0, seed 1. */
 void sv_train_defaults(sv_train_opts *o);
@@ -36,7 +45,8 @@ void sv_train_defaults(sv_train_opts *o);
 typedef struct sv_train_stats {
     double loss;       /* the weighted total */
     double mae;        /* mean |t_hat - t| over common voxels */
-    double bce;        /* occupancy BCE in bits, mean per candidate over all levels */
+    double bce;        /* occupancy BCE in bits: the sum over levels of each level's mean */
+    double bce_level[8]; /* each level's mean BCE, finest first */
     double bits;       /* -sum log2 p(y + u) over the crop's latents */
     double bpv;        /* bits per input voxel (= R) */
     double grad_norm;  /* before clipping */
@@ -50,7 +60,8 @@ typedef struct sv_train_stats {
 typedef struct sv_trainer sv_trainer;
 
 /* A trainer starting from model init (float weights as masters; entropy parameters
- * copied) on an opened device. Returns 0 or -1. */
+ * and rate gains copied; the trainer keeps init->nrates gain rows) on an opened device.
+ * Returns 0 or -1. */
 int sv_trainer_create(sv_trainer **t, const sv_snc_model *init, const sv_train_opts *o,
                       const sv_cl *cl);
 
@@ -60,6 +71,9 @@ int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
 
 /* Sets the learning rate for the next steps. */
 void sv_trainer_set_lr(sv_trainer *t, double lr);
+
+/* The options in force. */
+const sv_train_opts *sv_trainer_opts(const sv_trainer *t);
 
 /* Replaces the options (validated; all take effect from the next step, the seed included).
  * Returns 0 or -1. */
@@ -87,7 +101,8 @@ void sv_trainer_free(sv_trainer *t);
 /* ---- internals exposed for tests (tests/test_train.c); not for production use ----
  * Parameters live in one float array: for every layer in sv_snc_layers() order its
  * weights ([taps][cin][cout]) then its biases, then the entropy parameters
- * ([width][SV_ENTROPY_PARAMS]). */
+ * ([width][SV_ENTROPY_PARAMS]), then the natural logs of the rate gains and of the
+ * inverse gains ([nrates][width] each). */
 enum {
     SV_TRAIN_DBG_NO_QUANT = 1,    /* forward uses the float master weights as they are */
     SV_TRAIN_DBG_FIXED_NOISE = 2, /* the same noise u at every step (that of step 0) */

@@ -415,6 +415,7 @@ int sv_dataset_sample(sv_dataset *d, const int *res, int nres, uint64_t seed, sv
         if (cnt < d->o.min_voxels || cnt > d->o.max_voxels) continue;
         ci.window = w;
         ci.tries = t + 1;
+        ci.band = s->n;
         ci.sym = (int)rng_below(&r, SV_TD_SYMMETRIES);
         for (int a = 0; a < 3; a++) ci.offset[a] = 4 * (int32_t)rng_below(&r, 8);
         if (sv_td_crop(s, ci.lo, w, ci.sym, ci.offset, crop)) return -1;

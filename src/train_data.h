@@ -85,6 +85,7 @@ typedef struct sv_crop_info {
     int sym;           /* symmetry in [0, 48) */
     int32_t offset[3]; /* translation added after the symmetry (multiples of 4) */
     int tries;         /* windows drawn (1: the first was good) */
+    size_t band;       /* voxels of the whole SIR the crop came from */
 } sv_crop_info;
 
 /* One training crop drawn from seed: a mesh (uniform), a K from res[0..nres-1]

@@ -6,7 +6,11 @@
  *   to the same surface (float32 accumulation-order differences only);
  * - truncation at every header byte, every flipped byte of a sweep, a wrong model and an
  *   empty input are rejected with an error; corrupt bytes behind a recomputed CRC never
- *   crash the stream decoders.
+ *   crash the stream decoders;
+ * - a variable-rate model: the file holds round(y * gain) at its rate position, the
+ *   decoder's input is that times the inverse gain, files shrink with the rate, and a
+ *   rate field outside the model's rows is refused; a version-1 file (no rate field) is
+ *   still read.
  *   test_codec EXAMPLE_MESH */
 #include <math.h>
 #include <stdio.h>
@@ -74,7 +78,7 @@ int main(int argc, char **argv)
     uint8_t *file = NULL;
     size_t n = 0;
     sv_codec_stats st;
-    CHECK(sv_codec_encode(&sir, &m, &cl, &file, &n, &st) == 0, "%s", sv_last_error());
+    CHECK(sv_codec_encode(&sir, &m, &cl, 0.0, &file, &n, &st) == 0, "%s", sv_last_error());
     printf("K=64: %zu voxels, %zu latents, %zu bytes (coords %zu, features %zu)\n", st.voxels, st.latents, n,
            st.coords_bytes, st.feats_bytes);
     sv_sparse in, y, yh;
@@ -162,7 +166,65 @@ int main(int argc, char **argv)
     empty.n = 0;
     uint8_t *e = NULL;
     size_t en = 0;
-    CHECK(sv_codec_encode(&empty, &m, &cl, &e, &en, NULL) != 0, "empty input accepted");
+    CHECK(sv_codec_encode(&empty, &m, &cl, 0.0, &e, &en, NULL) != 0, "empty input accepted");
+
+    /* version 1 (no rate field): the same file less the 4 bytes, same latents */
+    {
+        size_t at = sv_sirz_header_len(h.stages) - 4, n1 = n - 4;
+        uint8_t *v1 = malloc(n1);
+        memcpy(v1, file, at), memcpy(v1 + at, file + at + 4, n - at - 4);
+        sv_put_u32(v1 + 4, 1), sv_put_u32(v1 + 8, (uint32_t)at);
+        sv_put_u32(v1 + n1 - 4, sv_crc32(v1, n1 - 4));
+        sv_sirz h1;
+        sv_sparse y1;
+        CHECK(sv_codec_decode_latents(v1, n1, "v1", &m, &h1, &y1, fcounts, NULL) == 0, "version 1: %s", sv_last_error());
+        if (!check_failures) {
+            CHECK(y1.n == yh.n && !memcmp(y1.feats, yh.feats, yh.n * 16 * sizeof *yh.feats) && h1.rate == 0,
+                  "version 1 decodes to the same latents");
+            sv_sparse_free(&y1);
+        }
+        free(v1);
+    }
+
+    /* a variable-rate model: rows with gains 0.3, 1 and 3 (inverse gains their inverses) */
+    sv_snc_model vr;
+    CHECK(sv_model_open(NULL, &vr) == 0 && sv_snc_model_set_rates(&vr, 3) == 0, "%s", sv_last_error());
+    static const float row_gain[3] = {0.3f, 1.0f, 3.0f};
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 16; c++) vr.gain[r * 16 + c] = row_gain[r], vr.igain[r * 16 + c] = 1.0f / row_gain[r];
+    CHECK(sv_snc_model_refresh_id(&vr) == 0, "%s", sv_last_error());
+    size_t prev = 0;
+    static const double rates[4] = {0.0, 1.0, 1.5, 2.0};
+    for (int k = 0; k < 4 && !check_failures; k++) {
+        uint8_t *f = NULL;
+        size_t fn = 0;
+        CHECK(sv_codec_encode(&sir, &vr, &cl, rates[k], &f, &fn, NULL) == 0, "%s", sv_last_error());
+        sv_sirz hv;
+        sv_sparse yv;
+        CHECK(sv_codec_decode_latents(f, fn, "vr", &vr, &hv, &yv, fcounts, NULL) == 0, "%s", sv_last_error());
+        if (check_failures) break;
+        float g[16], ig[16];
+        CHECK(sv_snc_rate_gains(&vr, rates[k], g, ig) == 0, "%s", sv_last_error());
+        int exact = yv.n == y.n && hv.rate == (uint32_t)(rates[k] * SV_SIRZ_RATE_ONE);
+        sv_sparse y0;
+        CHECK(sv_snc_encode(&cl, &vr, &in, &y0, counts) == 0, "%s", sv_last_error());
+        for (size_t i = 0; exact && i < y.n * 16; i++)
+            exact = yv.feats[i] == nearbyintf(y0.feats[i] * g[i % 16]) * ig[i % 16];
+        CHECK(exact, "rate %g: the decoder's input is round(y g) ig", rates[k]);
+        printf("variable rate %.1f: %zu bytes\n", rates[k], fn);
+        CHECK(fn > prev, "rate %g: %zu bytes, not more than %zu at the rate below", rates[k], fn, prev);
+        prev = fn;
+        if (k == 3) { /* a rate past the last row, behind a valid CRC */
+            sv_put_u32(f + sv_sirz_header_len(hv.stages) - 4, 2 * SV_SIRZ_RATE_ONE + 1);
+            sv_put_u32(f + fn - 4, sv_crc32(f, fn - 4));
+            CHECK(rejects(f, fn, &vr) && strstr(sv_last_error(), "rate"), "rate field out of range: %s", sv_last_error());
+        }
+        sv_sparse_free(&yv), sv_sparse_free(&y0);
+        free(f);
+    }
+    CHECK(sv_codec_encode(&sir, &vr, &cl, 2.5, &e, &en, NULL) != 0 && strstr(sv_last_error(), "rate"),
+          "rate past the rows accepted");
+    sv_snc_model_free(&vr);
 
     free(x), free(file);
     sv_sparse_free(&in), sv_sparse_free(&y), sv_sparse_free(&yh);

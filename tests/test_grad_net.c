@@ -67,6 +67,7 @@ typedef struct twin {
     const double *p;
     double lambda, bce_weight;
     const float *noise;    /* [latents][width], the trainer's */
+    size_t gain, igain;    /* the step's rate row: log gains and log inverse gains in p */
 } twin;
 
 typedef struct terms {
@@ -201,11 +202,14 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
     const size_t nlat = lvn[S];
     r.latents = nlat;
 
-    /* latents + noise, the rate under the factorized prior */
+    /* latents times the row's gains + noise, the rate under the factorized prior; the
+     * decoder sees them times the inverse gains */
     double bits = 0.0;
     for (size_t i = 0; i < nlat * (size_t)W; i++) {
-        x[i] += (double)T->noise[i];
-        bits -= log2(sv_entropy_likelihood_d(T->p + T->ent + (i % (size_t)W) * SV_ENTROPY_PARAMS, x[i]));
+        size_t ch = i % (size_t)W;
+        x[i] = x[i] * exp(T->p[T->gain + ch]) + (double)T->noise[i];
+        bits -= log2(sv_entropy_likelihood_d(T->p + T->ent + ch * SV_ENTROPY_PARAMS, x[i]));
+        x[i] *= exp(T->p[T->igain + ch]);
     }
     r.bpv = bits / (double)n;
 
@@ -214,7 +218,7 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
     x = t_block(T, x, lv[S], nlat, &c);
     int32_t *cur = test_xmalloc(nlat * 3 * sizeof *cur), *kept = NULL;
     memcpy(cur, lv[S], nlat * 3 * sizeof *cur);
-    size_t nkept = nlat, ncand = 0;
+    size_t nkept = nlat;
     long *lab = NULL;
     double bce = 0.0;
     size_t nkept_prev = nkept;
@@ -246,17 +250,18 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
         kept = test_xmalloc(nup * sizeof *kept);
         int32_t *kc = test_xmalloc(nup * 3 * sizeof *kc);
         size_t j = 0;
+        double level = 0.0; /* each level's mean BCE, the levels summed */
         for (size_t i = 0; i < nup; i++) {
             lab[i] = find(lv[s], lvn[s], upc + 3 * i);
             double yv = lab[i] >= 0 ? 1.0 : 0.0;
-            bce += (softplus(z[i]) - yv * z[i]) / LN2;
+            level += (softplus(z[i]) - yv * z[i]) / LN2;
             if (lab[i] >= 0) {
                 kept[j] = (int32_t)i;
                 memcpy(kc + 3 * j, upc + 3 * i, 3 * sizeof *kc);
                 j++;
             }
         }
-        ncand += nup;
+        bce += level / (double)nup;
         free(z), free(upc), free(cur);
         cur = kc, nkept = j;
     }
@@ -266,7 +271,7 @@ static terms twin_loss(twin *T, const sv_sparse *crop)
     double mae = 0.0;
     for (size_t j = 0; j < nkept; j++) mae += fabs(x[kept[j]] - (double)crop->feats[lab[kept[j]]]);
     r.mae = nkept ? mae / (double)nkept : 0.0;
-    r.bce = bce / (double)ncand;
+    r.bce = bce;
     r.loss = r.mae + T->bce_weight * r.bce + T->lambda * r.bpv;
     if (T->next != T->nl) {
         printf("FAIL twin: %zu of %zu layers used\n", T->next, T->nl);
@@ -351,12 +356,19 @@ int main(int argc, char **argv)
     if (check_failures) return check_result("test_grad_net");
     sv_snc_model m;
     CHECK(sv_snc_model_init(&m, &arch, 11) == 0, "%s", sv_last_error());
+    /* two rate rows, the step on row 1, gains away from 1 so that each factor shows */
+    CHECK(sv_snc_model_set_rates(&m, 2) == 0, "%s", sv_last_error());
+    for (int c = 0; c < arch.width; c++) {
+        m.gain[arch.width + c] = 0.6f + 0.05f * (float)c;
+        m.igain[arch.width + c] = 1.7f - 0.04f * (float)c;
+    }
     sv_sparse crop = {0};
     CHECK(test_shell(&crop, 5.0, 3.2) == 0, "out of memory");
 
     sv_train_opts o;
     sv_train_defaults(&o);
     o.lambda = 0.2, o.bce_weight = 0.5; /* every term carries weight */
+    o.rate = 1;
     sv_trainer *tr = NULL;
     CHECK(sv_trainer_create(&tr, &m, &o, &dev) == 0, "%s", sv_last_error());
     if (!tr) return check_result("test_grad_net");
@@ -376,12 +388,15 @@ int main(int argc, char **argv)
         ow[l] = off, off += sv_layer_weights(&d[l]);
         ob[l] = off, off += (size_t)d[l].cout;
     }
-    CHECK(off + (size_t)arch.width * SV_ENTROPY_PARAMS == np, "parameter layout: %zu + entropy != %zu", off, np);
+    size_t gains = off + (size_t)arch.width * SV_ENTROPY_PARAMS, ng = 2 * (size_t)arch.width;
+    CHECK(gains + 2 * ng == np, "parameter layout: %zu + entropy + gains != %zu", off, np);
     double *p = dalloc(np);
     for (size_t i = 0; i < np; i++) p[i] = pf[i];
     float *noise = test_xmalloc(crop.n * (size_t)arch.width * sizeof *noise);
     sv_train_noise(o.seed, 0, noise, crop.n * (size_t)arch.width);
-    twin T = {arch, d, nl, 0, ow, ob, off, p, o.lambda, o.bce_weight, noise};
+    /* row 1 of [2][width] log gains, then of the [2][width] log inverse gains */
+    twin T = {arch, d, nl, 0, ow, ob, off, p, o.lambda, o.bce_weight, noise, gains + (size_t)arch.width,
+              gains + ng + (size_t)arch.width};
 
     double t0 = now();
     terms base = twin_loss(&T, &crop);
@@ -417,7 +432,9 @@ int main(int argc, char **argv)
             size_t lo = off + (size_t)c * SV_ENTROPY_PARAMS;
             check_range(&T, p, &crop, g, lo, lo + SV_ENTROPY_PARAMS, name, &st);
         }
-        printf("gradient: %d checks over %zu layers and %d entropy channels, %d mismatches; worst error / "
+        check_range(&T, p, &crop, g, gains, gains + ng, "rate gains (rows 0 and 1)", &st);
+        check_range(&T, p, &crop, g, gains + ng, gains + 2 * ng, "rate inverse gains (rows 0 and 1)", &st);
+        printf("gradient: %d checks over %zu layers, %d entropy channels and the rate gains, %d mismatches; worst error / "
                "tolerance: direction %.3f, entry %.3f; %.1f s\n",
                st.checks, nl, arch.width, st.bad, st.worst_dir, st.worst_entry, now() - t0);
         CHECK(st.bad == 0, "%d of %d gradient checks failed", st.bad, st.checks);

@@ -210,9 +210,13 @@ int main(void)
     x[3] = '2';
     CHECK(rejects(x, n1) && strstr(sv_last_error(), "magic"), "magic: %s", sv_last_error());
     memcpy(x, f1, n1);
-    put32(x + 4, 2);
+    put32(x + 4, 3);
     fix_crc(x, n1);
     CHECK(rejects(x, n1) && strstr(sv_last_error(), "version"), "version: %s", sv_last_error());
+    memcpy(x, f1, n1);
+    put32(x + 4, 2); /* version 2 without its rate section */
+    fix_crc(x, n1);
+    CHECK(rejects(x, n1) && strstr(sv_last_error(), "rate section"), "version 2, no rates: %s", sv_last_error());
     for (int delta = -1; delta <= 1; delta += 2) {
         memcpy(x, f1, n1);
         put32(x + 24, (uint32_t)((long)a.nlayers + delta));
