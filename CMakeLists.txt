@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.18)
-project(sirvdb VERSION 0.1.0 LANGUAGES C CXX)
+project(sirvdb VERSION 0.2.0 LANGUAGES C CXX)
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -13,6 +13,8 @@ set(CMAKE_C_FLAGS_RELEASE "-O2 -g")
 set(CMAKE_CXX_FLAGS_RELEASE "-O2 -g")
 
 add_compile_options(-Wall -Wextra -Werror)
+# Every object may end up in the shared libsirvdb.so (a plugin or a Python module links it).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 add_compile_definitions(_POSIX_C_SOURCE=200809L SIRVDB_VERSION="${PROJECT_VERSION}")
 
 find_package(Threads REQUIRED)
@@ -53,6 +55,7 @@ add_library(sirvdb_core STATIC
   src/bvh.c
   src/sdf.c
   src/sir.c
+  src/surface.c
   src/smc.c
   src/snc_arch.c
   src/snc_model.c
@@ -69,7 +72,6 @@ add_library(sirvdb_core STATIC
   src/octree_coder.c
   vdb/sirvdb_vdb.cpp
 )
-set_target_properties(sirvdb_core PROPERTIES OUTPUT_NAME sirvdb)
 target_include_directories(sirvdb_core PUBLIC src vdb)
 set_source_files_properties(src/models.c PROPERTIES COMPILE_DEFINITIONS "SIRVDB_DEFAULT_MODEL=\"${SIRVDB_DEFAULT_MODEL}\"")
 target_include_directories(sirvdb_core SYSTEM PRIVATE ${OPENVDB_INCLUDE})
@@ -109,6 +111,8 @@ add_library(sirvdb_cl STATIC
   src/nn_cl.c
   src/snc_net.c
   src/codec.c
+  src/backend.c
+  src/api.c
   src/train_data.c
   src/nn_ref_bwd.c
   src/nn_grad_maps.c
@@ -116,9 +120,41 @@ add_library(sirvdb_cl STATIC
   src/snc_train.c
   ${SIRVDB_CL_EMBEDDED}
 )
-target_include_directories(sirvdb_cl PUBLIC src)
+target_include_directories(sirvdb_cl PUBLIC src include)
 target_compile_definitions(sirvdb_cl PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(sirvdb_cl PUBLIC OpenCL::OpenCL sirvdb_core m)
+
+# The public libraries: libsirvdb.so and libsirvdb.a, the objects of both internal
+# libraries behind include/sirvdb.h. The shared one exports the sirvdb_* functions only.
+set(SIRVDB_PUBLIC_OBJECTS $<TARGET_OBJECTS:sirvdb_core> $<TARGET_OBJECTS:sirvdb_cl>)
+set(SIRVDB_PRIVATE_LIBS PkgConfig::OPENMESH ${OPENVDB_LIB} PkgConfig::TBB PkgConfig::IMATH PkgConfig::BLOSC
+  OpenCL::OpenCL Threads::Threads m)
+add_library(sirvdb_shared SHARED ${SIRVDB_PUBLIC_OBJECTS})
+set_target_properties(sirvdb_shared PROPERTIES OUTPUT_NAME sirvdb VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR} LINKER_LANGUAGE CXX)
+target_link_libraries(sirvdb_shared PRIVATE ${SIRVDB_PRIVATE_LIBS})
+target_link_options(sirvdb_shared PRIVATE -Wl,--version-script=${CMAKE_SOURCE_DIR}/cmake/sirvdb.map -Wl,--no-undefined)
+set_property(TARGET sirvdb_shared APPEND PROPERTY LINK_DEPENDS ${CMAKE_SOURCE_DIR}/cmake/sirvdb.map)
+target_include_directories(sirvdb_shared INTERFACE ${CMAKE_SOURCE_DIR}/include)
+add_library(sirvdb_static STATIC ${SIRVDB_PUBLIC_OBJECTS})
+set_target_properties(sirvdb_static PROPERTIES OUTPUT_NAME sirvdb)
+
+include(GNUInstallDirs)
+install(TARGETS sirvdb RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS sirvdb_shared sirvdb_static LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES include/sirvdb.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${SIRVDB_MODEL_FILES} DESTINATION ${CMAKE_INSTALL_DATADIR}/sirvdb/models)
+# what a static link needs besides libsirvdb.a, for sirvdb.pc and sirvdbConfig.cmake
+set(SIRVDB_PC_REQUIRES_PRIVATE "openmesh tbb Imath blosc OpenCL")
+set(SIRVDB_PC_LIBS_PRIVATE "-lopenvdb -lstdc++ -lpthread -lm")
+configure_file(cmake/sirvdb.pc.in ${CMAKE_BINARY_DIR}/sirvdb.pc @ONLY)
+configure_file(cmake/sirvdbConfig.cmake.in ${CMAKE_BINARY_DIR}/sirvdbConfig.cmake @ONLY)
+include(CMakePackageConfigHelpers)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/sirvdbConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/sirvdb.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+install(FILES ${CMAKE_BINARY_DIR}/sirvdbConfig.cmake ${CMAKE_BINARY_DIR}/sirvdbConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sirvdb)
 
 enable_testing()
 add_subdirectory(tests)

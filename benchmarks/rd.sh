@@ -5,7 +5,9 @@
 #   against the original mesh (paper: chamfer_l1 fscore normal_consistency hausdorff;
 #   surface: surface_chamfer_l1 surface_fscore surface_hausdorff)
 # Codecs (setting column in brackets):
-#   sirvdb:MODEL  sirvdb compress/decompress --model MODEL, for every model of --models [K of --res]
+#   sirvdb:MODEL  sirvdb compress/decompress --model MODEL, for every model of --models [K of --res];
+#                 a variable-rate model given as MODEL@R1,R2,... runs at each rate position
+#                 R (compress --rate R) as its own curve, sirvdb:MODEL/rR
 #   draco         draco_encoder -qp Q -cl 10, decoded by draco_decoder [Q]
 #   vdb           our narrow band (sirvdb mesh2vdb) stored natively by OpenVDB with its
 #                 default compression (blosc), decoded by sirvdb vdb2mesh [K of --vdb-res]
@@ -152,12 +154,19 @@ run_mesh() {
   row floor 0 NA NA NA "$m"
   local model k q t0 t1 t2 enc dec vs tol
   if has sirvdb; then
-    for model in $models; do
+    local spec rate rates rateopt
+    for spec in $models; do
+      model=${spec%@*}
+      rates=-
+      [ "$spec" = "$model" ] || rates=${spec#*@}
+      for rate in ${rates//,/ }; do
       local label="sirvdb:$(basename "${model%.snc}")"
+      rateopt=()
+      if [ "$rate" != - ]; then label="$label/r$rate"; rateopt=(--rate "$rate"); fi
       for k in $res; do
         rm -f "$t/s.sirz" "$t/s.ply"
         t0=$(now)
-        if "$sirvdb" compress "$m" "$t/s.sirz" --res "$k" --model "$model" "${devopt[@]}" >"$t/c.txt" 2>&1; then
+        if "$sirvdb" compress "$m" "$t/s.sirz" --res "$k" --model "$model" "${rateopt[@]}" "${devopt[@]}" >"$t/c.txt" 2>&1; then
           t1=$(now)
           ! grep -q 'untrained placeholder' "$t/c.txt" || echo "$label" >>"$parts/untrained.list"
           "$sirvdb" decompress "$t/s.sirz" "$t/s.ply" --model "$model" "${devopt[@]}" >"$t/d.txt" 2>&1 || true
@@ -166,6 +175,7 @@ run_mesh() {
         else
           echo "rd.sh: $name $label K=$k: compress failed: $(tail -1 "$t/c.txt")" >&2
         fi
+      done
       done
     done
   fi
@@ -256,7 +266,7 @@ done
 wait
 echo >&2
 { printf "$cols"; for f in "$parts"/*.tsv; do cat "$f"; done; } >"$out"
-if [ "$(echo $models | wc -w)" -gt 1 ]; then
+if [ "$(echo $models | wc -w)" -gt 1 ] || [[ $models == *@*,* ]]; then
   awk -F'\t' -v OFS='\t' 'NR > 1 && $4 ~ /^sirvdb:/ {$5 = substr($4, 8) "@" $5; $4 = "sirvdb:best"; print}' "$out" >"$out.best"
   cat "$out.best" >>"$out"; rm -f "$out.best"
 fi

@@ -4,7 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cl_device.h"
+#include "backend.h"
 #include "cli.h"
 #include "codec.h"
 #include "error.h"
@@ -13,7 +13,7 @@
 #include "nn_cl.h"
 #include "path_util.h"
 #include "sdf.h"
-#include "smc.h"
+#include "surface.h"
 
 #define MAX_SIRZ ((size_t)1 << 30) /* no honest .sirz comes near 1 GiB */
 
@@ -53,43 +53,12 @@ static const char compress_help[] =
 static const char decompress_help[] =
     "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply) [--model M] [--device D]\n"
     "\n"
-    "Decodes a .sirz file with the model it was made with: the latents, then the SNC\n"
+    "Decodes a .sirz file with the model it was made with (a shipped model is found by\n"
+    "the id the file names; --model only for a .snc file): the latents, then the SNC\n"
     "decoder, into a VDB level set (OUT.vdb, the conventions of mesh2vdb) or a mesh\n"
     "(sparse marching cubes), in the input's original coordinates.\n"
     "\n"
     "options:\n";
-
-/* The backend a command runs the network on. */
-typedef struct backend {
-    sv_cl cl;
-    sv_cl_nn nn;
-    sv_nn_backend be;
-    char name[160];
-} backend;
-
-static int backend_open(const char *device, backend *b)
-{
-    memset(b, 0, sizeof *b);
-    if (device && !strcmp(device, "ref")) {
-        sv_nn_backend_ref(&b->be);
-        snprintf(b->name, sizeof b->name, "C reference");
-        return 0;
-    }
-    if (sv_cl_open(&b->cl, device) || sv_cl_nn_init(&b->nn, &b->cl)) {
-        sv_fail("%s (or run with --device ref, the slow C reference)", sv_last_error());
-        sv_cl_close(&b->cl);
-        return -1;
-    }
-    sv_nn_backend_cl(&b->be, &b->nn);
-    snprintf(b->name, sizeof b->name, "OpenCL %s", b->cl.info.name);
-    return 0;
-}
-
-static void backend_close(backend *b)
-{
-    if (b->be.ctx) sv_cl_nn_free(&b->nn), sv_cl_close(&b->cl);
-    memset(b, 0, sizeof *b);
-}
 
 static void model_note(const char *name)
 {
@@ -115,36 +84,8 @@ static int input_sir(const char *path, int res, sv_sir *sir, size_t *nverts)
 {
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
-    sv_mesh m = {0};
-    *nverts = 0;
-    if (sv_path_has_ext(path, ".vdb")) {
-        sv_levelset ls;
-        if (sv_vdb_read(path, NULL, &ls)) return -1;
-        int r = (res == 0 || res == ls.res) ? sv_levelset_to_sir(&ls, sir) : 1;
-        if (r != 1) { /* ours, taken as it is (or an error) */
-            sv_levelset_free(&ls);
-            return r;
-        }
-        /* foreign, or another K: resample through the zero surface */
-        r = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, &m);
-        sv_levelset_free(&ls);
-        if (r) return -1;
-        if (m.nfaces == 0) {
-            sv_mesh_free(&m);
-            return sv_fail("%s: the level set has no zero crossing (empty surface)", path);
-        }
-    } else {
-        if (sv_mesh_read(path, &m)) return -1;
-        if (sv_mesh_validate(&m, path)) {
-            sv_mesh_free(&m);
-            return -1;
-        }
-        *nverts = m.nverts;
-    }
-    if (res) o.res = res;
-    int rc = sv_mesh_to_sir(&m, &o, sir, NULL);
-    sv_mesh_free(&m);
-    return rc;
+    o.res = res;
+    return sv_surface_to_sir(path, &o, sir, nverts);
 }
 
 int cmd_compress(int argc, char **argv)
@@ -183,8 +124,8 @@ int cmd_compress(int argc, char **argv)
         if (top < 0) return cli_usage_error(cmd, "--rate %g: this model has one rate (0)", rate);
         return cli_usage_error(cmd, "--rate %g: this model's rates are 0 to %d", rate, top);
     }
-    backend b;
-    if (backend_open(device, &b)) {
+    sv_backend b;
+    if (sv_backend_open(device, &b)) {
         sv_snc_model_free(&m);
         return cli_report(cmd);
     }
@@ -217,7 +158,7 @@ int cmd_compress(int argc, char **argv)
     }
     free(buf);
     sv_sir_free(&sir);
-    backend_close(&b);
+    sv_backend_close(&b);
     sv_snc_model_free(&m);
     return rc ? cli_report(cmd) : 0;
 }
@@ -248,13 +189,15 @@ int cmd_decompress(int argc, char **argv)
     uint8_t *buf;
     size_t n;
     if (sv_read_file(pos[0], MAX_SIRZ, "a .sirz file", &buf, &n)) return cli_report(cmd);
+    sv_sirz hdr;
     sv_snc_model m;
-    if (sv_model_open(model, &m)) {
+    /* without --model, the shipped model the file names */
+    if (sv_sirz_parse(buf, n, pos[0], &hdr) || sv_model_open_for(model, hdr.model_id, &m)) {
         free(buf);
         return cli_report(cmd);
     }
-    backend b;
-    if (backend_open(device, &b)) {
+    sv_backend b;
+    if (sv_backend_open(device, &b)) {
         free(buf);
         sv_snc_model_free(&m);
         return cli_report(cmd);
@@ -269,20 +212,7 @@ int cmd_decompress(int argc, char **argv)
     size_t faces = 0;
     if (!rc && sir.n == 0) rc = sv_fail("%s: decoded no voxel inside the grid", pos[0]);
     if (!rc) {
-        if (to_vdb) {
-            sv_levelset ls;
-            rc = sv_sir_to_levelset(&sir, &ls);
-            if (!rc) rc = sv_vdb_write(pos[1], &ls), sv_levelset_free(&ls);
-        } else {
-            sv_levelset ls;
-            sv_mesh mesh = {0};
-            rc = sv_sir_to_levelset(&sir, &ls);
-            if (!rc) rc = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, &mesh), sv_levelset_free(&ls);
-            if (!rc && mesh.nfaces == 0) rc = sv_fail("the decoded field has no zero crossing (empty surface)");
-            faces = mesh.nfaces;
-            if (!rc) rc = sv_mesh_write(pos[1], &mesh);
-            sv_mesh_free(&mesh);
-        }
+        rc = sv_sir_write(pos[1], &sir, &faces);
         t3 = cli_now();
     }
     if (!rc) {
@@ -294,7 +224,7 @@ int cmd_decompress(int argc, char **argv)
                cli_now() - t0);
     }
     sv_sir_free(&sir);
-    backend_close(&b);
+    sv_backend_close(&b);
     sv_snc_model_free(&m);
     return rc ? cli_report(cmd) : 0;
 }

@@ -21,8 +21,8 @@
 #include "models.h"
 #include "nn_cl.h"
 #include "path_util.h"
-#include "smc.h"
 #include "snc_train.h"
+#include "surface.h"
 #include "train_data.h"
 
 #define MAX_RES 16       /* entries of --res */
@@ -82,6 +82,8 @@ static const char train_help[] =
     "                 at the last step\n"
     "  --init MODEL   start from this model (.snc, or `default`): fine-tuning on your own\n"
     "                 data; without it a random He-normal init from the seed\n"
+    "  --check-resume  load MODEL.snc.ckpt, evaluate the next step and compare its loss\n"
+    "                 with the one the checkpoint recorded (exit 1 unless bit-exact)\n"
     "  --resume       continue from MODEL.snc.ckpt: weights, Adam moments, step count,\n"
     "                 lambda and seed come from the checkpoint\n"
     "  --seed S       seed of the init, the crops and the rate noise (default 1)\n"
@@ -114,7 +116,7 @@ typedef struct train_args {
     long steps, val_every, val_count, val_res, val_samples, log_every, threads;
     double ckpt_min;
     uint64_t seed;
-    int resume, have_lambda, have_seed, profile;
+    int resume, have_lambda, have_seed, profile, check_resume;
     int val_default; /* --val not given */
 } train_args;
 
@@ -164,9 +166,10 @@ static int parse_args(int argc, char **argv, train_args *a)
             fputs(train_help, stdout);
             return -1;
         }
-        /* every option but --resume and --profile takes a value */
-        if (strcmp(o, "--resume") == 0 || strcmp(o, "--profile") == 0) {
+        /* every option but --resume, --check-resume and --profile takes a value */
+        if (strcmp(o, "--resume") == 0 || strcmp(o, "--profile") == 0 || strcmp(o, "--check-resume") == 0) {
             if (o[2] == 'r') a->resume = 1;
+            else if (o[2] == 'c') a->resume = a->check_resume = 1;
             else a->profile = 1;
             continue;
         }
@@ -267,6 +270,7 @@ typedef struct sidecar {
     uint64_t seed, step;
     double lambda, lambda_hi, wall_s;
     int nrates, per_voxel;
+    double probe; /* the loss of the next step, evaluated when the checkpoint was made (NAN: none) */
     char res[128];
 } sidecar;
 
@@ -275,8 +279,9 @@ static int sidecar_write(const char *path, const sidecar *s)
     char buf[640];
     int n = snprintf(buf, sizeof buf,
                      "sirvdb-train 2\nseed %" PRIu64 "\nstep %" PRIu64 "\nlambda %.17g\nwall_s %.3f\nres %s\n"
-                     "lambda_hi %.17g\nrates %d\nper_voxel %d\n",
-                     s->seed, s->step, s->lambda, s->wall_s, s->res, s->lambda_hi, s->nrates, s->per_voxel);
+                     "lambda_hi %.17g\nrates %d\nper_voxel %d\nprobe %.17g\n",
+                     s->seed, s->step, s->lambda, s->wall_s, s->res, s->lambda_hi, s->nrates, s->per_voxel,
+                     s->probe);
     return sv_write_file(path, buf, (size_t)n);
 }
 
@@ -291,10 +296,13 @@ static int sidecar_read(const char *path, sidecar *s)
     int ok = fscanf(f, "%31s %d seed %" SCNu64 " step %" SCNu64 " lambda %lf wall_s %lf res %127s", magic, &version,
                     &s->seed, &s->step, &s->lambda, &s->wall_s, s->res) == 7 &&
              !strcmp(magic, "sirvdb-train") && (version == 1 || version == 2);
-    s->lambda_hi = s->lambda, s->per_voxel = 1;
-    if (ok && version == 2)
+    s->lambda_hi = s->lambda, s->per_voxel = 1, s->probe = NAN;
+    if (ok && version == 2) {
         ok = fscanf(f, " lambda_hi %lf rates %d per_voxel %d", &s->lambda_hi, &s->nrates, &s->per_voxel) == 3 &&
              s->nrates >= 0 && s->nrates <= SV_SNC_MAX_RATES && s->lambda_hi >= s->lambda;
+        char word[64] = "";
+        if (ok && fscanf(f, " probe %63s", word) == 1) s->probe = strtod(word, NULL); /* "nan" reads as NAN */
+    }
     fclose(f);
     return ok ? 0 : sv_fail("%s: not a sirvdb training state file", path);
 }
@@ -311,6 +319,16 @@ static double row_lambda(const sidecar *s, int r)
 static int step_row(const sidecar *s, long step)
 {
     return s->nrates < 2 ? 0 : (int)(sv_td_hash(s->seed ^ 0x72617465ull, (uint64_t)step) % (uint64_t)s->nrates);
+}
+
+/* Sets the trainer's rate row and rate weight for step (a crop from a band of band voxels). */
+static int set_step_rate(sv_trainer *t, const sidecar *s, long step, size_t band)
+{
+    sv_train_opts so = *sv_trainer_opts(t);
+    so.rate = step_row(s, step);
+    double lk = row_lambda(s, so.rate);
+    so.lambda = s->per_voxel ? lk : sv_train_lambda_voxel(lk, band);
+    return sv_trainer_set_opts(t, &so);
 }
 
 /* A model that has no rate rows yet gets nrates, with gains that start each row near its
@@ -364,16 +382,6 @@ typedef struct val_ctx {
     int nn_ready;
     const sv_cl *cl;
 } val_ctx;
-
-/* The mesh of a decoded SIR, as `sirvdb decompress` makes it. */
-static int sir_mesh(const sv_sir *s, sv_mesh *m)
-{
-    sv_levelset ls;
-    if (sv_sir_to_levelset(s, &ls)) return -1;
-    int rc = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, m);
-    sv_levelset_free(&ls);
-    return rc;
-}
 
 /* Voxels common to two coordinate lists, both in canonical (lexicographic) order. */
 static size_t common_voxels(const int32_t *a, size_t na, const int32_t *b, size_t nb)
@@ -439,7 +447,7 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, &dec, NULL, kept);
         if (!rc) rc = kept_right(sir, kept, r->stages, r->kept_right);
         for (int s = 0; s < r->stages; s++) sv_sparse_free(&kept[s]);
-        if (!rc) rc = sir_mesh(&dec, &test);
+        if (!rc) rc = sv_sir_mesh(&dec, &test);
         if (!rc && test.nfaces == 0) r->empty++; /* an untrained model may decode nothing */
         else if (!rc && !(rc = sv_eval(&v->ref[k], &test, &v->eo, &met))) {
             r->meshes++;
@@ -527,7 +535,7 @@ typedef struct prefetch {
     sv_sparse crop;
     sv_crop_info info;
     size_t band;   /* voxels of the whole band the crop came from */
-    int rc, running;
+    int rc, running, ready; /* ready: joined, the crop waits in crop */
     char err[512];
     pthread_t th;
 } prefetch;
@@ -545,18 +553,30 @@ static int prefetch_start(prefetch *f, uint64_t seed)
 {
     f->seed = seed;
     f->rc = 0;
+    f->ready = 0;
     if (pthread_create(&f->th, NULL, prefetch_run, f)) return sv_fail("cannot start the data thread");
     f->running = 1;
     return 0;
 }
 
 /* Waits for the crop under way and hands it over (crop owns it then). */
+/* Waits for the crop under way; it stays in f for prefetch_take. */
+static int prefetch_wait(prefetch *f)
+{
+    if (f->running) {
+        pthread_join(f->th, NULL);
+        f->running = 0, f->ready = 1;
+    }
+    if (!f->ready) return sv_fail("no crop under way");
+    return f->rc ? sv_fail("%s", f->err) : 0;
+}
+
 static int prefetch_take(prefetch *f, sv_sparse *crop, size_t *band)
 {
-    *band = f->band;
-    if (!f->running) return sv_fail("no crop under way");
-    pthread_join(f->th, NULL);
-    f->running = 0;
+    memset(crop, 0, sizeof *crop);
+    if (prefetch_wait(f)) return -1;
+    f->ready = 0;
+    *band = f->band; /* written by the thread: read after the join */
     *crop = f->crop;
     memset(&f->crop, 0, sizeof f->crop);
     return f->rc ? sv_fail("%s", f->err) : 0;
@@ -583,11 +603,41 @@ static void fmt_time(double s, char *buf, size_t n)
     else snprintf(buf, n, "%lds", t);
 }
 
-/* Checkpoint: trainer state, sampler sidecar, and the model as it stands. */
-static int checkpoint(const sv_trainer *t, const char *ckpt, const char *side, const char *out, sidecar *sc)
+/* The loss the next step will have (its crop, rate row and weight), without taking it:
+ * what a run resumed from a checkpoint must reproduce. The crop: pf's when it holds the
+ * next one (it is not the data thread's while this runs), else drawn here from d. */
+static int probe_loss(sv_trainer *t, prefetch *pf, sv_dataset *d, const train_args *a, const sidecar *sc,
+                      double *loss)
+{
+    long step = (long)sv_trainer_steps(t);
+    sv_sparse own = {0};
+    const sv_sparse *crop = &own;
+    size_t band;
+    int rc = 0;
+    if (pf && pf->seed == sv_td_hash(sc->seed, (uint64_t)step) && (pf->running || pf->ready)) {
+        rc = prefetch_wait(pf);
+        crop = &pf->crop, band = pf->band;
+    } else {
+        sv_crop_info ci;
+        rc = sv_dataset_sample(d, a->res, a->nres, sv_td_hash(sc->seed, (uint64_t)step), &own, &ci);
+        band = ci.band;
+    }
+    sv_train_stats st = {0};
+    if (!rc) rc = set_step_rate(t, sc, step, band);
+    if (!rc) rc = sv_trainer_eval(t, crop, &st);
+    sv_sparse_free(&own);
+    *loss = st.loss;
+    return rc;
+}
+
+/* Checkpoint: trainer state, sampler sidecar with the next step's loss (probe_loss), and
+ * the model as it stands. */
+static int checkpoint(sv_trainer *t, const char *ckpt, const char *side, const char *out, sidecar *sc,
+                      prefetch *pf, sv_dataset *d, const train_args *a)
 {
     sv_snc_model m;
     sc->step = sv_trainer_steps(t);
+    if (probe_loss(t, pf, d, a, sc, &sc->probe)) return -1;
     if (sv_trainer_save_state(t, ckpt) || sidecar_write(side, sc)) return -1;
     if (sv_trainer_export(t, &m)) return -1;
     int rc = sv_snc_model_save(&m, out);
@@ -733,6 +783,7 @@ int cmd_train(int argc, char **argv)
             a.nrates = sc.nrates = old.nrates;
             a.per_voxel = sc.per_voxel = old.per_voxel;
             sc.wall_s = old.wall_s;
+            sc.probe = old.probe;
         }
     }
     if (!rc) rc = sv_dataset_open(&d, a.data, &to);
@@ -753,6 +804,20 @@ int cmd_train(int argc, char **argv)
     if (!rc && a.resume) rc = sv_trainer_load_state(t, ckpt);
     if (rc) goto done;
 
+    if (a.check_resume) { /* the next step's loss against the one recorded with the checkpoint */
+        double loss = NAN;
+        rc = probe_loss(t, NULL, d, &a, &sc, &loss);
+        if (rc) goto done;
+        double rel = fabs(loss - sc.probe) / fmax(fabs(sc.probe), 1e-300);
+        printf("%s at step %" PRIu64 ": next step's loss %.17g, recorded %.17g: %s\n", ckpt, sv_trainer_steps(t), loss,
+               sc.probe, loss == sc.probe ? "bit-exact" : isnan(sc.probe) ? "none recorded" : "differs");
+        if (loss != sc.probe) {
+            if (isnan(sc.probe)) sv_fail("%s: the checkpoint records no next-step loss", side);
+            else sv_fail("the resumed step differs by %.3g relative (another device or kernel build?)", rel);
+            rc = -1;
+        }
+        goto done;
+    }
     long first = (long)sv_trainer_steps(t);
     if (a.resume) printf("resuming %s at step %ld of %ld\n", ckpt, first, a.steps);
     else if (sv_file_exists(ckpt)) printf("note: starting afresh; %s will be overwritten (--resume continues it)\n", ckpt);
@@ -797,13 +862,7 @@ int cmd_train(int argc, char **argv)
         rc = prefetch_take(&pf, &crop, &band);
         wait_s += cli_now() - tw;
         if (!rc && step + 1 < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)step + 1));
-        if (!rc) { /* this step's rate row and its weight per input voxel */
-            sv_train_opts so = *sv_trainer_opts(t);
-            so.rate = step_row(&sc, step);
-            double lk = row_lambda(&sc, so.rate);
-            so.lambda = sc.per_voxel ? lk : sv_train_lambda_voxel(lk, band);
-            rc = sv_trainer_set_opts(t, &so);
-        }
+        if (!rc) rc = set_step_rate(t, &sc, step, band);
         if (!rc) rc = sv_trainer_step(t, &crop, &st);
         sv_sparse_free(&crop);
         if (rc) break;
@@ -836,13 +895,13 @@ int cmd_train(int argc, char **argv)
         if (a.ckpt_min > 0 && cli_now() - t_ckpt >= 60.0 * a.ckpt_min && !last) {
             sc.wall_s += cli_now() - t_ckpt;
             t_ckpt = cli_now();
-            if ((rc = checkpoint(t, ckpt, side, a.out, &sc))) break;
+            if ((rc = checkpoint(t, ckpt, side, a.out, &sc, &pf, d, &a))) break;
             printf("checkpoint at step %ld: %s, %s\n", step + 1, ckpt, a.out);
             fflush(stdout);
         }
     }
-    if (pf.running) { /* interrupted or failed: drop the crop under way, keep the error */
-        pthread_join(pf.th, NULL);
+    if (pf.running || pf.ready) { /* interrupted or failed: drop the crop under way, keep the error */
+        if (pf.running) pthread_join(pf.th, NULL);
         sv_sparse_free(&pf.crop);
     }
     sigaction(SIGINT, &old_int, NULL);
@@ -851,7 +910,7 @@ int cmd_train(int argc, char **argv)
     if (rc) goto done;
 
     sc.wall_s += cli_now() - t_ckpt;
-    if ((rc = checkpoint(t, ckpt, side, a.out, &sc))) goto done;
+    if ((rc = checkpoint(t, ckpt, side, a.out, &sc, NULL, d, &a))) goto done;
     if (interrupted) {
         sv_fail("interrupted at step %" PRIu64 "; checkpoint %s and model %s written (continue with --resume)",
                 sv_trainer_steps(t), ckpt, a.out);

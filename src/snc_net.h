@@ -90,10 +90,15 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
 
 /* Decoder: MLP(w,w,w), Block, (Up, Block, Occ keep top-k) x stages, MLP(w,w,1).
  * y_hat: the rounded latents in canonical order. counts as written by sv_snc_encode
- * (counts[stages - s] is kept after the s-th Up). t_hat gets the kept voxels at stride 1
- * in canonical order, exactly min(counts[0], candidates) of them, 1 channel.
- * kept_levels (NULL, or stages tensors): kept_levels[s] gets the coordinates (0 channels)
- * kept at stride 2^s, for measuring the occupancy heads against the true sets. */
+ * (counts[stages - s] is kept after the s-th Up). Then the surface completion: every
+ * candidate that is a missing corner of a cube whose kept corners change sign (7 of 8
+ * kept) joins, and stride-2 voxels whose children such cubes need are kept after all and
+ * the finest stage runs again (at most twice), so a watertight surface does not come out
+ * with pits where the occupancy heads dropped a voxel. t_hat gets the kept voxels at
+ * stride 1 in candidate order, 1 channel: min(counts[0], candidates) of them plus the
+ * completed corners. kept_levels (NULL, or stages tensors): kept_levels[s] gets the
+ * coordinates (0 channels) kept at stride 2^s, for measuring the occupancy heads against
+ * the true sets (level 1 with the voxels the completion added). */
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels);
 

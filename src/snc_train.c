@@ -1138,12 +1138,35 @@ int sv_trainer_export(const sv_trainer *t, sv_snc_model *out)
 /* ---- checkpoints ---- */
 
 static const uint8_t ck_magic[8] = {'S', 'N', 'C', 'T', 'R', 'A', 'I', 'N'};
-#define CK_VERSION 1u
+/* Version 2 keeps the master weights in binary32 (the next step's loss depends on them
+ * alone, so it repeats bit for bit) and the Adam moments in bfloat16, so that the state is
+ * small enough to live in git (8 bytes per parameter instead of 12). Version 1 (all
+ * binary32) is still read. */
+#define CK_VERSION 2u
 #define CK_HEAD 80u /* magic 8, version 4, arch 12, step 8, options 40, nparams 8 */
 
-int sv_trainer_save_state(const sv_trainer *t, const char *path)
+/* binary32 -> bfloat16, round to nearest even (finite inputs). */
+static uint16_t to_bf16(float f)
 {
-    size_t np = t->nparams, n = CK_HEAD + 12 * np + 4;
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    u += 0x7FFFu + ((u >> 16) & 1u);
+    return (uint16_t)(u >> 16);
+}
+
+static float from_bf16(uint16_t h)
+{
+    uint32_t u = (uint32_t)h << 16;
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+
+static size_t ck_bytes(uint32_t version, size_t np) { return CK_HEAD + (version == 1 ? 12 : 8) * np + 4; }
+
+int sv_trainer_save_state(sv_trainer *t, const char *path)
+{
+    size_t np = t->nparams, n = ck_bytes(CK_VERSION, np);
     uint8_t *b = malloc(n);
     if (!b) return sv_fail("out of memory");
     memcpy(b, ck_magic, 8);
@@ -1159,9 +1182,10 @@ int sv_trainer_save_state(const sv_trainer *t, const char *path)
     sv_put_u64(b + 64, t->o.seed);
     sv_put_u64(b + 72, (uint64_t)np);
     uint8_t *q = b + CK_HEAD;
-    const float *arr[3] = {t->p, t->m, t->v};
-    for (int a = 0; a < 3; a++)
-        for (size_t i = 0; i < np; i++, q += 4) sv_put_f32(q, arr[a][i]);
+    for (size_t i = 0; i < np; i++, q += 4) sv_put_f32(q, t->p[i]);
+    /* the run goes on with the moments the file holds, so a resumed run is the same run */
+    for (size_t i = 0; i < np; i++, q += 2) sv_put_u16(q, to_bf16(t->m[i])), t->m[i] = from_bf16(to_bf16(t->m[i]));
+    for (size_t i = 0; i < np; i++, q += 2) sv_put_u16(q, to_bf16(t->v[i])), t->v[i] = from_bf16(to_bf16(t->v[i]));
     sv_put_u32(q, sv_crc32(b, n - 4));
     int rc = sv_write_file(path, b, n);
     free(b);
@@ -1170,19 +1194,21 @@ int sv_trainer_save_state(const sv_trainer *t, const char *path)
 
 int sv_trainer_load_state(sv_trainer *t, const char *path)
 {
-    size_t np = t->nparams, want = CK_HEAD + 12 * np + 4, n = 0;
+    size_t np = t->nparams, want = 0, n = 0;
     unsigned char *b = NULL;
-    if (sv_read_file(path, want + 1, "training checkpoint", &b, &n)) return -1;
+    if (sv_read_file(path, ck_bytes(1, np) + 1, "training checkpoint", &b, &n)) return -1;
+    uint32_t version = n >= 12 ? sv_get_u32(b + 8) : 0;
     int rc = -1;
     float *tmp = NULL;
     if (n < CK_HEAD + 4 || memcmp(b, ck_magic, 8) != 0) {
         sv_fail("%s: not a training checkpoint", path);
         goto out;
     }
-    if (sv_get_u32(b + 8) != CK_VERSION) {
-        sv_fail("%s: checkpoint version %u is not supported (want %u)", path, sv_get_u32(b + 8), CK_VERSION);
+    if (version != 1 && version != CK_VERSION) {
+        sv_fail("%s: checkpoint version %u is not supported (this build reads 1 and %u)", path, version, CK_VERSION);
         goto out;
     }
+    want = ck_bytes(version, np);
     if (sv_get_u32(b + 12) != (uint32_t)t->arch.width || sv_get_u32(b + 16) != (uint32_t)t->arch.res_units ||
         sv_get_u32(b + 20) != (uint32_t)t->arch.stages) {
         sv_fail("%s: checkpoint of another architecture (%u, %u, %u)", path, sv_get_u32(b + 12),
@@ -1216,8 +1242,9 @@ int sv_trainer_load_state(sv_trainer *t, const char *path)
         goto out;
     }
     const uint8_t *q = b + CK_HEAD;
-    for (size_t i = 0; i < 3 * np; i++, q += 4) {
-        tmp[i] = sv_get_f32(q);
+    for (size_t i = 0; i < 3 * np; i++) {
+        if (version == 1 || i < np) tmp[i] = sv_get_f32(q), q += 4;
+        else tmp[i] = from_bf16((uint16_t)sv_get_u16(q)), q += 2;
         if (!isfinite(tmp[i]) || (i >= 2 * np && tmp[i] < 0.0f)) {
             sv_fail("%s: checkpoint value %zu is invalid", path, i);
             goto out;

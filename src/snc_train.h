@@ -87,9 +87,11 @@ uint64_t sv_trainer_steps(const sv_trainer *t);
  * (entropy_model.h). Returns 0 or -1. */
 int sv_trainer_export(const sv_trainer *t, sv_snc_model *out);
 
-/* Checkpoint: master weights, Adam moments, step count and options, to one file
- * (written atomically). Returns 0 or -1. */
-int sv_trainer_save_state(const sv_trainer *t, const char *path);
+/* Checkpoint: master weights (binary32), Adam moments (bfloat16), step count and options,
+ * to one file (written atomically). The trainer's own moments are rounded to what the
+ * file holds, so this run and one resumed from the file continue identically.
+ * Returns 0 or -1. */
+int sv_trainer_save_state(sv_trainer *t, const char *path);
 
 /* Restores a checkpoint of sv_trainer_save_state into a trainer of the same
  * architecture (validated like any file we read). Returns 0 or -1. */

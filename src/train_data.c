@@ -15,6 +15,7 @@
 #include "mesh_io.h"
 #include "sdf.h"
 #include "sirvdb_vdb.h"
+#include "surface.h"
 
 #define MAX_PATH 4096
 
@@ -222,20 +223,13 @@ static int cache_read(const char *path, int res, double band, sv_sir *out)
 static int cache_build(sv_dataset *d, size_t i, int res, const char *cache)
 {
     double t0 = now_s();
-    sv_mesh m = {0};
-    if (sv_mesh_read(d->paths[i], &m)) return -1;
-    if (sv_mesh_validate(&m, d->paths[i])) {
-        sv_mesh_free(&m);
-        return -1;
-    }
     sv_sdf_opts so;
     sv_sdf_defaults(&so);
     so.res = res;
     so.band = d->o.band;
     so.threads = d->o.threads;
     sv_sir s = {0};
-    int rc = sv_mesh_to_sir(&m, &so, &s, NULL);
-    sv_mesh_free(&m);
+    int rc = sv_surface_to_sir(d->paths[i], &so, &s, NULL);
     if (rc) return sv_fail("%s: %s", d->paths[i], sv_last_error());
     sv_levelset ls;
     rc = sv_sir_to_levelset(&s, &ls);

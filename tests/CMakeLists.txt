@@ -20,6 +20,12 @@ sirvdb_test(test_roundtrip ${SIRVDB_MESHES})
 sirvdb_test(test_mesh_corrupt ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_mesh_corrupt PROPERTIES TIMEOUT 120)
 
+# the public API through the shared library, as a program outside the tree links it
+add_executable(test_api test_api.c)
+target_link_libraries(test_api PRIVATE sirvdb_shared)
+target_include_directories(test_api PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+add_test(NAME test_api COMMAND test_api ${CMAKE_SOURCE_DIR}/examples/homer.ply ${CMAKE_CURRENT_BINARY_DIR})
+
 option(SIRVDB_FUZZ "build the libFuzzer targets (clang)" OFF)
 if(SIRVDB_FUZZ)
   add_subdirectory(fuzz)

@@ -101,10 +101,11 @@ int main(int argc, char **argv)
      * hide differences) */
     sv_sparse ta = {0}, tb = {0}, kept[2] = {{0}};
     CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, &ta, kept) == 0, "%s", sv_last_error());
-    /* the kept sets it reports: level 0 is the output's voxels, each level its coded count */
+    /* the kept sets it reports: level 0 is the output's voxels, each level at least its
+     * coded count (the surface completion may add) */
     CHECK(kept[0].n == ta.n && !memcmp(kept[0].coords, ta.coords, ta.n * 3 * sizeof *ta.coords),
           "level-0 kept set = the output's voxels");
-    CHECK(kept[1].n == fcounts[1], "level-1 kept set has the coded count (%zu of %zu)", kept[1].n, fcounts[1]);
+    CHECK(kept[1].n >= fcounts[1], "level-1 kept set has at least the coded count (%zu of %zu)", kept[1].n, fcounts[1]);
     sv_sparse_free(&kept[0]), sv_sparse_free(&kept[1]);
     CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
     if (!check_failures) {

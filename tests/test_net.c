@@ -131,7 +131,8 @@ static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
     }
     if (check_failures) goto out;
     for (int b = 0; b < 2; b++) {
-        CHECK(t[b].n == counts[0][0] && t[b].c == 1, "%s: t_hat has %zu voxels (want k0 = %zu)",
+        /* k0 by the top-k, and the corners the surface completion added */
+        CHECK(t[b].n >= counts[0][0] && t[b].c == 1, "%s: t_hat has %zu voxels (want at least k0 = %zu)",
               bes[b]->name, t[b].n, counts[0][0]);
         CHECK(canonical(&t[b]), "%s: t_hat not in canonical order", bes[b]->name);
     }

@@ -140,7 +140,8 @@ static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev
     CHECK(y.n > 0, "no latents");
     CHECK(y.n == st.latents, "encode gave %zu latents, the trainer %zu", y.n, st.latents);
     CHECK(sv_snc_decode(&be, &l, &y, counts, &th, NULL) == 0, "%s", sv_last_error());
-    CHECK(th.n == crop->n, "decode gave %zu voxels of %zu", th.n, crop->n);
+    /* the top-k keeps the true count; the surface completion may add corners */
+    CHECK(th.n >= crop->n, "decode gave %zu voxels of %zu", th.n, crop->n);
     sv_sparse_free(&y), sv_sparse_free(&th);
     sv_cl_nn_free(&nn);
     sv_snc_model_free(&e), sv_snc_model_free(&l);

@@ -1,0 +1,27 @@
+/* A surface file (mesh or .vdb level set) to and from a SIR: the one place the codec's
+ * command line, the trainer's cache and the public API turn files into narrow bands and
+ * decoded bands back into files. */
+#ifndef SIRVDB_SURFACE_H
+#define SIRVDB_SURFACE_H
+
+#include <stddef.h>
+
+#include "mesh.h"
+#include "sdf.h"
+#include "sir.h"
+
+/* The SIR of a mesh (.obj .ply .off .stl) or a .vdb level set, with the options of o
+ * (o->res 0: the default K, or a .vdb of ours at its own K). A .vdb made by sirvdb at that
+ * K is taken as it is; any other level set is resampled through its zero surface.
+ * *nverts gets the mesh's vertex count (0 for a .vdb; may be NULL). Returns 0 or -1. */
+int sv_surface_to_sir(const char *path, const sv_sdf_opts *o, sv_sir *sir, size_t *nverts);
+
+/* The mesh of a SIR by sparse marching cubes, in the input's coordinates. */
+int sv_sir_mesh(const sv_sir *s, sv_mesh *m);
+
+/* Writes a SIR as a level set (.vdb) or its mesh (.obj .ply), by the extension; *faces
+ * (may be NULL) gets the mesh's face count (0 for a .vdb). An empty surface is an error.
+ * Returns 0 or -1. */
+int sv_sir_write(const char *path, const sv_sir *s, size_t *faces);
+
+#endif
