@@ -114,6 +114,7 @@ int cmd_compress(int argc, char **argv)
     }
     if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz (see --help)");
     if (!sv_path_has_ext(pos[1], ".sirz")) return cli_usage_error(cmd, "output must end in .sirz: %s", pos[1]);
+    if (sv_output_ok(pos[1])) return cli_report(cmd);
     double t0 = cli_now();
     sv_snc_model m;
     if (sv_model_open(model, &m)) return cli_report(cmd);
@@ -185,6 +186,7 @@ int cmd_decompress(int argc, char **argv)
     int to_vdb = sv_path_has_ext(pos[1], ".vdb");
     if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
         return cli_usage_error(cmd, "output must end in .vdb, .obj or .ply: %s", pos[1]);
+    if (sv_output_ok(pos[1])) return cli_report(cmd);
     double t0 = cli_now();
     uint8_t *buf;
     size_t n;

@@ -67,6 +67,7 @@ int cmd_mesh2vdb(int argc, char **argv)
     if (npos != 2) return cli_usage_error(cmd, "needs an input mesh and an output .vdb");
     if (!sv_path_has_ext(pos[1], ".vdb"))
         return cli_usage_error(cmd, "the output must be a .vdb file, got '%s'", pos[1]);
+    if (sv_output_ok(pos[1])) return cli_report(cmd);
 
     o.progress = !quiet && isatty(2);
     double t0 = cli_now();
@@ -140,6 +141,7 @@ int cmd_vdb2mesh(int argc, char **argv)
     if (npos != 2) return cli_usage_error(cmd, "needs an input .vdb and an output mesh");
     if (!sv_mesh_writable_ext(pos[1]))
         return cli_usage_error(cmd, "the output must be .obj or .ply, got '%s'", pos[1]);
+    if (sv_output_ok(pos[1])) return cli_report(cmd);
 
     double t0 = cli_now();
     sv_levelset ls;

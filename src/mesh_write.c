@@ -3,6 +3,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "error.h"
 #include "mesh_io.h"
@@ -52,9 +53,14 @@ int sv_mesh_write(const char *path, const sv_mesh *m)
     if (!sv_mesh_writable_ext(path))
         return sv_fail("%s: unknown output mesh format (expected .obj or .ply)", path);
     char tmp[4096];
-    if (sv_tmp_path(path, tmp, sizeof tmp)) return -1;
-    FILE *f = fopen(tmp, "wb");
-    if (!f) return sv_fail("%s: cannot create: %s", path, strerror(errno));
+    int fd = sv_tmp_create(path, tmp, sizeof tmp);
+    if (fd < 0) return -1;
+    FILE *f = fdopen(fd, "wb");
+    if (!f) {
+        int e = errno;
+        close(fd), remove(tmp);
+        return sv_fail("%s: cannot create: %s", path, strerror(e));
+    }
     if (sv_path_has_ext(path, ".obj"))
         write_obj(f, m);
     else

@@ -16,14 +16,35 @@ int sv_path_has_ext(const char *path, const char *ext)
     return lp > le && strcasecmp(path + lp - le, ext) == 0;
 }
 
-int sv_tmp_path(const char *path, char *tmp, size_t n)
+int sv_output_ok(const char *path)
 {
+    struct stat st;
+    if (lstat(path, &st) == 0 && !S_ISREG(st.st_mode))
+        return sv_fail("%s: exists and is not a regular file (%s); not replaced", path,
+                       S_ISLNK(st.st_mode) ? "a symbolic link" : S_ISDIR(st.st_mode) ? "a folder" : "a special file");
+    return 0;
+}
+
+int sv_tmp_create(const char *path, char *tmp, size_t n)
+{
+    if (sv_output_ok(path)) return -1;
     const char *slash = strrchr(path, '/');
     const char *base = slash ? slash + 1 : path;
     int dirlen = slash ? (int)(slash - path + 1) : 0;
-    int w = snprintf(tmp, n, "%.*s.sirvdb-tmp-%ld-%s", dirlen, path, (long)getpid(), base);
+    int w = snprintf(tmp, n, "%.*s.%.64s.sirvdb-XXXXXX", dirlen, path, base);
     if (w < 0 || (size_t)w >= n) return sv_fail("%s: path too long", path);
-    return 0;
+    int fd = mkstemp(tmp);
+    if (fd < 0) return sv_fail("%s: cannot create: %s", path, strerror(errno));
+    /* mkstemp makes it 0600; an output gets the usual permissions (0666 less the umask) */
+    mode_t mask = umask(0);
+    umask(mask);
+    if (fchmod(fd, 0666 & ~mask) != 0) {
+        int e = errno;
+        close(fd);
+        remove(tmp);
+        return sv_fail("%s: cannot create: %s", path, strerror(e));
+    }
+    return fd;
 }
 
 int sv_commit_tmp(const char *tmp, const char *path)
@@ -51,9 +72,14 @@ long long sv_file_size(const char *path)
 int sv_write_file(const char *path, const void *buf, size_t n)
 {
     char tmp[4096];
-    if (sv_tmp_path(path, tmp, sizeof tmp)) return -1;
-    FILE *f = fopen(tmp, "wb");
-    if (!f) return sv_fail("%s: cannot create: %s", path, strerror(errno));
+    int fd = sv_tmp_create(path, tmp, sizeof tmp);
+    if (fd < 0) return -1;
+    FILE *f = fdopen(fd, "wb");
+    if (!f) {
+        int e = errno;
+        close(fd), remove(tmp);
+        return sv_fail("%s: cannot create: %s", path, strerror(e));
+    }
     size_t wr = n ? fwrite(buf, 1, n, f) : 0;
     int bad = ferror(f) || wr != n;
     if (fclose(f) != 0 || bad) {

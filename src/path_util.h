@@ -11,9 +11,15 @@ extern "C" {
 /* 1 if path ends in ext (e.g. ".vdb"), compared without case. */
 int sv_path_has_ext(const char *path, const char *ext);
 
-/* Writes into tmp (size n) a hidden temporary name in the same folder as path that keeps
- * path's extension, so a writer choosing the format by extension still works. */
-int sv_tmp_path(const char *path, char *tmp, size_t n);
+/* Creates a new hidden temporary file for an output to path, in path's folder, with an
+ * unpredictable name and exclusive creation (mkstemp: an existing file or symlink there
+ * is never opened); tmp (size n) gets its name. An existing path that is not a regular
+ * file (a symlink, a device, a folder) is refused rather than replaced. Returns the open
+ * descriptor, or -1. */
+int sv_tmp_create(const char *path, char *tmp, size_t n);
+
+/* The check sv_tmp_create makes on path, for commands to fail before the work. */
+int sv_output_ok(const char *path);
 
 /* Renames tmp onto path (removing tmp on failure). */
 int sv_commit_tmp(const char *tmp, const char *path);

@@ -26,7 +26,7 @@ expect_error() {
   if [ "$lines" != 1 ]; then bad "$name: $lines stderr lines: $(cat "$dir/stderr")"; return; fi
   if ! grep -q "error:" "$dir/stderr"; then bad "$name: no 'error:' in: $(cat "$dir/stderr")"; return; fi
   if [ -e "$out" ]; then bad "$name: left $out behind"; return; fi
-  if ls -a "$dir" | grep -q sirvdb-tmp; then bad "$name: left a temporary file"; return; fi
+  if ls -a "$dir" | grep -q sirvdb-; then bad "$name: left a temporary file"; return; fi
   ok
 }
 
@@ -181,6 +181,29 @@ else bad "train --resume: $(cat "$dir/stdout")"; fi
 "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/d2.snc" --cache "$dir/tcache" --steps 2 --res 64 --val none >"$dir/stdout" 2>&1
 if [ -s "$dir/d1.snc" ] && cmp -s "$dir/d1.snc" "$dir/d2.snc"; then ok; else bad "train is not deterministic"; fi
 if ! grep -q "^cache:" "$dir/stdout"; then ok; else bad "train rebuilt a cached SIR"; fi
+# a checkpoint reproduces the next step's loss bit for bit
+if "$sirvdb" train --data "$dir/tdata" --out "$t" --steps 5 --res 64 --val none --check-resume >"$dir/stdout" 2>&1 &&
+   grep -q "bit-exact" "$dir/stdout"; then ok; else bad "train --check-resume: $(cat "$dir/stdout")"; fi
+# a variable-rate model: rates give different sizes, a rate past its rows is a usage error
+vr=$dir/vr.snc
+if "$sirvdb" train --data "$dir/tdata" --lambda 0.001,0.1 --rates 3 --out "$vr" --steps 2 --res 64 --val none \
+     --cache "$dir/tcache" >"$dir/stdout" 2>&1 &&
+   "$sirvdb" compress "$ref" "$dir/r0.sirz" --res 64 --model "$vr" --rate 0 >/dev/null &&
+   "$sirvdb" compress "$ref" "$dir/r2.sirz" --res 64 --model "$vr" --rate 2 >/dev/null &&
+   "$sirvdb" decompress "$dir/r0.sirz" "$dir/r0.ply" --model "$vr" >/dev/null &&
+   ! cmp -s "$dir/r0.sirz" "$dir/r2.sirz"; then ok; else bad "variable-rate train/compress: $(cat "$dir/stdout")"; fi
+expect_error "rate past the model's rows" 2 "$dir/r5.sirz" -- "$sirvdb" compress "$ref" "$dir/r5.sirz" --res 64 --model "$vr" --rate 5
+expect_error "rate of a one-rate model" 2 "$dir/r1.sirz" -- "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 64 --rate 1
+
+# outputs that are not regular files are refused, never written through or replaced
+echo keep >"$dir/victim"
+ln -s "$dir/victim" "$dir/link.vdb"
+"$sirvdb" mesh2vdb "$ref" "$dir/link.vdb" --res 32 >/dev/null 2>"$dir/stderr"
+if [ $? = 1 ] && [ -L "$dir/link.vdb" ] && [ "$(cat "$dir/victim")" = keep ] && grep -q "not a regular file" "$dir/stderr" &&
+   ! ls -a "$dir" | grep -q sirvdb-; then ok; else bad "symlink output: $(cat "$dir/stderr")"; fi
+ln -s "$dir/victim" "$dir/link.sirz"
+"$sirvdb" compress "$ref" "$dir/link.sirz" --res 32 >/dev/null 2>"$dir/stderr"
+if [ $? = 1 ] && [ "$(cat "$dir/victim")" = keep ]; then ok; else bad "symlink .sirz output: $(cat "$dir/stderr")"; fi
 
 echo "$pass passed, $fails failed"
 [ "$fails" = 0 ]

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "error.h"
 #include "path_util.h"
@@ -247,7 +248,9 @@ int sv_vdb_write(const char *path, const sv_levelset *ls)
     if (check_xform(path, ls)) return -1;
 
     char tmp[4096];
-    if (sv_tmp_path(path, tmp, sizeof tmp)) return -1;
+    int fd = sv_tmp_create(path, tmp, sizeof tmp);
+    if (fd < 0) return -1;
+    close(fd); /* OpenVDB opens it by name: ours, created exclusively, truncated in place */
     init_openvdb();
     try {
         openvdb::FloatGrid::Ptr grid = build_grid(path, ls);
