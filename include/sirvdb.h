@@ -59,6 +59,8 @@ typedef struct sirvdb_options {
                            plain C reference; NULL: SIRVDB_DEVICE, else the first GPU, else
                            the CPU */
     int effort;         /* encoder effort; 0 (the only one today): one feed-forward pass */
+    size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's
+                           counts); 0: half of the machine's memory */
 } sirvdb_options;
 
 /* Fills o with the defaults. */

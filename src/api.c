@@ -160,7 +160,7 @@ static int decode(const uint8_t *buf, size_t n, const sirvdb_options *opts, sv_s
         return SIRVDB_ERROR_DEVICE;
     }
     sv_codec_stats cs;
-    int rc = sv_codec_decode(buf, n, "the .sirz data", &m, &b.be, sir, &cs, NULL) ? fail_code(SIRVDB_ERROR_CORRUPT) : 0;
+    int rc = sv_codec_decode(buf, n, "the .sirz data", &m, &b.be, o.max_memory, sir, &cs, NULL) ? fail_code(SIRVDB_ERROR_CORRUPT) : 0;
     if (!rc && sir->n == 0) {
         sv_fail("decoded no voxel inside the grid");
         rc = SIRVDB_ERROR_CORRUPT;

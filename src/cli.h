@@ -37,6 +37,10 @@ int cli_int(const char *cmd, const char *opt, const char *s, long lo, long hi, l
 /* Parses a finite floating-point option value in [lo, hi]; as cli_int. */
 int cli_double(const char *cmd, const char *opt, const char *s, double lo, double hi, double *out);
 
+/* Parses a byte count with an optional K, M, G or T suffix (powers of 1024), at least
+ * 1 MiB; as cli_int. */
+int cli_size(const char *cmd, const char *opt, const char *s, size_t *out);
+
 /* Wall-clock seconds since an arbitrary origin (for progress and timing output). */
 double cli_now(void);
 

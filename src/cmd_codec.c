@@ -51,14 +51,18 @@ static const char compress_help[] =
     "               a one-rate model takes only 0)\n";
 
 static const char decompress_help[] =
-    "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply) [--model M] [--device D]\n"
+    "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply) [--max-memory SIZE] [--model M] [--device D]\n"
     "\n"
     "Decodes a .sirz file with the model it was made with (a shipped model is found by\n"
     "the id the file names; --model only for a .snc file): the latents, then the SNC\n"
     "decoder, into a VDB level set (OUT.vdb, the conventions of mesh2vdb) or a mesh\n"
-    "(sparse marching cubes), in the input's original coordinates.\n"
+    "(sparse marching cubes), in the input's original coordinates. The memory the\n"
+    "decoder needs is estimated from the file's header before anything is allocated, and a\n"
+    "file that would need more than --max-memory is refused with the numbers.\n"
     "\n"
-    "options:\n";
+    "options:\n"
+    "  --max-memory SIZE  most memory the decoder may use (K, M, G suffixes; default: half\n"
+    "               of this machine's memory)\n";
 
 static void model_note(const char *name)
 {
@@ -112,7 +116,7 @@ int cmd_compress(int argc, char **argv)
             return 2;
         }
     }
-    if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz (see --help)");
+    if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz");
     if (!sv_path_has_ext(pos[1], ".sirz")) return cli_usage_error(cmd, "output must end in .sirz: %s", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
     double t0 = cli_now();
@@ -169,6 +173,7 @@ int cmd_decompress(int argc, char **argv)
     const char *cmd = "decompress";
     const char *pos[2] = {NULL, NULL}, *model = NULL, *device = NULL;
     int npos = 0;
+    size_t max_memory = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -178,11 +183,13 @@ int cmd_decompress(int argc, char **argv)
             return 0;
         } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
             if (c < 0) return 2;
+        } else if (!strcmp(a, "--max-memory")) {
+            if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
     }
-    if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply) (see --help)");
+    if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply)");
     int to_vdb = sv_path_has_ext(pos[1], ".vdb");
     if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
         return cli_usage_error(cmd, "output must end in .vdb, .obj or .ply: %s", pos[1]);
@@ -208,7 +215,7 @@ int cmd_decompress(int argc, char **argv)
     double t1 = cli_now();
     sv_sir sir;
     sv_codec_stats st;
-    int rc = sv_codec_decode(buf, n, pos[0], &m, &b.be, &sir, &st, NULL);
+    int rc = sv_codec_decode(buf, n, pos[0], &m, &b.be, max_memory, &sir, &st, NULL);
     free(buf);
     double t2 = cli_now(), t3 = t2;
     size_t faces = 0;

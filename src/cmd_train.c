@@ -444,7 +444,7 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         r->stages = m.arch.stages;
         rc = sv_dataset_sir(v->d, v->idx[k], v->res, &sir);
         if (!rc) rc = sv_codec_encode(sir, &m, &v->be, sv_snc_default_rate(&m), &buf, &nb, NULL);
-        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, &dec, NULL, kept);
+        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, 0, &dec, NULL, kept);
         if (!rc) rc = kept_right(sir, kept, r->stages, r->kept_right);
         for (int s = 0; s < r->stages; s++) sv_sparse_free(&kept[s]);
         if (!rc) rc = sv_sir_mesh(&dec, &test);

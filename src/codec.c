@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "error.h"
 #include "latent_coder.h"
@@ -150,8 +151,33 @@ done:
     return rc;
 }
 
+/* Measured on homer at K = 256 (OpenCL on PoCL: 257 MB peak for 59.5k stride-2 and 302k
+ * finest candidates), with room: bytes per candidate voxel, and the process's base. */
+#define DECODE_BYTES_PER_CANDIDATE 640.0
+#define DECODE_BASE_BYTES (128.0 * 1048576.0)
+#define DECODE_COMPLETION_SLACK 1.25 /* the surface completion's extra finest candidates */
+
+double sv_codec_decode_memory(const sv_sirz *h)
+{
+    /* each level's candidates are 8 per voxel kept one level coarser */
+    double cand = 8.0 * (double)h->nlatent, peak = cand;
+    for (int s = h->stages - 1; s >= 1; s--) {
+        cand = 8.0 * (double)h->counts[s] * (s == 1 ? DECODE_COMPLETION_SLACK : 1.0);
+        if (cand > peak) peak = cand;
+    }
+    return DECODE_BASE_BYTES + DECODE_BYTES_PER_CANDIDATE * (peak + 8.0 * (double)h->nlatent);
+}
+
+size_t sv_codec_default_max_memory(void)
+{
+    long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGE_SIZE);
+    if (pages <= 0 || page <= 0) return (size_t)4 << 30;
+    return (size_t)((double)pages * (double)page / 2.0);
+}
+
 int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
-                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st, sv_sparse *kept_levels)
+                    const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
+                    sv_sparse *kept_levels)
 {
     memset(out, 0, sizeof *out);
     sv_codec_stats local;
@@ -160,6 +186,15 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
     sv_sirz h;
     sv_sparse y = {0}, t = {0};
     size_t counts[SV_SIRZ_MAX_STAGES];
+    if (sv_sirz_parse(buf, n, what, &h)) return -1;
+    if (!max_memory) max_memory = sv_codec_default_max_memory();
+    double need = sv_codec_decode_memory(&h);
+    if (need > (double)max_memory)
+        return sv_fail("%s: decoding needs about %.0f MiB (%llu latents, %llu voxels at stride 2, %llu at stride 1), "
+                       "more than the %.0f MiB allowed (--max-memory)",
+                       what, need / 1048576.0, (unsigned long long)h.nlatent,
+                       (unsigned long long)(h.stages > 1 ? h.counts[1] : 0), (unsigned long long)h.counts[0],
+                       (double)max_memory / 1048576.0);
     if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
     double t0 = now();
     int rc = sv_snc_decode(be, m, &y, counts, &t, kept_levels);

@@ -44,10 +44,22 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                             const sv_snc_model *m, sv_sirz *hdr, sv_sparse *y_hat,
                             size_t *counts, sv_codec_stats *st);
 
+/* The decoder's peak memory for a header, an upper estimate in bytes from its counts: the
+ * candidates of every level (8 per kept voxel of the level above, the finest level with
+ * room for the surface completion) at a measured cost per candidate, plus the process's
+ * base (PoCL and the model). Known before anything of the header's size is allocated. */
+double sv_codec_decode_memory(const sv_sirz *h);
+
+/* The memory a decode may use by default: half of the machine's physical memory. */
+size_t sv_codec_default_max_memory(void);
+
 /* Decompresses a .sirz image into a SIR (voxels inside the K^3 grid, distances clamped to
- * the band) with model m on backend be. kept_levels: NULL, or the decoder's kept voxels
- * per level (sv_snc_decode). Returns 0 or -1. */
+ * the band) with model m on backend be. A header whose estimate (sv_codec_decode_memory)
+ * exceeds max_memory bytes (0: sv_codec_default_max_memory) is refused up front with the
+ * numbers. kept_levels: NULL, or the decoder's kept voxels per level (sv_snc_decode).
+ * Returns 0 or -1. */
 int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
-                    const sv_nn_backend *be, sv_sir *out, sv_codec_stats *st, sv_sparse *kept_levels);
+                    const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
+                    sv_sparse *kept_levels);
 
 #endif

@@ -112,6 +112,24 @@ int cli_double(const char *cmd, const char *opt, const char *s, double lo, doubl
     return 0;
 }
 
+int cli_size(const char *cmd, const char *opt, const char *s, size_t *out)
+{
+    char *end;
+    double v = s ? strtod(s, &end) : 0;
+    double mul = 1.0;
+    if (s && end != s && *end && !end[1]) {
+        const char *units = "KMGT";
+        const char *u = strchr(units, *end == 'k' ? 'K' : *end);
+        if (u && *u) mul = (double)(1ull << (10 * (u - units + 1))), end++;
+    }
+    if (!s || end == s || *end || !isfinite(v) || v * mul < 1048576.0 || v * mul > 1e18) {
+        cli_usage_error(cmd, "%s needs a size of at least 1M (bytes, or with K, M, G, T), got '%s'", opt, s ? s : "");
+        return -1;
+    }
+    *out = (size_t)(v * mul);
+    return 0;
+}
+
 double cli_now(void)
 {
     struct timespec ts;

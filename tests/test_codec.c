@@ -10,7 +10,9 @@
  * - a variable-rate model: the file holds round(y * gain) at its rate position, the
  *   decoder's input is that times the inverse gain, files shrink with the rate, and a
  *   rate field outside the model's rows is refused; a version-1 file (no rate field) is
- *   still read.
+ *   still read;
+ * - a decompression bomb (a small valid file of dense latents whose levels expand 8x each)
+ *   is refused up front, in well under a second, by the memory estimate.
  *   test_codec EXAMPLE_MESH */
 #include <math.h>
 #include <stdio.h>
@@ -23,6 +25,9 @@
 #include "cl_device.h"
 #include "codec.h"
 #include "error.h"
+#include "latent_coder.h"
+#include "octree_coder.h"
+#include <time.h>
 #include "mesh_io.h"
 #include "models.h"
 #include "nn_cl.h"
@@ -130,7 +135,7 @@ int main(int argc, char **argv)
     }
     sv_sparse_free(&ta), sv_sparse_free(&tb);
     sv_sir out;
-    CHECK(sv_codec_decode(file, n, "file", &m, &cl, &out, NULL, NULL) == 0 && out.n > 0 && out.res == 64,
+    CHECK(sv_codec_decode(file, n, "file", &m, &cl, 0, &out, NULL, NULL) == 0 && out.n > 0 && out.res == 64,
           "%s", sv_last_error());
     if (!check_failures) sv_sir_free(&out);
 
@@ -226,6 +231,33 @@ int main(int argc, char **argv)
     CHECK(sv_codec_encode(&sir, &vr, &cl, 2.5, &e, &en, NULL) != 0 && strstr(sv_last_error(), "rate"),
           "rate past the rows accepted");
     sv_snc_model_free(&vr);
+
+    /* a bomb: every latent cell of a K = 256 grid (64^3 of them, all-zero features: a small
+     * file), each level keeping 8x the one above */
+    {
+        size_t side = 64, nl = side * side * side;
+        int32_t *c = malloc(nl * 3 * sizeof *c), *sym = calloc(nl * 16, sizeof *sym);
+        for (size_t i = 0; i < nl; i++)
+            c[3 * i] = (int32_t)(i / (side * side)), c[3 * i + 1] = (int32_t)(i / side % side), c[3 * i + 2] = (int32_t)(i % side);
+        uint8_t *cs = NULL, *fs = NULL, *bomb = NULL;
+        size_t clen = 0, fl = 0, bn = 0;
+        CHECK(sv_octree_encode(c, nl, &cs, &clen) == 0 && sv_latent_encode(&m, sym, nl, &fs, &fl) == 0, "%s", sv_last_error());
+        sv_sirz bh = h;
+        bh.res = 256, bh.nlatent = nl, bh.counts[1] = 8 * nl, bh.counts[0] = 64 * nl, bh.rate = 0;
+        bh.coords = cs, bh.coords_len = clen, bh.feats = fs, bh.feats_len = fl;
+        CHECK(sv_sirz_pack(&bh, &bomb, &bn) == 0, "%s", sv_last_error());
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        sv_sir bo;
+        int brc = sv_codec_decode(bomb, bn, "bomb", &m, &cl, (size_t)1 << 30, &bo, NULL, NULL);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        double secs = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+        printf("bomb: %zu-byte file, %zu latents: %s (%.3f s)\n", bn, nl, brc ? sv_last_error() : "decoded", secs);
+        CHECK(brc != 0 && strstr(sv_last_error(), "MiB"), "a decompression bomb was not refused");
+        CHECK(secs < 1.0, "refusing the bomb took %.2f s", secs);
+        if (!brc) sv_sir_free(&bo);
+        free(c), free(sym), free(cs), free(fs), free(bomb);
+    }
 
     free(x), free(file);
     sv_sparse_free(&in), sv_sparse_free(&y), sv_sparse_free(&yh);
