@@ -15,6 +15,21 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O2 -g")
 add_compile_options(-Wall -Wextra -Werror)
 # Every object may end up in the shared libsirvdb.so (a plugin or a Python module links it).
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+# Instrumented builds (CI): SIRVDB_SANITIZE runs everything under ASan + UBSan;
+# SIRVDB_FUZZ (clang) also instruments the libraries for libFuzzer's coverage and builds
+# tests/fuzz. Sanitized objects stay out of the shared library (their runtime is the
+# executable's).
+option(SIRVDB_SANITIZE "build with -fsanitize=address,undefined" OFF)
+option(SIRVDB_FUZZ "build the libFuzzer targets, the libraries instrumented (clang)" OFF)
+if(SIRVDB_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+elseif(SIRVDB_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+set(SIRVDB_INSTRUMENTED $<OR:$<BOOL:${SIRVDB_FUZZ}>,$<BOOL:${SIRVDB_SANITIZE}>>)
 add_compile_definitions(_POSIX_C_SOURCE=200809L SIRVDB_VERSION="${PROJECT_VERSION}")
 
 find_package(Threads REQUIRED)
@@ -130,10 +145,14 @@ set(SIRVDB_PUBLIC_OBJECTS $<TARGET_OBJECTS:sirvdb_core> $<TARGET_OBJECTS:sirvdb_
 set(SIRVDB_PRIVATE_LIBS PkgConfig::OPENMESH ${OPENVDB_LIB} PkgConfig::TBB PkgConfig::IMATH PkgConfig::BLOSC
   OpenCL::OpenCL Threads::Threads m)
 add_library(sirvdb_shared SHARED ${SIRVDB_PUBLIC_OBJECTS})
+if(SIRVDB_FUZZ OR SIRVDB_SANITIZE)
+  set_target_properties(sirvdb_shared PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()
 set_target_properties(sirvdb_shared PROPERTIES OUTPUT_NAME sirvdb VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR} LINKER_LANGUAGE CXX)
 target_link_libraries(sirvdb_shared PRIVATE ${SIRVDB_PRIVATE_LIBS})
-target_link_options(sirvdb_shared PRIVATE -Wl,--version-script=${CMAKE_SOURCE_DIR}/cmake/sirvdb.map -Wl,--no-undefined)
+target_link_options(sirvdb_shared PRIVATE -Wl,--version-script=${CMAKE_SOURCE_DIR}/cmake/sirvdb.map
+  $<$<NOT:${SIRVDB_INSTRUMENTED}>:-Wl,--no-undefined>)
 set_property(TARGET sirvdb_shared APPEND PROPERTY LINK_DEPENDS ${CMAKE_SOURCE_DIR}/cmake/sirvdb.map)
 target_include_directories(sirvdb_shared INTERFACE ${CMAKE_SOURCE_DIR}/include)
 add_library(sirvdb_static STATIC ${SIRVDB_PUBLIC_OBJECTS})

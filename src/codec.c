@@ -118,7 +118,8 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
     int32_t *coords = NULL, *sym = NULL;
     size_t nc = 0;
     double t0 = now();
-    if (sv_octree_decode(h->coords, h->coords_len, (size_t)h->nlatent, &coords, &nc)) return -1;
+    if (sv_octree_decode(h->coords, h->coords_len, (size_t)h->nlatent, &coords, &nc))
+        return sv_fail("%s: %s", what, sv_last_error());
     int rc = -1;
     int64_t side = sv_sirz_latent_side(h);
     if (nc != h->nlatent) {

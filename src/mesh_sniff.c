@@ -1,5 +1,7 @@
 #include "mesh_sniff.h"
 
+#include <errno.h>
+#include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -105,4 +107,60 @@ int sv_mesh_sniff(const char *path, const unsigned char *head, size_t n, long lo
     if (sv_path_has_ext(path, ".off")) return sniff_off(path, head, n, size);
     if (sv_path_has_ext(path, ".stl")) return sniff_stl(path, head, n, size);
     return 0; /* OBJ is read line by line; nothing to trust up front */
+}
+
+/* ---- OBJ: what OpenMesh drops without a word ---- */
+
+/* The next whitespace-separated token of [*p, end) on this line: its bounds, or 0 at the
+ * line's end. */
+static int obj_token(const unsigned char **p, const unsigned char *end, const unsigned char **tb, size_t *tl)
+{
+    const unsigned char *q = *p;
+    while (q < end && (*q == ' ' || *q == '\t' || *q == '\r')) q++;
+    if (q >= end || *q == '\n' || *q == '#') {
+        *p = q;
+        return 0;
+    }
+    *tb = q;
+    while (q < end && *q != ' ' && *q != '\t' && *q != '\r' && *q != '\n') q++;
+    *tl = (size_t)(q - *tb);
+    *p = q;
+    return 1;
+}
+
+int sv_obj_check(const char *path, const unsigned char *buf, size_t n)
+{
+    const unsigned char *p = buf, *end = buf + n;
+    long long nv = 0, line = 0;
+    while (p < end) {
+        line++;
+        const unsigned char *tb;
+        size_t tl;
+        char tok[64];
+        if (obj_token(&p, end, &tb, &tl)) {
+            int is_v = tl == 1 && tb[0] == 'v', is_f = tl == 1 && tb[0] == 'f';
+            if (is_v) nv++;
+            for (int k = 0; (is_v || is_f) && obj_token(&p, end, &tb, &tl); k++) {
+                size_t l = tl < sizeof tok - 1 ? tl : sizeof tok - 1;
+                memcpy(tok, tb, l);
+                tok[l] = 0;
+                if (is_v && k < 3) {
+                    char *e;
+                    double x = strtod(tok, &e);
+                    if (e == tok || !isfinite(x))
+                        return sv_fail("%s: line %lld: vertex coordinate '%s' is not a finite number", path, line, tok);
+                } else if (is_f) {
+                    char *e;
+                    errno = 0;
+                    long long i = strtoll(tok, &e, 10);
+                    if (e == tok || (*e && *e != '/') || errno == ERANGE || i == 0 || i > nv || i < -nv)
+                        return sv_fail("%s: line %lld: face index '%s' names no vertex (%lld defined so far)", path,
+                                       line, tok, nv);
+                }
+            }
+        }
+        while (p < end && *p != '\n') p++; /* the rest of the line (comments, extra values) */
+        if (p < end) p++;
+    }
+    return 0;
 }

@@ -15,6 +15,12 @@ extern "C" {
  * error naming path and returns -1. Reads nothing outside head[0, n). */
 int sv_mesh_sniff(const char *path, const unsigned char *head, size_t n, long long size);
 
+/* Checks a whole OBJ file's text (buf, n bytes) where OpenMesh would silently drop what it
+ * cannot use: every vertex coordinate must be a finite number, every face index (before
+ * any '/') must name an existing vertex (1..v, or -v..-1 counting back). 0, or -1 with an
+ * error naming path and the line. */
+int sv_obj_check(const char *path, const unsigned char *buf, size_t n);
+
 /* How many leading bytes sv_mesh_sniff wants to see. */
 #define SV_SNIFF_BYTES 65536
 

@@ -105,6 +105,13 @@ expect_error "no faces" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/nofaces.obj" "$o"
 expect_error "degenerate mesh" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/degenerate.obj" "$o"
 expect_error "NaN coordinate" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/nan.ply" "$o"
 expect_error "infinite coordinate" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/inf.ply" "$o"
+# OBJ: what OpenMesh would drop silently is an error naming the line
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -2147483648\n' >"$dir/idx_min.obj"
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4294967297\n' >"$dir/idx_big.obj"
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\nf 1 2 3\n' >"$dir/nan.obj"
+expect_error "OBJ index -2^31" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/idx_min.obj" "$o"
+expect_error "OBJ index 2^32+1" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/idx_big.obj" "$o"
+expect_error "OBJ NaN vertex" 1 "$o" -- "$sirvdb" compress "$dir/nan.obj" "$dir/nan.sirz"
 expect_error "K too small" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 15
 expect_error "K too large" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 2049
 expect_error "K not a number" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 12x

@@ -128,9 +128,9 @@ static void sample_run(sv_dataset *d, const sv_td_opts *o, uint64_t seed, uint64
 }
 
 /* mtime sum of the cache files, and their count. */
-static long long cache_stamp(const char *dir, int *count)
+static unsigned long long cache_stamp(const char *dir, int *count)
 {
-    long long sum = 0;
+    unsigned long long sum = 0;
     *count = 0;
     DIR *dp = opendir(dir);
     if (!dp) return -1;
@@ -141,7 +141,8 @@ static long long cache_stamp(const char *dir, int *count)
         char p[1024];
         snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
         struct stat st;
-        if (stat(p, &st) == 0) sum += (long long)st.st_mtim.tv_sec * 1000000000LL + st.st_mtim.tv_nsec;
+        /* a fingerprint, so wrapping is fine: summed unsigned (signed overflow is UB) */
+        if (stat(p, &st) == 0) sum += (unsigned long long)st.st_mtim.tv_sec * 1000000000ULL + (unsigned long long)st.st_mtim.tv_nsec;
         (*count)++;
     }
     closedir(dp);
@@ -244,7 +245,7 @@ int main(int argc, char **argv)
     size_t built = sv_dataset_builds(d);
     CHECK(built >= 1 && built <= 6, "%zu builds", built);
     int nfiles;
-    long long stamp = cache_stamp(cache, &nfiles);
+    unsigned long long stamp = cache_stamp(cache, &nfiles);
     CHECK((size_t)nfiles == built, "%d cache files for %zu builds", nfiles, built);
     test_symmetries(d);
     sv_dataset_free(d);

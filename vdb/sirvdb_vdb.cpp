@@ -71,6 +71,11 @@ int check_xform(const char *path, const sv_levelset *ls)
     if (!(std::fabs(ls->voxel_size - s) <= 1e-9 * s))
         return sv_fail("%s: voxel size %g does not match the transform scale %g", path,
                        ls->voxel_size, s);
+    /* OpenVDB's scale maps refuse a determinant under 3 x its double tolerance */
+    const double smallest = std::cbrt(3.0 * openvdb::math::Tolerance<double>::value());
+    if (s < smallest)
+        return sv_fail("%s: voxel size %g is below the smallest OpenVDB can store (%.3g): scale the input up or "
+                       "use a lower --res", path, s, smallest);
     return 0;
 }
 

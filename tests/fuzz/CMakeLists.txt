@@ -1,13 +1,19 @@
-# libFuzzer targets, one per parser of ours (clang only: cmake -DSIRVDB_FUZZ=ON with
-# CC=clang). Run e.g. build/tests/fuzz/fuzz_ply -max_total_time=60 corpus_dir
-foreach(t fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree)
+# libFuzzer targets, one per parser of ours and one round trip (clang only: cmake
+# -DSIRVDB_FUZZ=ON with CC=clang; the top-level CMakeLists instruments the libraries
+# too, so the fuzzer sees their coverage). Run e.g.
+#   build-fuzz/tests/fuzz/fuzz_ply -max_total_time=60 tests/fuzz/corpus/fuzz_ply
+# scripts/fuzz.sh runs them all on the committed seed corpora (CI: a short fixed time).
+set(SIRVDB_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined)
+foreach(t fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_mesh fuzz_vdb)
   add_executable(${t} ${t}.c)
-  target_compile_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_compile_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
+  target_link_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
   target_link_libraries(${t} PRIVATE sirvdb_core)
 endforeach()
-# The .sirz parser needs the codec (sirvdb_cl).
-add_executable(fuzz_sirz fuzz_sirz.c)
-target_compile_options(fuzz_sirz PRIVATE -fsanitize=fuzzer,address,undefined)
-target_link_options(fuzz_sirz PRIVATE -fsanitize=fuzzer,address,undefined)
-target_link_libraries(fuzz_sirz PRIVATE sirvdb_cl)
+# The .sirz parser and the round trip need the codec (sirvdb_cl).
+foreach(t fuzz_sirz fuzz_roundtrip)
+  add_executable(${t} ${t}.c)
+  target_compile_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
+  target_link_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
+  target_link_libraries(${t} PRIVATE sirvdb_cl)
+endforeach()
