@@ -71,6 +71,7 @@ add_library(sirvdb_core STATIC
   src/sdf.c
   src/sir.c
   src/surface.c
+  src/vdb_isolate.c
   src/smc.c
   src/snc_arch.c
   src/snc_model.c

@@ -7,7 +7,7 @@
 #  cmake --build build-fuzz --target fuzz_ply ...)
 set -uo pipefail
 cd "$(dirname "$0")/.."
-bdir=${1:?usage: scripts/fuzz.sh BUILD_FUZZ_DIR SECONDS}
+bdir=$(cd "${1:?usage: scripts/fuzz.sh BUILD_FUZZ_DIR SECONDS}" && pwd)
 secs=${2:-30}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -5,9 +5,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "cli.h"
 #include "error.h"
+#include "sirvdb_vdb.h"
 
 typedef struct {
     const char *name;
@@ -38,6 +40,15 @@ static void usage(FILE *f)
 
 int main(int argc, char **argv)
 {
+    /* .vdb files are parsed in a child process running this binary (src/vdb_isolate.c) */
+    if (argc >= 2 && strcmp(argv[1], "__vdb-helper") == 0) return sv_vdb_helper_main(argc - 1, argv + 1);
+    const char *iso = getenv("SIRVDB_VDB_INPROCESS");
+    static char self[4096];
+    ssize_t sl = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (sl > 0 && !(iso && !strcmp(iso, "1"))) {
+        self[sl] = 0;
+        sv_vdb_isolate(self);
+    }
     if (argc < 2) {
         usage(stderr);
         return 2;

@@ -202,6 +202,15 @@ if "$sirvdb" train --data "$dir/tdata" --lambda 0.001,0.1 --rates 3 --out "$vr" 
 expect_error "rate past the model's rows" 2 "$dir/r5.sirz" -- "$sirvdb" compress "$ref" "$dir/r5.sirz" --res 64 --model "$vr" --rate 5
 expect_error "rate of a one-rate model" 2 "$dir/r1.sirz" -- "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 64 --rate 1
 
+# a hostile .vdb is parsed in a child process with limits: a 100-byte truncated file took
+# 11 s and 3.7 GB inside OpenVDB; now a clean error at once
+"$sirvdb" mesh2vdb "$ref" "$dir/whole.vdb" --res 128 >/dev/null
+head -c 100 "$dir/whole.vdb" >"$dir/trunc.vdb"
+t0=$(date +%s.%N)
+expect_error "truncated .vdb" 1 "$dir/trunc.ply" -- "$sirvdb" vdb2mesh "$dir/trunc.vdb" "$dir/trunc.ply"
+if awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { exit !(b - a < 3) }'; then ok; else bad "truncated .vdb took over 3 s"; fi
+expect_error "truncated .vdb (info)" 1 "$dir/none" -- "$sirvdb" info "$dir/trunc.vdb"
+
 # outputs that are not regular files are refused, never written through or replaced
 echo keep >"$dir/victim"
 ln -s "$dir/victim" "$dir/link.vdb"

@@ -274,7 +274,7 @@ int sv_vdb_write(const char *path, const sv_levelset *ls)
     return sv_commit_tmp(tmp, path);
 }
 
-int sv_vdb_read(const char *path, const char *grid_name, sv_levelset *ls)
+int sv_vdb_read_direct(const char *path, const char *grid_name, sv_levelset *ls)
 {
     memset(ls, 0, sizeof *ls);
     openvdb::FloatGrid::Ptr grid;
@@ -351,7 +351,7 @@ int sv_vdb_sample_value(const char *path, const int32_t ijk[3], float *out)
     return 0;
 }
 
-int sv_vdb_list(const char *path, sv_vdb_grid_info *info, int max)
+int sv_vdb_list_direct(const char *path, sv_vdb_grid_info *info, int max)
 {
     init_openvdb();
     try {

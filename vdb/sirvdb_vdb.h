@@ -35,12 +35,24 @@ typedef struct sv_levelset {
 int sv_vdb_write(const char *path, const sv_levelset *ls);
 
 /* Reads the first float grid of a .vdb file (or the one named grid_name, if not NULL).
+ * After sv_vdb_isolate(exe) the parse runs in a child process with memory and CPU limits
+ * (src/vdb_isolate.c: a hostile file cannot take this process down); otherwise, and in
+ * sv_vdb_read_direct, in this process, trusting OpenVDB with the file.
  * "First" is in OpenVDB's own grid order (sorted by name, as vdb_print lists them).
  * Fails with a clear error if the file is not a .vdb, has no float grid, or the grid is
  * not a level set (class GRID_LEVEL_SET, or GRID_UNKNOWN with a positive background),
  * or its transform is not affine, or it has active tiles (a narrow band never does).
  * has_meta is 1 only if all five sirvdb metadata keys are present. */
 int sv_vdb_read(const char *path, const char *grid_name, sv_levelset *ls);
+int sv_vdb_read_direct(const char *path, const char *grid_name, sv_levelset *ls);
+
+/* From now on sv_vdb_read and sv_vdb_list parse files in `exe __vdb-helper ...` (the
+ * sirvdb binary, whose main hands that to sv_vdb_helper_main); NULL: in this process. */
+void sv_vdb_isolate(const char *exe);
+
+/* The child's side of the isolated reader: argv = {"__vdb-helper", "read"|"list", PATH,
+ * GRID|-|MAX}; writes the answer to standard output. Returns the exit status. */
+int sv_vdb_helper_main(int argc, char **argv);
 
 /* The value (active or not) at index ijk of the grid sv_vdb_read(path, NULL, ...) would
  * read: inactive voxels give +background outside and -background inside. */
@@ -56,8 +68,10 @@ typedef struct sv_vdb_grid_info {
     char meta[512];     /* sirvdb metadata as "key=value ..." or "" */
 } sv_vdb_grid_info;
 
-/* Lists up to max grids of a .vdb file into info; returns the count or -1. */
+/* Lists up to max grids of a .vdb file into info; returns the count or -1 (isolated as
+ * sv_vdb_read; _direct: in this process). */
 int sv_vdb_list(const char *path, sv_vdb_grid_info *info, int max);
+int sv_vdb_list_direct(const char *path, sv_vdb_grid_info *info, int max);
 
 /* Frees the arrays of ls and zeroes it. */
 void sv_levelset_free(sv_levelset *ls);

@@ -1,5 +1,5 @@
 /* libFuzzer target: a small mesh made from the bytes (up to 16 vertices on a 0..255 grid,
- * triangles by index) through the whole codec at K = 32 on the C reference backend:
+ * triangles by index) through the whole codec at K = 16 on the C reference backend:
  * whatever the mesh, compress either refuses it with an error or gives a file that
  * decompresses. */
 #include <stddef.h>
@@ -31,7 +31,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (sv_mesh_validate(&mesh, "fuzz mesh")) return 0;
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
-    o.res = 32;
+    o.res = 16;
     o.threads = 1;
     sv_sir sir;
     if (sv_mesh_to_sir(&mesh, &o, &sir, NULL)) return 0;

@@ -1,5 +1,8 @@
-/* libFuzzer target: our .vdb reader (vdb/sirvdb_vdb.cpp: OpenVDB behind our checks) on
- * arbitrary bytes, then the level set to SIR conversion the codec applies. */
+/* libFuzzer target: the .vdb reader as the commands use it (src/vdb_isolate.c: OpenVDB
+ * parses in a child process, the sirvdb binary of this build, with limits) on arbitrary
+ * bytes, then the level set to SIR conversion the codec applies. Whatever OpenVDB does
+ * with the bytes, this process must get a level set or one error. (OpenVDB's parser on
+ * its own is not ours to fuzz: it trusts its files; see the note in vdb_isolate.c.) */
 #include <stddef.h>
 #include <stdint.h>
 
@@ -9,6 +12,11 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
+    static int ready;
+    if (!ready) {
+        sv_vdb_isolate(SIRVDB_HELPER);
+        ready = 1;
+    }
     const char *path = fuzz_file(data, size, ".vdb");
     if (!path) return 0;
     sv_levelset ls;
