@@ -58,6 +58,8 @@ int main(int argc, char **argv)
             char *sub[] = {argv[2], "--help", NULL};
             for (size_t i = 0; i < sizeof commands / sizeof *commands; i++)
                 if (strcmp(argv[2], commands[i].name) == 0) return commands[i].run(2, sub);
+            fprintf(stderr, "sirvdb: error: no command '%s' (try sirvdb --help)\n", argv[2]);
+            return 2;
         }
         usage(stdout);
         return 0;

@@ -37,6 +37,7 @@ for c in mesh2vdb vdb2mesh compress decompress eval info model devices train; do
 done
 if "$sirvdb" --help | grep -q mesh2vdb; then ok; else bad "sirvdb --help"; fi
 expect_error "unknown command" 2 "$dir/none" -- "$sirvdb" frobnicate
+expect_error "help of an unknown command" 2 "$dir/none" -- "$sirvdb" help frobnicate
 
 # --- the round trip, and the real OpenVDB tools on our output ---
 if "$sirvdb" mesh2vdb "$ref" "$dir/h.vdb" --res 64 >"$dir/m2v.txt"; then ok; else bad "mesh2vdb"; fi
