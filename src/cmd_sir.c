@@ -96,6 +96,8 @@ int cmd_mesh2vdb(int argc, char **argv)
     if (!rc && !quiet) {
         printf("%s: %zu faces -> %zu voxels at K=%d (band %.3g, sign %s), voxel size %.6g\n", pos[0], nfaces,
                sir.n, o.res, o.band, sv_sign_name(o.sign), ls.voxel_size);
+        if (st.faces_reoriented)
+            printf("  %zu faces disagreed with their neighbours' orientation and were turned\n", st.faces_reoriented);
         printf("  read %.3f s, sdf %.3f s (%zu cells, %zu points tested), write %.3f s; %s: %lld bytes\n",
                t1 - t0, t2 - t1, st.cells_tested, st.points_tested, t3 - t2, pos[1], sv_file_size(pos[1]));
     }

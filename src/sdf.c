@@ -146,6 +146,111 @@ static double corner_angle(const double *p, const double *a, const double *b)
     return acos(c > 1 ? 1 : (c < -1 ? -1 : c));
 }
 
+/* ---- consistent orientation ----
+ * The pseudo-normal sign needs faces oriented consistently: scans, game assets and CAD
+ * exports often mix orientations, and one flipped face turns the sign of every point it
+ * is closest to. Faces are re-oriented per connected component (across edges shared by
+ * exactly two faces) by a breadth-first walk, so that neighbours agree; a component that
+ * needed flips then takes the orientation with positive enclosed volume if it is closed
+ * or nearly so, else (a sheet) the one most of its area had. A component that was
+ * consistent keeps its own. */
+
+/* Swaps two corners of face f (its orientation). */
+static void flip_face(sv_mesh *m, size_t f)
+{
+    uint32_t t = m->faces[3 * f + 1];
+    m->faces[3 * f + 1] = m->faces[3 * f + 2];
+    m->faces[3 * f + 2] = t;
+}
+
+static int orient_faces(sv_mesh *m, size_t *flipped)
+{
+    *flipped = 0;
+    size_t nf = m->nfaces;
+    uint32_t *wid = malloc((m->nverts ? m->nverts : 1) * sizeof *wid);
+    edge_ref *er = malloc(3 * nf * sizeof *er);
+    int32_t *adj = malloc(3 * nf * sizeof *adj); /* the face across each edge, -1: none or many */
+    uint8_t *same = malloc(3 * nf), *flip = calloc(nf ? nf : 1, 1), *seen = calloc(nf ? nf : 1, 1);
+    uint32_t *queue = malloc((nf ? nf : 1) * sizeof *queue), *comp = malloc((nf ? nf : 1) * sizeof *comp);
+    int rc = -1;
+    if (!wid || !er || !adj || !same || !flip || !seen || !queue || !comp || weld(m, wid)) {
+        sv_fail("out of memory orienting %zu faces", nf);
+        goto done;
+    }
+    for (size_t f = 0; f < nf; f++)
+        for (int i = 0; i < 3; i++) {
+            uint64_t a = wid[m->faces[3 * f + i]], b = wid[m->faces[3 * f + (i + 1) % 3]];
+            /* edge index carries the direction: bit 2 set when a > b */
+            er[3 * f + i] = (edge_ref){a < b ? a << 32 | b : b << 32 | a, (uint32_t)f, i | (a > b) << 2};
+            adj[3 * f + i] = -1;
+        }
+    qsort(er, 3 * nf, sizeof *er, cmp_u64_ref);
+    for (size_t i = 0; i < 3 * nf;) {
+        size_t j = i;
+        while (j < 3 * nf && er[j].key == er[i].key) j++;
+        if (j - i == 2 && er[i].face != er[i + 1].face) {
+            const edge_ref *x = &er[i], *y = &er[i + 1];
+            int agree = (x->edge >> 2) != (y->edge >> 2); /* opposite directions: consistent */
+            adj[3 * x->face + (x->edge & 3)] = (int32_t)y->face, same[3 * x->face + (x->edge & 3)] = (uint8_t)agree;
+            adj[3 * y->face + (y->edge & 3)] = (int32_t)x->face, same[3 * y->face + (y->edge & 3)] = (uint8_t)agree;
+        }
+        i = j;
+    }
+    for (size_t s = 0; s < nf; s++) {
+        if (seen[s]) continue;
+        size_t head = 0, tail = 0, nc = 0, nflip = 0;
+        int closed = 1;
+        queue[tail++] = (uint32_t)s, seen[s] = 1;
+        while (head < tail) {
+            uint32_t f = queue[head++];
+            comp[nc++] = f;
+            nflip += flip[f];
+            for (int i = 0; i < 3; i++) {
+                int32_t g = adj[3 * f + i];
+                if (g < 0) {
+                    closed = 0;
+                    continue;
+                }
+                if (seen[g]) continue; /* a conflict (non-orientable) keeps the first choice */
+                seen[g] = 1;
+                flip[g] = (uint8_t)(flip[f] ^ !same[3 * f + i]);
+                queue[tail++] = (uint32_t)g;
+            }
+        }
+        if (nflip == 0) continue; /* consistent as given */
+        /* the walk's orientation against the opposite one: volume (closed) or area votes */
+        double vol = 0, keep = 0, total = 0, c[3] = {0, 0, 0};
+        for (size_t k = 0; k < nc; k++)
+            for (int i = 0; i < 3; i++)
+                for (int d = 0; d < 3; d++) c[d] += m->verts[3 * (size_t)m->faces[3 * comp[k] + i] + d] / (3.0 * (double)nc);
+        for (size_t k = 0; k < nc; k++) {
+            const uint32_t *fv = m->faces + 3 * comp[k];
+            double p[3][3];
+            for (int i = 0; i < 3; i++)
+                for (int d = 0; d < 3; d++) p[i][d] = m->verts[3 * (size_t)fv[i] + d] - c[d];
+            double det = p[0][0] * (p[1][1] * p[2][2] - p[1][2] * p[2][1]) - p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0]) +
+                         p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0]);
+            double n[3], area;
+            double v9[9];
+            for (int i = 0; i < 9; i++) v9[i] = p[i / 3][i % 3];
+            face_normal(v9, n, &area);
+            vol += flip[comp[k]] ? -det : det;
+            total += area;
+            if (!flip[comp[k]]) keep += area;
+        }
+        /* 6 x the volume against the centroid: clearly signed for a closed or a nearly
+         * closed surface (a sphere with a hole), about 0 for a sheet, which votes by area */
+        int by_volume = closed || fabs(vol) > 0.05 * pow(total, 1.5);
+        int invert = by_volume ? vol < 0 : keep < 0.5 * total;
+        for (size_t k = 0; k < nc; k++)
+            if (flip[comp[k]] ^ invert) flip_face(m, comp[k]), (*flipped)++;
+    }
+    rc = 0;
+done:
+    free(wid), free(er), free(adj), free(same), free(flip), free(seen), free(queue), free(comp);
+    return rc;
+}
+
 /* Fills per-face data and the angle-weighted vertex pseudo-normals (3 per vertex). */
 static int prepare_faces(const sv_mesh *nm, face_data *fd, double *vn)
 {
@@ -537,6 +642,8 @@ int sv_mesh_to_sir(const sv_mesh *m, const sv_sdf_opts *o, sv_sir *out, sv_sdf_s
         sv_fail("out of memory for a mesh of %zu faces", nm.nfaces);
         goto done;
     }
+    size_t flipped = 0;
+    if (o->sign != SV_SIGN_RAYS && orient_faces(&nm, &flipped)) goto done; /* ray parity needs no orientation */
     if (prepare_faces(&nm, fd, vn)) goto done;
     if (!(bvh = sv_bvh_build(nm.verts, nm.nverts, nm.faces, nm.nfaces))) goto done;
 
@@ -563,6 +670,7 @@ int sv_mesh_to_sir(const sv_mesh *m, const sv_sdf_opts *o, sv_sir *out, sv_sdf_s
             stats->cells_tested += w[t].cells;
             stats->points_tested += w[t].points;
         }
+        stats->faces_reoriented = flipped;
     }
     rc = 0;
 done:

@@ -27,6 +27,7 @@ typedef struct sv_sdf_opts {
 typedef struct sv_sdf_stats {
     size_t cells_tested; /* cells at all levels whose distance was bounded */
     size_t points_tested; /* finest-level grid points whose exact distance was computed */
+    size_t faces_reoriented; /* faces turned to agree with their neighbours (any orientation in) */
 } sv_sdf_stats;
 
 /* The name of a sign method ("pseudonormal", "rays", "winding"). */

@@ -173,6 +173,51 @@ int main(int argc, char **argv)
         printf("  skip: %s\n", sv_last_error());
     }
 
+    /* any face orientation: a torus and an open sphere with 10% and 50% of their faces
+     * flipped give the band of the consistent mesh (the same voxels, distances to
+     * rounding) under the pseudo-normal and winding signs */
+    for (int shape = 0; shape < 2; shape++) {
+        sv_mesh ref;
+        if (shape == 0) shape_torus(&ref, 1.0, 0.35, 32, 12);
+        else shape_sphere(&ref, 1.0, 24, 12, 0.6);
+        for (int sign = 0; sign < 2; sign++) {
+            sv_sdf_opts so;
+            sv_sdf_defaults(&so);
+            so.res = 40;
+            so.sign = sign ? SV_SIGN_WINDING : SV_SIGN_PSEUDONORMAL;
+            sv_sir a;
+            CHECK(sv_mesh_to_sir(&ref, &so, &a, NULL) == 0, "%s", sv_last_error());
+            for (int pct = 10; pct <= 50; pct += 40) {
+                sv_mesh fm;
+                CHECK(sv_mesh_alloc(&fm, ref.nverts, ref.nfaces) == 0, "alloc");
+                memcpy(fm.verts, ref.verts, 3 * ref.nverts * sizeof *fm.verts);
+                memcpy(fm.faces, ref.faces, 3 * ref.nfaces * sizeof *fm.faces);
+                unsigned long long r = 12345 + (unsigned)pct;
+                size_t nflip = 0;
+                for (size_t f = 0; f < fm.nfaces; f++) {
+                    r = r * 6364136223846793005ull + 1442695040888963407ull;
+                    if ((r >> 33) % 100 < (unsigned)pct) {
+                        uint32_t t = fm.faces[3 * f];
+                        fm.faces[3 * f] = fm.faces[3 * f + 1], fm.faces[3 * f + 1] = t;
+                        nflip++;
+                    }
+                }
+                sv_sir b;
+                CHECK(sv_mesh_to_sir(&fm, &so, &b, NULL) == 0, "%s", sv_last_error());
+                int same = a.n == b.n && !memcmp(a.ijk, b.ijk, 3 * a.n * sizeof *a.ijk);
+                double worst = 0;
+                for (size_t i = 0; same && i < a.n; i++)
+                    worst = fmax(worst, fabs((double)a.dist[i] - (double)b.dist[i]) / sv_sir_tau(so.res, so.band));
+                CHECK(same && worst < 1e-5, "%s, %s, %d%% flipped (%zu faces): %zu voxels vs %zu, worst %.3g tau",
+                      shape ? "open sphere" : "torus", sv_sign_name(so.sign), pct, nflip, b.n, a.n, worst);
+                sv_sir_free(&b);
+                sv_mesh_free(&fm);
+            }
+            sv_sir_free(&a);
+        }
+        sv_mesh_free(&ref);
+    }
+
     /* bad options are refused */
     shape_sphere(&m, 1.0, 8, 4, 2.0);
     sv_sdf_opts o;
