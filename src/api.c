@@ -180,7 +180,7 @@ int sirvdb_decompress_to_file(const uint8_t *sirz, size_t size, const char *out_
     if (!out_path) return sv_fail("sirvdb_decompress: NULL output"), SIRVDB_ERROR_ARGUMENT;
     sv_sir sir = {0};
     int rc = decode(sirz, size, o, &sir, st);
-    if (!rc && sv_sir_write(out_path, &sir, NULL)) rc = fail_code(SIRVDB_ERROR_OUTPUT);
+    if (!rc && sv_sir_write(out_path, &sir, NULL, NULL)) rc = fail_code(SIRVDB_ERROR_OUTPUT);
     sv_sir_free(&sir);
     return rc;
 }

@@ -51,7 +51,8 @@ static const char compress_help[] =
     "               a one-rate model takes only 0)\n";
 
 static const char decompress_help[] =
-    "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply) [--max-memory SIZE] [--model M] [--device D]\n"
+    "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply|stl) [--half-width W] [--grid-name NAME]\n"
+    "                         [--max-memory SIZE] [--model M] [--device D]\n"
     "\n"
     "Decodes a .sirz file with the model it was made with (a shipped model is found by\n"
     "the id the file names; --model only for a .snc file): the latents, then the SNC\n"
@@ -61,6 +62,11 @@ static const char decompress_help[] =
     "file that would need more than --max-memory is refused with the numbers.\n"
     "\n"
     "options:\n"
+    "  --half-width W  a .vdb output is a standard level set of half width W voxels, rebuilt\n"
+    "               from the decoded band with OpenVDB's tools (default 3, what OpenVDB's\n"
+    "               filters and Houdini expect; 0: the decoded band as it is)\n"
+    "  --grid-name NAME  the .vdb grid's name (default surface; Blender's Volume to Mesh\n"
+    "               modifier looks for density)\n"
     "  --max-memory SIZE  most memory the decoder may use (K, M, G suffixes; default: half\n"
     "               of this machine's memory)\n";
 
@@ -174,6 +180,7 @@ int cmd_decompress(int argc, char **argv)
     const char *pos[2] = {NULL, NULL}, *model = NULL, *device = NULL;
     int npos = 0;
     size_t max_memory = 0;
+    sv_vdb_out vo = {3.0, NULL};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -185,14 +192,20 @@ int cmd_decompress(int argc, char **argv)
             if (c < 0) return 2;
         } else if (!strcmp(a, "--max-memory")) {
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
+        } else if (!strcmp(a, "--half-width")) {
+            if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, 64, &vo.half_width)) return 2;
+        } else if (!strcmp(a, "--grid-name")) {
+            const char *v = i + 1 < argc ? argv[++i] : NULL;
+            if (!v || !*v || strlen(v) > 63) return cli_usage_error(cmd, "--grid-name needs a name of 1 to 63 bytes");
+            vo.grid_name = v;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
     }
-    if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply)");
+    if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply|stl)");
     int to_vdb = sv_path_has_ext(pos[1], ".vdb");
     if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
-        return cli_usage_error(cmd, "output must end in .vdb, .obj or .ply: %s", pos[1]);
+        return cli_usage_error(cmd, "output must end in .vdb, .obj, .ply or .stl: %s", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
     double t0 = cli_now();
     uint8_t *buf;
@@ -221,7 +234,7 @@ int cmd_decompress(int argc, char **argv)
     size_t faces = 0;
     if (!rc && sir.n == 0) rc = sv_fail("%s: decoded no voxel inside the grid", pos[0]);
     if (!rc) {
-        rc = sv_sir_write(pos[1], &sir, &faces);
+        rc = sv_sir_write(pos[1], &sir, &vo, &faces);
         t3 = cli_now();
     }
     if (!rc) {

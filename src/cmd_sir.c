@@ -26,12 +26,19 @@ static const char mesh2vdb_help[] =
     "  --no-trim      keep grid points past open boundaries (the plain band of Eq. 1;\n"
     "                 by default they are dropped so open surfaces grow no skirt)\n"
     "  --threads N    worker threads (default: all cores)\n"
+    "  --half-width W also rebuild the grid as a standard level set of half width W voxels\n"
+    "                 with OpenVDB's tools (OpenVDB and Houdini expect 3); default: our band\n"
+    "                 with its exact distances\n"
+    "  --grid-name NAME  the grid's name (default surface; Blender's Volume to Mesh wants\n"
+    "                 density)\n"
     "  --quiet        print nothing but errors\n";
 
 int cmd_mesh2vdb(int argc, char **argv)
 {
     const char *cmd = "mesh2vdb", *pos[2] = {NULL, NULL};
     int npos = 0, quiet = 0;
+    double half_width = 0;
+    const char *grid_name = NULL;
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
     for (int i = 1; i < argc; i++) {
@@ -40,6 +47,13 @@ int cmd_mesh2vdb(int argc, char **argv)
         if (cli_is_help(a)) {
             fputs(mesh2vdb_help, stdout);
             return 0;
+        } else if (strcmp(a, "--half-width") == 0) {
+            if (cli_double(cmd, a, v, 0, 64, &half_width)) return 2;
+            i++;
+        } else if (strcmp(a, "--grid-name") == 0) {
+            if (!v || !*v || strlen(v) > 63) return cli_usage_error(cmd, "--grid-name needs a name of 1 to 63 bytes");
+            grid_name = v;
+            i++;
         } else if (strcmp(a, "--res") == 0) {
             if (cli_int(cmd, a, v, SV_RES_MIN, SV_RES_MAX, &l)) return 2;
             o.res = (int)l;
@@ -91,7 +105,12 @@ int cmd_mesh2vdb(int argc, char **argv)
         return cli_report(cmd);
     }
     sv_levelset ls;
-    rc = sv_sir_to_levelset(&sir, &ls) || sv_vdb_write(pos[1], &ls);
+    rc = sv_sir_to_levelset(&sir, &ls);
+    if (!rc) {
+        ls.half_width = half_width;
+        if (grid_name) snprintf(ls.name, sizeof ls.name, "%s", grid_name);
+        rc = sv_vdb_write(pos[1], &ls);
+    }
     double t3 = cli_now();
     if (!rc && !quiet) {
         printf("%s: %zu faces -> %zu voxels at K=%d (band %.3g, sign %s), voxel size %.6g\n", pos[0], nfaces,
@@ -107,7 +126,7 @@ int cmd_mesh2vdb(int argc, char **argv)
 }
 
 static const char vdb2mesh_help[] =
-    "usage: sirvdb vdb2mesh IN.vdb OUT.(obj|ply) [--grid NAME] [--threads N] [--quiet]\n"
+    "usage: sirvdb vdb2mesh IN.vdb OUT.(obj|ply|stl) [--grid NAME] [--threads N] [--quiet]\n"
     "\n"
     "Extracts the zero surface of a float level set (ours, or any tool's) with sparse\n"
     "marching cubes, in the grid's world coordinates, faces oriented outward.\n"
@@ -142,7 +161,7 @@ int cmd_vdb2mesh(int argc, char **argv)
     }
     if (npos != 2) return cli_usage_error(cmd, "needs an input .vdb and an output mesh");
     if (!sv_mesh_writable_ext(pos[1]))
-        return cli_usage_error(cmd, "the output must be .obj or .ply, got '%s'", pos[1]);
+        return cli_usage_error(cmd, "the output must be .obj, .ply or .stl, got '%s'", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
 
     double t0 = cli_now();

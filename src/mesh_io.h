@@ -12,13 +12,13 @@ extern "C" {
 /* 1 if the path ends in an extension we can read (.obj .ply .off .stl, any case). */
 int sv_mesh_readable_ext(const char *path);
 
-/* 1 if the path ends in an extension we can write (.obj .ply). */
+/* 1 if the path ends in an extension we can write (.obj .ply .stl). */
 int sv_mesh_writable_ext(const char *path);
 
 /* Reads a mesh file into m (triangles only). Errors name the file. */
 int sv_mesh_read(const char *path, sv_mesh *m);
 
-/* Writes a mesh as OBJ or binary little-endian PLY (chosen by extension), through a
+/* Writes a mesh as OBJ, binary little-endian PLY or binary STL (by extension), through a
  * temporary file renamed into place, so a failure never leaves a partial file. */
 int sv_mesh_write(const char *path, const sv_mesh *m);
 

@@ -1,5 +1,7 @@
-/* Streaming mesh writers (OBJ, binary little-endian PLY). */
+/* Streaming mesh writers (OBJ, binary little-endian PLY, binary STL). */
 #include <errno.h>
+#include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,7 +13,32 @@
 
 int sv_mesh_writable_ext(const char *path)
 {
-    return sv_path_has_ext(path, ".obj") || sv_path_has_ext(path, ".ply");
+    return sv_path_has_ext(path, ".obj") || sv_path_has_ext(path, ".ply") || sv_path_has_ext(path, ".stl");
+}
+
+/* Binary STL: an 80-byte header, the face count, then per face its unit normal, its three
+ * corners (float32, little-endian like the hosts we build for) and 2 attribute bytes. */
+static int write_stl(FILE *f, const sv_mesh *m)
+{
+    if (m->nfaces > 0xFFFFFFFFu) return sv_fail("binary STL holds at most 2^32 - 1 faces, the mesh has %zu", m->nfaces);
+    unsigned char head[84] = "binary STL written by sirvdb";
+    uint32_t n = (uint32_t)m->nfaces;
+    memcpy(head + 80, &n, 4);
+    fwrite(head, 1, sizeof head, f);
+    for (size_t t = 0; t < m->nfaces; t++) {
+        float rec[12];
+        const float *v[3];
+        for (int k = 0; k < 3; k++) v[k] = m->verts + 3 * (size_t)m->faces[3 * t + k];
+        double e1[3], e2[3], nn[3], l;
+        for (int d = 0; d < 3; d++) e1[d] = v[1][d] - v[0][d], e2[d] = v[2][d] - v[0][d];
+        nn[0] = e1[1] * e2[2] - e1[2] * e2[1], nn[1] = e1[2] * e2[0] - e1[0] * e2[2], nn[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        l = sqrt(nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2]);
+        for (int d = 0; d < 3; d++) rec[d] = l > 0 ? (float)(nn[d] / l) : 0.0f;
+        for (int k = 0; k < 3; k++) memcpy(rec + 3 + 3 * k, v[k], 3 * sizeof(float));
+        fwrite(rec, sizeof rec, 1, f);
+        fwrite("\0\0", 1, 2, f);
+    }
+    return 0;
 }
 
 static int write_obj(FILE *f, const sv_mesh *m)
@@ -51,7 +78,7 @@ static int write_ply(FILE *f, const sv_mesh *m)
 int sv_mesh_write(const char *path, const sv_mesh *m)
 {
     if (!sv_mesh_writable_ext(path))
-        return sv_fail("%s: unknown output mesh format (expected .obj or .ply)", path);
+        return sv_fail("%s: unknown output mesh format (expected .obj, .ply or .stl)", path);
     char tmp[4096];
     int fd = sv_tmp_create(path, tmp, sizeof tmp);
     if (fd < 0) return -1;
@@ -61,10 +88,17 @@ int sv_mesh_write(const char *path, const sv_mesh *m)
         close(fd), remove(tmp);
         return sv_fail("%s: cannot create: %s", path, strerror(e));
     }
+    int werr = 0;
     if (sv_path_has_ext(path, ".obj"))
         write_obj(f, m);
+    else if (sv_path_has_ext(path, ".stl"))
+        werr = write_stl(f, m);
     else
         write_ply(f, m);
+    if (werr) {
+        fclose(f), remove(tmp);
+        return -1;
+    }
     int bad = ferror(f);
     if (fclose(f) != 0 || bad) {
         remove(tmp);

@@ -66,15 +66,20 @@ int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out)
         }
     for (size_t i = 0; i < 3 * ls->n; i++)
         if (ls->ijk[i] < 0 || ls->ijk[i] >= s.res) return 1;
-    s.n = ls->n;
-    s.ijk = malloc((s.n ? s.n : 1) * 3 * sizeof *s.ijk);
-    s.dist = malloc((s.n ? s.n : 1) * sizeof *s.dist);
+    s.ijk = malloc((ls->n ? ls->n : 1) * 3 * sizeof *s.ijk);
+    s.dist = malloc((ls->n ? ls->n : 1) * sizeof *s.dist);
     if (!s.ijk || !s.dist) {
         sv_sir_free(&s);
         return sv_fail("out of memory for %zu voxels", ls->n);
     }
-    memcpy(s.ijk, ls->ijk, s.n * 3 * sizeof *s.ijk);
-    for (size_t i = 0; i < s.n; i++) s.dist[i] = (float)(ls->value[i] / unit);
+    /* the band: all of a file mesh2vdb wrote; a wider one (--half-width) is trimmed to it */
+    double tau = sv_sir_tau(s.res, s.band);
+    for (size_t i = 0; i < ls->n; i++) {
+        double d = ls->value[i] / unit;
+        if (!(fabs(d) < tau * (1.0 + 1e-6))) continue; /* (float storage rounds at the edge) */
+        memcpy(s.ijk + 3 * s.n, ls->ijk + 3 * i, 3 * sizeof *s.ijk);
+        s.dist[s.n++] = (float)d;
+    }
     *out = s;
     return 0;
 }

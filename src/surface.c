@@ -1,5 +1,7 @@
 #include "surface.h"
 
+#include <stdio.h>
+
 #include "error.h"
 #include "mesh_io.h"
 #include "path_util.h"
@@ -56,17 +58,19 @@ int sv_sir_mesh(const sv_sir *s, sv_mesh *m)
     return rc;
 }
 
-int sv_sir_write(const char *path, const sv_sir *s, size_t *faces)
+int sv_sir_write(const char *path, const sv_sir *s, const sv_vdb_out *vo, size_t *faces)
 {
     if (faces) *faces = 0;
     if (sv_path_has_ext(path, ".vdb")) {
         sv_levelset ls;
         if (sv_sir_to_levelset(s, &ls)) return -1;
+        if (vo && vo->grid_name) snprintf(ls.name, sizeof ls.name, "%s", vo->grid_name);
+        if (vo) ls.half_width = vo->half_width;
         int rc = sv_vdb_write(path, &ls);
         sv_levelset_free(&ls);
         return rc;
     }
-    if (!sv_mesh_writable_ext(path)) return sv_fail("%s: output must end in .vdb, .obj or .ply", path);
+    if (!sv_mesh_writable_ext(path)) return sv_fail("%s: output must end in .vdb, .obj, .ply or .stl", path);
     sv_mesh mesh = {0};
     int rc = sv_sir_mesh(s, &mesh);
     if (!rc && mesh.nfaces == 0) rc = sv_fail("the decoded field has no zero crossing (empty surface)");

@@ -19,9 +19,16 @@ int sv_surface_to_sir(const char *path, const sv_sdf_opts *o, sv_sir *sir, size_
 /* The mesh of a SIR by sparse marching cubes, in the input's coordinates. */
 int sv_sir_mesh(const sv_sir *s, sv_mesh *m);
 
-/* Writes a SIR as a level set (.vdb) or its mesh (.obj .ply), by the extension; *faces
- * (may be NULL) gets the mesh's face count (0 for a .vdb). An empty surface is an error.
- * Returns 0 or -1. */
-int sv_sir_write(const char *path, const sv_sir *s, size_t *faces);
+/* How a .vdb output is written: half_width > 0 rebuilds a standard level set of that half
+ * width in voxels with OpenVDB's tools (0: our band as it is); grid_name NULL: "surface". */
+typedef struct sv_vdb_out {
+    double half_width;
+    const char *grid_name;
+} sv_vdb_out;
+
+/* Writes a SIR as a level set (.vdb, as vo says; vo may be NULL) or its mesh (.obj .ply
+ * .stl), by the extension; *faces (may be NULL) gets the mesh's face count (0 for a .vdb).
+ * An empty surface is an error. Returns 0 or -1. */
+int sv_sir_write(const char *path, const sv_sir *s, const sv_vdb_out *vo, size_t *faces);
 
 #endif

@@ -212,6 +212,18 @@ expect_error "truncated .vdb" 1 "$dir/trunc.ply" -- "$sirvdb" vdb2mesh "$dir/tru
 if awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { exit !(b - a < 3) }'; then ok; else bad "truncated .vdb took over 3 s"; fi
 expect_error "truncated .vdb (info)" 1 "$dir/none" -- "$sirvdb" info "$dir/trunc.vdb"
 
+# VFX conventions: decompress writes a standard level set (half width 3) with the grid name
+# asked for, which compresses back (trimmed to our band); STL output
+"$sirvdb" compress "$ref" "$dir/vfx.sirz" --res 64 >/dev/null
+if "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.vdb" --grid-name density >/dev/null &&
+   "$sirvdb" info "$dir/vfx.vdb" | grep -q '"density"' &&
+   "$sirvdb" info "$dir/vfx.vdb" | grep -q "half band width 3 voxels" &&
+   "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx0.vdb" --half-width 0 >/dev/null &&
+   "$sirvdb" info "$dir/vfx0.vdb" | grep -q "half band width 1.732 voxels" &&
+   "$sirvdb" compress "$dir/vfx.vdb" "$dir/vfx2.sirz" >/dev/null &&
+   "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.stl" >/dev/null && "$sirvdb" info "$dir/vfx.stl" | grep -q "faces"; then ok
+else bad "half width / grid name / STL output"; fi
+
 # outputs that are not regular files are refused, never written through or replaced
 echo keep >"$dir/victim"
 ln -s "$dir/victim" "$dir/link.vdb"

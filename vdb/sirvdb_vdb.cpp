@@ -2,6 +2,7 @@
 #include "sirvdb_vdb.h"
 
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetRebuild.h>
 #include <openvdb/tools/SignedFloodFill.h>
 
 #include <algorithm>
@@ -103,6 +104,14 @@ openvdb::FloatGrid::Ptr build_grid(const char *path, const sv_levelset *ls)
     }
     // Readers test inside/outside on inactive values, so the interior must be negative.
     openvdb::tools::signedFloodFill(grid->tree());
+    if (ls->half_width > 0) { /* a standard band, as OpenVDB's and Houdini's tools expect */
+        openvdb::FloatGrid::Ptr re = openvdb::tools::levelSetRebuild(*grid, 0.0f, float(ls->half_width));
+        re->setTransform(grid->transform().copy());
+        re->setGridClass(openvdb::GRID_LEVEL_SET);
+        re->setSaveFloatAsHalf(false);
+        re->setName(grid->getName());
+        grid = re;
+    }
 
     if (ls->has_meta) {
         const openvdb::Vec3d center(ls->center[0], ls->center[1], ls->center[2]);

@@ -25,6 +25,11 @@ typedef struct sv_levelset {
     int res;                 /* K */
     double band;             /* B: tau = B * sqrt(3) * h */
     char version[32];        /* tool version that wrote it */
+    /* writing only: > 0 rebuilds the grid as a standard level set of this half width in
+     * voxels with OpenVDB's own tools (tools::levelSetRebuild from the zero crossing), so
+     * the distances are those of a narrow band of W voxels each side; 0 writes the voxels
+     * as given */
+    double half_width;
 } sv_levelset;
 
 /* Writes ls as one FloatGrid of class GRID_LEVEL_SET (background, signed flood fill,
