@@ -123,7 +123,7 @@ expect_error "output not .vdb" 2 "$dir/out.obj" -- "$sirvdb" mesh2vdb "$ref" "$d
 expect_error "output folder missing" 1 "$dir/no/such/dir/x.vdb" -- "$sirvdb" mesh2vdb "$ref" "$dir/no/such/dir/x.vdb"
 expect_error "vdb2mesh missing file" 1 "$dir/x.obj" -- "$sirvdb" vdb2mesh "$dir/missing.vdb" "$dir/x.obj"
 expect_error "vdb2mesh not a vdb" 1 "$dir/x.obj" -- "$sirvdb" vdb2mesh "$dir/text.vdb" "$dir/x.obj"
-expect_error "vdb2mesh bad output" 2 "$dir/x.stl" -- "$sirvdb" vdb2mesh "$dir/h.vdb" "$dir/x.stl"
+expect_error "vdb2mesh bad output" 2 "$dir/x.xyz" -- "$sirvdb" vdb2mesh "$dir/h.vdb" "$dir/x.xyz"
 
 # --- model files and devices ---
 m=$dir/r.snc
@@ -152,7 +152,7 @@ cp "$z" "$dir/flip.sirz"; printf '\x55' | dd of="$dir/flip.sirz" bs=1 seek=200 c
 expect_error "decompress corrupt" 1 "$dir/x.ply" -- "$sirvdb" decompress "$dir/flip.sirz" "$dir/x.ply"
 expect_error "decompress wrong model" 1 "$dir/x.ply" -- "$sirvdb" decompress "$z" "$dir/x.ply" --model "$m"
 expect_error "decompress not sirz" 1 "$dir/x.ply" -- "$sirvdb" decompress "$ref" "$dir/x.ply"
-expect_error "decompress bad output" 2 "$dir/x.stl" -- "$sirvdb" decompress "$z" "$dir/x.stl"
+expect_error "decompress bad output" 2 "$dir/x.xyz" -- "$sirvdb" decompress "$z" "$dir/x.xyz"
 expect_error "compress bad output" 2 "$dir/x.vdb" -- "$sirvdb" compress "$ref" "$dir/x.vdb"
 expect_error "compress missing input" 1 "$dir/x.sirz" -- "$sirvdb" compress "$dir/missing.ply" "$dir/x.sirz"
 expect_error "compress bad device" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --device nosuchdevice
