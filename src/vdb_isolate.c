@@ -29,6 +29,19 @@
 #define HELPER_CPU_BASE_S 2.0
 #define HELPER_CPU_BYTES_PER_S (20.0 * 1048576.0)
 
+/* AddressSanitizer maps terabytes of shadow memory at start-up, which a heap limit
+ * forbids: a sanitized build (CI) runs its helper without one (the CPU limit stays). */
+#if defined(__SANITIZE_ADDRESS__)
+#define HELPER_LIMIT_HEAP 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define HELPER_LIMIT_HEAP 0
+#endif
+#endif
+#ifndef HELPER_LIMIT_HEAP
+#define HELPER_LIMIT_HEAP 1
+#endif
+
 static char helper_exe[PATH_MAX];
 
 void sv_vdb_isolate(const char *exe)
@@ -119,7 +132,7 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
         if (dn >= 0) dup2(dn, 2); /* OpenVDB's own warnings: the error comes back in the pipe */
         struct rlimit rl;
         rl.rlim_cur = rl.rlim_max = (rlim_t)heap;
-        setrlimit(RLIMIT_DATA, &rl);
+        if (HELPER_LIMIT_HEAP) setrlimit(RLIMIT_DATA, &rl);
         rl.rlim_cur = rl.rlim_max = (rlim_t)cpu + 1;
         setrlimit(RLIMIT_CPU, &rl);
         rl.rlim_cur = rl.rlim_max = 0;

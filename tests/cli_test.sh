@@ -209,7 +209,9 @@ expect_error "rate of a one-rate model" 2 "$dir/r1.sirz" -- "$sirvdb" compress "
 head -c 100 "$dir/whole.vdb" >"$dir/trunc.vdb"
 t0=$(date +%s.%N)
 expect_error "truncated .vdb" 1 "$dir/trunc.ply" -- "$sirvdb" vdb2mesh "$dir/trunc.vdb" "$dir/trunc.ply"
-if awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { exit !(b - a < 3) }'; then ok; else bad "truncated .vdb took over 3 s"; fi
+# (a sanitized build has no heap limit for its reader, ASan's shadow memory forbids one)
+limit=3; [ -n "${SIRVDB_SANITIZED:-}" ] && limit=30
+if awk -v a="$t0" -v b="$(date +%s.%N)" -v l=$limit 'BEGIN { exit !(b - a < l) }'; then ok; else bad "truncated .vdb took over $limit s"; fi
 expect_error "truncated .vdb (info)" 1 "$dir/none" -- "$sirvdb" info "$dir/trunc.vdb"
 
 # VFX conventions: decompress writes a standard level set (half width 3) with the grid name
