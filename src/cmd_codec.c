@@ -3,6 +3,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "backend.h"
 #include "cli.h"
@@ -35,7 +36,7 @@ static void common_help(void)
 }
 
 static const char compress_help[] =
-    "usage: sirvdb compress IN OUT.sirz [--res K] [--rate R] [--model M] [--device D]\n"
+    "usage: sirvdb compress IN OUT.sirz [--res K] [--rate R] [--model M] [--device D] [--quiet] [--progress]\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one is resampled through its zero surface). The\n"
@@ -46,13 +47,16 @@ static const char compress_help[] =
     "\n"
     "options:\n"
     "  --res K      grid resolution, 16..2048 (default 256; a .vdb of ours: its own K)\n"
+    "  --quiet      print nothing but errors\n"
+    "  --progress   show the percentage of long stages on stderr even when it is not a\n"
+    "               terminal (on a terminal it is shown by default)\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
     "               row (best quality), fractions interpolate (default: the model's middle;\n"
     "               a one-rate model takes only 0)\n";
 
 static const char decompress_help[] =
     "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply|stl) [--half-width W] [--grid-name NAME]\n"
-    "                         [--max-memory SIZE] [--model M] [--device D]\n"
+    "                         [--max-memory SIZE] [--model M] [--device D] [--quiet]\n"
     "\n"
     "Decodes a .sirz file with the model it was made with (a shipped model is found by\n"
     "the id the file names; --model only for a .snc file): the latents, then the SNC\n"
@@ -67,6 +71,7 @@ static const char decompress_help[] =
     "               filters and Houdini expect; 0: the decoded band as it is)\n"
     "  --grid-name NAME  the .vdb grid's name (default surface; Blender's Volume to Mesh\n"
     "               modifier looks for density)\n"
+    "  --quiet      print nothing but errors\n"
     "  --max-memory SIZE  most memory the decoder may use (K, M, G suffixes; default: half\n"
     "               of this machine's memory)\n";
 
@@ -90,11 +95,12 @@ static int common_option(const char *cmd, int argc, char **argv, int *i, const c
 }
 
 /* The SIR of a mesh or .vdb input at resolution res (0: default, or a .vdb's own). */
-static int input_sir(const char *path, int res, sv_sir *sir, size_t *nverts)
+static int input_sir(const char *path, int res, int progress, sv_sir *sir, size_t *nverts)
 {
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
     o.res = res;
+    o.progress = progress;
     return sv_surface_to_sir(path, &o, sir, nverts);
 }
 
@@ -105,6 +111,7 @@ int cmd_compress(int argc, char **argv)
     int npos = 0;
     long res = 0;
     double rate = -1.0;
+    int quiet = 0, progress = -1;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -116,6 +123,10 @@ int cmd_compress(int argc, char **argv)
             if (c < 0) return 2;
         } else if (!strcmp(a, "--res")) {
             if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, SV_RES_MIN, SV_RES_MAX, &res)) return 2;
+        } else if (!strcmp(a, "--quiet")) {
+            quiet = 1;
+        } else if (!strcmp(a, "--progress")) {
+            progress = 1;
         } else if (!strcmp(a, "--rate")) {
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0.0, SV_SNC_MAX_RATES - 1, &rate)) return 2;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
@@ -129,6 +140,8 @@ int cmd_compress(int argc, char **argv)
     sv_snc_model m;
     if (sv_model_open(model, &m)) return cli_report(cmd);
     if (rate < 0.0) rate = sv_snc_default_rate(&m);
+    if (progress < 0) progress = !quiet && isatty(2); /* percentages for long stages, on stderr */
+    if (quiet) progress = 0;
     if (rate > (m.nrates > 0 ? m.nrates - 1 : 0)) {
         int top = m.nrates - 1;
         sv_snc_model_free(&m);
@@ -147,15 +160,15 @@ int cmd_compress(int argc, char **argv)
     uint8_t *buf = NULL;
     size_t n = 0;
     sv_codec_stats st;
-    int rc = input_sir(pos[0], (int)res, &sir, &nverts);
+    int rc = input_sir(pos[0], (int)res, progress, &sir, &nverts);
     double t2 = cli_now();
     if (!rc) {
-        printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
+        if (!quiet) printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
         fflush(stdout);
         rc = sv_codec_encode(&sir, &m, &b.be, rate, &buf, &n, &st);
     }
     if (!rc) rc = sv_write_file(pos[1], buf, n);
-    if (!rc) {
+    if (!rc && !quiet) {
         long long in_bytes = sv_file_size(pos[0]);
         double ratio = (double)in_bytes / (double)n;
         printf("%s -> %s: %zu bytes (input %lld bytes, %.1fx %s)", pos[0], pos[1], n, in_bytes,
@@ -181,6 +194,7 @@ int cmd_decompress(int argc, char **argv)
     int npos = 0;
     size_t max_memory = 0;
     sv_vdb_out vo = {3.0, NULL};
+    int quiet = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -192,6 +206,8 @@ int cmd_decompress(int argc, char **argv)
             if (c < 0) return 2;
         } else if (!strcmp(a, "--max-memory")) {
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
+        } else if (!strcmp(a, "--quiet")) {
+            quiet = 1;
         } else if (!strcmp(a, "--half-width")) {
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, 64, &vo.half_width)) return 2;
         } else if (!strcmp(a, "--grid-name")) {
@@ -237,7 +253,7 @@ int cmd_decompress(int argc, char **argv)
         rc = sv_sir_write(pos[1], &sir, &vo, &faces);
         t3 = cli_now();
     }
-    if (!rc) {
+    if (!rc && !quiet) {
         printf("%s -> %s: K=%d, %zu latents -> %zu voxels", pos[0], pos[1], sir.res, st.latents, sir.n);
         if (faces) printf(", %zu faces", faces);
         printf(" (%lld bytes)\n", sv_file_size(pos[1]));

@@ -180,13 +180,18 @@ const char *sv_dataset_path(const sv_dataset *d, size_t i) { return i < d->n ? d
 
 size_t sv_dataset_builds(const sv_dataset *d) { return d->builds; }
 
+/* Bumped whenever mesh2vdb's output for a mesh can change, so older caches are not used:
+ * 2 since faces are re-oriented consistently before the sign. */
+#define SIR_CACHE_VERSION 2
+
 int sv_dataset_cache_path(const sv_dataset *d, size_t i, int res, char *buf, size_t n)
 {
     if (i >= d->n) return sv_fail("mesh index %zu out of range", i);
     const char *base = strrchr(d->paths[i], '/');
     base = base ? base + 1 : d->paths[i];
     /* the extension stays in the name: a.obj and a.ply are different meshes */
-    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.vdb", d->cache_dir, base, d->dir_tag, res, d->o.band) >= (int)n)
+    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.s%d.vdb", d->cache_dir, base, d->dir_tag, res, d->o.band,
+                 SIR_CACHE_VERSION) >= (int)n)
         return sv_fail("cache path too long for %s", d->paths[i]);
     return 0;
 }

@@ -226,6 +226,11 @@ if "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.vdb" --grid-name density >/dev
    "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.stl" >/dev/null && "$sirvdb" info "$dir/vfx.stl" | grep -q "faces"; then ok
 else bad "half width / grid name / STL output"; fi
 
+# --quiet prints nothing
+if [ -z "$("$sirvdb" compress "$ref" "$dir/q.sirz" --res 32 --quiet 2>&1)" ] &&
+   [ -z "$("$sirvdb" decompress "$dir/q.sirz" "$dir/q.ply" --quiet 2>&1)" ] && [ -s "$dir/q.ply" ]; then ok
+else bad "--quiet"; fi
+
 # outputs that are not regular files are refused, never written through or replaced
 echo keep >"$dir/victim"
 ln -s "$dir/victim" "$dir/link.vdb"
