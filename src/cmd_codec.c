@@ -1,5 +1,6 @@
 /* sirvdb compress / decompress: the codec's command line. */
 #include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,6 +12,8 @@
 #include "error.h"
 #include "mesh_io.h"
 #include "models.h"
+#include "sirvdb_vdb.h"
+#include "metrics.h"
 #include "nn_cl.h"
 #include "path_util.h"
 #include "sdf.h"
@@ -36,7 +39,8 @@ static void common_help(void)
 }
 
 static const char compress_help[] =
-    "usage: sirvdb compress IN OUT.sirz [--res K] [--rate R] [--model M] [--device D] [--quiet] [--progress]\n"
+    "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
+    "                       [--device D] [--quiet] [--progress]\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one is resampled through its zero surface). The\n"
@@ -50,6 +54,10 @@ static const char compress_help[] =
     "  --quiet      print nothing but errors\n"
     "  --progress   show the percentage of long stages on stderr even when it is not a\n"
     "               terminal (on a terminal it is shown by default)\n"
+    "  --size BYTES the largest K whose file fits BYTES (rate control: a binary search over\n"
+    "               K = 32..1024 in steps of 8, 7 encodes; prints each try and the choice)\n"
+    "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
+    "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
     "               row (best quality), fractions interpolate (default: the model's middle;\n"
     "               a one-rate model takes only 0)\n";
@@ -104,14 +112,103 @@ static int input_sir(const char *path, int res, int progress, sv_sir *sir, size_
     return sv_surface_to_sir(path, &o, sir, nverts);
 }
 
+/* ---- rate control: the K that meets a byte budget or an error target ---- */
+
+/* The resolutions rate control tries: every multiple of FIT_STEP in [FIT_MIN, FIT_MAX],
+ * ascending. Bytes grow with K (about K^2) and the error falls with it, so a binary
+ * search finds the setting in 7 encodes; steps of 8 keep a budget's file within a few
+ * percent of it. The error is measured as `sirvdb eval` does (its default samples). */
+#define FIT_MIN 32
+#define FIT_MAX 1024
+#define FIT_STEP 8
+#define FIT_N ((FIT_MAX - FIT_MIN) / FIT_STEP + 1)
+static int fit_res_at(int i) { return FIT_MIN + FIT_STEP * i; }
+
+typedef struct fit_ctx {
+    const char *path;
+    const sv_snc_model *m;
+    const sv_backend *b;
+    double rate;
+    int quiet;
+    sv_mesh ref;  /* the input's surface, for --error */
+    int have_ref;
+    sv_eval_ref *er;
+} fit_ctx;
+
+/* Encodes path at K into *buf; with err, also decodes it and measures the surface
+ * Chamfer-L1 against the input's surface. */
+static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_sir *sir_out, size_t *nverts)
+{
+    sv_sir sir = {0};
+    *buf = NULL, *n = 0;
+    int rc = input_sir(f->path, K, 0, &sir, nverts);
+    if (!rc) rc = sv_codec_encode(&sir, f->m, &f->b->be, f->rate, buf, n, NULL);
+    if (!rc && err) {
+        sv_sir dec = {0};
+        sv_mesh test = {0};
+        sv_metrics met;
+        rc = sv_codec_decode(*buf, *n, f->path, f->m, &f->b->be, 0, &dec, NULL, NULL);
+        if (!rc) rc = sv_sir_mesh(&dec, &test);
+        if (!rc) rc = sv_eval_test(f->er, &test, &met);
+        *err = rc ? INFINITY : met.surface_chamfer_l1;
+        sv_sir_free(&dec), sv_mesh_free(&test);
+    }
+    if (!f->quiet && !rc)
+        printf("  rate control: K=%d: %zu bytes%s", K, *n, err ? "" : "\n"), err ? printf(", surface Chamfer-L1 %.3g\n", *err) : 0;
+    if (!rc && sir_out) *sir_out = sir;
+    else sv_sir_free(&sir);
+    if (rc) free(*buf), *buf = NULL;
+    return rc;
+}
+
+/* The largest K whose file fits size bytes (size > 0), or the smallest K whose error is at
+ * most target; the chosen file in *buf. Returns 0 or -1 (with the reachable extreme). */
+static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K_out, size_t *nverts)
+{
+    int lo = 0, hi = FIT_N - 1, best = -1;
+    uint8_t *bb = NULL;
+    size_t bn = 0;
+    double extreme = target > 0 ? INFINITY : 0;
+    while (lo <= hi) {
+        int mid = (lo + hi) / 2;
+        uint8_t *t;
+        size_t tn;
+        double e = 0;
+        if (fit_try(f, fit_res_at(mid), &t, &tn, target > 0 ? &e : NULL, NULL, nverts)) {
+            free(bb);
+            return -1;
+        }
+        int ok = size ? tn <= size : e <= target;
+        if (size && (extreme == 0 || (double)tn < extreme)) extreme = (double)tn;
+        if (!size && e < extreme) extreme = e;
+        if (ok) {
+            free(bb);
+            bb = t, bn = tn, best = mid;
+        } else {
+            free(t);
+        }
+        /* fits the budget: try larger; meets the error: try smaller */
+        if (size ? ok : !ok) lo = mid + 1;
+        else hi = mid - 1;
+    }
+    if (best < 0)
+        return size ? sv_fail("%s: no setting fits %zu bytes: the smallest file this model makes of it is %.0f bytes "
+                              "(K=%d)", f->path, size, extreme, fit_res_at(0))
+                    : sv_fail("%s: no setting reaches surface Chamfer-L1 %g: the best is %.3g (up to K=%d)", f->path,
+                              target, extreme, fit_res_at(FIT_N - 1));
+    *buf = bb, *n = bn, *K_out = fit_res_at(best);
+    return 0;
+}
+
 int cmd_compress(int argc, char **argv)
 {
     const char *cmd = "compress";
     const char *pos[2] = {NULL, NULL}, *model = NULL, *device = NULL;
     int npos = 0;
     long res = 0;
-    double rate = -1.0;
+    double rate = -1.0, target = 0.0;
     int quiet = 0, progress = -1;
+    size_t size = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -129,11 +226,19 @@ int cmd_compress(int argc, char **argv)
             progress = 1;
         } else if (!strcmp(a, "--rate")) {
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0.0, SV_SNC_MAX_RATES - 1, &rate)) return 2;
+        } else if (!strcmp(a, "--size")) {
+            long v;
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 64, 1L << 40, &v)) return 2;
+            size = (size_t)v;
+        } else if (!strcmp(a, "--error")) {
+            if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1e-7, 1.0, &target)) return 2;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
     }
     if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz");
+    if ((size || target > 0) && res) return cli_usage_error(cmd, "--size and --error choose K themselves: drop --res");
+    if (size && target > 0) return cli_usage_error(cmd, "give --size or --error, not both");
     if (!sv_path_has_ext(pos[1], ".sirz")) return cli_usage_error(cmd, "output must end in .sirz: %s", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
     double t0 = cli_now();
@@ -160,12 +265,40 @@ int cmd_compress(int argc, char **argv)
     uint8_t *buf = NULL;
     size_t n = 0;
     sv_codec_stats st;
-    int rc = input_sir(pos[0], (int)res, progress, &sir, &nverts);
-    double t2 = cli_now();
-    if (!rc) {
-        if (!quiet) printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
-        fflush(stdout);
-        rc = sv_codec_encode(&sir, &m, &b.be, rate, &buf, &n, &st);
+    memset(&st, 0, sizeof st);
+    int rc = 0;
+    double t2 = t1;
+    if (size || target > 0) { /* rate control: the file is one of the searched ones */
+        fit_ctx f = {pos[0], &m, &b, rate, quiet, {0}, 0, NULL};
+        if (target > 0) {
+            sv_sdf_opts so;
+            sv_sdf_defaults(&so);
+            sv_sir in = {0};
+            /* the input's own surface as the reference: the mesh, or a level set's zero surface */
+            rc = sv_path_has_ext(pos[0], ".vdb") ? sv_vdb_file_to_mesh(pos[0], &f.ref) : sv_mesh_read(pos[0], &f.ref);
+            sv_sir_free(&in);
+            sv_eval_opts eo = sv_eval_defaults();
+            if (!rc && !(f.er = sv_eval_ref_new(&f.ref, &eo))) rc = -1;
+        }
+        int K = 0;
+        if (!rc) rc = fit(&f, size, target, &buf, &n, &K, &nverts);
+        sv_eval_ref_free(f.er);
+        sv_mesh_free(&f.ref);
+        if (!rc) {
+            sv_sirz h;
+            rc = sv_sirz_parse(buf, n, pos[1], &h);
+            st.file_bytes = n, st.latents = h.nlatent, st.coords_bytes = h.coords_len, st.feats_bytes = h.feats_len;
+            if (!quiet) printf("rate control: K=%d, %zu bytes%s\n", K, n, size ? " (the largest K that fits)" : " (the smallest K that meets the error)");
+        }
+        t2 = cli_now();
+    } else {
+        rc = input_sir(pos[0], (int)res, progress, &sir, &nverts);
+        t2 = cli_now();
+        if (!rc) {
+            if (!quiet) printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
+            fflush(stdout);
+            rc = sv_codec_encode(&sir, &m, &b.be, rate, &buf, &n, &st);
+        }
     }
     if (!rc) rc = sv_write_file(pos[1], buf, n);
     if (!rc && !quiet) {
@@ -177,8 +310,12 @@ int cmd_compress(int argc, char **argv)
         printf("\n  %zu latents: coordinates %zu bytes (%.2f bits each), features %zu bytes (%.2f bits each)\n",
                st.latents, st.coords_bytes, 8.0 * (double)st.coords_bytes / (double)st.latents, st.feats_bytes,
                8.0 * (double)st.feats_bytes / (double)st.latents);
-        printf("  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
-               t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, cli_now() - t0);
+        if (size || target > 0)
+            printf("  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
+                   cli_now() - t0);
+        else
+            printf("  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
+                   t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, cli_now() - t0);
     }
     free(buf);
     sv_sir_free(&sir);

@@ -226,6 +226,12 @@ if "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.vdb" --grid-name density >/dev
    "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.stl" >/dev/null && "$sirvdb" info "$dir/vfx.stl" | grep -q "faces"; then ok
 else bad "half width / grid name / STL output"; fi
 
+# rate control: the largest K that fits a budget, an impossible one names the smallest size
+if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && [ "$(stat -c %s "$dir/fit.sirz")" -le 3000 ] &&
+   grep -q "^rate control: K=" "$dir/stdout"; then ok; else bad "--size 3000: $(cat "$dir/stdout")"; fi
+expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" compress "$ref" "$dir/fit2.sirz" --size 100
+expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
+
 # --quiet prints nothing
 if [ -z "$("$sirvdb" compress "$ref" "$dir/q.sirz" --res 32 --quiet 2>&1)" ] &&
    [ -z "$("$sirvdb" decompress "$dir/q.sirz" "$dir/q.ply" --quiet 2>&1)" ] && [ -s "$dir/q.ply" ]; then ok
