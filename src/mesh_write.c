@@ -80,14 +80,8 @@ int sv_mesh_write(const char *path, const sv_mesh *m)
     if (!sv_mesh_writable_ext(path))
         return sv_fail("%s: unknown output mesh format (expected .obj, .ply or .stl)", path);
     char tmp[4096];
-    int fd = sv_tmp_create(path, tmp, sizeof tmp);
-    if (fd < 0) return -1;
-    FILE *f = fdopen(fd, "wb");
-    if (!f) {
-        int e = errno;
-        close(fd), remove(tmp);
-        return sv_fail("%s: cannot create: %s", path, strerror(e));
-    }
+    FILE *f = sv_tmp_fopen(path, tmp, sizeof tmp);
+    if (!f) return -1;
     int werr = 0;
     if (sv_path_has_ext(path, ".obj"))
         write_obj(f, m);

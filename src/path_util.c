@@ -69,17 +69,24 @@ long long sv_file_size(const char *path)
     return stat(path, &st) == 0 ? (long long)st.st_size : -1;
 }
 
-int sv_write_file(const char *path, const void *buf, size_t n)
+FILE *sv_tmp_fopen(const char *path, char *tmp, size_t n)
 {
-    char tmp[4096];
-    int fd = sv_tmp_create(path, tmp, sizeof tmp);
-    if (fd < 0) return -1;
+    int fd = sv_tmp_create(path, tmp, n);
+    if (fd < 0) return NULL;
     FILE *f = fdopen(fd, "wb");
     if (!f) {
         int e = errno;
         close(fd), remove(tmp);
-        return sv_fail("%s: cannot create: %s", path, strerror(e));
+        sv_fail("%s: cannot create: %s", path, strerror(e));
     }
+    return f;
+}
+
+int sv_write_file(const char *path, const void *buf, size_t n)
+{
+    char tmp[4096];
+    FILE *f = sv_tmp_fopen(path, tmp, sizeof tmp);
+    if (!f) return -1;
     size_t wr = n ? fwrite(buf, 1, n, f) : 0;
     int bad = ferror(f) || wr != n;
     if (fclose(f) != 0 || bad) {

@@ -3,6 +3,7 @@
 #define SIRVDB_PATH_UTIL_H
 
 #include <stddef.h>
+#include <stdio.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -17,6 +18,9 @@ int sv_path_has_ext(const char *path, const char *ext);
  * file (a symlink, a device, a folder) is refused rather than replaced. Returns the open
  * descriptor, or -1. */
 int sv_tmp_create(const char *path, char *tmp, size_t n);
+
+/* sv_tmp_create as a stdio stream for writing ("wb"); NULL on failure (nothing left). */
+FILE *sv_tmp_fopen(const char *path, char *tmp, size_t n);
 
 /* The check sv_tmp_create makes on path, for commands to fail before the work. */
 int sv_output_ok(const char *path);
