@@ -58,7 +58,8 @@ typedef struct sirvdb_options {
     const char *device; /* an OpenCL device (index, name, "gpu", "cpu"), or "ref" for the
                            plain C reference; NULL: SIRVDB_DEVICE, else the first GPU, else
                            the CPU */
-    int effort;         /* encoder effort; 0 (the only one today): one feed-forward pass */
+    int effort;         /* encoder effort 0..2; 0: one feed-forward pass; 1, 2: the kept voxel
+                           counts chosen by decoding candidates (same size, slower encode) */
     size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's
                            counts); 0: half of the machine's memory */
 } sirvdb_options;

@@ -40,7 +40,7 @@ static void common_help(void)
 
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
-    "                       [--device D] [--quiet] [--progress]\n"
+    "                       [--effort N] [--device D] [--quiet] [--progress]\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one is resampled through its zero surface). The\n"
@@ -58,6 +58,9 @@ static const char compress_help[] =
     "               K = 32..1024 in steps of 8, 7 encodes; prints each try and the choice)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
+    "  --effort N   encoder effort 0..2 (default 0: one pass): 1 and 2 choose the voxel counts\n"
+    "               the decoder keeps (in the header) by decoding 3 or 12 candidates and\n"
+    "               keeping the one closest to the input; same size, same decoder\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
     "               row (best quality), fractions interpolate (default: the model's middle;\n"
     "               a one-rate model takes only 0)\n";
@@ -208,6 +211,7 @@ int cmd_compress(int argc, char **argv)
     long res = 0;
     double rate = -1.0, target = 0.0;
     int quiet = 0, progress = -1;
+    long effort = 0;
     size_t size = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -226,6 +230,8 @@ int cmd_compress(int argc, char **argv)
             progress = 1;
         } else if (!strcmp(a, "--rate")) {
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0.0, SV_SNC_MAX_RATES - 1, &rate)) return 2;
+        } else if (!strcmp(a, "--effort")) {
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, SV_CODEC_MAX_EFFORT, &effort)) return 2;
         } else if (!strcmp(a, "--size")) {
             long v;
             if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 64, 1L << 40, &v)) return 2;
@@ -297,7 +303,7 @@ int cmd_compress(int argc, char **argv)
         if (!rc) {
             if (!quiet) printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
             fflush(stdout);
-            rc = sv_codec_encode(&sir, &m, &b.be, rate, &buf, &n, &st);
+            rc = sv_codec_encode_effort(&sir, &m, &b.be, rate, (int)effort, &buf, &n, &st);
         }
     }
     if (!rc) rc = sv_write_file(pos[1], buf, n);

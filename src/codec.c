@@ -8,7 +8,9 @@
 
 #include "error.h"
 #include "latent_coder.h"
+#include "metrics.h"
 #include "octree_coder.h"
+#include "surface.h"
 
 static double now(void)
 {
@@ -31,9 +33,59 @@ int sv_codec_input(const sv_sir *sir, sv_sparse *t)
 
 double sv_codec_rate_of(uint32_t field) { return (double)field / (double)SV_SIRZ_RATE_ONE; }
 
+/* Rate control's measure of a candidate decode: the surface Chamfer-L1 between the
+ * decoded surface and the input band's own surface (both by sparse marching cubes), on
+ * EFFORT_SAMPLES points per surface: what `sirvdb eval` would rank, at a fraction of its
+ * cost. (A per-voxel error of the band prefers keeping more voxels and makes surfaces
+ * worse: homer +0.8% / +2.6% surface Chamfer-L1 at efforts 1 / 2.) */
+#define EFFORT_SAMPLES 20000
+
+static int decode_error(const sv_eval_ref *truth, const sv_sparse *dec, const sv_sir *like, double *err)
+{
+    sv_sir s = {0};
+    s.res = like->res, s.band = like->band, s.norm = like->norm;
+    s.ijk = malloc((dec->n ? dec->n : 1) * 3 * sizeof *s.ijk);
+    s.dist = malloc((dec->n ? dec->n : 1) * sizeof *s.dist);
+    if (!s.ijk || !s.dist) {
+        sv_sir_free(&s);
+        return sv_fail("out of memory");
+    }
+    double tau = sv_sir_tau(like->res, like->band);
+    for (size_t i = 0; i < dec->n; i++) {
+        const int32_t *c = dec->coords + 3 * i;
+        if (c[0] >= like->res || c[1] >= like->res || c[2] >= like->res) continue;
+        memcpy(s.ijk + 3 * s.n, c, 3 * sizeof *c);
+        double v = dec->feats[i];
+        s.dist[s.n++] = (float)((v < -1.0 ? -1.0 : v > 1.0 ? 1.0 : v) * tau);
+    }
+    sv_mesh m = {0};
+    sv_metrics met;
+    int rc = sv_sir_mesh(&s, &m);
+    sv_sir_free(&s);
+    if (!rc && m.nfaces == 0) {
+        *err = INFINITY;
+    } else if (!rc) {
+        rc = sv_eval_test(truth, &m, &met);
+        *err = met.surface_chamfer_l1;
+    }
+    sv_mesh_free(&m);
+    return rc;
+}
+
+/* The count multipliers effort searches (per level s >= 1, and level 0), ascending effort. */
+static const double effort_coarse[SV_CODEC_MAX_EFFORT + 1][4] = {{1.0}, {1.0, 1.04, 1.08}, {1.0, 1.03, 1.06, 1.1}};
+static const double effort_fine[SV_CODEC_MAX_EFFORT + 1][3] = {{1.0}, {1.0}, {0.98, 1.0, 1.02}};
+
 int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                     uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
+    return sv_codec_encode_effort(sir, m, be, rate, 0, out, out_n, st);
+}
+
+int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                           int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
+{
+    if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
     *out = NULL, *out_n = 0;
     sv_codec_stats local;
     if (!st) st = &local;
@@ -65,6 +117,47 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
         sym[i] = !(v >= -SV_LATENT_MAX) ? -SV_LATENT_MAX : v > SV_LATENT_MAX ? SV_LATENT_MAX : (int32_t)v;
     }
     if (sv_octree_encode(y.coords, y.n, &cs, &cl) || sv_latent_encode(m, sym, y.n, &fs, &fl)) goto done;
+    if (effort > 0 && m->arch.stages >= 2) { /* the counts whose decode is closest to the truth */
+        float igain[SV_SNC_MAX_WIDTH];
+        sv_sparse yh = {0};
+        if (sv_snc_rate_gains(m, sv_codec_rate_of(rate_field), NULL, igain) || sv_sparse_alloc(&yh, y.n, y.c)) goto done;
+        memcpy(yh.coords, y.coords, y.n * 3 * sizeof *y.coords);
+        for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)y.c];
+        size_t best[SV_SIRZ_MAX_STAGES], tried[SV_SIRZ_MAX_STAGES];
+        memcpy(best, counts, sizeof best);
+        double best_e = INFINITY;
+        sv_mesh tm = {0};
+        sv_eval_opts eo = sv_eval_defaults();
+        eo.samples = EFFORT_SAMPLES;
+        sv_eval_ref *truth = NULL;
+        if (sv_sir_mesh(sir, &tm) || !(truth = sv_eval_ref_new(&tm, &eo))) {
+            sv_mesh_free(&tm), sv_sparse_free(&yh);
+            goto done;
+        }
+        sv_mesh_free(&tm);
+        for (int a = 0; a < 4 && effort_coarse[effort][a] > 0; a++)
+            for (int b = 0; b < 3 && effort_fine[effort][b] > 0; b++) {
+                memcpy(tried, counts, sizeof tried);
+                tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
+                for (int s = 1; s < m->arch.stages; s++) {
+                    tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
+                    size_t cap = 8 * (s + 1 < m->arch.stages ? tried[s + 1] : y.n);
+                    if (tried[s] > cap) tried[s] = cap;
+                }
+                if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
+                sv_sparse th = {0};
+                double e = INFINITY;
+                if (sv_snc_decode(be, m, &yh, tried, &th, NULL) || decode_error(truth, &th, sir, &e)) {
+                    sv_sparse_free(&th), sv_sparse_free(&yh), sv_eval_ref_free(truth);
+                    goto done;
+                }
+                sv_sparse_free(&th);
+                if (e < best_e) best_e = e, memcpy(best, tried, sizeof best);
+            }
+        sv_sparse_free(&yh);
+        sv_eval_ref_free(truth);
+        memcpy(counts, best, sizeof best);
+    }
     sv_sirz h = {0};
     memcpy(h.model_id, m->id, 32);
     h.res = sir->res, h.band = sir->band, h.scale = sir->norm.scale, h.stages = m->arch.stages;

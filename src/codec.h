@@ -34,6 +34,15 @@ int sv_codec_input(const sv_sir *sir, sv_sparse *t);
 int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                     uint8_t **out, size_t *out_n, sv_codec_stats *st);
 
+/* sv_codec_encode with encoder effort (0..SV_CODEC_MAX_EFFORT): from 1 on, the counts the
+ * decoder keeps per level (sent in the header) are searched around the true counts for the
+ * decode closest to sir (the encoder knows the truth), effort 2 searching wider. The file
+ * keeps its size; its decode is the unchanged decoder's. Deterministic for a given
+ * input, model, effort and device. */
+#define SV_CODEC_MAX_EFFORT 2
+int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                           int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st);
+
 /* The rate position a .sirz header's field stands for. */
 double sv_codec_rate_of(uint32_t field);
 

@@ -232,6 +232,11 @@ if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && 
 expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" compress "$ref" "$dir/fit2.sirz" --size 100
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
 
+# encoder effort: deterministic (two runs, the same bytes), decoded by the unchanged decoder
+if "$sirvdb" compress "$ref" "$dir/e1.sirz" --res 64 --effort 2 --quiet && "$sirvdb" compress "$ref" "$dir/e2.sirz" --res 64 --effort 2 --quiet &&
+   cmp -s "$dir/e1.sirz" "$dir/e2.sirz" && "$sirvdb" decompress "$dir/e1.sirz" "$dir/e1.ply" --quiet; then ok; else bad "--effort 2"; fi
+expect_error "effort out of range" 2 "$dir/e3.sirz" -- "$sirvdb" compress "$ref" "$dir/e3.sirz" --effort 9
+
 # --quiet prints nothing
 if [ -z "$("$sirvdb" compress "$ref" "$dir/q.sirz" --res 32 --quiet 2>&1)" ] &&
    [ -z "$("$sirvdb" decompress "$dir/q.sirz" "$dir/q.ply" --quiet 2>&1)" ] && [ -s "$dir/q.ply" ]; then ok
