@@ -75,7 +75,7 @@ static const char train_help[] =
     "  --data DIR     folder of training meshes (.obj .ply .off .stl; default\n"
     "                 ../shared/meshes/train)\n"
     "  --res LIST     resolutions K drawn per step, comma-separated, 16..2048\n"
-    "                 (default 128,192,256,384)\n"
+    "                 (default 128,192,256,384; with --resume, the checkpoint's own)\n"
     "  --steps N      total steps (default 20000; with --resume, the new total)\n"
     "  --lr LR        peak Adam learning rate (default 1e-4): linear warm-up over the first\n"
     "                 200 steps (a tenth of the run if shorter), then cosine decay to 0.1x\n"
@@ -116,7 +116,7 @@ typedef struct train_args {
     long steps, val_every, val_count, val_res, val_samples, log_every, threads;
     double ckpt_min;
     uint64_t seed;
-    int resume, have_lambda, have_seed, profile, check_resume;
+    int resume, have_lambda, have_seed, profile, check_resume, res_given;
     int val_default; /* --val not given */
 } train_args;
 
@@ -191,6 +191,7 @@ static int parse_args(int argc, char **argv, train_args *a)
         else if (!strcmp(o, "--cache")) a->cache = v;
         else if (!strcmp(o, "--res")) {
             if (parse_res(cmd, v, a)) return 2;
+            a->res_given = 1;
         } else if (!strcmp(o, "--lambda")) {
             char lo[64];
             const char *comma = strchr(v, ',');
@@ -772,7 +773,15 @@ int cmd_train(int argc, char **argv)
         if (!rc) {
             if (a.have_seed && old.seed != a.seed)
                 printf("note: the checkpoint was made with seed %" PRIu64 "; continuing with it\n", old.seed);
-            if (strcmp(old.res, sc.res)) printf("note: the checkpoint was made with --res %s, now %s\n", old.res, sc.res);
+            if (!a.res_given && strcmp(old.res, sc.res)) { /* the run's own resolutions */
+                if (parse_res("train", old.res, &a)) {
+                    rc = -1;
+                    sv_fail("%s: bad resolution list '%s'", side, old.res);
+                }
+                res_list(&a, sc.res, sizeof sc.res);
+            } else if (strcmp(old.res, sc.res)) {
+                printf("note: the checkpoint was made with --res %s, now %s\n", old.res, sc.res);
+            }
             if (a.have_lambda && (old.lambda != a.lambda || old.lambda_hi != a.lambda_hi ||
                                   old.per_voxel != a.per_voxel || old.nrates != a.nrates))
                 printf("note: the checkpoint was made with lambda %g..%g%s, %d rate rows; continuing with it\n",

@@ -17,6 +17,10 @@ add_test(NAME cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TA
 if(SIRVDB_SANITIZE OR SIRVDB_FUZZ)
   set_tests_properties(cli_test PROPERTIES ENVIRONMENT SIRVDB_SANITIZED=1)
 endif()
+# the committed training state resumes exactly (models/state/)
+add_test(NAME state_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/state_test.sh $<TARGET_FILE:sirvdb>
+  ${CMAKE_SOURCE_DIR}/models/state ${SIRVDB_MESHES})
+set_tests_properties(state_test PROPERTIES TIMEOUT 300)
 sirvdb_test(test_metrics)
 sirvdb_test(test_model)
 sirvdb_test(test_roundtrip ${SIRVDB_MESHES})
