@@ -116,7 +116,7 @@ typedef struct train_args {
     long steps, val_every, val_count, val_res, val_samples, log_every, threads;
     double ckpt_min;
     uint64_t seed;
-    int resume, have_lambda, have_seed, profile, check_resume, res_given;
+    int resume, have_lambda, have_seed, profile, check_resume, res_given, lr_given;
     int val_default; /* --val not given */
 } train_args;
 
@@ -209,6 +209,7 @@ static int parse_args(int argc, char **argv, train_args *a)
             a->nrates = n == 1 ? 0 : (int)n;
         } else if (!strcmp(o, "--lr")) {
             if (cli_double(cmd, o, v, 1e-9, 1.0, &a->lr)) return 2;
+            a->lr_given = 1;
         } else if (!strcmp(o, "--checkpoint-minutes")) {
             if (cli_double(cmd, o, v, 0.0, 1e6, &a->ckpt_min)) return 2;
         } else if (!strcmp(o, "--seed")) {
@@ -272,6 +273,7 @@ typedef struct sidecar {
     double lambda, lambda_hi, wall_s;
     int nrates, per_voxel;
     double probe; /* the loss of the next step, evaluated when the checkpoint was made (NAN: none) */
+    double lr;    /* the run's peak learning rate (0: not recorded) */
     char res[128];
 } sidecar;
 
@@ -280,9 +282,9 @@ static int sidecar_write(const char *path, const sidecar *s)
     char buf[640];
     int n = snprintf(buf, sizeof buf,
                      "sirvdb-train 2\nseed %" PRIu64 "\nstep %" PRIu64 "\nlambda %.17g\nwall_s %.3f\nres %s\n"
-                     "lambda_hi %.17g\nrates %d\nper_voxel %d\nprobe %.17g\n",
+                     "lambda_hi %.17g\nrates %d\nper_voxel %d\nprobe %.17g\nlr %.17g\n",
                      s->seed, s->step, s->lambda, s->wall_s, s->res, s->lambda_hi, s->nrates, s->per_voxel,
-                     s->probe);
+                     s->probe, s->lr);
     return sv_write_file(path, buf, (size_t)n);
 }
 
@@ -303,6 +305,7 @@ static int sidecar_read(const char *path, sidecar *s)
              s->nrates >= 0 && s->nrates <= SV_SNC_MAX_RATES && s->lambda_hi >= s->lambda;
         char word[64] = "";
         if (ok && fscanf(f, " probe %63s", word) == 1) s->probe = strtod(word, NULL); /* "nan" reads as NAN */
+        if (ok && fscanf(f, " lr %lf", &s->lr) != 1) s->lr = 0;
     }
     fclose(f);
     return ok ? 0 : sv_fail("%s: not a sirvdb training state file", path);
@@ -759,7 +762,7 @@ int cmd_train(int argc, char **argv)
     memset(&cl, 0, sizeof cl);
     sv_trainer *t = NULL;
     sidecar sc = {.seed = a.seed, .lambda = a.lambda, .lambda_hi = a.lambda_hi, .nrates = a.nrates,
-                  .per_voxel = a.per_voxel};
+                  .per_voxel = a.per_voxel, .lr = a.lr};
     res_list(&a, sc.res, sizeof sc.res);
     sv_td_opts to;
     sv_td_defaults(&to);
@@ -793,6 +796,8 @@ int cmd_train(int argc, char **argv)
             a.per_voxel = sc.per_voxel = old.per_voxel;
             sc.wall_s = old.wall_s;
             sc.probe = old.probe;
+            if (!a.lr_given && old.lr > 0) a.lr = old.lr; /* the run's own schedule */
+            sc.lr = a.lr;
         }
     }
     if (!rc) rc = sv_dataset_open(&d, a.data, &to);
