@@ -8,6 +8,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <math.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdio.h>
@@ -26,7 +27,7 @@
  * A legitimate level set expands a few times on reading (blosc, then our arrays). */
 #define HELPER_HEAP_BASE (96.0 * 1048576.0)
 #define HELPER_HEAP_PER_BYTE 32.0
-#define HELPER_CPU_BASE_S 2.0
+#define HELPER_CPU_BASE_S 0.5 /* a small file reads in 0.05 s; a parser that spins stops at 1 s */
 #define HELPER_CPU_BYTES_PER_S (20.0 * 1048576.0)
 
 /* AddressSanitizer maps terabytes of shadow memory at start-up, which a heap limit
@@ -116,7 +117,8 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     if (stat(path, &st) != 0) return sv_fail("%s: cannot open: %s", path, strerror(errno));
     double size = (double)st.st_size;
     double heap = HELPER_HEAP_BASE + HELPER_HEAP_PER_BYTE * size;
-    double cpu = HELPER_CPU_BASE_S + size / HELPER_CPU_BYTES_PER_S, wall = 2.0 * cpu + 2.0;
+    /* the wall-clock limit is looser than the CPU one: the machine may be busy */
+    double cpu = HELPER_CPU_BASE_S + size / HELPER_CPU_BYTES_PER_S, wall = 4.0 * cpu + 1.0;
     int fds[2];
     if (pipe(fds) != 0) return sv_fail("%s: cannot start the .vdb reader: %s", path, strerror(errno));
     fflush(stdout), fflush(stderr);
@@ -133,7 +135,7 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
         struct rlimit rl;
         rl.rlim_cur = rl.rlim_max = (rlim_t)heap;
         if (HELPER_LIMIT_HEAP) setrlimit(RLIMIT_DATA, &rl);
-        rl.rlim_cur = rl.rlim_max = (rlim_t)cpu + 1;
+        rl.rlim_cur = rl.rlim_max = (rlim_t)ceil(cpu); /* whole seconds */
         setrlimit(RLIMIT_CPU, &rl);
         rl.rlim_cur = rl.rlim_max = 0;
         setrlimit(RLIMIT_CORE, &rl);
@@ -186,7 +188,7 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
         rc = sv_fail("%s: the .vdb reader returned more than %zu MiB (corrupt file?)", path, max >> 20);
     else if (WIFSIGNALED(status))
         rc = WTERMSIG(status) == SIGXCPU || WTERMSIG(status) == SIGKILL
-                 ? sv_fail("%s: reading it used more than %.0f s of CPU (a corrupt or hostile .vdb?)", path, cpu)
+                 ? sv_fail("%s: reading it used more than %.0f s of CPU (a corrupt or hostile .vdb?)", path, ceil(cpu))
                  : sv_fail("%s: corrupt .vdb: OpenVDB's reader crashed on it (signal %d)", path, WTERMSIG(status));
     else if (WIFEXITED(status) && WEXITSTATUS(status) == 127 && len == 0)
         rc = sv_fail("%s: cannot run the .vdb reader %s", path, helper_exe);
