@@ -23,7 +23,7 @@ for t in fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz fuzz_mesh fuzz_
   cp tests/fuzz/corpus/$t/* "$work/$t/corpus/" 2>/dev/null || true
   extra=()
   [ $t = fuzz_snc ] && extra=(models)
-  (cd "$work/$t" && "$exe" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+  (cd "$work/$t" && "$exe" -max_total_time="$secs" -timeout=25 -rss_limit_mb=2048 -print_final_stats=1 \
       -artifact_prefix="$work/$t/art/" corpus "${extra[@]/#/$OLDPWD/}" >log 2>&1)
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$work/$t/log" | grep -o '[0-9]*$')

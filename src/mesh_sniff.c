@@ -58,32 +58,60 @@ static int sniff_ply(const char *path, const unsigned char *head, size_t n, long
     return 0;
 }
 
+/* 1 if tok is an OFF magic OpenMesh reads: [ST][C][N][4]OFF (no dimension-prefixed nOFF). */
+static int off_magic(const char *tok, size_t len)
+{
+    static const char *const pre[] = {"ST", "C", "N", "4"};
+    size_t at = 0;
+    for (int k = 0; k < 4; k++) {
+        size_t l = strlen(pre[k]);
+        if (len - at > 3 && !strncmp(tok + at, pre[k], l)) at += l;
+    }
+    return len - at == 3 && !strncmp(tok + at, "OFF", 3);
+}
+
+/* The next whitespace-separated token of the header lines (comments skipped): its bounds
+ * in line, reading further lines of head as needed. 0 when there is none. */
+static int off_token(const unsigned char *head, size_t n, size_t *pos, char *line, size_t cap, char **p, char **tok,
+                     size_t *len)
+{
+    for (;;) {
+        while (**p == ' ' || **p == '\t' || **p == '\r') (*p)++;
+        if (**p && **p != '#') break;
+        if (!next_line(head, n, pos, line, cap)) return 0;
+        *p = line;
+    }
+    *tok = *p;
+    while (**p && **p != ' ' && **p != '\t' && **p != '\r' && **p != '#') (*p)++;
+    *len = (size_t)(*p - *tok);
+    return 1;
+}
+
+/* The header as OpenMesh reads it: a magic token, then the vertex, face (and edge) counts as
+ * whole integer tokens, on any lines. A file it would misread (and trust) is refused. */
 static int sniff_off(const char *path, const unsigned char *head, size_t n, long long size)
 {
-    size_t pos = 0;
-    char line[256];
-    int have_magic = 0;
-    while (next_line(head, n, &pos, line, sizeof line)) {
-        char *p = line;
-        while (*p == ' ' || *p == '\t') p++;
-        if (*p == 0 || *p == '#') continue;
-        if (!have_magic && strstr(p, "OFF")) {
-            have_magic = 1;
-            if (strstr(p, "BINARY")) return 0; /* binary counts follow; OpenMesh checks them */
-            p = strstr(p, "OFF") + 3;
-            while (*p == ' ' || *p == '\t') p++;
-            if (*p == 0) continue;
-        }
+    size_t pos = 0, len;
+    char line[256], *p = line, *tok;
+    line[0] = 0;
+    if (!off_token(head, n, &pos, line, sizeof line, &p, &tok, &len))
+        return sv_fail("%s: OFF header without vertex and face counts", path);
+    if (!off_magic(tok, len)) return sv_fail("%s: bad OFF header: '%.*s' is not an OFF magic", path, (int)len, tok);
+    unsigned long long count[2];
+    for (int k = 0; k < 2; k++) {
+        if (!off_token(head, n, &pos, line, sizeof line, &p, &tok, &len))
+            return sv_fail("%s: OFF header without vertex and face counts", path);
+        if (k == 0 && len == 6 && !strncmp(tok, "BINARY", 6)) return 0; /* binary counts follow; OpenMesh checks them */
         char *end;
-        unsigned long long nv = strtoull(p, &end, 10), nf = strtoull(end, &end, 10);
-        if (end == p) return sv_fail("%s: bad OFF header line '%s'", path, line);
-        /* every vertex needs at least 6 characters ("0 0 0\n"), every face 8 */
-        if (nv > (unsigned long long)size / 6 || nf > (unsigned long long)size / 8)
-            return sv_fail("%s: OFF header claims %llu vertices and %llu faces, more than the file holds", path,
-                           nv, nf);
-        return 0;
+        count[k] = strtoull(tok, &end, 10);
+        if (end != tok + len || !(tok[0] >= '0' && tok[0] <= '9'))
+            return sv_fail("%s: bad OFF header: count '%.*s' is not a whole number", path, (int)len, tok);
     }
-    return sv_fail("%s: OFF header without vertex and face counts", path);
+    /* every vertex needs at least 6 characters ("0 0 0\n"), every face 8 */
+    if (count[0] > (unsigned long long)size / 6 || count[1] > (unsigned long long)size / 8)
+        return sv_fail("%s: OFF header claims %llu vertices and %llu faces, more than the file holds", path, count[0],
+                       count[1]);
+    return 0;
 }
 
 static int sniff_stl(const char *path, const unsigned char *head, size_t n, long long size)

@@ -1,5 +1,7 @@
 /* libFuzzer target: a small mesh made from the bytes (up to 16 vertices on a 0..255 grid,
- * triangles by index) through the whole codec at K = 16 on the C reference backend:
+ * triangles by index) through the whole codec at K = 16 on the C reference backend, with a
+ * random model of one Res unit per block (the default's 5 make an instrumented run too
+ * slow for a fuzzer; the code paths are the same):
  * whatever the mesh, compress either refuses it with an error or gives a file that
  * decompresses. */
 #include <stddef.h>
@@ -7,6 +9,7 @@
 #include <stdlib.h>
 
 #include "codec.h"
+#include "entropy_model.h"
 #include "models.h"
 #include "sdf.h"
 
@@ -16,7 +19,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static sv_nn_backend be;
     static int ready;
     if (!ready) {
-        if (sv_model_open(NULL, &m)) abort();
+        sv_snc_arch arch = sv_snc_default_arch();
+        arch.res_units = 1;
+        if (sv_snc_model_init(&m, &arch, 1) || sv_entropy_export(&m) || sv_snc_model_refresh_id(&m)) abort();
         sv_nn_backend_ref(&be);
         ready = 1;
     }
