@@ -71,11 +71,11 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
     std::fclose(f);
     if (n == 0) return sv_fail("%s: the file is empty", path);
     if (sv_mesh_sniff(path, head, n, sv_file_size(path))) return -1;
-    if (sv_path_has_ext(path, ".obj")) { /* what OpenMesh would drop silently */
+    if (sv_path_has_ext(path, ".obj") || sv_path_has_ext(path, ".off")) { /* what OpenMesh drops or trusts */
         unsigned char *buf = nullptr;
         size_t len = 0;
-        if (sv_read_file(path, (size_t)1 << 34, "an OBJ mesh", &buf, &len)) return -1;
-        int rc = sv_obj_check(path, buf, len);
+        if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &len)) return -1;
+        int rc = sv_path_has_ext(path, ".obj") ? sv_obj_check(path, buf, len) : sv_off_check(path, buf, len);
         std::free(buf);
         if (rc) return -1;
     }

@@ -192,3 +192,77 @@ int sv_obj_check(const char *path, const unsigned char *buf, size_t n)
     }
     return 0;
 }
+
+/* ---- OFF: what OpenMesh trusts ---- */
+
+int sv_off_check(const char *path, const unsigned char *buf, size_t n)
+{
+    const unsigned char *p = buf, *end = buf + n;
+    long long line = 0, nv = -1, nf = -1, ne = -1, seen_v = 0, seen_f = 0;
+    int magic = 0;
+    char tok[64];
+    while (p < end) {
+        line++;
+        const unsigned char *tb;
+        size_t tl;
+        int k = 0;
+        long long valence = -1, idx_seen = 0;
+        while (obj_token(&p, end, &tb, &tl)) {
+            size_t l = tl < sizeof tok - 1 ? tl : sizeof tok - 1;
+            memcpy(tok, tb, l);
+            tok[l] = 0;
+            char *e;
+            if (!magic) {
+                if (strcmp(tok, "OFF"))
+                    return sv_fail("%s: line %lld: '%s': only plain OFF is read (no colour, normal or texture "
+                                   "variants)", path, line, tok);
+                magic = 1;
+                continue;
+            }
+            if (ne < 0) { /* the counts: vertices, faces, edges */
+                if (nv < 0 && !strcmp(tok, "BINARY")) return 0; /* binary OFF: OpenMesh checks its counts */
+                long long v = strtoll(tok, &e, 10);
+                if (*e || v < 0) return sv_fail("%s: line %lld: bad OFF count '%s'", path, line, tok);
+                if (nv < 0) nv = v;
+                else if (nf < 0) nf = v;
+                else ne = v;
+                continue;
+            }
+            if (k == 0 && seen_v == nv && seen_f == nf) break; /* edges count and trailing text */
+            if (seen_v < nv) { /* a vertex line: three finite coordinates */
+                double x = strtod(tok, &e);
+                if (k < 3 && (e == tok || !isfinite(x)))
+                    return sv_fail("%s: line %lld: vertex coordinate '%s' is not a finite number", path, line, tok);
+            } else if (seen_f < nf) {
+                long long v = strtoll(tok, &e, 10);
+                if (k == 0) {
+                    if (*e || v < 1 || v > 1000000)
+                        return sv_fail("%s: line %lld: a face of '%s' vertices", path, line, tok);
+                    valence = v;
+                } else if (idx_seen < valence) {
+                    if (*e || v < 0 || v >= nv)
+                        return sv_fail("%s: line %lld: face index '%s' names no vertex (%lld vertices)", path, line, tok, nv);
+                    idx_seen++;
+                }
+            }
+            k++;
+        }
+        if (k > 0 && ne >= 0) {
+            if (seen_v < nv) {
+                if (k < 3) return sv_fail("%s: line %lld: a vertex needs three coordinates", path, line);
+                seen_v++;
+            } else if (seen_f < nf) {
+                if (idx_seen < valence)
+                    return sv_fail("%s: line %lld: a face of %lld vertices lists %lld", path, line, valence, idx_seen);
+                seen_f++;
+            }
+        }
+        while (p < end && *p != '\n') p++;
+        if (p < end) p++;
+    }
+    if (!magic || ne < 0) return sv_fail("%s: OFF header without vertex, face and edge counts", path);
+    if (seen_v < nv || seen_f < nf)
+        return sv_fail("%s: OFF claims %lld vertices and %lld faces, the file holds %lld and %lld (truncated?)", path,
+                       nv, nf, seen_v, seen_f);
+    return 0;
+}

@@ -21,6 +21,12 @@ int sv_mesh_sniff(const char *path, const unsigned char *head, size_t n, long lo
  * error naming path and the line. */
 int sv_obj_check(const char *path, const unsigned char *buf, size_t n);
 
+/* Checks a whole ASCII OFF file's text where OpenMesh would trust it: the magic must be
+ * plain OFF (colour, normal and texture variants are refused), every vertex coordinate a
+ * finite number, every face's vertex count no more than the indices on its line, every
+ * index an existing vertex. 0, or -1 with an error naming path and the line. */
+int sv_off_check(const char *path, const unsigned char *buf, size_t n);
+
 /* How many leading bytes sv_mesh_sniff wants to see. */
 #define SV_SNIFF_BYTES 65536
 
