@@ -2,7 +2,7 @@
 # Runs every libFuzzer target for SECONDS each on a copy of its committed seed corpus
 # (tests/fuzz/corpus/TARGET; fuzz_snc also gets the shipped models) and prints, per target,
 # the executions, the coverage reached and any finding. Exit 1 if a target found a crash.
-#   scripts/fuzz.sh BUILD_FUZZ_DIR SECONDS
+#   scripts/fuzz.sh BUILD_FUZZ_DIR SECONDS   (FUZZ_TARGETS="fuzz_ply ..." for a subset)
 # (build it with: CC=clang CXX=clang++ cmake -S . -B build-fuzz -DSIRVDB_FUZZ=ON &&
 #  cmake --build build-fuzz --target fuzz_ply ...)
 set -uo pipefail
@@ -16,7 +16,7 @@ found=0
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:allocator_may_return_null=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:suppressions=$PWD/tests/ubsan.supp}
 printf '%-16s %10s %8s %8s  %s\n' target execs cov ft findings
-for t in fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz fuzz_mesh fuzz_vdb fuzz_roundtrip; do
+for t in ${FUZZ_TARGETS:-fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz fuzz_mesh fuzz_vdb fuzz_roundtrip}; do
   exe=$bdir/tests/fuzz/$t
   [ -x "$exe" ] || { echo "fuzz.sh: $exe not built" >&2; found=1; continue; }
   mkdir -p "$work/$t/corpus" "$work/$t/art"
