@@ -97,6 +97,12 @@ static int sniff_off(const char *path, const unsigned char *head, size_t n, long
     if (!off_token(head, n, &pos, line, sizeof line, &p, &tok, &len))
         return sv_fail("%s: OFF header without vertex and face counts", path);
     if (!off_magic(tok, len)) return sv_fail("%s: bad OFF header: '%.*s' is not an OFF magic", path, (int)len, tok);
+    {
+        char *q = p; /* OpenMesh reads the counts from the next line: nothing else may follow */
+        while (*q == ' ' || *q == '\t' || *q == '\r') q++;
+        if (*q && *q != '#' && !(len == 3 && !strncmp(q, "BINARY", 6)))
+            return sv_fail("%s: bad OFF header: the counts must be on the line after %.*s", path, (int)len, tok);
+    }
     unsigned long long count[2];
     for (int k = 0; k < 2; k++) {
         if (!off_token(head, n, &pos, line, sizeof line, &p, &tok, &len))
@@ -217,6 +223,9 @@ int sv_off_check(const char *path, const unsigned char *buf, size_t n)
                     return sv_fail("%s: line %lld: '%s': only plain OFF is read (no colour, normal or texture "
                                    "variants)", path, line, tok);
                 magic = 1;
+                /* OpenMesh reads the counts from the next line and would ignore these */
+                if (obj_token(&p, end, &tb, &tl))
+                    return sv_fail("%s: line %lld: the counts must be on the line after OFF", path, line);
                 continue;
             }
             if (ne < 0) { /* the counts: vertices, faces, edges */
