@@ -156,8 +156,11 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
         *err = rc ? INFINITY : met.surface_chamfer_l1;
         sv_sir_free(&dec), sv_mesh_free(&test);
     }
-    if (!f->quiet && !rc)
-        printf("  rate control: K=%d: %zu bytes%s", K, *n, err ? "" : "\n"), err ? printf(", surface Chamfer-L1 %.3g\n", *err) : 0;
+    if (!f->quiet && !rc) {
+        printf("  rate control: K=%d: %zu bytes", K, *n);
+        if (err) printf(", surface Chamfer-L1 %.3g", *err);
+        printf("\n");
+    }
     if (!rc && sir_out) *sir_out = sir;
     else sv_sir_free(&sir);
     if (rc) free(*buf), *buf = NULL;
@@ -277,12 +280,8 @@ int cmd_compress(int argc, char **argv)
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
         fit_ctx f = {pos[0], &m, &b, rate, quiet, {0}, 0, NULL};
         if (target > 0) {
-            sv_sdf_opts so;
-            sv_sdf_defaults(&so);
-            sv_sir in = {0};
             /* the input's own surface as the reference: the mesh, or a level set's zero surface */
             rc = sv_path_has_ext(pos[0], ".vdb") ? sv_vdb_file_to_mesh(pos[0], &f.ref) : sv_mesh_read(pos[0], &f.ref);
-            sv_sir_free(&in);
             sv_eval_opts eo = sv_eval_defaults();
             if (!rc && !(f.er = sv_eval_ref_new(&f.ref, &eo))) rc = -1;
         }
