@@ -202,7 +202,10 @@ int sv_cl_build_kernels(const sv_cl *cl, const char *const *names, int nsrc,
     for (int i = 0; i < nsrc; i++)
         if (!(srcs[i] = sv_cl_source(names[i])))
             return sv_fail("kernel source cl/%s.cl is not embedded in this build", names[i]);
-    if (sv_cl_build(cl, srcs, nsrc, "-cl-std=CL1.2", prog)) return -1;
+    /* -w: PoCL on CPUs without AVX-512 warns that every float16 argument "changes the ABI"
+     * (74 lines on stderr at each first build); the kernels are checked warning-free with
+     * clang -Wall -Wextra by the cl_warnings test instead. */
+    if (sv_cl_build(cl, srcs, nsrc, "-cl-std=CL1.2 -w", prog)) return -1;
     for (int i = 0; i < nk; i++) {
         cl_int err;
         k[i] = clCreateKernel(*prog, kernel_names[i], &err);

@@ -43,6 +43,15 @@ if(SIRVDB_FUZZ)
   add_subdirectory(fuzz)
 endif()
 
+# The kernels compile warning-free as OpenCL C 1.2 (the library builds them with -w, see
+# src/cl_device.c, so warnings would otherwise go unseen).
+find_program(SIRVDB_CLANG clang)
+if(SIRVDB_CLANG)
+  file(GLOB SIRVDB_CL_SOURCES ${CMAKE_SOURCE_DIR}/cl/*.cl)
+  add_test(NAME cl_warnings COMMAND ${CMAKE_COMMAND} -E env sh -c
+           "for f in \"$@\"; do ${SIRVDB_CLANG} -x cl -cl-std=CL1.2 -Xclang -finclude-default-header -fsyntax-only -Wall -Wextra -Werror \"$f\" || exit 1; done" sh ${SIRVDB_CL_SOURCES})
+endif()
+
 # The OpenCL kernels against their C references (`checkkernels --bench` for GFLOP/s).
 add_executable(checkkernels checkkernels.c)
 target_link_libraries(checkkernels PRIVATE sirvdb_cl)
@@ -50,11 +59,12 @@ add_test(NAME checkkernels COMMAND checkkernels)
 # POCL_KERNEL_CACHE=0: PoCL compiles afresh each run and writes no kernel cache to disk.
 set_tests_properties(checkkernels PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
-# The SNC forward pass (src/snc_net.c) on both backends, reference against OpenCL.
+# The SNC forward pass (src/snc_net.c) on both backends, reference against OpenCL. The plain C
+# decode at K=128 takes ~80 s under ASan (the surface completion reruns the finest stage).
 add_executable(test_net test_net.c)
 target_link_libraries(test_net PRIVATE sirvdb_cl)
 add_test(NAME test_net COMMAND test_net ${CMAKE_SOURCE_DIR}/examples/homer.ply)
-set_tests_properties(test_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
+set_tests_properties(test_net PROPERTIES TIMEOUT 300 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # Kernel maps (src/sparse.c) on both paths against brute force.
 add_executable(test_sparse test_sparse.c)
