@@ -94,7 +94,7 @@ int main(int argc, char **argv)
     }
     sv_nn_backend ref, cl;
     sv_nn_backend_ref(&ref);
-    sv_nn_backend_cl(&cl, &nn);
+    sv_nn_backend_cl(&cl, &nn, NULL);
     printf("device: %s; K = %d; random model (He-normal)\n\n", dev.info.name, res);
     printf("%-24s %-7s %9s %8s %8s %8s %9s %9s %9s\n", "mesh", "backend", "voxels", "k1",
            "latents", "t_hat", "encode_s", "decode_s", "kvox/s");

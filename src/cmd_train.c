@@ -19,7 +19,7 @@
 #include "mesh_io.h"
 #include "metrics.h"
 #include "models.h"
-#include "nn_cl.h"
+#include "backend.h"
 #include "path_util.h"
 #include "snc_train.h"
 #include "surface.h"
@@ -87,7 +87,8 @@ static const char train_help[] =
     "  --resume       continue from MODEL.snc.ckpt: weights, Adam moments, step count,\n"
     "                 lambda and seed come from the checkpoint\n"
     "  --seed S       seed of the init, the crops and the rate noise (default 1)\n"
-    "  --device D     OpenCL device: an index or name from `sirvdb devices`, or gpu|cpu\n"
+    "  --device D     OpenCL device: an index or name from `sirvdb devices`, or gpu|cpu,\n"
+    "                 or ref (the plain C reference: slow, for checking the kernels)\n"
     "                 (default: SIRVDB_DEVICE, else the first GPU, else the CPU)\n"
     "  --val DIR      validation meshes (default ../shared/meshes/val, skipped with a\n"
     "                 note when that folder does not exist); `none`: no validation\n"
@@ -248,8 +249,6 @@ static int parse_args(int argc, char **argv, train_args *a)
         printf("note: no validation folder %s; validation skipped\n", a->val);
         a->val = NULL;
     }
-    if (a->device && !strcmp(a->device, "ref"))
-        return cli_usage_error(cmd, "training runs on an OpenCL device (--device ref is for compress and decompress)");
     return 0;
 }
 
@@ -381,10 +380,7 @@ typedef struct val_ctx {
     sv_mesh ref[64];
     int n, res;
     sv_eval_opts eo;
-    sv_cl_nn nn;
-    sv_nn_backend be;
-    int nn_ready;
-    const sv_cl *cl;
+    const sv_nn_backend *be; /* the trainer's (its forward ops) */
 } val_ctx;
 
 /* Voxels common to two coordinate lists, both in canonical (lexicographic) order. */
@@ -428,11 +424,6 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
 {
     memset(r, 0, sizeof *r);
     double t0 = cli_now();
-    if (!v->nn_ready) {
-        if (sv_cl_nn_init(&v->nn, v->cl)) return -1;
-        sv_nn_backend_cl(&v->be, &v->nn);
-        v->nn_ready = 1;
-    }
     sv_snc_model m;
     if (sv_trainer_export(t, &m)) return -1;
     int rc = 0;
@@ -447,8 +438,8 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         sv_metrics met;
         r->stages = m.arch.stages;
         rc = sv_dataset_sir(v->d, v->idx[k], v->res, &sir);
-        if (!rc) rc = sv_codec_encode(sir, &m, &v->be, sv_snc_default_rate(&m), &buf, &nb, NULL);
-        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, &v->be, 0, &dec, NULL, kept);
+        if (!rc) rc = sv_codec_encode(sir, &m, v->be, sv_snc_default_rate(&m), &buf, &nb, NULL);
+        if (!rc) rc = sv_codec_decode(buf, nb, path, &m, v->be, 0, &dec, NULL, kept);
         if (!rc) rc = kept_right(sir, kept, r->stages, r->kept_right);
         for (int s = 0; s < r->stages; s++) sv_sparse_free(&kept[s]);
         if (!rc) rc = sv_sir_mesh(&dec, &test);
@@ -490,10 +481,10 @@ static void val_print(FILE *f, const val_ctx *v, const val_result *r, uint64_t s
     fprintf(f, " [%.1f s]\n", r->seconds);
 }
 
-static int val_open(val_ctx *v, const char *dir, const sv_td_opts *to, const train_args *a, const sv_cl *cl)
+static int val_open(val_ctx *v, const char *dir, const sv_td_opts *to, const train_args *a, const sv_nn_backend *be)
 {
     memset(v, 0, sizeof *v);
-    v->cl = cl;
+    v->be = be;
     v->res = (int)a->val_res;
     v->eo = sv_eval_defaults();
     v->eo.samples = (size_t)a->val_samples;
@@ -513,7 +504,6 @@ static int val_open(val_ctx *v, const char *dir, const sv_td_opts *to, const tra
 static void val_close(val_ctx *v)
 {
     for (int k = 0; k < v->n; k++) sv_mesh_free(&v->ref[k]);
-    if (v->nn_ready) sv_cl_nn_free(&v->nn);
     sv_dataset_free(v->d);
     memset(v, 0, sizeof *v);
 }
@@ -649,8 +639,11 @@ static int checkpoint(sv_trainer *t, const char *ckpt, const char *side, const c
     return rc;
 }
 
+/* The device line of the logs: the OpenCL device's name, or "C reference". */
+static const char *device_name(const sv_backend *bk) { return bk->be.ctx ? bk->cl.info.name : bk->name; }
+
 static int write_record(const char *path, int argc, char **argv, const train_args *a, size_t nmeshes,
-                        const char *cache, const sidecar *sc, long first, double session_s, const sv_cl *cl,
+                        const char *cache, const sidecar *sc, long first, double session_s, const sv_backend *bk,
                         const acc *fin, const acc *all, double steps_s, const val_ctx *v, const val_result *vr,
                         int have_val)
 {
@@ -683,7 +676,8 @@ static int write_record(const char *path, int argc, char **argv, const train_arg
     fprintf(f, "steps: %" PRIu64 " (this session from step %ld)\n", sc->step, first);
     fprintf(f, "wall time: %s in all (%.1f s this session)\n", wall, session_s);
     fprintf(f, "seed: %" PRIu64 "\n", sc->seed);
-    fprintf(f, "device: %s (%s)\n", cl->info.name, cl->info.platform);
+    if (bk->be.ctx) fprintf(f, "device: %s (%s)\n", bk->cl.info.name, bk->cl.info.platform);
+    else fprintf(f, "device: %s\n", bk->name);
     if (fin->n)
         fprintf(f, "final losses (mean of the last %ld steps): loss %.6g, mae %.6g, bce %.6g bits, rate %.6g bits per voxel, grad norm %.4g, %.0f voxels per crop\n",
                 fin->n, fin->loss / fin->n, fin->mae / fin->n, fin->bce / fin->n, fin->bpv / fin->n, fin->gnorm / fin->n,
@@ -758,8 +752,8 @@ int cmd_train(int argc, char **argv)
     memset(&v, 0, sizeof v);
     sv_snc_model init;
     memset(&init, 0, sizeof init);
-    sv_cl cl;
-    memset(&cl, 0, sizeof cl);
+    sv_backend bk;
+    memset(&bk, 0, sizeof bk);
     sv_trainer *t = NULL;
     sidecar sc = {.seed = a.seed, .lambda = a.lambda, .lambda_hi = a.lambda_hi, .nrates = a.nrates,
                   .per_voxel = a.per_voxel, .lr = a.lr};
@@ -801,8 +795,9 @@ int cmd_train(int argc, char **argv)
         }
     }
     if (!rc) rc = sv_dataset_open(&d, a.data, &to);
-    if (!rc) rc = sv_cl_open(&cl, a.device);
-    if (!rc && a.val) rc = val_open(&v, a.val, &to, &a, &cl);
+    if (!rc) rc = sv_backend_open(a.device, &bk);
+    if (!rc) rc = sv_backend_add_backward(&bk);
+    if (!rc && a.val) rc = val_open(&v, a.val, &to, &a, &bk.be);
     sv_snc_arch arch = sv_snc_default_arch();
     if (!rc) rc = a.init ? sv_model_open(a.init, &init) : sv_snc_model_init(&init, &arch, sc.seed);
     if (!rc) rc = init_rates(&init, &sc);
@@ -812,7 +807,7 @@ int cmd_train(int argc, char **argv)
         o.lambda = a.lambda;
         o.lr = a.lr;
         o.seed = sc.seed;
-        rc = sv_trainer_create(&t, &init, &o, &cl);
+        rc = sv_trainer_create(&t, &init, &o, &bk.be);
     }
     /* the trainer's options (lambda, seed) come back with its state */
     if (!rc && a.resume) rc = sv_trainer_load_state(t, ckpt);
@@ -838,12 +833,12 @@ int cmd_train(int argc, char **argv)
     if (sc.nrates >= 2)
         printf("training %s: %zu meshes in %s, K %s, %d rates, lambda %g..%g (per 8192 bits of a mesh), %ld steps, "
                "device %s, cache %s\n",
-               a.out, sv_dataset_count(d), a.data, sc.res, sc.nrates, sc.lambda, sc.lambda_hi, a.steps, cl.info.name,
+               a.out, sv_dataset_count(d), a.data, sc.res, sc.nrates, sc.lambda, sc.lambda_hi, a.steps, device_name(&bk),
                to.cache_dir);
     else
         printf("training %s: %zu meshes in %s, K %s, lambda %g%s, %ld steps, device %s, cache %s\n", a.out,
                sv_dataset_count(d), a.data, sc.res, a.lambda, sc.per_voxel ? " per input voxel" : " per 8192 bits of a mesh",
-               a.steps, cl.info.name, to.cache_dir);
+               a.steps, device_name(&bk), to.cache_dir);
     fflush(stdout);
 
     struct sigaction sa, old_int, old_term;
@@ -937,7 +932,7 @@ int cmd_train(int argc, char **argv)
         have_val = 1;
     }
     for (long k = 0; k < (nring < RING ? nring : RING); k++) acc_add(&fin, &ring[k]);
-    rc = write_record(record, argc, argv, &a, sv_dataset_count(d), to.cache_dir, &sc, first, cli_now() - t_start, &cl,
+    rc = write_record(record, argc, argv, &a, sv_dataset_count(d), to.cache_dir, &sc, first, cli_now() - t_start, &bk,
                       &fin, &all, steps_s, &v, &vr, have_val);
     if (!rc) printf("wrote %s (%" PRIu64 " steps), %s, record %s\n", a.out, sv_trainer_steps(t), ckpt, record);
 
@@ -946,7 +941,7 @@ done:
     sv_snc_model_free(&init);
     val_close(&v);
     sv_dataset_free(d);
-    sv_cl_close(&cl);
+    sv_backend_close(&bk);
     free(ckpt), free(side), free(record), free(cache);
     return rc ? cli_report(cmd) : 0;
 }

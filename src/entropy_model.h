@@ -18,6 +18,29 @@
 /* Smallest likelihood the model reports (the paper's likelihood bound). */
 #define SV_LIKELIHOOD_BOUND 1e-9
 
+/* One channel's prior in double precision with its softplus, sigmoid and tanh terms
+ * computed once: the one evaluation of the model, used by the export, the trainer's rate
+ * term and gradient, and the gradient checks. */
+typedef struct sv_entropy_ch {
+    double p[SV_ENTROPY_PARAMS];
+    double sp[24], sg[24]; /* softplus and sigmoid of the matrices */
+    double tf[9];          /* tanh of the factors */
+} sv_entropy_ch;
+
+/* Prepares channel e from its 43 parameters (float as stored, or double). */
+void sv_entropy_prepare(sv_entropy_ch *e, const float *params);
+void sv_entropy_prepare_d(sv_entropy_ch *e, const double *params);
+
+/* The logit of the cumulative, log(c(x) / (1 - c(x))). */
+double sv_entropy_ch_logit(const sv_entropy_ch *e, double x);
+
+/* The likelihood of symbol s, bounded below by SV_LIKELIHOOD_BOUND. */
+double sv_entropy_ch_likelihood(const sv_entropy_ch *e, double s);
+
+/* -log2 of the likelihood of the real value x (the training rate, x = y + noise); adds
+ * scale x its gradient to dp[43] and returns scale x d/dx in *dx (0 at the bound). */
+double sv_entropy_bits_grad(const sv_entropy_ch *e, double x, double scale, double *dp, double *dx);
+
 /* The logit of the cumulative, log(c(x) / (1 - c(x))), of one channel's 43 parameters,
  * in double precision. */
 double sv_entropy_logit(const float *params, double x);

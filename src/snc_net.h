@@ -1,7 +1,6 @@
-/* The SNC network's forward pass (DESIGN.md, "The SNC network"), written once against a
- * small backend interface (STYLE.md, ggml): the network code never knows which backend
- * it is talking to. Two backends implement it: the C reference kernels (nn_ref.h, host
- * memory) and the OpenCL kernels (nn_cl.h, device buffers).
+/* The SNC network's forward pass (DESIGN.md, "The SNC network"), written once against the
+ * backend interface (nn_backend.h): the network code never knows which backend it is
+ * talking to (the C reference kernels or the OpenCL ones).
  *
  * Kernel maps (submanifold neighbours, Down and Up gathers) and the pruning bookkeeping
  * are computed on the host from integer coordinates, so both backends see exactly the
@@ -14,70 +13,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "nn_cl.h"
+#include "nn_backend.h"
 #include "snc_model.h"
 #include "sparse.h"
-
-/* A backend buffer (host memory or a cl_mem, depending on the backend); opaque. */
-typedef struct sv_nn_mem sv_nn_mem;
-
-/* Op types, for the per-op profile. */
-enum {
-    SV_NN_OP_LIN,
-    SV_NN_OP_RELU,
-    SV_NN_OP_ADD,
-    SV_NN_OP_SCONV3,
-    SV_NN_OP_DOWN,
-    SV_NN_OP_UP,
-    SV_NN_OP_TOPK,
-    SV_NN_OP_MAPS,     /* host: kernel maps, Down/Up maps, pruning bookkeeping */
-    SV_NN_OP_TRANSFER, /* buffer allocation, uploads and downloads */
-    SV_NN_OP_COUNT
-};
-
-/* Names of the op types ("lin", ..., "transfer"). */
-extern const char *const sv_nn_op_names[SV_NN_OP_COUNT];
-
-/* Wall time per op type. With a profile attached the network waits for every op to
- * finish before timing the next (slower on an asynchronous device, but exact). */
-typedef struct sv_nn_prof {
-    double seconds[SV_NN_OP_COUNT];
-    size_t calls[SV_NN_OP_COUNT];
-} sv_nn_prof;
-
-/* The backend interface. Every op has the meaning and layouts of its nn_ref.h kernel;
- * integer maps are int32 buffers, features float32, keep uint8. Ops may run
- * asynchronously; read waits for everything before it. Functions returning int return
- * 0, or -1 with an error recorded (error.h). */
-typedef struct sv_nn_backend {
-    const char *name; /* "ref" or "opencl" */
-    void *ctx;        /* the backend's state (sv_cl_nn for OpenCL) */
-    sv_nn_prof *prof; /* NULL: no profiling */
-
-    sv_nn_mem *(*alloc)(void *ctx, size_t bytes); /* NULL on failure (error recorded) */
-    void (*release)(void *ctx, sv_nn_mem *m);     /* NULL is fine */
-    int (*write)(void *ctx, sv_nn_mem *dst, const void *src, size_t bytes);
-    int (*read)(void *ctx, sv_nn_mem *src, void *dst, size_t bytes);
-    int (*finish)(void *ctx);
-
-    int (*lin)(void *ctx, size_t n, sv_nn_mem *in, int cin, sv_nn_mem *w, sv_nn_mem *b,
-               int cout, sv_nn_mem *out);
-    int (*relu)(void *ctx, size_t count, sv_nn_mem *in, sv_nn_mem *out);
-    int (*add)(void *ctx, size_t count, sv_nn_mem *a, sv_nn_mem *b, sv_nn_mem *out);
-    int (*sconv3)(void *ctx, sv_nn_mem *kmap, size_t n, sv_nn_mem *in, int cin, sv_nn_mem *w,
-                  sv_nn_mem *b, int cout, sv_nn_mem *out);
-    int (*down)(void *ctx, sv_nn_mem *map, size_t nout, sv_nn_mem *in, int cin, sv_nn_mem *w,
-                sv_nn_mem *b, int cout, sv_nn_mem *out);
-    int (*up)(void *ctx, sv_nn_mem *map, size_t nout, sv_nn_mem *in, int cin, sv_nn_mem *w,
-              sv_nn_mem *b, int cout, sv_nn_mem *out);
-    int (*topk)(void *ctx, sv_nn_mem *logits, size_t n, size_t k, sv_nn_mem *keep);
-} sv_nn_backend;
-
-/* The C reference backend (host memory, nn_ref.h). */
-void sv_nn_backend_ref(sv_nn_backend *be);
-
-/* The OpenCL backend on initialised kernels (nn_cl.h); nn must outlive be. */
-void sv_nn_backend_cl(sv_nn_backend *be, sv_cl_nn *nn);
 
 /* Encoder: MLP(1,w,w), Block, (Down, Block) x stages, MLP(w,w,w).
  * input: n >= 1 voxels at stride 1, 1 channel (t = clamp(d / tau, -1, 1)), any order,

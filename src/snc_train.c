@@ -1,7 +1,7 @@
 /* Training the SNC network (snc_train.h). The training forward computes the network of
- * snc_net.c layer by layer on the OpenCL kernels, recording every op on a tape with the
- * activations its backward needs; the backward walks the tape in reverse on the backward
- * kernels (nn_cl_bwd.h). Host work: kernel maps (as snc_net.c), the rate and its
+ * snc_net.c layer by layer on the backend (nn_backend.h), recording every op on a tape
+ * with the activations its backward needs; the backward walks the tape in reverse on the
+ * backend's backward ops. Host work: kernel maps (as snc_net.c), the rate and its
  * gradient (the latents are few), the occupancy BCE and top-k (logits are one float per
  * candidate), the MAE, gradient clipping and Adam. */
 #include "snc_train.h"
@@ -15,8 +15,6 @@
 #include "checksum.h"
 #include "entropy_model.h"
 #include "error.h"
-#include "nn_cl.h"
-#include "nn_cl_bwd.h"
 #include "nn_grad_maps.h"
 #include "nn_ref.h"
 #include "path_util.h"
@@ -40,7 +38,7 @@ double sv_train_lambda_voxel(double lambda_kb, size_t band_voxels)
 /* ---- device buffer pool: buffers persist across steps and are reused by size ---- */
 
 typedef struct pbuf {
-    cl_mem m;
+    sv_nn_mem *m;
     size_t bytes;
     int busy, used;
 } pbuf;
@@ -49,7 +47,7 @@ enum { OP_LIN, OP_RELU, OP_SCONV, OP_ADD, OP_DOWN, OP_UP };
 
 /* A tensor of the tape: n x c floats in x; g its gradient once one arrived. */
 typedef struct tens {
-    cl_mem x, g;
+    sv_nn_mem *x, *g;
     size_t n;
     int c;
     int nograd;   /* no gradient wanted (the network's input) */
@@ -59,16 +57,14 @@ typedef struct tens {
 typedef struct op {
     int kind, layer;
     int in, in2, out;
-    cl_mem map, map2; /* kmap | down map + inverse | up children */
+    sv_nn_mem *map, *map2; /* kmap | down map + inverse | up children */
 } op;
 
 #define MAX_LEVELS 9
 
 struct sv_trainer {
     sv_train_opts o;
-    const sv_cl *cl;
-    sv_cl_nn nn;
-    sv_cl_nn_bwd bwd;
+    const sv_nn_backend *be;
     sv_snc_arch arch;
     size_t nlayers, dec_start;
     sv_layer_desc *desc;
@@ -76,7 +72,7 @@ struct sv_trainer {
     int nrates;
     float *p, *g, *m, *v; /* masters, gradient, Adam moments */
     float *wq;            /* the forward's weights (fake-quantised) */
-    cl_mem *dw, *db, *gw, *gb; /* per layer: weights, biases, their gradients */
+    sv_nn_mem **dw, **db, **gw, **gb; /* per layer: weights, biases, their gradients */
     int *layer_done;
     uint64_t steps;
     unsigned debug;
@@ -87,7 +83,7 @@ struct sv_trainer {
     size_t nt, capt;
     op *ops;
     size_t nops, capops;
-    struct { cl_mem map; size_t pairs; } kmaps[2 * MAX_LEVELS + 2]; /* this step's, for the FLOPs */
+    struct { sv_nn_mem *map; size_t pairs; } kmaps[2 * MAX_LEVELS + 2]; /* this step's, for the FLOPs */
     int nkmaps;
     void **host; /* host arrays that back enqueued writes, freed at the end of a step */
     size_t nhost, caphost;
@@ -109,7 +105,7 @@ static double mono_now(void)
 static void phase(sv_trainer *t, int next)
 {
     if (!t->prof_on) return;
-    clFinish(t->cl->queue);
+    t->be->finish(t->be->ctx);
     double n = mono_now();
     t->prof[t->prof_phase] += n - t->prof_t;
     t->prof_t = n, t->prof_phase = next;
@@ -142,7 +138,7 @@ static int grow(void **p, size_t *cap, size_t need, size_t elem)
     return 0;
 }
 
-static cl_mem pool_get(sv_trainer *t, size_t bytes)
+static sv_nn_mem *pool_get(sv_trainer *t, size_t bytes)
 {
     if (bytes < 4) bytes = 4;
     size_t best = SIZE_MAX;
@@ -157,17 +153,13 @@ static cl_mem pool_get(sv_trainer *t, size_t bytes)
         return t->pool[best].m;
     }
     if (grow((void **)&t->pool, &t->cappool, t->npool + 1, sizeof *t->pool)) return NULL;
-    cl_int err;
-    cl_mem m = clCreateBuffer(t->cl->ctx, CL_MEM_READ_WRITE, bytes, NULL, &err);
-    if (err != CL_SUCCESS) {
-        sv_fail("clCreateBuffer (%zu bytes): %s", bytes, sv_cl_errstr(err));
-        return NULL;
-    }
+    sv_nn_mem *m = t->be->alloc(t->be->ctx, bytes);
+    if (!m) return NULL;
     t->pool[t->npool++] = (pbuf){m, bytes, 1, 1};
     return m;
 }
 
-static void pool_put(sv_trainer *t, cl_mem m)
+static void pool_put(sv_trainer *t, sv_nn_mem *m)
 {
     for (size_t i = 0; m && i < t->npool; i++)
         if (t->pool[i].m == m) {
@@ -183,7 +175,7 @@ static void pool_end_step(sv_trainer *t)
     for (size_t i = 0; i < t->npool; i++) {
         pbuf b = t->pool[i];
         if (!b.used) {
-            clReleaseMemObject(b.m);
+            t->be->release(t->be->ctx, b.m);
             continue;
         }
         b.busy = b.used = 0;
@@ -194,7 +186,7 @@ static void pool_end_step(sv_trainer *t)
 
 static void pool_free(sv_trainer *t)
 {
-    for (size_t i = 0; i < t->npool; i++) clReleaseMemObject(t->pool[i].m);
+    for (size_t i = 0; i < t->npool; i++) t->be->release(t->be->ctx, t->pool[i].m);
     free(t->pool);
     t->pool = NULL, t->npool = t->cappool = 0;
 }
@@ -211,35 +203,32 @@ static void *keep_host(sv_trainer *t, void *a)
     return a;
 }
 
-static int enq_write(sv_trainer *t, cl_mem m, const void *src, size_t bytes)
+/* src must stay alive until the end of the step (keep_host) */
+static int enq_write(sv_trainer *t, sv_nn_mem *m, const void *src, size_t bytes)
 {
-    if (!bytes) return 0;
-    cl_int err = clEnqueueWriteBuffer(t->cl->queue, m, CL_FALSE, 0, bytes, src, 0, NULL, NULL);
-    return err == CL_SUCCESS ? 0 : sv_fail("clEnqueueWriteBuffer: %s", sv_cl_errstr(err));
+    return t->be->write_async(t->be->ctx, m, src, bytes);
 }
 
-static int read_now(sv_trainer *t, cl_mem m, void *dst, size_t bytes)
+static int read_now(sv_trainer *t, sv_nn_mem *m, void *dst, size_t bytes)
 {
-    if (!bytes) return 0;
-    cl_int err = clEnqueueReadBuffer(t->cl->queue, m, CL_TRUE, 0, bytes, dst, 0, NULL, NULL);
-    return err == CL_SUCCESS ? 0 : sv_fail("clEnqueueReadBuffer: %s", sv_cl_errstr(err));
+    return t->be->read(t->be->ctx, m, dst, bytes);
 }
 
 /* A device copy of host array a (kept alive until the end of the step). */
-static cl_mem upload(sv_trainer *t, void *a, size_t bytes)
+static sv_nn_mem *upload(sv_trainer *t, void *a, size_t bytes)
 {
     if (!keep_host(t, a)) return NULL;
-    cl_mem m = pool_get(t, bytes);
+    sv_nn_mem *m = pool_get(t, bytes);
     if (m && enq_write(t, m, a, bytes)) return NULL;
     return m;
 }
 
 /* ---- the tape ---- */
 
-static int new_tens(sv_trainer *t, size_t n, int c, cl_mem share)
+static int new_tens(sv_trainer *t, size_t n, int c, sv_nn_mem *share)
 {
     if (grow((void **)&t->t, &t->capt, t->nt + 1, sizeof *t->t)) return -1;
-    cl_mem x = share ? share : pool_get(t, n * (size_t)c * sizeof(float));
+    sv_nn_mem *x = share ? share : pool_get(t, n * (size_t)c * sizeof(float));
     if (!x) return -1;
     t->t[t->nt] = (tens){.x = x, .n = n, .c = c};
     return (int)t->nt++;
@@ -261,7 +250,8 @@ static int take(sv_trainer *t, sv_layer_kind kind, int cin)
     return (int)t->next++;
 }
 
-#define NN (&t->nn)
+#define BE t->be
+#define CTX t->be->ctx
 
 static int f_lin(sv_trainer *t, int in)
 {
@@ -270,7 +260,7 @@ static int f_lin(sv_trainer *t, int in)
     size_t n = t->t[in].n;
     int cout = t->desc[L].cout, out = new_tens(t, n, cout, NULL);
     if (out < 0) return -1;
-    if (sv_cl_lin(NN, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x)) return -1;
+    if (BE->lin(CTX, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x)) return -1;
     return record(t, (op){OP_LIN, L, in, -1, out, NULL, NULL}) ? -1 : out;
 }
 
@@ -280,7 +270,7 @@ static int f_relu(sv_trainer *t, int in)
     size_t count = t->t[in].n * (size_t)t->t[in].c;
     int out = new_tens(t, t->t[in].n, t->t[in].c, t->t[in].x);
     if (out < 0) return -1;
-    if (sv_cl_relu(NN, count, t->t[out].x, t->t[out].x)) return -1;
+    if (BE->relu(CTX, count, t->t[out].x, t->t[out].x)) return -1;
     return record(t, (op){OP_RELU, -1, in, -1, out, NULL, NULL}) ? -1 : out;
 }
 
@@ -293,7 +283,7 @@ static int f_mlp(sv_trainer *t, int x)
     return x < 0 ? -1 : f_lin(t, x);
 }
 
-static int f_sconv(sv_trainer *t, int in, cl_mem kmap)
+static int f_sconv(sv_trainer *t, int in, sv_nn_mem *kmap)
 {
     if (in < 0) return -1;
     int L = take(t, SV_LAYER_SCONV3, t->t[in].c);
@@ -301,12 +291,12 @@ static int f_sconv(sv_trainer *t, int in, cl_mem kmap)
     size_t n = t->t[in].n;
     int cout = t->desc[L].cout, out = new_tens(t, n, cout, NULL);
     if (out < 0) return -1;
-    if (sv_cl_sconv3(NN, kmap, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x))
+    if (BE->sconv3(CTX, kmap, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x))
         return -1;
     return record(t, (op){OP_SCONV, L, in, -1, out, kmap, NULL}) ? -1 : out;
 }
 
-static int f_block(sv_trainer *t, int x, cl_mem kmap)
+static int f_block(sv_trainer *t, int x, sv_nn_mem *kmap)
 {
     x = x < 0 ? -1 : f_lin(t, x);
     for (int r = 0; x >= 0 && r < t->arch.res_units; r++) {
@@ -316,7 +306,7 @@ static int f_block(sv_trainer *t, int x, cl_mem kmap)
         if (t->t[g].c != t->t[x].c) return sv_fail("train: residual width mismatch");
         int out = new_tens(t, t->t[x].n, t->t[x].c, NULL);
         if (out < 0) return -1;
-        if (sv_cl_add(NN, t->t[x].n * (size_t)t->t[x].c, t->t[x].x, t->t[g].x, t->t[out].x)) return -1;
+        if (BE->add(CTX, t->t[x].n * (size_t)t->t[x].c, t->t[x].x, t->t[g].x, t->t[out].x)) return -1;
         if (record(t, (op){OP_ADD, -1, x, g, out, NULL, NULL})) return -1;
         x = out;
     }
@@ -324,7 +314,7 @@ static int f_block(sv_trainer *t, int x, cl_mem kmap)
 }
 
 /* Down (map [nout][8], inv [nin][2]) or Up (map [nout][2], children [nin][8]). */
-static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, cl_mem map, cl_mem map2,
+static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, sv_nn_mem *map, sv_nn_mem *map2,
                       size_t nout)
 {
     if (in < 0) return -1;
@@ -332,8 +322,8 @@ static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, cl_mem map, cl_
     if (L < 0) return -1;
     int cout = t->desc[L].cout, out = new_tens(t, nout, cout, NULL);
     if (out < 0) return -1;
-    int rc = (kind == SV_LAYER_DOWN ? sv_cl_down : sv_cl_up)(NN, map, nout, t->t[in].x, t->t[in].c,
-                                                             t->dw[L], t->db[L], cout, t->t[out].x);
+    int rc = (kind == SV_LAYER_DOWN ? BE->down : BE->up)(CTX, map, nout, t->t[in].x, t->t[in].c,
+                                                         t->dw[L], t->db[L], cout, t->t[out].x);
     if (rc) return -1;
     /* the backward gathers through the inverse (Down) or the children (Up) */
     return record(t, (op){kind == SV_LAYER_DOWN ? OP_DOWN : OP_UP, L, in, -1, out,
@@ -365,7 +355,7 @@ static void step_flops(const sv_trainer *t, double *nominal, double *useful)
 }
 
 /* (called from the forward only: the time goes to the maps, then back to the forward) */
-static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
+static sv_nn_mem *kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
 {
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t)) / 2) return sv_fail("train: too many voxels"), NULL;
     phase(t, SV_TRAIN_T_MAPS);
@@ -376,7 +366,7 @@ static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
         return NULL;
     }
     size_t pairs = sv_kmap_pairs(map, n);
-    cl_mem m = upload(t, map, n * SV_KMAP_K * sizeof *map);
+    sv_nn_mem *m = upload(t, map, n * SV_KMAP_K * sizeof *map);
     if (m && t->nkmaps < (int)(sizeof t->kmaps / sizeof t->kmaps[0]))
         t->kmaps[t->nkmaps].map = m, t->kmaps[t->nkmaps++].pairs = pairs;
     phase(t, SV_TRAIN_T_FORWARD);
@@ -386,7 +376,7 @@ static cl_mem kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
 /* ---- backward ---- */
 
 /* Hands buffer buf (owned) to tensor i as (a part of) its gradient. */
-static int give_grad(sv_trainer *t, int i, cl_mem buf)
+static int give_grad(sv_trainer *t, int i, sv_nn_mem *buf)
 {
     tens *x = &t->t[i];
     if (x->nograd) {
@@ -397,7 +387,7 @@ static int give_grad(sv_trainer *t, int i, cl_mem buf)
         x->g = buf;
         return 0;
     }
-    if (sv_cl_add(NN, x->n * (size_t)x->c, x->g, buf, x->g)) return -1;
+    if (BE->add(CTX, x->n * (size_t)x->c, x->g, buf, x->g)) return -1;
     pool_put(t, buf);
     return 0;
 }
@@ -412,10 +402,10 @@ static int backward_op(sv_trainer *t, const op *o)
 {
     tens *out = &t->t[o->out], *in = &t->t[o->in];
     if (!out->g) return 0; /* no gradient reached this op */
-    sv_cl_nn_bwd *B = &t->bwd;
+    void *B = t->be->bctx;
     if (o->kind == OP_RELU) {
-        if (sv_cl_relu_bwd(B, out->n * (size_t)out->c, out->x, out->g, out->g)) return -1;
-        cl_mem g = out->g;
+        if (BE->relu_bwd(B, out->n * (size_t)out->c, out->x, out->g, out->g)) return -1;
+        sv_nn_mem *g = out->g;
         int borrowed = out->gborrow;
         out->g = NULL, out->gborrow = 0;
         if (borrowed) return sv_fail("train: internal: borrowed gradient into a ReLU");
@@ -423,13 +413,13 @@ static int backward_op(sv_trainer *t, const op *o)
     }
     if (o->kind == OP_ADD) {
         tens *br = &t->t[o->in2];
-        cl_mem g = out->g;
+        sv_nn_mem *g = out->g;
         out->g = NULL;
         if (!in->g) {
             in->g = g; /* the branch reads it before anything adds to it (in-order queue) */
             br->g = g, br->gborrow = 1;
         } else {
-            if (sv_cl_add(NN, in->n * (size_t)in->c, in->g, g, in->g)) return -1;
+            if (BE->add(CTX, in->n * (size_t)in->c, in->g, g, in->g)) return -1;
             br->g = g, br->gborrow = 0;
         }
         return 0;
@@ -437,22 +427,22 @@ static int backward_op(sv_trainer *t, const op *o)
     int L = o->layer, cin = in->c, cout = out->c;
     int rc = 0;
     switch (o->kind) {
-    case OP_LIN: rc = sv_cl_lin_bwd_weight(B, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    case OP_SCONV: rc = sv_cl_sconv3_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    case OP_DOWN: rc = sv_cl_down_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    case OP_UP: rc = sv_cl_up_bwd_weight(B, o->map, in->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_LIN: rc = BE->lin_bwd_weight(B, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_SCONV: rc = BE->sconv3_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_DOWN: rc = BE->down_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
+    case OP_UP: rc = BE->up_bwd_weight(B, o->map, in->n, in->x, cin, out->g, cout, t->gw[L]); break;
     default: return sv_fail("train: internal: bad op");
     }
-    if (rc || sv_cl_bias_bwd(B, out->n, out->g, cout, t->gb[L])) return -1;
+    if (rc || BE->bias_bwd(B, out->n, out->g, cout, t->gb[L])) return -1;
     t->layer_done[L] = 1;
     if (!in->nograd) {
-        cl_mem d = pool_get(t, in->n * (size_t)cin * sizeof(float));
+        sv_nn_mem *d = pool_get(t, in->n * (size_t)cin * sizeof(float));
         if (!d) return -1;
         switch (o->kind) {
-        case OP_LIN: rc = sv_cl_lin_bwd_data(B, out->n, out->g, cin, t->dw[L], cout, d); break;
-        case OP_SCONV: rc = sv_cl_sconv3_bwd_data(B, o->map, out->n, out->g, cin, t->dw[L], cout, d); break;
-        case OP_DOWN: rc = sv_cl_down_bwd_data(B, o->map2, in->n, out->g, cin, t->dw[L], cout, d); break;
-        default: rc = sv_cl_up_bwd_data(B, o->map, in->n, out->g, cin, t->dw[L], cout, d); break;
+        case OP_LIN: rc = BE->lin_bwd_data(B, out->n, out->g, cin, t->dw[L], cout, d); break;
+        case OP_SCONV: rc = BE->sconv3_bwd_data(B, o->map, out->n, out->g, cin, t->dw[L], cout, d); break;
+        case OP_DOWN: rc = BE->down_bwd_data(B, o->map2, in->n, out->g, cin, t->dw[L], cout, d); break;
+        default: rc = BE->up_bwd_data(B, o->map, in->n, out->g, cin, t->dw[L], cout, d); break;
         }
         if (rc || give_grad(t, o->in, d)) return -1;
     }
@@ -460,100 +450,9 @@ static int backward_op(sv_trainer *t, const op *o)
     return 0;
 }
 
-/* ---- the factorized prior in double, with its gradient ---- */
-
-static const int ewidth[5] = {1, 3, 3, 3, 1};
-static const int mat_at[4] = {0, 3, 12, 21};
-static const int bias_at[4] = {24, 27, 30, 33};
-static const int factor_at[3] = {34, 37, 40};
-
-typedef struct ent_ch {
-    double p[SV_ENTROPY_PARAMS];
-    double sp[24], sg[24]; /* softplus and sigmoid of the matrices */
-    double tf[9];          /* tanh of the factors */
-} ent_ch;
-
+/* the occupancy BCE's (stable forms) */
 static double softplus(double x) { return fmax(x, 0.0) + log1p(exp(-fabs(x))); }
 static double sigmoid(double x) { return x >= 0 ? 1.0 / (1.0 + exp(-x)) : exp(x) / (1.0 + exp(x)); }
-/* sigma'(x) = sigma(x) sigma(-x), stable */
-static double dsigmoid(double x)
-{
-    double e = exp(-fabs(x));
-    return e / ((1.0 + e) * (1.0 + e));
-}
-
-static void ent_prepare(ent_ch *e, const float *p)
-{
-    for (int i = 0; i < SV_ENTROPY_PARAMS; i++) e->p[i] = p[i];
-    for (int i = 0; i < 24; i++) e->sp[i] = softplus(e->p[i]), e->sg[i] = sigmoid(e->p[i]);
-    for (int i = 0; i < 9; i++) e->tf[i] = tanh(e->p[34 + i]);
-}
-
-typedef struct ent_cache {
-    double hin[4][3], gg[4][3];
-} ent_cache;
-
-static double ent_logit(const ent_ch *e, double x, ent_cache *c)
-{
-    double h[3] = {x, 0.0, 0.0};
-    for (int l = 0; l < 4; l++) {
-        int in = ewidth[l], out = ewidth[l + 1];
-        for (int i = 0; i < in; i++) c->hin[l][i] = h[i];
-        for (int o = 0; o < out; o++) {
-            double s = e->p[bias_at[l] + o];
-            for (int i = 0; i < in; i++) s += e->sp[mat_at[l] + o * in + i] * c->hin[l][i];
-            c->gg[l][o] = s;
-        }
-        for (int o = 0; o < out; o++)
-            h[o] = l < 3 ? c->gg[l][o] + e->tf[factor_at[l] - 34 + o] * tanh(c->gg[l][o]) : c->gg[l][o];
-    }
-    return h[0];
-}
-
-/* Adds d(logit)/d(params) * dout to dp[43]; returns d(logit)/dx * dout. */
-static double ent_logit_bwd(const ent_ch *e, const ent_cache *c, double dout, double *dp)
-{
-    double dh[3] = {dout, 0.0, 0.0};
-    for (int l = 3; l >= 0; l--) {
-        int in = ewidth[l], out = ewidth[l + 1];
-        double dg[3], din[3] = {0.0, 0.0, 0.0};
-        for (int o = 0; o < out; o++) {
-            if (l < 3) {
-                double th = tanh(c->gg[l][o]), tf = e->tf[factor_at[l] - 34 + o];
-                dg[o] = dh[o] * (1.0 + tf * (1.0 - th * th));
-                dp[factor_at[l] + o] += dh[o] * (1.0 - tf * tf) * th;
-            } else {
-                dg[o] = dh[o];
-            }
-            dp[bias_at[l] + o] += dg[o];
-            for (int i = 0; i < in; i++) {
-                int k = mat_at[l] + o * in + i;
-                din[i] += dg[o] * e->sp[k];
-                dp[k] += dg[o] * c->hin[l][i] * e->sg[k];
-            }
-        }
-        for (int i = 0; i < 3; i++) dh[i] = din[i];
-    }
-    return dh[0];
-}
-
-/* -log2 p(x) of one value; adds scale * its gradient to dp[43] and returns the x gradient
- * (times scale) in *dx. */
-static double ent_bits(const ent_ch *e, double x, double scale, double *dp, double *dx)
-{
-    ent_cache cl, ch;
-    double lo = ent_logit(e, x - 0.5, &cl), hi = ent_logit(e, x + 0.5, &ch);
-    double sign = lo + hi > 0.0 ? -1.0 : 1.0;
-    double p = fabs(sigmoid(sign * hi) - sigmoid(sign * lo));
-    if (!(p > SV_LIKELIHOOD_BOUND)) {
-        *dx = 0.0;
-        return -log2(SV_LIKELIHOOD_BOUND);
-    }
-    double db = -scale / (p * LN2); /* d bits / dp */
-    double dhi = db * dsigmoid(hi), dlo = -db * dsigmoid(lo);
-    *dx = ent_logit_bwd(e, &ch, dhi, dp) + ent_logit_bwd(e, &cl, dlo, dp);
-    return -log2(p);
-}
 
 /* ---- noise ---- */
 
@@ -578,12 +477,12 @@ static size_t layer_weights(const sv_layer_desc *d) { return sv_layer_weights(d)
 void sv_trainer_free(sv_trainer *t)
 {
     if (!t) return;
-    if (t->cl) clFinish(t->cl->queue);
-    for (size_t i = 0; i < t->nlayers; i++) {
-        if (t->dw && t->dw[i]) clReleaseMemObject(t->dw[i]);
-        if (t->db && t->db[i]) clReleaseMemObject(t->db[i]);
-        if (t->gw && t->gw[i]) clReleaseMemObject(t->gw[i]);
-        if (t->gb && t->gb[i]) clReleaseMemObject(t->gb[i]);
+    if (t->be) t->be->finish(t->be->ctx);
+    for (size_t i = 0; t->be && i < t->nlayers; i++) {
+        if (t->dw && t->dw[i]) t->be->release(t->be->ctx, t->dw[i]);
+        if (t->db && t->db[i]) t->be->release(t->be->ctx, t->db[i]);
+        if (t->gw && t->gw[i]) t->be->release(t->be->ctx, t->gw[i]);
+        if (t->gb && t->gb[i]) t->be->release(t->be->ctx, t->gb[i]);
     }
     pool_free(t);
     for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
@@ -594,8 +493,6 @@ void sv_trainer_free(sv_trainer *t)
     free(t->layer_done);
     free(t->desc), free(t->off_w), free(t->off_b);
     free(t->p), free(t->g), free(t->m), free(t->v), free(t->wq);
-    sv_cl_nn_bwd_free(&t->bwd);
-    sv_cl_nn_free(&t->nn);
     free(t);
 }
 
@@ -610,22 +507,21 @@ static int opts_ok(const sv_train_opts *o)
     return 0;
 }
 
-static cl_mem dev_buf(const sv_cl *cl, size_t bytes)
+/* Whether be has every op the training step calls. */
+static int backend_trains(const sv_nn_backend *be)
 {
-    cl_int err;
-    cl_mem m = clCreateBuffer(cl->ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, &err);
-    if (err != CL_SUCCESS) {
-        sv_fail("clCreateBuffer (%zu bytes): %s", bytes, sv_cl_errstr(err));
-        return NULL;
-    }
-    return m;
+    return be->alloc && be->release && be->write_async && be->read && be->read_async && be->finish && be->lin &&
+           be->relu && be->add && be->sconv3 && be->down && be->up && be->bias_bwd && be->relu_bwd &&
+           be->lin_bwd_data && be->lin_bwd_weight && be->sconv3_bwd_data && be->sconv3_bwd_weight &&
+           be->down_bwd_data && be->down_bwd_weight && be->up_bwd_data && be->up_bwd_weight;
 }
 
 int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train_opts *o,
-                      const sv_cl *cl)
+                      const sv_nn_backend *be)
 {
     *out = NULL;
-    if (!init || !init->layers || !init->entropy || !o || !cl) return sv_fail("train: bad arguments");
+    if (!init || !init->layers || !init->entropy || !o || !be) return sv_fail("train: bad arguments");
+    if (!backend_trains(be)) return sv_fail("train: the %s backend has no backward ops", be->name);
     if (opts_ok(o)) return -1;
     const sv_snc_arch *a = &init->arch;
     if (a->width < 1 || a->width > SV_SNC_MAX_WIDTH || a->res_units < 0 || a->res_units > 64 || a->stages < 1 ||
@@ -633,7 +529,7 @@ int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train
         return sv_fail("train: unsupported architecture");
     sv_trainer *t = calloc(1, sizeof *t);
     if (!t) return sv_fail("out of memory");
-    t->o = *o, t->cl = cl, t->arch = *a;
+    t->o = *o, t->be = be, t->arch = *a;
     t->nlayers = sv_snc_layers(a, NULL, 0);
     size_t L = t->nlayers;
     t->desc = malloc(L * sizeof *t->desc);
@@ -701,14 +597,10 @@ int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train
             sv_trainer_free(t);
             return sv_fail("train: the initial model has a non-finite parameter");
         }
-    if (sv_cl_nn_init(&t->nn, cl) || sv_cl_nn_bwd_init(&t->bwd, cl)) {
-        sv_trainer_free(t);
-        return -1;
-    }
     for (size_t i = 0; i < L; i++) {
         size_t nw = layer_weights(&t->desc[i]) * sizeof(float), nb = (size_t)t->desc[i].cout * sizeof(float);
-        if (!(t->dw[i] = dev_buf(cl, nw)) || !(t->db[i] = dev_buf(cl, nb)) || !(t->gw[i] = dev_buf(cl, nw)) ||
-            !(t->gb[i] = dev_buf(cl, nb))) {
+        if (!(t->dw[i] = be->alloc(be->ctx, nw)) || !(t->db[i] = be->alloc(be->ctx, nb)) ||
+            !(t->gw[i] = be->alloc(be->ctx, nw)) || !(t->gb[i] = be->alloc(be->ctx, nb))) {
             sv_trainer_free(t);
             return -1;
         }
@@ -757,7 +649,7 @@ static void match(const int32_t *cand, size_t n, const int32_t *gt, size_t ngt, 
 
 static void end_step(sv_trainer *t)
 {
-    clFinish(t->cl->queue);
+    t->be->finish(t->be->ctx);
     for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
     t->nhost = 0;
     t->nt = t->nops = 0;
@@ -812,14 +704,14 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     lv[0] = crop->coords, lvn[0] = n;
     float *in = malloc(n * sizeof *in);
     if (in) memcpy(in, crop->feats, n * sizeof *in);
-    cl_mem inm = upload(t, in, n * sizeof *in);
+    sv_nn_mem *inm = upload(t, in, n * sizeof *in);
     if (!inm) goto done;
     int x = new_tens(t, n, 1, inm);
     if (x < 0) goto done;
     t->t[x].nograd = 1;
     x = f_mlp(t, x);
     for (int s = 0; x >= 0; s++) {
-        cl_mem km = kmap_of(t, lv[s], lvn[s]);
+        sv_nn_mem *km = kmap_of(t, lv[s], lvn[s]);
         x = km ? f_block(t, x, km) : -1;
         if (x < 0 || s == S) break;
         int32_t *dmap = NULL, *next = NULL;
@@ -833,8 +725,8 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             if (!inv) sv_fail("out of memory");
             goto done;
         }
-        cl_mem dm = upload(t, dmap, nn * SV_DOWN_K * sizeof *dmap);
-        cl_mem im = dm ? upload(t, inv, lvn[s] * 2 * sizeof *inv) : (free(inv), NULL);
+        sv_nn_mem *dm = upload(t, dmap, nn * SV_DOWN_K * sizeof *dmap);
+        sv_nn_mem *im = dm ? upload(t, inv, lvn[s] * 2 * sizeof *inv) : (free(inv), NULL);
         phase(t, SV_TRAIN_T_FORWARD);
         x = im ? f_resample(t, SV_LAYER_DOWN, x, dm, im, nn) : -1;
     }
@@ -869,12 +761,12 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         for (size_t i = 0; i < nlat * (size_t)W; i++) yt[i] = y0[i] * gain[i % (size_t)W] + u[i];
         double rscale = t->o.lambda / (double)crop->n, bits = 0.0;
         for (int c = 0; c < W; c++) {
-            ent_ch e;
-            ent_prepare(&e, t->p + t->ent_off + (size_t)c * SV_ENTROPY_PARAMS);
+            sv_entropy_ch e;
+            sv_entropy_prepare(&e, t->p + t->ent_off + (size_t)c * SV_ENTROPY_PARAMS);
             double dp[SV_ENTROPY_PARAMS] = {0};
             for (size_t i = 0; i < nlat; i++) {
                 double dx;
-                bits += ent_bits(&e, yt[i * W + c], rscale, dp, &dx);
+                bits += sv_entropy_bits_grad(&e, yt[i * W + c], rscale, dp, &dx);
                 dyr[i * W + c] = (float)dx;
             }
             for (int k = 0; k < SV_ENTROPY_PARAMS; k++)
@@ -891,13 +783,13 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
 
     /* ---- decoder ---- */
     phase(t, SV_TRAIN_T_FORWARD);
-    cl_mem ytm = pool_get(t, nlat * (size_t)W * sizeof(float));
+    sv_nn_mem *ytm = pool_get(t, nlat * (size_t)W * sizeof(float));
     if (!ytm || enq_write(t, ytm, zin, nlat * (size_t)W * sizeof *zin)) goto done;
     const int dec_in = new_tens(t, nlat, W, ytm);
     if (dec_in < 0) goto done;
     x = f_mlp(t, dec_in);
     {
-        cl_mem km = x >= 0 ? kmap_of(t, lv[S], nlat) : NULL;
+        sv_nn_mem *km = x >= 0 ? kmap_of(t, lv[S], nlat) : NULL;
         x = km ? f_block(t, x, km) : -1;
     }
     if (x < 0) goto done;
@@ -918,12 +810,12 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             for (size_t o = 0; o < nup; o++) map[2 * o] = kept[map[2 * o]];
         if (sv_up_children(map, nup, nrows, ch)) goto done;
         phase(t, SV_TRAIN_T_FORWARD);
-        cl_mem mm = pool_get(t, nup * 2 * sizeof *map), cm = pool_get(t, nrows * 8 * sizeof *ch);
+        sv_nn_mem *mm = pool_get(t, nup * 2 * sizeof *map), *cm = pool_get(t, nrows * 8 * sizeof *ch);
         if (!mm || !cm || enq_write(t, mm, map, nup * 2 * sizeof *map) ||
             enq_write(t, cm, ch, nrows * 8 * sizeof *ch))
             goto done;
         x = f_resample(t, SV_LAYER_UP, x, mm, cm, nup);
-        cl_mem km = x >= 0 ? kmap_of(t, upc, nup) : NULL;
+        sv_nn_mem *km = x >= 0 ? kmap_of(t, upc, nup) : NULL;
         x = km ? f_block(t, x, km) : -1;
         if (x < 0) goto done;
         int lg = f_lin(t, f_relu(t, f_lin(t, f_relu(t, f_lin(t, x)))));
@@ -991,13 +883,13 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             if (s < (int)(sizeof st->bce_level / sizeof st->bce_level[0])) st->bce_level[s] = bce_level[s];
         }
         st->loss = st->mae + t->o.bce_weight * st->bce + t->o.lambda * st->bpv;
-        cl_mem g = pool_get(t, nc * sizeof *dt);
+        sv_nn_mem *g = pool_get(t, nc * sizeof *dt);
         if (!g || enq_write(t, g, dt, nc * sizeof *dt)) goto done;
         t->t[x].g = g;
         for (int s = 0; s < S; s++) {
             float sc = (float)(t->o.bce_weight / (double)ncand[s]); /* the level's mean */
             for (size_t i = 0; i < ncand[s]; i++) dlog[s][i] *= sc;
-            cl_mem gl = pool_get(t, ncand[s] * sizeof(float));
+            sv_nn_mem *gl = pool_get(t, ncand[s] * sizeof(float));
             if (!gl || enq_write(t, gl, dlog[s], ncand[s] * sizeof(float))) goto done;
             if (give_grad(t, logit_t[s], gl)) goto done;
         }
@@ -1031,7 +923,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             memset(t->g + t->gain_off, 0, 2 * (size_t)t->nrates * (size_t)W * sizeof *t->g);
             for (int c = 0; c < W; c++) dlg[c] = (float)dg[c], dlig[c] = (float)dig[c];
         }
-        cl_mem g = pool_get(t, nlat * (size_t)W * sizeof *gy);
+        sv_nn_mem *g = pool_get(t, nlat * (size_t)W * sizeof *gy);
         if (!g || enq_write(t, g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
         t->t[enc_out].g = g;
     }
@@ -1045,22 +937,11 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             memset(t->g + t->off_b[i], 0, nb * sizeof(float));
             continue;
         }
-        cl_int e1 = clEnqueueReadBuffer(t->cl->queue, t->gw[i], CL_FALSE, 0, nw * sizeof(float),
-                                        t->g + t->off_w[i], 0, NULL, NULL);
-        cl_int e2 = clEnqueueReadBuffer(t->cl->queue, t->gb[i], CL_FALSE, 0, nb * sizeof(float),
-                                        t->g + t->off_b[i], 0, NULL, NULL);
-        if (e1 != CL_SUCCESS || e2 != CL_SUCCESS) {
-            sv_fail("clEnqueueReadBuffer: %s", sv_cl_errstr(e1 != CL_SUCCESS ? e1 : e2));
+        if (BE->read_async(CTX, t->gw[i], t->g + t->off_w[i], nw * sizeof(float)) ||
+            BE->read_async(CTX, t->gb[i], t->g + t->off_b[i], nb * sizeof(float)))
             goto done;
-        }
     }
-    {
-        cl_int err = clFinish(t->cl->queue);
-        if (err != CL_SUCCESS) {
-            sv_fail("clFinish: %s", sv_cl_errstr(err));
-            goto done;
-        }
-    }
+    if (BE->finish(CTX)) goto done;
     double gn = 0.0;
     for (size_t i = 0; i < t->nparams; i++) gn += (double)t->g[i] * (double)t->g[i];
     st->grad_norm = sqrt(gn);

@@ -1,6 +1,6 @@
 /* Training the SNC network end to end (DESIGN.md, "The SNC network"; paper 3.2, 4.1):
- * one optimisation step at a time on a sparse crop of a SIR, on the OpenCL kernels
- * (forward: nn_cl.h, backward: nn_cl_bwd.h).
+ * one optimisation step at a time on a sparse crop of a SIR, on any backend with
+ * backward ops (nn_backend.h: the OpenCL kernels, or the C reference).
  *
  * Loss per step: L = MAE(t_hat, t) over voxels present in both the output and the target
  *   + bce_weight * sum over the decoder levels of that level's mean BCE (in bits; each
@@ -21,7 +21,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "cl_device.h"
+#include "nn_backend.h"
 #include "snc_model.h"
 #include "sparse.h"
 
@@ -60,10 +60,11 @@ typedef struct sv_train_stats {
 typedef struct sv_trainer sv_trainer;
 
 /* A trainer starting from model init (float weights as masters; entropy parameters
- * and rate gains copied; the trainer keeps init->nrates gain rows) on an opened device.
+ * and rate gains copied; the trainer keeps init->nrates gain rows) on backend be, which
+ * needs its backward ops (sv_backend_add_backward) and must outlive the trainer.
  * Returns 0 or -1. */
 int sv_trainer_create(sv_trainer **t, const sv_snc_model *init, const sv_train_opts *o,
-                      const sv_cl *cl);
+                      const sv_nn_backend *be);
 
 /* One step on crop: coords at stride 1 in canonical order (non-negative), 1 channel
  * of target values t = clamp(d / tau, -1, 1). Returns 0 or -1. */

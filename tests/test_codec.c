@@ -77,7 +77,7 @@ int main(int argc, char **argv)
     if (check_failures) return check_result("test_codec");
     sv_nn_backend ref, cl;
     sv_nn_backend_ref(&ref);
-    sv_nn_backend_cl(&cl, &nn);
+    sv_nn_backend_cl(&cl, &nn, NULL);
 
     /* encode on OpenCL; the file's latents are the encoder's, rounded */
     uint8_t *file = NULL;

@@ -29,7 +29,7 @@
 #include <time.h>
 
 #include "check.h"
-#include "cl_device.h"
+#include "backend.h"
 #include "entropy_model.h"
 #include "error.h"
 #include "snc_arch.h"
@@ -351,8 +351,8 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    sv_cl dev;
-    CHECK(sv_cl_open(&dev, NULL) == 0, "%s", sv_last_error());
+    sv_backend dev;
+    CHECK(sv_backend_open(NULL, &dev) == 0 && sv_backend_add_backward(&dev) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_grad_net");
     sv_snc_model m;
     CHECK(sv_snc_model_init(&m, &arch, 11) == 0, "%s", sv_last_error());
@@ -370,7 +370,7 @@ int main(int argc, char **argv)
     o.lambda = 0.2, o.bce_weight = 0.5; /* every term carries weight */
     o.rate = 1;
     sv_trainer *tr = NULL;
-    CHECK(sv_trainer_create(&tr, &m, &o, &dev) == 0, "%s", sv_last_error());
+    CHECK(sv_trainer_create(&tr, &m, &o, &dev.be) == 0, "%s", sv_last_error());
     if (!tr) return check_result("test_grad_net");
     sv_trainer_set_debug(tr, SV_TRAIN_DBG_NO_QUANT | SV_TRAIN_DBG_FIXED_NOISE | SV_TRAIN_DBG_KEEP_GT);
     sv_train_stats ts;
@@ -443,6 +443,6 @@ int main(int argc, char **argv)
     sv_trainer_free(tr);
     sv_sparse_free(&crop);
     sv_snc_model_free(&m);
-    sv_cl_close(&dev);
+    sv_backend_close(&dev);
     return check_result("test_grad_net");
 }

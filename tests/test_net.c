@@ -188,7 +188,7 @@ int main(int argc, char **argv)
     if (!check_failures) {
         sv_nn_backend ref, cl;
         sv_nn_backend_ref(&ref);
-        sv_nn_backend_cl(&cl, &nn);
+        sv_nn_backend_cl(&cl, &nn, NULL);
 
         /* misuse is refused, not crashed on */
         sv_sparse empty = {0}, y = {0};

@@ -3,7 +3,9 @@
  * (1) overfitting one small crop drives the loss and the MAE down;
  * (2) the same seed gives bit-identical runs (two trainers);
  * (3) export -> save -> load -> encode/decode; checkpoint save/load resumes exactly;
- *     truncated and flipped checkpoints are rejected.
+ *     truncated and flipped checkpoints are rejected;
+ * (4) a step on the C reference backend gives the OpenCL step's loss and gradient (within
+ *     float tolerance), and a backend without backward ops is refused.
  * Prints the step time of a larger crop. */
 #include <math.h>
 #include <stdio.h>
@@ -13,9 +15,8 @@
 #include <unistd.h>
 
 #include "check.h"
-#include "cl_device.h"
+#include "backend.h"
 #include "error.h"
-#include "nn_cl.h"
 #include "path_util.h"
 #include "snc_arch.h"
 #include "snc_net.h"
@@ -71,7 +72,7 @@ static void overfit(sv_trainer *t, const sv_sparse *crop)
 /* Two trainers of the same seed run bit-identically: a fresh one (kept in *pa) and b, an
  * older trainer (kernels are built once per trainer, seconds on PoCL) reset to a's state by
  * loading a checkpoint of a taken before its first step. */
-static void determinism(const sv_snc_model *m, const sv_cl *dev, const sv_sparse *crop, sv_trainer **pa,
+static void determinism(const sv_snc_model *m, const sv_nn_backend *dev, const sv_sparse *crop, sv_trainer **pa,
                         sv_trainer *b, const char *ck)
 {
     sv_train_opts o;
@@ -110,7 +111,7 @@ static int write_bytes(const char *path, const unsigned char *b, size_t n)
 }
 
 /* a, b: the determinism test's trainers (same options, same state) */
-static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev, const sv_sparse *crop)
+static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_nn_backend *dev, const sv_sparse *crop)
 {
     if (!a || !b) return;
     char model_path[256], ck_path[256], bad_path[256];
@@ -129,21 +130,17 @@ static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev
     CHECK(sv_snc_model_save(&e, model_path) == 0, "%s", sv_last_error());
     CHECK(sv_snc_model_load(model_path, &l) == 0, "%s", sv_last_error());
     CHECK(memcmp(e.id, l.id, 32) == 0, "the loaded model's id differs from the exported one");
-    sv_cl_nn nn;
-    CHECK(sv_cl_nn_init(&nn, dev) == 0, "%s", sv_last_error());
-    sv_nn_backend be;
-    sv_nn_backend_cl(&be, &nn);
+    const sv_nn_backend *be = dev;
     sv_sparse y = {0}, th = {0};
     size_t counts[8];
-    CHECK(sv_snc_encode(&be, &l, crop, &y, counts) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_encode(be, &l, crop, &y, counts) == 0, "%s", sv_last_error());
     sv_snc_round(&y);
     CHECK(y.n > 0, "no latents");
     CHECK(y.n == st.latents, "encode gave %zu latents, the trainer %zu", y.n, st.latents);
-    CHECK(sv_snc_decode(&be, &l, &y, counts, &th, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(be, &l, &y, counts, &th, NULL) == 0, "%s", sv_last_error());
     /* the top-k keeps the true count; the surface completion may add corners */
     CHECK(th.n >= crop->n, "decode gave %zu voxels of %zu", th.n, crop->n);
     sv_sparse_free(&y), sv_sparse_free(&th);
-    sv_cl_nn_free(&nn);
     sv_snc_model_free(&e), sv_snc_model_free(&l);
     remove(model_path);
 
@@ -196,7 +193,7 @@ static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_cl *dev
     printf("export and checkpoint: done\n");
 }
 
-static void timing(const sv_snc_model *m, const sv_cl *dev, double r)
+static void timing(const sv_snc_model *m, const sv_nn_backend *dev, double r)
 {
     sv_sparse crop = {0};
     test_shell(&crop, r + 3, r);
@@ -217,11 +214,65 @@ static void timing(const sv_snc_model *m, const sv_cl *dev, double r)
     sv_sparse_free(&crop);
 }
 
+/* ||a - b|| / ||a|| and max |a - b| / max |a| over n floats */
+static void rel_diff(const float *a, const float *b, size_t n, double *norm, double *worst)
+{
+    double d2 = 0.0, a2 = 0.0, dm = 0.0, am = 0.0;
+    for (size_t i = 0; i < n; i++) {
+        double d = (double)a[i] - (double)b[i];
+        d2 += d * d, a2 += (double)a[i] * a[i];
+        dm = fmax(dm, fabs(d)), am = fmax(am, fabs((double)a[i]));
+    }
+    *norm = a2 > 0.0 ? sqrt(d2 / a2) : sqrt(d2);
+    *worst = am > 0.0 ? dm / am : dm;
+}
+
+/* (4) the same step on both backends. KEEP_GT: the pruning keeps exactly the true voxels,
+ * so a logit that differs in its last bit cannot change which voxels the step sees. */
+static void backends_agree(const sv_snc_model *m, const sv_nn_backend *cl, const sv_sparse *crop)
+{
+    sv_nn_backend ref;
+    sv_nn_backend_ref(&ref);
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    o.lambda = 0.05, o.seed = 3;
+    sv_trainer *a = NULL, *b = NULL;
+    CHECK(sv_trainer_create(&a, m, &o, cl) == 0 && sv_trainer_create(&b, m, &o, &ref) == 0, "%s",
+          sv_last_error());
+    if (a && b) {
+        sv_trainer_set_debug(a, SV_TRAIN_DBG_KEEP_GT);
+        sv_trainer_set_debug(b, SV_TRAIN_DBG_KEEP_GT);
+        sv_train_stats x, y;
+        CHECK(sv_trainer_eval(a, crop, &x) == 0 && sv_trainer_eval(b, crop, &y) == 0, "%s", sv_last_error());
+        size_t np;
+        const float *ga = sv_trainer_grads(a), *gb = sv_trainer_grads(b);
+        sv_trainer_params(a, &np);
+        double norm, worst;
+        rel_diff(ga, gb, np, &norm, &worst);
+        double dl = fabs(x.loss - y.loss) / fabs(x.loss);
+        CHECK(dl <= 1e-5, "loss: opencl %.9g, ref %.9g", x.loss, y.loss);
+        CHECK(x.latents == y.latents && x.voxels == y.voxels, "the backends saw different tensors");
+        CHECK(norm <= 1e-4 && worst <= 1e-3, "gradients differ: %.3g of the norm, worst %.3g of the largest",
+              norm, worst);
+        printf("backends: loss opencl %.9g, ref %.9g (rel %.2g); gradient rel diff %.2g of the norm, "
+               "%.2g of the largest\n", x.loss, y.loss, dl, norm, worst);
+    }
+    sv_trainer_free(a), sv_trainer_free(b);
+
+    /* an inference-only backend (no backward ops) is refused with a reason */
+    sv_nn_backend fwd_only = *cl;
+    fwd_only.sconv3_bwd_data = NULL;
+    sv_trainer *c = NULL;
+    CHECK(sv_trainer_create(&c, m, &o, &fwd_only) != 0 && c == NULL && strstr(sv_last_error(), "backward"),
+          "a backend without backward ops was accepted");
+}
+
 int main(void)
 {
-    sv_cl dev;
-    CHECK(sv_cl_open(&dev, NULL) == 0, "%s", sv_last_error());
+    sv_backend dev_;
+    CHECK(sv_backend_open(NULL, &dev_) == 0 && sv_backend_add_backward(&dev_) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_train");
+    const sv_nn_backend *dev = &dev_.be;
     sv_snc_arch arch = sv_snc_default_arch();
     sv_snc_model m;
     CHECK(sv_snc_model_init(&m, &arch, 11) == 0, "%s", sv_last_error());
@@ -230,12 +281,11 @@ int main(void)
     test_shell(&crop, 8.0, 5.5);
     printf("crops: %zu and %zu voxels\n", small.n, crop.n);
 
-    /* every trainer builds its kernels (seconds on PoCL without a cache): reuse them */
     double t0 = now();
     sv_train_opts o;
     sv_train_defaults(&o);
     sv_trainer *t = NULL;
-    CHECK(sv_trainer_create(&t, &m, &o, &dev) == 0, "%s", sv_last_error());
+    CHECK(sv_trainer_create(&t, &m, &o, dev) == 0, "%s", sv_last_error());
     if (!t) return check_result("test_train");
     double t1 = now();
     overfit(t, &crop);
@@ -243,16 +293,17 @@ int main(void)
     sv_trainer *a = NULL;
     char ck[256];
     snprintf(ck, sizeof ck, "%s/test_train_%d_0.ckpt", getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp", (int)getpid());
-    determinism(&m, &dev, &small, &a, t, ck);
+    determinism(&m, dev, &small, &a, t, ck);
     double t3 = now();
-    export_and_checkpoint(a, t, &dev, &small);
+    export_and_checkpoint(a, t, dev, &small);
     sv_trainer_free(a), sv_trainer_free(t);
     printf("times: create %.1f s, overfit %.1f s, determinism %.1f s, export/checkpoint %.1f s\n", t1 - t0,
            t2 - t1, t3 - t2, now() - t3);
-    if (getenv("TEST_TRAIN_TIMING")) timing(&m, &dev, atof(getenv("TEST_TRAIN_TIMING")));
+    backends_agree(&m, dev, &small);
+    if (getenv("TEST_TRAIN_TIMING")) timing(&m, dev, atof(getenv("TEST_TRAIN_TIMING")));
 
     sv_sparse_free(&small), sv_sparse_free(&crop);
     sv_snc_model_free(&m);
-    sv_cl_close(&dev);
+    sv_backend_close(&dev_);
     return check_result("test_train");
 }
