@@ -126,6 +126,7 @@ add_library(sirvdb_cl STATIC
   src/nn_ref.c
   src/nn_cl.c
   src/nn_backend.c
+  src/snc_graph.c
   src/snc_net.c
   src/codec.c
   src/backend.c

@@ -3,291 +3,28 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "error.h"
 #include "nn_ref.h"
+#include "snc_graph.h"
 
-/* ---- the forward pass, backend-agnostic ---- */
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-/* State of one pass: the backend, the model's layers from `next` on (uploaded weights
- * w[i], b[i] for layers [first, last)). */
-/* Activation buffers are recycled: a released buffer waits in a small pool for the next
- * request of exactly its size (every activation of a level has the same size), so a
- * level's layers reuse the memory the first one touched instead of paying page faults
- * on fresh memory (about 3 ms per MB here) for every layer. A request of another size
- * means the level changed: the pool is emptied, so idle memory never outlives its level. */
-#define POOL_LIVE 32
-#define POOL_IDLE 4
-
-typedef struct pooled {
-    sv_nn_mem *m;
-    size_t bytes;
-} pooled;
-
-typedef struct fwd {
-    const sv_nn_backend *be;
-    const sv_snc_model *m;
-    size_t first, last, next;
-    sv_nn_mem **w, **b;
-    pooled live[POOL_LIVE]; /* activations handed out (untracked ones are freed directly) */
-    size_t nlive;
-    pooled idle[POOL_IDLE]; /* released activations awaiting reuse */
-    size_t nidle;
-} fwd;
-
-static double prof_begin(const fwd *f) { return f->be->prof ? now() : 0.0; }
-static int prof_end(const fwd *f, int op, double t0, int rc)
-{
-    sv_nn_prof *p = f->be->prof;
-    if (p) {
-        if (rc == 0 && op < SV_NN_OP_MAPS) rc = f->be->finish(f->be->ctx);
-        p->seconds[op] += now() - t0;
-        p->calls[op]++;
-    }
-    return rc;
-}
-
-static void pool_flush(fwd *f)
-{
-    for (size_t i = 0; i < f->nidle; i++) f->be->release(f->be->ctx, f->idle[i].m);
-    f->nidle = 0;
-}
-
-/* Returns an activation to the pool (or frees it when untracked or the pool is full). */
-static void release(fwd *f, sv_nn_mem *m)
-{
-    if (!m) return;
-    for (size_t i = 0; i < f->nlive; i++) {
-        if (f->live[i].m != m) continue;
-        pooled p = f->live[i];
-        f->live[i] = f->live[--f->nlive];
-        if (f->nidle < POOL_IDLE) {
-            f->idle[f->nidle++] = p;
-            return;
-        }
-        break;
-    }
-    f->be->release(f->be->ctx, m);
-}
-
-/* An activation buffer of bytes: an idle one of that size, else a new one. */
-static sv_nn_mem *activation(fwd *f, size_t bytes)
-{
-    sv_nn_mem *m = NULL;
-    for (size_t i = 0; i < f->nidle && !m; i++)
-        if (f->idle[i].bytes == bytes) m = f->idle[i].m, f->idle[i] = f->idle[--f->nidle];
-    if (!m) {
-        pool_flush(f);
-        m = f->be->alloc(f->be->ctx, bytes);
-        if (!m) return NULL;
-    }
-    if (f->nlive < POOL_LIVE) f->live[f->nlive++] = (pooled){m, bytes};
-    return m;
-}
-
-/* A new buffer holding bytes copied from host (or uninitialised when src is NULL). */
-static sv_nn_mem *buffer(fwd *f, const void *src, size_t bytes)
-{
-    double t0 = prof_begin(f);
-    sv_nn_mem *m = f->be->alloc(f->be->ctx, bytes);
-    int rc = m ? 0 : -1;
-    if (m && src && f->be->write(f->be->ctx, m, src, bytes)) {
-        release(f, m);
-        m = NULL, rc = -1;
-    }
-    prof_end(f, SV_NN_OP_TRANSFER, t0, rc);
-    return m;
-}
-
-static int download(const fwd *f, sv_nn_mem *m, void *dst, size_t bytes)
-{
-    double t0 = prof_begin(f);
-    return prof_end(f, SV_NN_OP_TRANSFER, t0, f->be->read(f->be->ctx, m, dst, bytes));
-}
-
-/* Uploads the weights of layers [first, last) of m. */
-static int fwd_open(fwd *f, const sv_nn_backend *be, const sv_snc_model *m, size_t first,
-                    size_t last)
-{
-    memset(f, 0, sizeof *f);
-    f->be = be, f->m = m, f->first = first, f->last = last, f->next = first;
-    size_t n = last - first;
-    f->w = calloc(n ? n : 1, sizeof *f->w);
-    f->b = calloc(n ? n : 1, sizeof *f->b);
-    if (!f->w || !f->b) return sv_fail("out of memory");
-    for (size_t i = 0; i < n; i++) {
-        const sv_snc_layer *l = &m->layers[first + i];
-        if (!l->w || !l->b) return sv_fail("model layer %s has no float weights", l->desc.name);
-        f->w[i] = buffer(f, l->w, sv_layer_weights(&l->desc) * sizeof(float));
-        f->b[i] = buffer(f, l->b, (size_t)l->desc.cout * sizeof(float));
-        if (!f->w[i] || !f->b[i]) return -1;
-    }
-    return 0;
-}
-
-static void fwd_close(fwd *f)
-{
-    pool_flush(f);
-    for (size_t i = 0; f->w && f->b && i < f->last - f->first; i++) {
-        release(f, f->w[i]);
-        release(f, f->b[i]);
-    }
-    free(f->w);
-    free(f->b);
-    memset(f, 0, sizeof *f);
-}
-
-/* The next layer, checked to be of kind with input width cin; NULL (error) otherwise. */
-static const sv_snc_layer *take(fwd *f, sv_layer_kind kind, int cin)
-{
-    if (f->next >= f->last) return sv_fail("model: too few layers"), NULL;
-    const sv_snc_layer *l = &f->m->layers[f->next];
-    if (l->desc.kind != kind || l->desc.cin != cin || l->desc.cout < 1)
-        return sv_fail("model: layer %zu (%s) is not the expected kind/shape", f->next,
-                       l->desc.name), NULL;
-    f->next++;
-    return l;
-}
-#define W(f) ((f)->w[(f)->next - 1 - (f)->first])
-#define B(f) ((f)->b[(f)->next - 1 - (f)->first])
-
-static sv_nn_mem *feats(fwd *f, size_t n, int c)
-{
-    double t0 = prof_begin(f);
-    sv_nn_mem *m = activation(f, n * (size_t)c * sizeof(float));
-    prof_end(f, SV_NN_OP_TRANSFER, t0, m ? 0 : -1);
-    return m;
-}
-
-/* Each layer function below consumes (releases) its input x, even on failure, and
- * returns the new activation (NULL on failure); *c is updated to its width. */
-
-/* Lin; consumes x when consume is set. */
-static sv_nn_mem *lin_from(fwd *f, sv_nn_mem *x, size_t n, int *c, int consume)
-{
-    const sv_snc_layer *l = take(f, SV_LAYER_LIN, *c);
-    sv_nn_mem *y = l ? feats(f, n, l->desc.cout) : NULL;
-    if (y) {
-        double t0 = prof_begin(f);
-        int rc = f->be->lin(f->be->ctx, n, x, *c, W(f), B(f), l->desc.cout, y);
-        if (prof_end(f, SV_NN_OP_LIN, t0, rc)) release(f, y), y = NULL;
-        else *c = l->desc.cout;
-    }
-    if (consume) release(f, x);
-    return y;
-}
-
-static sv_nn_mem *lin(fwd *f, sv_nn_mem *x, size_t n, int *c) { return lin_from(f, x, n, c, 1); }
-
-/* In place. */
-static sv_nn_mem *relu(fwd *f, sv_nn_mem *x, size_t n, int c)
-{
-    if (!x) return NULL;
-    double t0 = prof_begin(f);
-    int rc = f->be->relu(f->be->ctx, n * (size_t)c, x, x);
-    if (prof_end(f, SV_NN_OP_RELU, t0, rc)) release(f, x), x = NULL;
-    return x;
-}
-
-/* MLP = Lin, ReLU, Lin, ReLU, Lin. */
-static sv_nn_mem *mlp(fwd *f, sv_nn_mem *x, size_t n, int *c)
-{
-    x = lin(f, x, n, c);
-    x = relu(f, x, n, *c);
-    x = x ? lin(f, x, n, c) : NULL;
-    x = relu(f, x, n, *c);
-    return x ? lin(f, x, n, c) : NULL;
-}
-
-/* SConv3 through kmap; does not consume x. */
-static sv_nn_mem *sconv3(fwd *f, sv_nn_mem *x, sv_nn_mem *kmap, size_t n, int *c)
-{
-    const sv_snc_layer *l = take(f, SV_LAYER_SCONV3, *c);
-    sv_nn_mem *y = l ? feats(f, n, l->desc.cout) : NULL;
-    if (y) {
-        double t0 = prof_begin(f);
-        int rc = f->be->sconv3(f->be->ctx, kmap, n, x, *c, W(f), B(f), l->desc.cout, y);
-        if (prof_end(f, SV_NN_OP_SCONV3, t0, rc)) release(f, y), y = NULL;
-        else *c = l->desc.cout;
-    }
-    return y;
-}
-
-/* Block = Lin, res_units x (x + SConv3(ReLU(SConv3(x)))), Lin. */
-static sv_nn_mem *block(fwd *f, sv_nn_mem *x, sv_nn_mem *kmap, size_t n, int *c)
-{
-    x = lin(f, x, n, c);
-    for (int r = 0; x && r < f->m->arch.res_units; r++) {
-        int ch = *c;
-        sv_nn_mem *h = sconv3(f, x, kmap, n, &ch);
-        h = relu(f, h, n, ch);
-        sv_nn_mem *g = h ? sconv3(f, h, kmap, n, &ch) : NULL;
-        release(f, h);
-        if (g && ch != *c) sv_fail("model: residual width mismatch"), release(f, g), g = NULL;
-        if (g) {
-            double t0 = prof_begin(f);
-            int rc = f->be->add(f->be->ctx, n * (size_t)ch, x, g, x);
-            if (prof_end(f, SV_NN_OP_ADD, t0, rc)) release(f, g), g = NULL;
-        }
-        if (!g) {
-            release(f, x);
-            return NULL;
-        }
-        release(f, g);
-    }
-    return x ? lin(f, x, n, c) : NULL;
-}
-
-/* Down or Up through map into nout voxels; consumes x. */
-static sv_nn_mem *resample(fwd *f, sv_layer_kind kind, sv_nn_mem *x, sv_nn_mem *map,
-                           size_t nout, int *c)
-{
-    const sv_snc_layer *l = take(f, kind, *c);
-    sv_nn_mem *y = l ? feats(f, nout, l->desc.cout) : NULL;
-    if (y) {
-        double t0 = prof_begin(f);
-        int rc = (kind == SV_LAYER_DOWN ? f->be->down : f->be->up)(f->be->ctx, map, nout, x, *c,
-                                                                    W(f), B(f), l->desc.cout, y);
-        if (prof_end(f, kind == SV_LAYER_DOWN ? SV_NN_OP_DOWN : SV_NN_OP_UP, t0, rc))
-            release(f, y), y = NULL;
-        else *c = l->desc.cout;
-    }
-    release(f, x);
-    return y;
-}
-
-/* The submanifold kernel map of coords, on the backend. */
-static sv_nn_mem *kmap_of(fwd *f, const int32_t *coords, size_t n)
-{
-    double t0 = prof_begin(f);
-    int32_t *map = n <= SIZE_MAX / (SV_KMAP_K * sizeof(int32_t)) ? malloc((n ? n : 1) * SV_KMAP_K * sizeof *map) : NULL;
-    int rc = map ? sv_kmap_build(coords, n, map) : sv_fail("out of memory for a kernel map");
-    prof_end(f, SV_NN_OP_MAPS, t0, rc);
-    sv_nn_mem *m = rc ? NULL : buffer(f, map, n * SV_KMAP_K * sizeof *map);
-    free(map);
-    return m;
-}
-
-/* Index of the first decoder layer ("dec." prefix). */
-static size_t decoder_start(const sv_snc_model *m)
-{
-    size_t i = 0;
-    while (i < m->nlayers && strncmp(m->layers[i].desc.name, "dec.", 4) != 0) i++;
-    return i;
-}
+/* ---- the forward pass, backend-agnostic (the layers: snc_graph.h) ---- */
 
 static int check_model(const sv_snc_model *m)
 {
     if (!m || !m->layers || m->arch.stages < 1 || m->arch.stages > 8 || m->arch.width < 1)
         return sv_fail("model: not initialised");
+    return 0;
+}
+
+/* A streaming graph with the weights of m's layers from the encoder (dec = 0) or the
+ * decoder (dec = 1) uploaded, its layer cursor at their start. */
+static int open_graph(sv_graph *g, const sv_nn_backend *be, const sv_snc_model *m, int dec)
+{
+    if (sv_graph_init(g, be, &m->arch, 0)) return -1;
+    size_t start = sv_graph_decoder_start(g), first = dec ? start : 0, last = dec ? g->nlayers : start;
+    if (sv_graph_upload_weights(g, m, first, last)) return -1;
+    sv_graph_layers(g, first, last);
     return 0;
 }
 
@@ -298,54 +35,26 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     if (check_model(m)) return -1;
     if (!input || input->n == 0 || input->c != 1)
         return sv_fail("encode: the input needs at least one voxel of 1 channel");
-    fwd f;
-    int rc = -1, c = 1;
-    size_t n = input->n;
-    int32_t *coords = NULL, *dmap = NULL;
-    sv_nn_mem *x = NULL, *kmap = NULL, *dm = NULL;
-    if (fwd_open(&f, be, m, 0, decoder_start(m))) goto done;
-
-    x = buffer(&f, input->feats, n * sizeof(float));
-    x = x ? mlp(&f, x, n, &c) : NULL;
-    if (!x) goto done;
-    const int32_t *cur = input->coords;
-    for (int s = 0;; s++) {
-        kmap = kmap_of(&f, cur, n);
-        x = kmap ? block(&f, x, kmap, n, &c) : (release(&f, x), NULL);
-        release(&f, kmap), kmap = NULL;
-        if (!x) goto done;
-        if (s == m->arch.stages) break;
-        counts[s] = n;
-        int32_t *next = NULL;
-        size_t nn = 0;
-        double t0 = prof_begin(&f);
-        int r = sv_down_map(cur, n, &next, &nn, &dmap);
-        prof_end(&f, SV_NN_OP_MAPS, t0, r);
-        if (r) goto done;
-        free(coords);
-        coords = next, cur = next;
-        dm = buffer(&f, dmap, nn * SV_DOWN_K * sizeof *dmap);
-        free(dmap), dmap = NULL;
-        x = dm ? resample(&f, SV_LAYER_DOWN, x, dm, nn, &c) : (release(&f, x), NULL);
-        release(&f, dm), dm = NULL;
-        n = nn;
-        if (!x) goto done;
-    }
-    x = mlp(&f, x, n, &c);
-    if (!x) goto done;
-    if (f.next != f.last) {
-        sv_fail("model: %zu encoder layers left unused", f.last - f.next);
+    const int S = m->arch.stages;
+    int32_t *lv[9] = {0};
+    size_t nlv[9] = {0};
+    sv_graph g;
+    int rc = -1;
+    if (open_graph(&g, be, m, 0)) goto done;
+    int x = sv_graph_encoder(&g, sv_graph_input(&g, input->feats, input->n, 1), input->coords, input->n, S, lv, nlv);
+    if (x < 0) goto done;
+    if (g.next != g.last) {
+        sv_fail("model: %zu encoder layers left unused", g.last - g.next);
         goto done;
     }
-    if (sv_sparse_alloc(y, n, c)) goto done;
-    memcpy(y->coords, cur, n * 3 * sizeof *cur);
-    if (download(&f, x, y->feats, n * (size_t)c * sizeof(float))) goto done;
+    for (int s = 0; s < S; s++) counts[s] = nlv[s];
+    if (sv_sparse_alloc(y, nlv[S], g.t[x].c)) goto done;
+    memcpy(y->coords, lv[S], nlv[S] * 3 * sizeof *lv[S]);
+    if (sv_graph_read(&g, x, y->feats)) goto done;
     rc = 0;
 done:
-    release(&f, x);
-    free(coords);
-    free(dmap);
-    fwd_close(&f);
+    for (int s = 1; s <= S; s++) free(lv[s]);
+    sv_graph_free(&g);
     if (rc) sv_sparse_free(y);
     return rc;
 }
@@ -491,83 +200,44 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
     return added;
 }
 
-/* One stage of the decoder after the coarser one: Up from the kept rows of x (n
- * candidates of width *c at cand, keep[i] set for the kept ones; x is not consumed),
- * Block, Occ. The new candidates (*ncand, coordinates *candc) get their features *xo and
- * logits *lg (1 channel). Returns 0 or -1. */
-static int stage_up(fwd *f, sv_nn_mem *x, int *c, const int32_t *cand, size_t n, const uint8_t *keep,
-                    int32_t **candc, size_t *ncand, sv_nn_mem **xo, sv_nn_mem **lg)
+/* One stage of the decoder after the coarser one (snc_graph.h) from the kept rows of x
+ * (n candidates at cand, keep[i] set for the kept ones; x is not consumed). The new
+ * candidates (*ncand, coordinates *candc) get their features *xo and logits *lg. */
+static int stage_up(sv_graph *g, int x, const int32_t *cand, size_t n, const uint8_t *keep, int32_t **candc,
+                    size_t *ncand, int *xo, int *lg)
 {
-    *candc = NULL, *xo = *lg = NULL, *ncand = 0;
+    *candc = NULL, *xo = *lg = -1, *ncand = 0;
     size_t nk = 0;
     for (size_t i = 0; i < n; i++) nk += keep[i] != 0;
-    if (nk > SIZE_MAX / (8 * 3 * sizeof(int32_t))) return sv_fail("decode: too many voxels");
-    size_t nup = 8 * nk;
-    double t0 = prof_begin(f);
     int32_t *kc = malloc((nk ? nk : 1) * 3 * sizeof *kc), *rows = malloc((nk ? nk : 1) * sizeof *rows);
-    int32_t *upc = malloc((nup ? nup : 1) * 3 * sizeof *upc), *map = malloc((nup ? nup : 1) * 2 * sizeof *map);
-    int r = kc && rows && upc && map ? 0 : sv_fail("out of memory");
-    for (size_t i = 0, j = 0; !r && i < n; i++)
+    if (!kc || !rows) {
+        free(kc), free(rows);
+        return sv_fail("out of memory");
+    }
+    for (size_t i = 0, j = 0; i < n; i++)
         if (keep[i]) rows[j] = (int32_t)i, memcpy(kc + 3 * j, cand + 3 * i, 3 * sizeof *kc), j++;
-    if (!r) r = sv_up_map(kc, nk, upc, map);
-    if (!r)
-        for (size_t o = 0; o < nup; o++) map[2 * o] = rows[map[2 * o]];
-    prof_end(f, SV_NN_OP_MAPS, t0, r);
+    *xo = sv_graph_decoder_stage(g, x, rows, kc, nk, candc, lg);
     free(kc), free(rows);
-    sv_nn_mem *mm = r ? NULL : buffer(f, map, nup * 2 * sizeof *map);
-    free(map);
-    if (!mm) {
-        free(upc);
-        return -1;
-    }
-    /* Up, without consuming x: a second run of the finest stage starts from it again */
-    const sv_snc_layer *l = take(f, SV_LAYER_UP, *c);
-    sv_nn_mem *y = l ? feats(f, nup, l->desc.cout) : NULL;
-    if (y) {
-        t0 = prof_begin(f);
-        int rc = f->be->up(f->be->ctx, mm, nup, x, *c, W(f), B(f), l->desc.cout, y);
-        if (prof_end(f, SV_NN_OP_UP, t0, rc)) release(f, y), y = NULL;
-        else *c = l->desc.cout;
-    }
-    release(f, mm);
-    sv_nn_mem *kmap = y ? kmap_of(f, upc, nup) : NULL;
-    y = kmap ? block(f, y, kmap, nup, c) : (release(f, y), NULL);
-    release(f, kmap);
-    if (!y) {
-        free(upc);
-        return -1;
-    }
-    /* Occ: logits over the candidates; y stays for the next stage / the output MLP */
-    int lc = *c;
-    sv_nn_mem *z = lin_from(f, y, nup, &lc, 0);
-    z = relu(f, z, nup, lc);
-    z = z ? lin(f, z, nup, &lc) : NULL;
-    z = relu(f, z, nup, lc);
-    z = z ? lin(f, z, nup, &lc) : NULL;
-    if (z && lc != 1) sv_fail("model: occupancy head has %d outputs", lc), release(f, z), z = NULL;
-    if (!z) {
-        release(f, y), free(upc);
-        return -1;
-    }
-    *candc = upc, *ncand = nup, *xo = y, *lg = z;
+    if (*xo < 0) return -1;
+    *ncand = 8 * nk;
     return 0;
 }
 
-/* The k highest logits of n as a 0/1 mask (malloc'd into *keep). Consumes lg. */
-static int keep_topk(fwd *f, sv_nn_mem *lg, size_t n, size_t k, uint8_t **keep)
+/* The k highest logits of tensor lg as a 0/1 mask (malloc'd into *keep). Consumes lg. */
+static int keep_topk(sv_graph *g, int lg, size_t k, uint8_t **keep)
 {
     *keep = NULL;
-    sv_nn_mem *km = buffer(f, NULL, n);
-    int r = km ? 0 : -1;
+    size_t n = g->t[lg].n;
+    uint8_t *m = malloc(n ? n : 1);
+    sv_nn_mem *km = g->be->alloc(g->be->ctx, n);
+    int r = m && km ? 0 : sv_fail("out of memory");
     if (!r) {
-        double t0 = prof_begin(f);
-        r = prof_end(f, SV_NN_OP_TOPK, t0, f->be->topk(f->be->ctx, lg, n, k, km));
+        double t0 = sv_graph_prof_begin(g);
+        r = sv_graph_prof_end(g, SV_NN_OP_TOPK, t0, g->be->topk(g->be->ctx, g->t[lg].x, n, k, km));
     }
-    release(f, lg);
-    uint8_t *m = r ? NULL : malloc(n ? n : 1);
-    if (!r && !m) r = sv_fail("out of memory");
-    if (!r) r = download(f, km, m, n);
-    release(f, km);
+    sv_graph_drop(g, lg);
+    if (!r) r = g->be->read(g->be->ctx, km, m, n);
+    if (km) g->be->release(g->be->ctx, km);
     if (r) {
         free(m);
         return -1;
@@ -597,30 +267,30 @@ static int kept_coords(const int32_t *cand, size_t n, const uint8_t *keep, sv_sp
  * Occ keeping the top k0, the output MLP over every candidate, the surface completion;
  * t_hat gets the kept voxels, *need / *nneed the missing corners no candidate holds.
  * Starts at layer `layer` (it may run twice). Returns 0 or -1. */
-static int finest_stage(fwd *f, size_t layer, sv_nn_mem *x, int c, const int32_t *cand, size_t n,
-                        const uint8_t *keep, size_t k0, sv_sparse *t_hat, int32_t **need, size_t *nneed)
+static int finest_stage(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, const uint8_t *keep,
+                        size_t k0, sv_sparse *t_hat, int32_t **need, size_t *nneed)
 {
-    f->next = layer;
+    sv_graph_layers(g, layer, g->nlayers);
     int32_t *upc = NULL;
     size_t nup = 0;
-    sv_nn_mem *y = NULL, *lg = NULL;
+    int y = -1, lg = -1;
     uint8_t *keep0 = NULL;
     float *t = NULL;
     int rc = -1;
-    if (stage_up(f, x, &c, cand, n, keep, &upc, &nup, &y, &lg)) return -1;
-    if (keep_topk(f, lg, nup, k0 < nup ? k0 : nup, &keep0)) goto done;
-    y = mlp(f, y, nup, &c);
-    if (!y) goto done;
-    if (c != 1 || f->next != f->last) {
+    if (stage_up(g, x, cand, n, keep, &upc, &nup, &y, &lg)) return -1;
+    if (keep_topk(g, lg, k0 < nup ? k0 : nup, &keep0)) goto done;
+    y = sv_graph_mlp(g, y);
+    if (y < 0) goto done;
+    if (g->t[y].c != 1 || g->next != g->last) {
         sv_fail("model: the decoder's layers do not end in a 1-channel MLP");
         goto done;
     }
     t = malloc((nup ? nup : 1) * sizeof *t);
     if (!t) { sv_fail("out of memory"); goto done; }
-    if (download(f, y, t, nup * sizeof *t)) goto done;
-    double t0 = prof_begin(f);
+    if (sv_graph_read(g, y, t)) goto done;
+    double t0 = sv_graph_prof_begin(g);
     long added = complete_surface(upc, nup, t, keep0, need, nneed);
-    prof_end(f, SV_NN_OP_MAPS, t0, 0);
+    sv_graph_prof_end(g, SV_NN_OP_MAPS, t0, 0);
     if (added < 0) goto done;
     size_t nk = 0;
     for (size_t i = 0; i < nup; i++) nk += keep0[i] != 0;
@@ -629,7 +299,7 @@ static int finest_stage(fwd *f, size_t layer, sv_nn_mem *x, int c, const int32_t
         if (keep0[i]) t_hat->feats[j] = t[i], memcpy(t_hat->coords + 3 * j++, upc + 3 * i, 3 * sizeof *upc);
     rc = 0;
 done:
-    release(f, y);
+    sv_graph_drop(g, y);
     free(upc), free(keep0), free(t);
     return rc;
 }
@@ -649,42 +319,38 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
         for (int s = 0; s < S; s++) memset(&kept_levels[s], 0, sizeof *kept_levels);
     if (!y_hat || y_hat->n == 0 || y_hat->c != m->arch.width)
         return sv_fail("decode: the latents need at least one voxel of %d channels", m->arch.width);
-    fwd f;
-    int rc = -1, c = y_hat->c;
+    sv_graph g;
+    int rc = -1;
     size_t n = y_hat->n;
     /* the current level: n candidates at cand with features x, keep[i] for the kept */
     int32_t *cand = NULL, *need = NULL;
     uint8_t *keep = NULL;
-    sv_nn_mem *x = NULL, *kmap = NULL;
+    int x = -1;
     cand_hash h = {0};
-    if (fwd_open(&f, be, m, decoder_start(m), m->nlayers)) goto done;
+    if (open_graph(&g, be, m, 1)) goto done;
 
     cand = malloc(n * 3 * sizeof *cand);
     keep = malloc(n);
     if (!cand || !keep) { sv_fail("out of memory"); goto done; }
     memcpy(cand, y_hat->coords, n * 3 * sizeof *cand);
     memset(keep, 1, n);
-    x = buffer(&f, y_hat->feats, n * (size_t)c * sizeof(float));
-    x = x ? mlp(&f, x, n, &c) : NULL;
-    kmap = x ? kmap_of(&f, cand, n) : NULL;
-    x = kmap ? block(&f, x, kmap, n, &c) : (release(&f, x), NULL);
-    release(&f, kmap), kmap = NULL;
-    if (!x) goto done;
+    x = sv_graph_decoder_stem(&g, sv_graph_input(&g, y_hat->feats, n, y_hat->c), cand);
+    if (x < 0) goto done;
 
     for (int s = S - 1; s >= 1; s--) {
         int32_t *nc;
         size_t nn;
-        sv_nn_mem *xo, *lg;
-        if (stage_up(&f, x, &c, cand, n, keep, &nc, &nn, &xo, &lg)) goto done;
-        release(&f, x), free(cand), free(keep);
+        int xo, lg;
+        if (stage_up(&g, x, cand, n, keep, &nc, &nn, &xo, &lg)) goto done;
+        sv_graph_drop(&g, x), free(cand), free(keep);
         x = xo, cand = nc, n = nn, keep = NULL;
-        if (keep_topk(&f, lg, n, counts[s] < n ? counts[s] : n, &keep)) goto done;
+        if (keep_topk(&g, lg, counts[s] < n ? counts[s] : n, &keep)) goto done;
         if (kept_levels && s >= 2 && kept_coords(cand, n, keep, &kept_levels[s])) goto done;
     }
     /* the finest stage; again while the surface needs stride-2 voxels the head dropped */
-    size_t layer = f.next, nneed = 0;
+    size_t layer = g.next, nneed = 0;
     for (int round = 0;; round++) {
-        if (finest_stage(&f, layer, x, c, cand, n, keep, counts[0], t_hat, &need, &nneed)) goto done;
+        if (finest_stage(&g, layer, x, cand, n, keep, counts[0], t_hat, &need, &nneed)) goto done;
         if (round == REFINE_ROUNDS || nneed == 0 || S < 2) break;
         if (!h.key && hash_build(&h, cand, n)) goto done;
         size_t more = 0;
@@ -706,8 +372,7 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
 done:
     hash_free(&h);
     free(need), free(cand), free(keep);
-    release(&f, x);
-    fwd_close(&f);
+    sv_graph_free(&g);
     if (rc) {
         sv_sparse_free(t_hat);
         if (kept_levels)

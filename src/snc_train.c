@@ -1,9 +1,9 @@
-/* Training the SNC network (snc_train.h). The training forward computes the network of
- * snc_net.c layer by layer on the backend (nn_backend.h), recording every op on a tape
- * with the activations its backward needs; the backward walks the tape in reverse on the
- * backend's backward ops. Host work: kernel maps (as snc_net.c), the rate and its
- * gradient (the latents are few), the occupancy BCE and top-k (logits are one float per
- * candidate), the MAE, gradient clipping and Adam. */
+/* Training the SNC network (snc_train.h). The training forward runs the network's layers
+ * (snc_graph.h, the same layout inference runs) on the backend in tape mode, recording
+ * every op with the activations its backward needs; the backward walks the tape in
+ * reverse on the backend's backward ops. Host work: the rate and its gradient (the
+ * latents are few), the occupancy BCE and top-k (logits are one float per candidate), the
+ * MAE, gradient clipping and Adam. */
 #include "snc_train.h"
 
 #include <math.h>
@@ -15,10 +15,10 @@
 #include "checksum.h"
 #include "entropy_model.h"
 #include "error.h"
-#include "nn_grad_maps.h"
 #include "nn_ref.h"
 #include "path_util.h"
 #include "snc_arch.h"
+#include "snc_graph.h"
 
 #define LN2 0.69314718055994530942
 
@@ -34,31 +34,6 @@ double sv_train_lambda_voxel(double lambda_kb, size_t band_voxels)
 {
     return lambda_kb * (double)band_voxels / REF_BITS_UNIT;
 }
-
-/* ---- device buffer pool: buffers persist across steps and are reused by size ---- */
-
-typedef struct pbuf {
-    sv_nn_mem *m;
-    size_t bytes;
-    int busy, used;
-} pbuf;
-
-enum { OP_LIN, OP_RELU, OP_SCONV, OP_ADD, OP_DOWN, OP_UP };
-
-/* A tensor of the tape: n x c floats in x; g its gradient once one arrived. */
-typedef struct tens {
-    sv_nn_mem *x, *g;
-    size_t n;
-    int c;
-    int nograd;   /* no gradient wanted (the network's input) */
-    int gborrow;  /* g belongs to another tensor (a residual's branch) */
-} tens;
-
-typedef struct op {
-    int kind, layer;
-    int in, in2, out;
-    sv_nn_mem *map, *map2; /* kmap | down map + inverse | up children */
-} op;
 
 #define MAX_LEVELS 9
 
@@ -76,18 +51,7 @@ struct sv_trainer {
     int *layer_done;
     uint64_t steps;
     unsigned debug;
-
-    pbuf *pool;
-    size_t npool, cappool;
-    tens *t;
-    size_t nt, capt;
-    op *ops;
-    size_t nops, capops;
-    struct { sv_nn_mem *map; size_t pairs; } kmaps[2 * MAX_LEVELS + 2]; /* this step's, for the FLOPs */
-    int nkmaps;
-    void **host; /* host arrays that back enqueued writes, freed at the end of a step */
-    size_t nhost, caphost;
-    size_t next; /* next layer of the forward */
+    sv_graph net; /* the network's layers, in tape mode (snc_graph.h) */
 
     int prof_on, prof_phase; /* phase SV_TRAIN_T_COUNT: outside the trainer */
     double prof_t, prof[SV_TRAIN_T_COUNT + 1];
@@ -127,328 +91,34 @@ const double *sv_trainer_profile(const sv_trainer *t, const char *const **names)
     return t->prof;
 }
 
-static int grow(void **p, size_t *cap, size_t need, size_t elem)
-{
-    if (need <= *cap) return 0;
-    size_t nc = *cap ? *cap * 2 : 64;
-    while (nc < need) nc *= 2;
-    void *q = realloc(*p, nc * elem);
-    if (!q) return sv_fail("out of memory");
-    *p = q, *cap = nc;
-    return 0;
-}
-
-static sv_nn_mem *pool_get(sv_trainer *t, size_t bytes)
-{
-    if (bytes < 4) bytes = 4;
-    size_t best = SIZE_MAX;
-    for (size_t i = 0; i < t->npool; i++) {
-        pbuf *b = &t->pool[i];
-        if (!b->busy && b->bytes >= bytes && b->bytes <= 2 * bytes + 65536 &&
-            (best == SIZE_MAX || b->bytes < t->pool[best].bytes))
-            best = i;
-    }
-    if (best != SIZE_MAX) {
-        t->pool[best].busy = t->pool[best].used = 1;
-        return t->pool[best].m;
-    }
-    if (grow((void **)&t->pool, &t->cappool, t->npool + 1, sizeof *t->pool)) return NULL;
-    sv_nn_mem *m = t->be->alloc(t->be->ctx, bytes);
-    if (!m) return NULL;
-    t->pool[t->npool++] = (pbuf){m, bytes, 1, 1};
-    return m;
-}
-
-static void pool_put(sv_trainer *t, sv_nn_mem *m)
-{
-    for (size_t i = 0; m && i < t->npool; i++)
-        if (t->pool[i].m == m) {
-            t->pool[i].busy = 0;
-            return;
-        }
-}
-
-/* End of a step: every buffer is free again; those this step did not use are released. */
-static void pool_end_step(sv_trainer *t)
-{
-    size_t j = 0;
-    for (size_t i = 0; i < t->npool; i++) {
-        pbuf b = t->pool[i];
-        if (!b.used) {
-            t->be->release(t->be->ctx, b.m);
-            continue;
-        }
-        b.busy = b.used = 0;
-        t->pool[j++] = b;
-    }
-    t->npool = j;
-}
-
-static void pool_free(sv_trainer *t)
-{
-    for (size_t i = 0; i < t->npool; i++) t->be->release(t->be->ctx, t->pool[i].m);
-    free(t->pool);
-    t->pool = NULL, t->npool = t->cappool = 0;
-}
-
-/* Keeps host array a alive (freed at the end of the step); returns a, NULL on failure. */
+/* Keeps host array a alive until the end of the step (the graph frees it); NULL on failure. */
 static void *keep_host(sv_trainer *t, void *a)
 {
+    sv_graph *g = &t->net;
     if (!a) return sv_fail("out of memory"), NULL;
-    if (grow((void **)&t->host, &t->caphost, t->nhost + 1, sizeof *t->host)) {
-        free(a);
-        return NULL;
+    if (g->nhost == g->caphost) {
+        size_t nc = g->caphost ? 2 * g->caphost : 64;
+        void **q = realloc(g->host, nc * sizeof *q);
+        if (!q) {
+            free(a);
+            return sv_fail("out of memory"), NULL;
+        }
+        g->host = q, g->caphost = nc;
     }
-    t->host[t->nhost++] = a;
+    g->host[g->nhost++] = a;
     return a;
 }
 
-/* src must stay alive until the end of the step (keep_host) */
-static int enq_write(sv_trainer *t, sv_nn_mem *m, const void *src, size_t bytes)
+/* the graph's host map building counts as the maps phase */
+static void maps_phase(void *user, int begin)
 {
-    return t->be->write_async(t->be->ctx, m, src, bytes);
-}
-
-static int read_now(sv_trainer *t, sv_nn_mem *m, void *dst, size_t bytes)
-{
-    return t->be->read(t->be->ctx, m, dst, bytes);
-}
-
-/* A device copy of host array a (kept alive until the end of the step). */
-static sv_nn_mem *upload(sv_trainer *t, void *a, size_t bytes)
-{
-    if (!keep_host(t, a)) return NULL;
-    sv_nn_mem *m = pool_get(t, bytes);
-    if (m && enq_write(t, m, a, bytes)) return NULL;
-    return m;
-}
-
-/* ---- the tape ---- */
-
-static int new_tens(sv_trainer *t, size_t n, int c, sv_nn_mem *share)
-{
-    if (grow((void **)&t->t, &t->capt, t->nt + 1, sizeof *t->t)) return -1;
-    sv_nn_mem *x = share ? share : pool_get(t, n * (size_t)c * sizeof(float));
-    if (!x) return -1;
-    t->t[t->nt] = (tens){.x = x, .n = n, .c = c};
-    return (int)t->nt++;
-}
-
-static int record(sv_trainer *t, op o)
-{
-    if (grow((void **)&t->ops, &t->capops, t->nops + 1, sizeof *t->ops)) return -1;
-    t->ops[t->nops++] = o;
-    return 0;
-}
-
-static int take(sv_trainer *t, sv_layer_kind kind, int cin)
-{
-    if (t->next >= t->nlayers) return sv_fail("train: too few layers");
-    const sv_layer_desc *d = &t->desc[t->next];
-    if (d->kind != kind || d->cin != cin)
-        return sv_fail("train: layer %zu (%s) is not the expected kind/shape", t->next, d->name);
-    return (int)t->next++;
+    sv_trainer *t = user;
+    phase(t, begin ? SV_TRAIN_T_MAPS : SV_TRAIN_T_FORWARD);
 }
 
 #define BE t->be
 #define CTX t->be->ctx
-
-static int f_lin(sv_trainer *t, int in)
-{
-    int L = take(t, SV_LAYER_LIN, t->t[in].c);
-    if (L < 0) return -1;
-    size_t n = t->t[in].n;
-    int cout = t->desc[L].cout, out = new_tens(t, n, cout, NULL);
-    if (out < 0) return -1;
-    if (BE->lin(CTX, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x)) return -1;
-    return record(t, (op){OP_LIN, L, in, -1, out, NULL, NULL}) ? -1 : out;
-}
-
-static int f_relu(sv_trainer *t, int in)
-{
-    if (in < 0) return -1;
-    size_t count = t->t[in].n * (size_t)t->t[in].c;
-    int out = new_tens(t, t->t[in].n, t->t[in].c, t->t[in].x);
-    if (out < 0) return -1;
-    if (BE->relu(CTX, count, t->t[out].x, t->t[out].x)) return -1;
-    return record(t, (op){OP_RELU, -1, in, -1, out, NULL, NULL}) ? -1 : out;
-}
-
-static int f_mlp(sv_trainer *t, int x)
-{
-    if (x < 0) return -1;
-    x = f_relu(t, f_lin(t, x));
-    if (x < 0) return -1;
-    x = f_relu(t, f_lin(t, x));
-    return x < 0 ? -1 : f_lin(t, x);
-}
-
-static int f_sconv(sv_trainer *t, int in, sv_nn_mem *kmap)
-{
-    if (in < 0) return -1;
-    int L = take(t, SV_LAYER_SCONV3, t->t[in].c);
-    if (L < 0) return -1;
-    size_t n = t->t[in].n;
-    int cout = t->desc[L].cout, out = new_tens(t, n, cout, NULL);
-    if (out < 0) return -1;
-    if (BE->sconv3(CTX, kmap, n, t->t[in].x, t->t[in].c, t->dw[L], t->db[L], cout, t->t[out].x))
-        return -1;
-    return record(t, (op){OP_SCONV, L, in, -1, out, kmap, NULL}) ? -1 : out;
-}
-
-static int f_block(sv_trainer *t, int x, sv_nn_mem *kmap)
-{
-    x = x < 0 ? -1 : f_lin(t, x);
-    for (int r = 0; x >= 0 && r < t->arch.res_units; r++) {
-        int h = f_relu(t, f_sconv(t, x, kmap));
-        int g = f_sconv(t, h, kmap);
-        if (g < 0) return -1;
-        if (t->t[g].c != t->t[x].c) return sv_fail("train: residual width mismatch");
-        int out = new_tens(t, t->t[x].n, t->t[x].c, NULL);
-        if (out < 0) return -1;
-        if (BE->add(CTX, t->t[x].n * (size_t)t->t[x].c, t->t[x].x, t->t[g].x, t->t[out].x)) return -1;
-        if (record(t, (op){OP_ADD, -1, x, g, out, NULL, NULL})) return -1;
-        x = out;
-    }
-    return x < 0 ? -1 : f_lin(t, x);
-}
-
-/* Down (map [nout][8], inv [nin][2]) or Up (map [nout][2], children [nin][8]). */
-static int f_resample(sv_trainer *t, sv_layer_kind kind, int in, sv_nn_mem *map, sv_nn_mem *map2,
-                      size_t nout)
-{
-    if (in < 0) return -1;
-    int L = take(t, kind, t->t[in].c);
-    if (L < 0) return -1;
-    int cout = t->desc[L].cout, out = new_tens(t, nout, cout, NULL);
-    if (out < 0) return -1;
-    int rc = (kind == SV_LAYER_DOWN ? BE->down : BE->up)(CTX, map, nout, t->t[in].x, t->t[in].c,
-                                                         t->dw[L], t->db[L], cout, t->t[out].x);
-    if (rc) return -1;
-    /* the backward gathers through the inverse (Down) or the children (Up) */
-    return record(t, (op){kind == SV_LAYER_DOWN ? OP_DOWN : OP_UP, L, in, -1, out,
-                          kind == SV_LAYER_DOWN ? map : map2, kind == SV_LAYER_DOWN ? map2 : NULL})
-               ? -1
-               : out;
-}
-
-/* The step's FLOPs: 2 per multiply-add of the recorded forward, times 3 for the
- * backward's data and weight gradients. Nominal: 27 taps per SConv3 row, 8 per Down row
- * (the convention of DESIGN.md's 1.6 MFLOP per voxel); useful: only the neighbours and
- * children present, the work the kernels do. */
-static void step_flops(const sv_trainer *t, double *nominal, double *useful)
-{
-    double nom = 0.0, use = 0.0;
-    for (size_t k = 0; k < t->nops; k++) {
-        const op *o = &t->ops[k];
-        if (o->layer < 0) continue; /* ReLU, add: no multiply-adds */
-        double rows = (double)t->t[o->out].n, cc = (double)t->t[o->in].c * (double)t->t[o->out].c;
-        double taps = o->kind == OP_SCONV ? 27.0 : o->kind == OP_DOWN ? 8.0 : 1.0;
-        double present = rows * taps;
-        if (o->kind == OP_SCONV)
-            for (int i = 0; i < t->nkmaps; i++)
-                if (t->kmaps[i].map == o->map) present = (double)t->kmaps[i].pairs;
-        if (o->kind == OP_DOWN) present = (double)t->t[o->in].n; /* every input is one child */
-        nom += rows * taps * cc, use += present * cc;
-    }
-    *nominal = 6.0 * nom, *useful = 6.0 * use;
-}
-
-/* (called from the forward only: the time goes to the maps, then back to the forward) */
-static sv_nn_mem *kmap_of(sv_trainer *t, const int32_t *coords, size_t n)
-{
-    if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t)) / 2) return sv_fail("train: too many voxels"), NULL;
-    phase(t, SV_TRAIN_T_MAPS);
-    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
-    if (!map) return sv_fail("out of memory for a kernel map"), NULL;
-    if (sv_kmap_build(coords, n, map)) {
-        free(map);
-        return NULL;
-    }
-    size_t pairs = sv_kmap_pairs(map, n);
-    sv_nn_mem *m = upload(t, map, n * SV_KMAP_K * sizeof *map);
-    if (m && t->nkmaps < (int)(sizeof t->kmaps / sizeof t->kmaps[0]))
-        t->kmaps[t->nkmaps].map = m, t->kmaps[t->nkmaps++].pairs = pairs;
-    phase(t, SV_TRAIN_T_FORWARD);
-    return m;
-}
-
-/* ---- backward ---- */
-
-/* Hands buffer buf (owned) to tensor i as (a part of) its gradient. */
-static int give_grad(sv_trainer *t, int i, sv_nn_mem *buf)
-{
-    tens *x = &t->t[i];
-    if (x->nograd) {
-        pool_put(t, buf);
-        return 0;
-    }
-    if (!x->g) {
-        x->g = buf;
-        return 0;
-    }
-    if (BE->add(CTX, x->n * (size_t)x->c, x->g, buf, x->g)) return -1;
-    pool_put(t, buf);
-    return 0;
-}
-
-static void drop_grad(sv_trainer *t, int i)
-{
-    if (!t->t[i].gborrow) pool_put(t, t->t[i].g);
-    t->t[i].g = NULL, t->t[i].gborrow = 0;
-}
-
-static int backward_op(sv_trainer *t, const op *o)
-{
-    tens *out = &t->t[o->out], *in = &t->t[o->in];
-    if (!out->g) return 0; /* no gradient reached this op */
-    void *B = t->be->bctx;
-    if (o->kind == OP_RELU) {
-        if (BE->relu_bwd(B, out->n * (size_t)out->c, out->x, out->g, out->g)) return -1;
-        sv_nn_mem *g = out->g;
-        int borrowed = out->gborrow;
-        out->g = NULL, out->gborrow = 0;
-        if (borrowed) return sv_fail("train: internal: borrowed gradient into a ReLU");
-        return give_grad(t, o->in, g);
-    }
-    if (o->kind == OP_ADD) {
-        tens *br = &t->t[o->in2];
-        sv_nn_mem *g = out->g;
-        out->g = NULL;
-        if (!in->g) {
-            in->g = g; /* the branch reads it before anything adds to it (in-order queue) */
-            br->g = g, br->gborrow = 1;
-        } else {
-            if (BE->add(CTX, in->n * (size_t)in->c, in->g, g, in->g)) return -1;
-            br->g = g, br->gborrow = 0;
-        }
-        return 0;
-    }
-    int L = o->layer, cin = in->c, cout = out->c;
-    int rc = 0;
-    switch (o->kind) {
-    case OP_LIN: rc = BE->lin_bwd_weight(B, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    case OP_SCONV: rc = BE->sconv3_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    case OP_DOWN: rc = BE->down_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    case OP_UP: rc = BE->up_bwd_weight(B, o->map, in->n, in->x, cin, out->g, cout, t->gw[L]); break;
-    default: return sv_fail("train: internal: bad op");
-    }
-    if (rc || BE->bias_bwd(B, out->n, out->g, cout, t->gb[L])) return -1;
-    t->layer_done[L] = 1;
-    if (!in->nograd) {
-        sv_nn_mem *d = pool_get(t, in->n * (size_t)cin * sizeof(float));
-        if (!d) return -1;
-        switch (o->kind) {
-        case OP_LIN: rc = BE->lin_bwd_data(B, out->n, out->g, cin, t->dw[L], cout, d); break;
-        case OP_SCONV: rc = BE->sconv3_bwd_data(B, o->map, out->n, out->g, cin, t->dw[L], cout, d); break;
-        case OP_DOWN: rc = BE->down_bwd_data(B, o->map2, in->n, out->g, cin, t->dw[L], cout, d); break;
-        default: rc = BE->up_bwd_data(B, o->map, in->n, out->g, cin, t->dw[L], cout, d); break;
-        }
-        if (rc || give_grad(t, o->in, d)) return -1;
-    }
-    drop_grad(t, o->out);
-    return 0;
-}
+#define NET (&t->net)
 
 /* the occupancy BCE's (stable forms) */
 static double softplus(double x) { return fmax(x, 0.0) + log1p(exp(-fabs(x))); }
@@ -484,11 +154,7 @@ void sv_trainer_free(sv_trainer *t)
         if (t->gw && t->gw[i]) t->be->release(t->be->ctx, t->gw[i]);
         if (t->gb && t->gb[i]) t->be->release(t->be->ctx, t->gb[i]);
     }
-    pool_free(t);
-    for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
-    free(t->host);
-    free(t->t);
-    free(t->ops);
+    sv_graph_free(&t->net);
     free(t->dw), free(t->db), free(t->gw), free(t->gb);
     free(t->layer_done);
     free(t->desc), free(t->off_w), free(t->off_b);
@@ -597,6 +263,13 @@ int sv_trainer_create(sv_trainer **out, const sv_snc_model *init, const sv_train
             sv_trainer_free(t);
             return sv_fail("train: the initial model has a non-finite parameter");
         }
+    if (sv_graph_init(&t->net, be, a, 1)) {
+        sv_trainer_free(t);
+        return -1;
+    }
+    t->net.w = t->dw, t->net.b = t->db, t->net.gw = t->gw, t->net.gb = t->gb;
+    t->net.layer_done = t->layer_done;
+    t->net.on_maps = maps_phase, t->net.user = t;
     for (size_t i = 0; i < L; i++) {
         size_t nw = layer_weights(&t->desc[i]) * sizeof(float), nb = (size_t)t->desc[i].cout * sizeof(float);
         if (!(t->dw[i] = be->alloc(be->ctx, nw)) || !(t->db[i] = be->alloc(be->ctx, nb)) ||
@@ -647,15 +320,6 @@ static void match(const int32_t *cand, size_t n, const int32_t *gt, size_t ngt, 
     }
 }
 
-static void end_step(sv_trainer *t)
-{
-    t->be->finish(t->be->ctx);
-    for (size_t i = 0; i < t->nhost; i++) free(t->host[i]);
-    t->nhost = 0;
-    t->nt = t->nops = 0;
-    t->nkmaps = 0;
-    pool_end_step(t);
-}
 
 static int check_crop(const sv_sparse *c)
 {
@@ -683,7 +347,8 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     float *dlog[MAX_LEVELS] = {0};
     size_t ncand[MAX_LEVELS] = {0};
     int rc = -1;
-    t->next = 0;
+    sv_graph *g = NET;
+    sv_graph_layers(g, 0, t->nlayers);
     memset(t->layer_done, 0, t->nlayers * sizeof *t->layer_done);
 
     phase(t, SV_TRAIN_T_WEIGHTS);
@@ -693,51 +358,25 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         if (t->debug & SV_TRAIN_DBG_NO_QUANT) memcpy(t->wq + t->off_w[i], t->p + t->off_w[i], nw * sizeof(float));
         else sv_snc_quantise(t->p + t->off_w[i], nw, t->wq + t->off_w[i], NULL);
         memcpy(t->wq + t->off_b[i], t->p + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float));
-        if (enq_write(t, t->dw[i], t->wq + t->off_w[i], nw * sizeof(float)) ||
-            enq_write(t, t->db[i], t->wq + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float)))
+        if (BE->write_async(CTX, t->dw[i], t->wq + t->off_w[i], nw * sizeof(float)) ||
+            BE->write_async(CTX, t->db[i], t->wq + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float)))
             goto done;
     }
 
     /* ---- encoder ---- */
     phase(t, SV_TRAIN_T_FORWARD);
     size_t n = crop->n;
-    lv[0] = crop->coords, lvn[0] = n;
-    float *in = malloc(n * sizeof *in);
-    if (in) memcpy(in, crop->feats, n * sizeof *in);
-    sv_nn_mem *inm = upload(t, in, n * sizeof *in);
-    if (!inm) goto done;
-    int x = new_tens(t, n, 1, inm);
+    float *in = keep_host(t, malloc(n * sizeof *in));
+    if (!in) goto done;
+    memcpy(in, crop->feats, n * sizeof *in);
+    int x = sv_graph_encoder(g, sv_graph_input(g, in, n, 1), crop->coords, n, S, lv, lvn);
     if (x < 0) goto done;
-    t->t[x].nograd = 1;
-    x = f_mlp(t, x);
-    for (int s = 0; x >= 0; s++) {
-        sv_nn_mem *km = kmap_of(t, lv[s], lvn[s]);
-        x = km ? f_block(t, x, km) : -1;
-        if (x < 0 || s == S) break;
-        int32_t *dmap = NULL, *next = NULL;
-        size_t nn = 0;
-        phase(t, SV_TRAIN_T_MAPS);
-        if (sv_down_map(lv[s], lvn[s], &next, &nn, &dmap)) goto done;
-        lv[s + 1] = next, lvn[s + 1] = nn;
-        int32_t *inv = malloc(lvn[s] * 2 * sizeof *inv);
-        if (!inv || sv_down_inverse(dmap, nn, lvn[s], inv)) {
-            free(inv), free(dmap);
-            if (!inv) sv_fail("out of memory");
-            goto done;
-        }
-        sv_nn_mem *dm = upload(t, dmap, nn * SV_DOWN_K * sizeof *dmap);
-        sv_nn_mem *im = dm ? upload(t, inv, lvn[s] * 2 * sizeof *inv) : (free(inv), NULL);
-        phase(t, SV_TRAIN_T_FORWARD);
-        x = im ? f_resample(t, SV_LAYER_DOWN, x, dm, im, nn) : -1;
-    }
-    x = f_mlp(t, x);
-    if (x < 0) goto done;
-    if (t->next != t->dec_start || t->t[x].c != W) {
+    if (g->next != t->dec_start || g->t[x].c != W) {
         sv_fail("train: the encoder's layers do not match the architecture");
         goto done;
     }
     const int enc_out = x;
-    const size_t enc_ops = t->nops;
+    const size_t enc_ops = g->nops;
     const size_t nlat = lvn[S];
     st->voxels = crop->n, st->latents = nlat;
 
@@ -745,7 +384,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     float *yt = keep_host(t, malloc(nlat * (size_t)W * sizeof *yt));
     float *dyr = keep_host(t, malloc(nlat * (size_t)W * sizeof *dyr));
     float *y0 = keep_host(t, malloc(nlat * (size_t)W * sizeof *y0)); /* the encoder's y */
-    if (!yt || !dyr || !y0 || read_now(t, t->t[enc_out].x, y0, nlat * (size_t)W * sizeof *y0)) goto done;
+    if (!yt || !dyr || !y0 || sv_graph_read(g, enc_out, y0)) goto done;
     phase(t, SV_TRAIN_T_HOST);
     float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
     const float *lg_gain = t->p + t->gain_off + (size_t)t->o.rate * (size_t)W;
@@ -783,15 +422,9 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
 
     /* ---- decoder ---- */
     phase(t, SV_TRAIN_T_FORWARD);
-    sv_nn_mem *ytm = pool_get(t, nlat * (size_t)W * sizeof(float));
-    if (!ytm || enq_write(t, ytm, zin, nlat * (size_t)W * sizeof *zin)) goto done;
-    const int dec_in = new_tens(t, nlat, W, ytm);
-    if (dec_in < 0) goto done;
-    x = f_mlp(t, dec_in);
-    {
-        sv_nn_mem *km = x >= 0 ? kmap_of(t, lv[S], nlat) : NULL;
-        x = km ? f_block(t, x, km) : -1;
-    }
+    const int dec_in = sv_graph_tensor(g, nlat, W); /* the gradient flows back into it */
+    if (dec_in < 0 || BE->write_async(CTX, g->t[dec_in].x, zin, nlat * (size_t)W * sizeof *zin)) goto done;
+    x = sv_graph_decoder_stem(g, dec_in, lv[S]);
     if (x < 0) goto done;
     const int32_t *cur = lv[S];
     int32_t *kept = NULL; /* rows of x kept (NULL: all) */
@@ -800,33 +433,17 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     int32_t *label0 = NULL, *kept0 = NULL;
     const int32_t *cand0 = NULL;
     for (int s = S - 1; s >= 0; s--) {
-        size_t nup = 8 * nkept, nrows = t->t[x].n;
-        int32_t *upc = keep_host(t, malloc(nup * 3 * sizeof *upc));
-        int32_t *map = keep_host(t, malloc(nup * 2 * sizeof *map));
-        int32_t *ch = keep_host(t, malloc(nrows * 8 * sizeof *ch));
-        phase(t, SV_TRAIN_T_MAPS);
-        if (!upc || !map || !ch || sv_up_map(cur, nkept, upc, map)) goto done;
-        if (kept)
-            for (size_t o = 0; o < nup; o++) map[2 * o] = kept[map[2 * o]];
-        if (sv_up_children(map, nup, nrows, ch)) goto done;
-        phase(t, SV_TRAIN_T_FORWARD);
-        sv_nn_mem *mm = pool_get(t, nup * 2 * sizeof *map), *cm = pool_get(t, nrows * 8 * sizeof *ch);
-        if (!mm || !cm || enq_write(t, mm, map, nup * 2 * sizeof *map) ||
-            enq_write(t, cm, ch, nrows * 8 * sizeof *ch))
-            goto done;
-        x = f_resample(t, SV_LAYER_UP, x, mm, cm, nup);
-        sv_nn_mem *km = x >= 0 ? kmap_of(t, upc, nup) : NULL;
-        x = km ? f_block(t, x, km) : -1;
-        if (x < 0) goto done;
-        int lg = f_lin(t, f_relu(t, f_lin(t, f_relu(t, f_lin(t, x)))));
-        if (lg < 0) goto done;
-        if (t->t[lg].c != 1) { sv_fail("train: occupancy head has %d outputs", t->t[lg].c); goto done; }
+        int32_t *upc = NULL;
+        int lg = -1;
+        x = sv_graph_decoder_stage(g, x, kept, cur, nkept, &upc, &lg);
+        if (x < 0 || !keep_host(t, upc)) goto done;
+        size_t nup = 8 * nkept;
         logit_t[s] = lg, ncand[s] = nup;
         float *z = keep_host(t, malloc(nup * sizeof *z));
         int32_t *lab = keep_host(t, malloc(nup * sizeof *lab));
         uint8_t *keep = keep_host(t, malloc(nup));
         dlog[s] = keep_host(t, malloc(nup * sizeof *dlog[s]));
-        if (!z || !lab || !keep || !dlog[s] || read_now(t, t->t[lg].x, z, nup * sizeof *z)) goto done;
+        if (!z || !lab || !keep || !dlog[s] || sv_graph_read(g, lg, z)) goto done;
         phase(t, SV_TRAIN_T_HOST);
         match(upc, nup, lv[s], lvn[s], lab);
         for (size_t i = 0; i < nup; i++) {
@@ -852,18 +469,18 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         phase(t, SV_TRAIN_T_FORWARD);
     }
     (void)cand0;
-    x = f_mlp(t, x);
+    x = sv_graph_mlp(g, x);
     if (x < 0) goto done;
-    if (t->t[x].c != 1 || t->next != t->nlayers) {
+    if (g->t[x].c != 1 || g->next != t->nlayers) {
         sv_fail("train: the decoder's layers do not end in a 1-channel MLP");
         goto done;
     }
-    step_flops(t, &st->flops, &st->useful_flops);
+    sv_graph_flops(g, &st->flops, &st->useful_flops);
     {
-        size_t nc = t->t[x].n;
+        size_t nc = g->t[x].n;
         float *th = keep_host(t, malloc(nc * sizeof *th));
         float *dt = keep_host(t, calloc(nc, sizeof *dt));
-        if (!th || !dt || read_now(t, t->t[x].x, th, nc * sizeof *th)) goto done;
+        if (!th || !dt || sv_graph_read(g, x, th)) goto done;
         phase(t, SV_TRAIN_T_HOST);
         size_t common = 0;
         double mae = 0.0;
@@ -883,27 +500,26 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             if (s < (int)(sizeof st->bce_level / sizeof st->bce_level[0])) st->bce_level[s] = bce_level[s];
         }
         st->loss = st->mae + t->o.bce_weight * st->bce + t->o.lambda * st->bpv;
-        sv_nn_mem *g = pool_get(t, nc * sizeof *dt);
-        if (!g || enq_write(t, g, dt, nc * sizeof *dt)) goto done;
-        t->t[x].g = g;
+        sv_nn_mem *gd = sv_graph_grad_buffer(g, nc);
+        if (!gd || BE->write_async(CTX, gd, dt, nc * sizeof *dt)) goto done;
+        g->t[x].g = gd;
         for (int s = 0; s < S; s++) {
             float sc = (float)(t->o.bce_weight / (double)ncand[s]); /* the level's mean */
             for (size_t i = 0; i < ncand[s]; i++) dlog[s][i] *= sc;
-            sv_nn_mem *gl = pool_get(t, ncand[s] * sizeof(float));
-            if (!gl || enq_write(t, gl, dlog[s], ncand[s] * sizeof(float))) goto done;
-            if (give_grad(t, logit_t[s], gl)) goto done;
+            sv_nn_mem *gl = sv_graph_grad_buffer(g, ncand[s]);
+            if (!gl || BE->write_async(CTX, gl, dlog[s], ncand[s] * sizeof(float))) goto done;
+            if (sv_graph_give_grad(g, logit_t[s], gl)) goto done;
         }
     }
 
     /* ---- backward ---- */
     phase(t, SV_TRAIN_T_BACKWARD);
-    for (size_t k = t->nops; k-- > enc_ops;)
-        if (backward_op(t, &t->ops[k])) goto done;
+    if (sv_graph_backward(g, enc_ops, g->nops)) goto done;
     {
         float *gy = keep_host(t, malloc(nlat * (size_t)W * sizeof *gy));
         if (!gy) goto done;
-        if (t->t[dec_in].g) {
-            if (read_now(t, t->t[dec_in].g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
+        if (g->t[dec_in].g) {
+            if (BE->read(CTX, g->t[dec_in].g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
         } else {
             memset(gy, 0, nlat * (size_t)W * sizeof *gy);
         }
@@ -923,12 +539,11 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
             memset(t->g + t->gain_off, 0, 2 * (size_t)t->nrates * (size_t)W * sizeof *t->g);
             for (int c = 0; c < W; c++) dlg[c] = (float)dg[c], dlig[c] = (float)dig[c];
         }
-        sv_nn_mem *g = pool_get(t, nlat * (size_t)W * sizeof *gy);
-        if (!g || enq_write(t, g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
-        t->t[enc_out].g = g;
+        sv_nn_mem *ge = sv_graph_grad_buffer(g, nlat * (size_t)W);
+        if (!ge || BE->write_async(CTX, ge, gy, nlat * (size_t)W * sizeof *gy)) goto done;
+        g->t[enc_out].g = ge;
     }
-    for (size_t k = enc_ops; k-- > 0;)
-        if (backward_op(t, &t->ops[k])) goto done;
+    if (sv_graph_backward(g, 0, enc_ops)) goto done;
     phase(t, SV_TRAIN_T_UPDATE);
     for (size_t i = 0; i < t->nlayers; i++) {
         size_t nw = layer_weights(&t->desc[i]), nb = (size_t)t->desc[i].cout;
@@ -952,7 +567,7 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     }
     rc = 0;
 done:
-    end_step(t);
+    sv_graph_reset(g);
     for (int s = 1; s < MAX_LEVELS; s++) free(lv[s]);
     phase(t, rc ? SV_TRAIN_T_COUNT : SV_TRAIN_T_UPDATE); /* the update follows in a step */
     return rc;
