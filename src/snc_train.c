@@ -336,23 +336,27 @@ static int check_crop(const sv_sparse *c)
     return 0;
 }
 
-static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
-{
-    memset(st, 0, sizeof *st);
-    if (check_crop(crop)) return -1;
-    const int S = t->arch.stages, W = t->arch.width;
-    int32_t *lv[MAX_LEVELS] = {0}; /* ground truth per stride 2^s (lv[0] borrowed) */
-    size_t lvn[MAX_LEVELS] = {0};
-    int logit_t[MAX_LEVELS];
-    float *dlog[MAX_LEVELS] = {0};
-    size_t ncand[MAX_LEVELS] = {0};
-    int rc = -1;
-    sv_graph *g = NET;
-    sv_graph_layers(g, 0, t->nlayers);
-    memset(t->layer_done, 0, t->nlayers * sizeof *t->layer_done);
+/* What the parts of one step hand each other. */
+typedef struct step {
+    const sv_sparse *crop;
+    int32_t *lv[MAX_LEVELS]; /* the true voxels per stride 2^s (lv[0] borrowed from the crop) */
+    size_t lvn[MAX_LEVELS];
+    int enc_out, dec_in, out; /* tensors: the latents y, the decoder's input, t_hat */
+    size_t enc_ops, nlat;     /* the encoder's ops on the tape; latents */
+    float *y0, *yt, *dyr, *zin; /* y, y g + u, d rate / d(y g + u), the decoder's input */
+    float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
+    int logit[MAX_LEVELS];      /* per level: the logits' tensor, d loss / d logit, candidates */
+    float *dlog[MAX_LEVELS];
+    size_t ncand[MAX_LEVELS];
+    double bce_level[MAX_LEVELS]; /* each level's mean BCE */
+    const int32_t *label0, *kept0; /* finest level: candidates' true rows, the kept rows */
+    size_t nkept0;
+} step;
 
+/* The forward's weights: fake-quantised per tensor (biases as they are), queued. */
+static int upload_weights(sv_trainer *t)
+{
     phase(t, SV_TRAIN_T_WEIGHTS);
-    /* weights: fake-quantised per tensor; biases as they are */
     for (size_t i = 0; i < t->nlayers; i++) {
         size_t nw = layer_weights(&t->desc[i]);
         if (t->debug & SV_TRAIN_DBG_NO_QUANT) memcpy(t->wq + t->off_w[i], t->p + t->off_w[i], nw * sizeof(float));
@@ -360,190 +364,216 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         memcpy(t->wq + t->off_b[i], t->p + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float));
         if (BE->write_async(CTX, t->dw[i], t->wq + t->off_w[i], nw * sizeof(float)) ||
             BE->write_async(CTX, t->db[i], t->wq + t->off_b[i], (size_t)t->desc[i].cout * sizeof(float)))
-            goto done;
+            return -1;
     }
+    return 0;
+}
 
-    /* ---- encoder ---- */
+static int encode(sv_trainer *t, step *s)
+{
+    sv_graph *g = NET;
     phase(t, SV_TRAIN_T_FORWARD);
-    size_t n = crop->n;
+    size_t n = s->crop->n;
     float *in = keep_host(t, malloc(n * sizeof *in));
-    if (!in) goto done;
-    memcpy(in, crop->feats, n * sizeof *in);
-    int x = sv_graph_encoder(g, sv_graph_input(g, in, n, 1), crop->coords, n, S, lv, lvn);
-    if (x < 0) goto done;
-    if (g->next != t->dec_start || g->t[x].c != W) {
-        sv_fail("train: the encoder's layers do not match the architecture");
-        goto done;
-    }
-    const int enc_out = x;
-    const size_t enc_ops = g->nops;
-    const size_t nlat = lvn[S];
-    st->voxels = crop->n, st->latents = nlat;
+    if (!in) return -1;
+    memcpy(in, s->crop->feats, n * sizeof *in);
+    int x = sv_graph_encoder(g, sv_graph_input(g, in, n, 1), s->crop->coords, n, t->arch.stages, s->lv, s->lvn);
+    if (x < 0) return -1;
+    if (g->next != t->dec_start || g->t[x].c != t->arch.width)
+        return sv_fail("train: the encoder's layers do not match the architecture");
+    s->enc_out = x, s->enc_ops = g->nops, s->nlat = s->lvn[t->arch.stages];
+    return 0;
+}
 
-    /* ---- latents: gains, noise, the rate ---- */
-    float *yt = keep_host(t, malloc(nlat * (size_t)W * sizeof *yt));
-    float *dyr = keep_host(t, malloc(nlat * (size_t)W * sizeof *dyr));
-    float *y0 = keep_host(t, malloc(nlat * (size_t)W * sizeof *y0)); /* the encoder's y */
-    if (!yt || !dyr || !y0 || sv_graph_read(g, enc_out, y0)) goto done;
+/* The latents: the step's gains, the noise u, the rate with its gradient (the entropy
+ * parameters' into t->g), and the decoder's input (y g + u) ig. */
+static int rate(sv_trainer *t, step *s, sv_train_stats *st)
+{
+    const int W = t->arch.width;
+    const size_t count = s->nlat * (size_t)W;
+    s->yt = keep_host(t, malloc(count * sizeof *s->yt));
+    s->dyr = keep_host(t, malloc(count * sizeof *s->dyr));
+    s->y0 = keep_host(t, malloc(count * sizeof *s->y0));
+    float *u = keep_host(t, malloc(count * sizeof *u));
+    if (!s->yt || !s->dyr || !s->y0 || !u || sv_graph_read(NET, s->enc_out, s->y0)) return -1;
     phase(t, SV_TRAIN_T_HOST);
-    float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
     const float *lg_gain = t->p + t->gain_off + (size_t)t->o.rate * (size_t)W;
     const float *lg_igain = lg_gain + (size_t)t->nrates * (size_t)W;
     for (int c = 0; c < W; c++) {
-        gain[c] = t->nrates ? expf(lg_gain[c]) : 1.0f;
-        igain[c] = t->nrates ? expf(lg_igain[c]) : 1.0f;
+        s->gain[c] = t->nrates ? expf(lg_gain[c]) : 1.0f;
+        s->igain[c] = t->nrates ? expf(lg_igain[c]) : 1.0f;
     }
-    {
-        float *u = keep_host(t, malloc(nlat * (size_t)W * sizeof *u));
-        if (!u) goto done;
-        sv_train_noise(t->o.seed, (t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1, u, nlat * (size_t)W);
-        for (size_t i = 0; i < nlat * (size_t)W; i++) yt[i] = y0[i] * gain[i % (size_t)W] + u[i];
-        double rscale = t->o.lambda / (double)crop->n, bits = 0.0;
-        for (int c = 0; c < W; c++) {
-            sv_entropy_ch e;
-            sv_entropy_prepare(&e, t->p + t->ent_off + (size_t)c * SV_ENTROPY_PARAMS);
-            double dp[SV_ENTROPY_PARAMS] = {0};
-            for (size_t i = 0; i < nlat; i++) {
-                double dx;
-                bits += sv_entropy_bits_grad(&e, yt[i * W + c], rscale, dp, &dx);
-                dyr[i * W + c] = (float)dx;
-            }
-            for (int k = 0; k < SV_ENTROPY_PARAMS; k++)
-                t->g[t->ent_off + (size_t)c * SV_ENTROPY_PARAMS + k] = (float)dp[k];
+    sv_train_noise(t->o.seed, (t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1, u, count);
+    for (size_t i = 0; i < count; i++) s->yt[i] = s->y0[i] * s->gain[i % (size_t)W] + u[i];
+    double rscale = t->o.lambda / (double)s->crop->n, bits = 0.0;
+    for (int c = 0; c < W; c++) {
+        sv_entropy_ch e;
+        sv_entropy_prepare(&e, t->p + t->ent_off + (size_t)c * SV_ENTROPY_PARAMS);
+        double dp[SV_ENTROPY_PARAMS] = {0};
+        for (size_t i = 0; i < s->nlat; i++) {
+            double dx;
+            bits += sv_entropy_bits_grad(&e, s->yt[i * W + c], rscale, dp, &dx);
+            s->dyr[i * W + c] = (float)dx;
         }
-        st->bits = bits, st->bpv = bits / (double)crop->n;
+        for (int k = 0; k < SV_ENTROPY_PARAMS; k++) t->g[t->ent_off + (size_t)c * SV_ENTROPY_PARAMS + k] = (float)dp[k];
     }
-    float *zin = yt; /* the decoder's input: (y g + u) ig */
+    st->bits = bits, st->bpv = bits / (double)s->crop->n;
+    s->zin = s->yt;
     if (t->nrates) {
-        zin = keep_host(t, malloc(nlat * (size_t)W * sizeof *zin));
-        if (!zin) goto done;
-        for (size_t i = 0; i < nlat * (size_t)W; i++) zin[i] = yt[i] * igain[i % (size_t)W];
+        s->zin = keep_host(t, malloc(count * sizeof *s->zin));
+        if (!s->zin) return -1;
+        for (size_t i = 0; i < count; i++) s->zin[i] = s->yt[i] * s->igain[i % (size_t)W];
     }
+    return 0;
+}
 
-    /* ---- decoder ---- */
-    phase(t, SV_TRAIN_T_FORWARD);
-    const int dec_in = sv_graph_tensor(g, nlat, W); /* the gradient flows back into it */
-    if (dec_in < 0 || BE->write_async(CTX, g->t[dec_in].x, zin, nlat * (size_t)W * sizeof *zin)) goto done;
-    x = sv_graph_decoder_stem(g, dec_in, lv[S]);
-    if (x < 0) goto done;
-    const int32_t *cur = lv[S];
-    int32_t *kept = NULL; /* rows of x kept (NULL: all) */
-    size_t nkept = nlat;
-    double bce_level[MAX_LEVELS] = {0}; /* each level's BCE sum, then mean */
-    int32_t *label0 = NULL, *kept0 = NULL;
-    const int32_t *cand0 = NULL;
-    for (int s = S - 1; s >= 0; s--) {
-        int32_t *upc = NULL;
-        int lg = -1;
-        x = sv_graph_decoder_stage(g, x, kept, cur, nkept, &upc, &lg);
-        if (x < 0 || !keep_host(t, upc)) goto done;
-        size_t nup = 8 * nkept;
-        logit_t[s] = lg, ncand[s] = nup;
-        float *z = keep_host(t, malloc(nup * sizeof *z));
-        int32_t *lab = keep_host(t, malloc(nup * sizeof *lab));
-        uint8_t *keep = keep_host(t, malloc(nup));
-        dlog[s] = keep_host(t, malloc(nup * sizeof *dlog[s]));
-        if (!z || !lab || !keep || !dlog[s] || sv_graph_read(g, lg, z)) goto done;
-        phase(t, SV_TRAIN_T_HOST);
-        match(upc, nup, lv[s], lvn[s], lab);
-        for (size_t i = 0; i < nup; i++) {
-            double zz = z[i], y = lab[i] >= 0 ? 1.0 : 0.0;
-            bce_level[s] += (softplus(zz) - y * zz) / LN2;
-            dlog[s][i] = (float)((sigmoid(zz) - y) / LN2); /* scaled below */
+/* One level's occupancy: labels of the nup candidates at upc against the true voxels,
+ * the level's mean BCE and its logit gradient (unscaled), and the rows kept for the next
+ * stage: the top-k (k = the true count) union the true ones. */
+static int occupancy(sv_trainer *t, step *s, int lev, const int32_t *upc, size_t nup, int32_t **lab,
+                     int32_t **kr, int32_t **kc, size_t *nk)
+{
+    float *z = keep_host(t, malloc(nup * sizeof *z));
+    uint8_t *keep = keep_host(t, malloc(nup));
+    *lab = keep_host(t, malloc(nup * sizeof **lab));
+    s->dlog[lev] = keep_host(t, malloc(nup * sizeof *s->dlog[lev]));
+    if (!z || !*lab || !keep || !s->dlog[lev] || sv_graph_read(NET, s->logit[lev], z)) return -1;
+    phase(t, SV_TRAIN_T_HOST);
+    match(upc, nup, s->lv[lev], s->lvn[lev], *lab);
+    for (size_t i = 0; i < nup; i++) {
+        double zz = z[i], y = (*lab)[i] >= 0 ? 1.0 : 0.0;
+        s->bce_level[lev] += (softplus(zz) - y * zz) / LN2;
+        s->dlog[lev][i] = (float)((sigmoid(zz) - y) / LN2); /* scaled in losses() */
+    }
+    s->bce_level[lev] /= (double)nup;
+    if (t->debug & SV_TRAIN_DBG_KEEP_GT) memset(keep, 0, nup);
+    else if (sv_ref_topk(z, nup, s->lvn[lev] < nup ? s->lvn[lev] : nup, keep)) return -1;
+    *kr = keep_host(t, malloc(nup * sizeof **kr));
+    *kc = keep_host(t, malloc(nup * 3 * sizeof **kc));
+    if (!*kr || !*kc) return -1;
+    size_t j = 0;
+    for (size_t i = 0; i < nup; i++)
+        if (keep[i] || (*lab)[i] >= 0) {
+            (*kr)[j] = (int32_t)i;
+            memcpy(*kc + 3 * j, upc + 3 * i, 3 * sizeof **kc);
+            j++;
         }
-        bce_level[s] /= (double)nup;
-        if (t->debug & SV_TRAIN_DBG_KEEP_GT) memset(keep, 0, nup);
-        else if (sv_ref_topk(z, nup, lvn[s] < nup ? lvn[s] : nup, keep)) goto done;
-        int32_t *kr = keep_host(t, malloc(nup * sizeof *kr));
-        int32_t *kc = keep_host(t, malloc(nup * 3 * sizeof *kc));
-        if (!kr || !kc) goto done;
-        size_t j = 0;
-        for (size_t i = 0; i < nup; i++)
-            if (keep[i] || lab[i] >= 0) {
-                kr[j] = (int32_t)i;
-                memcpy(kc + 3 * j, upc + 3 * i, 3 * sizeof *kc);
-                j++;
-            }
-        kept = kr, nkept = j, cur = kc;
-        if (s == 0) label0 = lab, kept0 = kr, cand0 = upc;
+    *nk = j;
+    return 0;
+}
+
+/* The decoder: stem, every stage with its occupancy, the output MLP. */
+static int decode(sv_trainer *t, step *s)
+{
+    sv_graph *g = NET;
+    const int S = t->arch.stages, W = t->arch.width;
+    phase(t, SV_TRAIN_T_FORWARD);
+    s->dec_in = sv_graph_tensor(g, s->nlat, W); /* the gradient flows back into it */
+    if (s->dec_in < 0 || BE->write_async(CTX, g->t[s->dec_in].x, s->zin, s->nlat * (size_t)W * sizeof *s->zin))
+        return -1;
+    int x = sv_graph_decoder_stem(g, s->dec_in, s->lv[S]);
+    const int32_t *cur = s->lv[S];
+    int32_t *kept = NULL; /* rows of x kept (NULL: all) */
+    size_t nkept = s->nlat;
+    for (int lev = S - 1; x >= 0 && lev >= 0; lev--) {
+        int32_t *upc = NULL, *lab, *kr, *kc;
+        x = sv_graph_decoder_stage(g, x, kept, cur, nkept, &upc, &s->logit[lev]);
+        if (x < 0 || !keep_host(t, upc)) return -1;
+        s->ncand[lev] = 8 * nkept;
+        if (occupancy(t, s, lev, upc, s->ncand[lev], &lab, &kr, &kc, &nkept)) return -1;
+        kept = kr, cur = kc;
+        if (lev == 0) s->label0 = lab, s->kept0 = kr, s->nkept0 = nkept;
         phase(t, SV_TRAIN_T_FORWARD);
     }
-    (void)cand0;
     x = sv_graph_mlp(g, x);
-    if (x < 0) goto done;
-    if (g->t[x].c != 1 || g->next != t->nlayers) {
-        sv_fail("train: the decoder's layers do not end in a 1-channel MLP");
-        goto done;
-    }
-    sv_graph_flops(g, &st->flops, &st->useful_flops);
-    {
-        size_t nc = g->t[x].n;
-        float *th = keep_host(t, malloc(nc * sizeof *th));
-        float *dt = keep_host(t, calloc(nc, sizeof *dt));
-        if (!th || !dt || sv_graph_read(g, x, th)) goto done;
-        phase(t, SV_TRAIN_T_HOST);
-        size_t common = 0;
-        double mae = 0.0;
-        for (size_t j = 0; j < nkept; j++)
-            if (label0[kept0[j]] >= 0) common++;
-        for (size_t j = 0; j < nkept; j++) {
-            size_t i = (size_t)kept0[j];
-            if (label0[i] < 0) continue;
-            double d = (double)th[i] - (double)crop->feats[label0[i]];
-            mae += fabs(d);
-            dt[i] = (float)((d > 0) - (d < 0)) / (float)common;
-        }
-        st->mae = common ? mae / (double)common : 0.0;
-        st->bce = 0.0;
-        for (int s = 0; s < S; s++) {
-            st->bce += bce_level[s];
-            if (s < (int)(sizeof st->bce_level / sizeof st->bce_level[0])) st->bce_level[s] = bce_level[s];
-        }
-        st->loss = st->mae + t->o.bce_weight * st->bce + t->o.lambda * st->bpv;
-        sv_nn_mem *gd = sv_graph_grad_buffer(g, nc);
-        if (!gd || BE->write_async(CTX, gd, dt, nc * sizeof *dt)) goto done;
-        g->t[x].g = gd;
-        for (int s = 0; s < S; s++) {
-            float sc = (float)(t->o.bce_weight / (double)ncand[s]); /* the level's mean */
-            for (size_t i = 0; i < ncand[s]; i++) dlog[s][i] *= sc;
-            sv_nn_mem *gl = sv_graph_grad_buffer(g, ncand[s]);
-            if (!gl || BE->write_async(CTX, gl, dlog[s], ncand[s] * sizeof(float))) goto done;
-            if (sv_graph_give_grad(g, logit_t[s], gl)) goto done;
-        }
-    }
+    if (x < 0) return -1;
+    if (g->t[x].c != 1 || g->next != t->nlayers)
+        return sv_fail("train: the decoder's layers do not end in a 1-channel MLP");
+    s->out = x;
+    return 0;
+}
 
-    /* ---- backward ---- */
-    phase(t, SV_TRAIN_T_BACKWARD);
-    if (sv_graph_backward(g, enc_ops, g->nops)) goto done;
-    {
-        float *gy = keep_host(t, malloc(nlat * (size_t)W * sizeof *gy));
-        if (!gy) goto done;
-        if (g->t[dec_in].g) {
-            if (BE->read(CTX, g->t[dec_in].g, gy, nlat * (size_t)W * sizeof *gy)) goto done;
-        } else {
-            memset(gy, 0, nlat * (size_t)W * sizeof *gy);
-        }
-        /* through z = (y g + u) ig and the rate's input y g + u, to y and the log gains */
-        float *dlg = t->nrates ? t->g + t->gain_off + (size_t)t->o.rate * (size_t)W : NULL;
-        float *dlig = dlg ? dlg + (size_t)t->nrates * (size_t)W : NULL;
-        double dg[SV_SNC_MAX_WIDTH] = {0}, dig[SV_SNC_MAX_WIDTH] = {0};
-        for (size_t i = 0; i < nlat * (size_t)W; i++) {
-            size_t c = i % (size_t)W;
-            double dz = gy[i];
-            dig[c] += dz * (double)zin[i];
-            double dq = dz * (double)igain[c] + (double)dyr[i]; /* d/d(y g + u) */
-            dg[c] += dq * (double)y0[i] * (double)gain[c];
-            gy[i] = (float)(dq * (double)gain[c]);
-        }
-        if (t->nrates) {
-            memset(t->g + t->gain_off, 0, 2 * (size_t)t->nrates * (size_t)W * sizeof *t->g);
-            for (int c = 0; c < W; c++) dlg[c] = (float)dg[c], dlig[c] = (float)dig[c];
-        }
-        sv_nn_mem *ge = sv_graph_grad_buffer(g, nlat * (size_t)W);
-        if (!ge || BE->write_async(CTX, ge, gy, nlat * (size_t)W * sizeof *gy)) goto done;
-        g->t[enc_out].g = ge;
+/* The MAE over the kept true voxels, the loss, and the gradients that start the backward
+ * (t_hat's and every level's logits'). */
+static int losses(sv_trainer *t, step *s, sv_train_stats *st)
+{
+    sv_graph *g = NET;
+    const int S = t->arch.stages;
+    size_t nc = g->t[s->out].n;
+    float *th = keep_host(t, malloc(nc * sizeof *th));
+    float *dt = keep_host(t, calloc(nc, sizeof *dt));
+    if (!th || !dt || sv_graph_read(g, s->out, th)) return -1;
+    phase(t, SV_TRAIN_T_HOST);
+    size_t common = 0;
+    double mae = 0.0;
+    for (size_t j = 0; j < s->nkept0; j++)
+        if (s->label0[s->kept0[j]] >= 0) common++;
+    for (size_t j = 0; j < s->nkept0; j++) {
+        size_t i = (size_t)s->kept0[j];
+        if (s->label0[i] < 0) continue;
+        double d = (double)th[i] - (double)s->crop->feats[s->label0[i]];
+        mae += fabs(d);
+        dt[i] = (float)((d > 0) - (d < 0)) / (float)common;
     }
-    if (sv_graph_backward(g, 0, enc_ops)) goto done;
+    st->mae = common ? mae / (double)common : 0.0;
+    st->bce = 0.0;
+    for (int lev = 0; lev < S; lev++) {
+        st->bce += s->bce_level[lev];
+        if (lev < (int)(sizeof st->bce_level / sizeof st->bce_level[0])) st->bce_level[lev] = s->bce_level[lev];
+    }
+    st->loss = st->mae + t->o.bce_weight * st->bce + t->o.lambda * st->bpv;
+    sv_nn_mem *gd = sv_graph_grad_buffer(g, nc);
+    if (!gd || BE->write_async(CTX, gd, dt, nc * sizeof *dt)) return -1;
+    g->t[s->out].g = gd;
+    for (int lev = 0; lev < S; lev++) {
+        float sc = (float)(t->o.bce_weight / (double)s->ncand[lev]); /* the level's mean */
+        for (size_t i = 0; i < s->ncand[lev]; i++) s->dlog[lev][i] *= sc;
+        sv_nn_mem *gl = sv_graph_grad_buffer(g, s->ncand[lev]);
+        if (!gl || BE->write_async(CTX, gl, s->dlog[lev], s->ncand[lev] * sizeof(float)) ||
+            sv_graph_give_grad(g, s->logit[lev], gl))
+            return -1;
+    }
+    return 0;
+}
+
+/* From the decoder's input gradient through z = (y g + u) ig and the rate's input
+ * y g + u to the latents y (the encoder's output gradient) and the log gains. */
+static int backward_latents(sv_trainer *t, step *s)
+{
+    sv_graph *g = NET;
+    const int W = t->arch.width;
+    const size_t count = s->nlat * (size_t)W;
+    float *gy = keep_host(t, malloc(count * sizeof *gy));
+    if (!gy) return -1;
+    if (g->t[s->dec_in].g) {
+        if (BE->read(CTX, g->t[s->dec_in].g, gy, count * sizeof *gy)) return -1;
+    } else {
+        memset(gy, 0, count * sizeof *gy);
+    }
+    float *dlg = t->nrates ? t->g + t->gain_off + (size_t)t->o.rate * (size_t)W : NULL;
+    float *dlig = dlg ? dlg + (size_t)t->nrates * (size_t)W : NULL;
+    double dg[SV_SNC_MAX_WIDTH] = {0}, dig[SV_SNC_MAX_WIDTH] = {0};
+    for (size_t i = 0; i < count; i++) {
+        size_t c = i % (size_t)W;
+        double dz = gy[i];
+        dig[c] += dz * (double)s->zin[i];
+        double dq = dz * (double)s->igain[c] + (double)s->dyr[i]; /* d/d(y g + u) */
+        dg[c] += dq * (double)s->y0[i] * (double)s->gain[c];
+        gy[i] = (float)(dq * (double)s->gain[c]);
+    }
+    if (t->nrates) {
+        memset(t->g + t->gain_off, 0, 2 * (size_t)t->nrates * (size_t)W * sizeof *t->g);
+        for (int c = 0; c < W; c++) dlg[c] = (float)dg[c], dlig[c] = (float)dig[c];
+    }
+    sv_nn_mem *ge = sv_graph_grad_buffer(g, count);
+    if (!ge || BE->write_async(CTX, ge, gy, count * sizeof *gy)) return -1;
+    g->t[s->enc_out].g = ge;
+    return 0;
+}
+
+/* The layers' gradients into t->g (zero for layers no gradient reached), their norm. */
+static int gather_gradients(sv_trainer *t, sv_train_stats *st)
+{
     phase(t, SV_TRAIN_T_UPDATE);
     for (size_t i = 0; i < t->nlayers; i++) {
         size_t nw = layer_weights(&t->desc[i]), nb = (size_t)t->desc[i].cout;
@@ -554,21 +584,43 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
         }
         if (BE->read_async(CTX, t->gw[i], t->g + t->off_w[i], nw * sizeof(float)) ||
             BE->read_async(CTX, t->gb[i], t->g + t->off_b[i], nb * sizeof(float)))
-            goto done;
+            return -1;
     }
-    if (BE->finish(CTX)) goto done;
+    if (BE->finish(CTX)) return -1;
     double gn = 0.0;
     for (size_t i = 0; i < t->nparams; i++) gn += (double)t->g[i] * (double)t->g[i];
     st->grad_norm = sqrt(gn);
-    if (!isfinite(st->grad_norm) || !isfinite(st->loss)) {
-        sv_fail("train: the loss or its gradient is not finite (loss %g, gradient norm %g)", st->loss,
-                st->grad_norm);
-        goto done;
+    if (!isfinite(st->grad_norm) || !isfinite(st->loss))
+        return sv_fail("train: the loss or its gradient is not finite (loss %g, gradient norm %g)", st->loss,
+                       st->grad_norm);
+    return 0;
+}
+
+static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
+{
+    memset(st, 0, sizeof *st);
+    if (check_crop(crop)) return -1;
+    sv_graph *g = NET;
+    step s;
+    memset(&s, 0, sizeof s);
+    s.crop = crop;
+    sv_graph_layers(g, 0, t->nlayers);
+    memset(t->layer_done, 0, t->nlayers * sizeof *t->layer_done);
+    int rc = upload_weights(t) || encode(t, &s) || rate(t, &s, st) || decode(t, &s) ? -1 : 0;
+    if (!rc) {
+        st->voxels = crop->n, st->latents = s.nlat;
+        sv_graph_flops(g, &st->flops, &st->useful_flops);
+        rc = losses(t, &s, st);
     }
-    rc = 0;
-done:
+    if (!rc) {
+        phase(t, SV_TRAIN_T_BACKWARD);
+        rc = sv_graph_backward(g, s.enc_ops, g->nops) || backward_latents(t, &s) ||
+                     sv_graph_backward(g, 0, s.enc_ops) || gather_gradients(t, st)
+                 ? -1
+                 : 0;
+    }
     sv_graph_reset(g);
-    for (int s = 1; s < MAX_LEVELS; s++) free(lv[s]);
+    for (int lev = 1; lev < MAX_LEVELS; lev++) free(s.lv[lev]);
     phase(t, rc ? SV_TRAIN_T_COUNT : SV_TRAIN_T_UPDATE); /* the update follows in a step */
     return rc;
 }
