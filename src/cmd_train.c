@@ -722,6 +722,73 @@ static void print_profile(sv_trainer *t, uint64_t steps, double steps_s, double 
                all->useful_flops / all->voxels / 1e6, all->useful_flops / steps_s / 1e9, all->useful_flops / kern / 1e9);
 }
 
+/* --resume: the run's own options from the checkpoint's sidecar (seed, lambda, rates,
+ * resolutions and learning rate unless given), with a note where they override. */
+static int resume_options(train_args *a, sidecar *sc, const char *side)
+{
+    sidecar old;
+    if (sidecar_read(side, &old)) return -1;
+    int rc = 0;
+    if (a->have_seed && old.seed != a->seed)
+        printf("note: the checkpoint was made with seed %" PRIu64 "; continuing with it\n", old.seed);
+    if (!a->res_given && strcmp(old.res, sc->res)) { /* the run's own resolutions */
+        if (parse_res("train", old.res, a)) {
+            rc = -1;
+            sv_fail("%s: bad resolution list '%s'", side, old.res);
+        }
+        res_list(a, sc->res, sizeof sc->res);
+    } else if (strcmp(old.res, sc->res)) {
+        printf("note: the checkpoint was made with --res %s, now %s\n", old.res, sc->res);
+    }
+    if (a->have_lambda && (old.lambda != a->lambda || old.lambda_hi != a->lambda_hi ||
+                          old.per_voxel != a->per_voxel || old.nrates != a->nrates))
+        printf("note: the checkpoint was made with lambda %g..%g%s, %d rate rows; continuing with it\n",
+               old.lambda, old.lambda_hi, old.per_voxel ? " per voxel" : "", old.nrates);
+    sc->seed = old.seed;
+    a->lambda = sc->lambda = old.lambda;
+    a->lambda_hi = sc->lambda_hi = old.lambda_hi;
+    a->nrates = sc->nrates = old.nrates;
+    a->per_voxel = sc->per_voxel = old.per_voxel;
+    sc->wall_s = old.wall_s;
+    sc->probe = old.probe;
+    if (!a->lr_given && old.lr > 0) a->lr = old.lr; /* the run's own schedule */
+    sc->lr = a->lr;
+    return rc;
+}
+
+/* --check-resume: the next step's loss of the restored trainer against the one recorded
+ * when the checkpoint was saved. Returns 0 when they agree bit for bit, else -1. */
+static int check_resume(sv_trainer *t, sv_dataset *d, const train_args *a, sidecar *sc, const char *ckpt,
+                        const char *side)
+{
+    double loss = NAN;
+    if (probe_loss(t, NULL, d, a, sc, &loss)) return -1;
+    double rel = fabs(loss - sc->probe) / fmax(fabs(sc->probe), 1e-300);
+    printf("%s at step %" PRIu64 ": next step's loss %.17g, recorded %.17g: %s\n", ckpt, sv_trainer_steps(t), loss,
+           sc->probe, loss == sc->probe ? "bit-exact" : isnan(sc->probe) ? "none recorded" : "differs");
+    if (loss == sc->probe) return 0;
+    if (isnan(sc->probe)) return sv_fail("%s: the checkpoint records no next-step loss", side);
+    return sv_fail("the resumed step differs by %.3g relative (another device or kernel build?)", rel);
+}
+
+/* The run's first lines: where it starts and what it trains on. */
+static void print_banner(const train_args *a, const sidecar *sc, const sv_dataset *d, const sv_backend *bk,
+                         const char *ckpt, const char *cache_dir, long first)
+{
+    if (a->resume) printf("resuming %s at step %ld of %ld\n", ckpt, first, a->steps);
+    else if (sv_file_exists(ckpt)) printf("note: starting afresh; %s will be overwritten (--resume continues it)\n", ckpt);
+    if (sc->nrates >= 2)
+        printf("training %s: %zu meshes in %s, K %s, %d rates, lambda %g..%g (per 8192 bits of a mesh), %ld steps, "
+               "device %s, cache %s\n",
+               a->out, sv_dataset_count(d), a->data, sc->res, sc->nrates, sc->lambda, sc->lambda_hi, a->steps,
+               device_name(bk), cache_dir);
+    else
+        printf("training %s: %zu meshes in %s, K %s, lambda %g%s, %ld steps, device %s, cache %s\n", a->out,
+               sv_dataset_count(d), a->data, sc->res, a->lambda,
+               sc->per_voxel ? " per input voxel" : " per 8192 bits of a mesh", a->steps, device_name(bk), cache_dir);
+    fflush(stdout);
+}
+
 int cmd_train(int argc, char **argv)
 {
     const char *cmd = "train";
@@ -764,36 +831,7 @@ int cmd_train(int argc, char **argv)
     to.threads = (int)a.threads;
     to.progress = 1;
 
-    if (a.resume) {
-        sidecar old;
-        rc = sidecar_read(side, &old);
-        if (!rc) {
-            if (a.have_seed && old.seed != a.seed)
-                printf("note: the checkpoint was made with seed %" PRIu64 "; continuing with it\n", old.seed);
-            if (!a.res_given && strcmp(old.res, sc.res)) { /* the run's own resolutions */
-                if (parse_res("train", old.res, &a)) {
-                    rc = -1;
-                    sv_fail("%s: bad resolution list '%s'", side, old.res);
-                }
-                res_list(&a, sc.res, sizeof sc.res);
-            } else if (strcmp(old.res, sc.res)) {
-                printf("note: the checkpoint was made with --res %s, now %s\n", old.res, sc.res);
-            }
-            if (a.have_lambda && (old.lambda != a.lambda || old.lambda_hi != a.lambda_hi ||
-                                  old.per_voxel != a.per_voxel || old.nrates != a.nrates))
-                printf("note: the checkpoint was made with lambda %g..%g%s, %d rate rows; continuing with it\n",
-                       old.lambda, old.lambda_hi, old.per_voxel ? " per voxel" : "", old.nrates);
-            sc.seed = old.seed;
-            a.lambda = sc.lambda = old.lambda;
-            a.lambda_hi = sc.lambda_hi = old.lambda_hi;
-            a.nrates = sc.nrates = old.nrates;
-            a.per_voxel = sc.per_voxel = old.per_voxel;
-            sc.wall_s = old.wall_s;
-            sc.probe = old.probe;
-            if (!a.lr_given && old.lr > 0) a.lr = old.lr; /* the run's own schedule */
-            sc.lr = a.lr;
-        }
-    }
+    if (a.resume) rc = resume_options(&a, &sc, side);
     if (!rc) rc = sv_dataset_open(&d, a.data, &to);
     if (!rc) rc = sv_backend_open(a.device, &bk);
     if (!rc) rc = sv_backend_add_backward(&bk);
@@ -814,32 +852,11 @@ int cmd_train(int argc, char **argv)
     if (rc) goto done;
 
     if (a.check_resume) { /* the next step's loss against the one recorded with the checkpoint */
-        double loss = NAN;
-        rc = probe_loss(t, NULL, d, &a, &sc, &loss);
-        if (rc) goto done;
-        double rel = fabs(loss - sc.probe) / fmax(fabs(sc.probe), 1e-300);
-        printf("%s at step %" PRIu64 ": next step's loss %.17g, recorded %.17g: %s\n", ckpt, sv_trainer_steps(t), loss,
-               sc.probe, loss == sc.probe ? "bit-exact" : isnan(sc.probe) ? "none recorded" : "differs");
-        if (loss != sc.probe) {
-            if (isnan(sc.probe)) sv_fail("%s: the checkpoint records no next-step loss", side);
-            else sv_fail("the resumed step differs by %.3g relative (another device or kernel build?)", rel);
-            rc = -1;
-        }
+        rc = check_resume(t, d, &a, &sc, ckpt, side);
         goto done;
     }
     long first = (long)sv_trainer_steps(t);
-    if (a.resume) printf("resuming %s at step %ld of %ld\n", ckpt, first, a.steps);
-    else if (sv_file_exists(ckpt)) printf("note: starting afresh; %s will be overwritten (--resume continues it)\n", ckpt);
-    if (sc.nrates >= 2)
-        printf("training %s: %zu meshes in %s, K %s, %d rates, lambda %g..%g (per 8192 bits of a mesh), %ld steps, "
-               "device %s, cache %s\n",
-               a.out, sv_dataset_count(d), a.data, sc.res, sc.nrates, sc.lambda, sc.lambda_hi, a.steps, device_name(&bk),
-               to.cache_dir);
-    else
-        printf("training %s: %zu meshes in %s, K %s, lambda %g%s, %ld steps, device %s, cache %s\n", a.out,
-               sv_dataset_count(d), a.data, sc.res, a.lambda, sc.per_voxel ? " per input voxel" : " per 8192 bits of a mesh",
-               a.steps, device_name(&bk), to.cache_dir);
-    fflush(stdout);
+    print_banner(&a, &sc, d, &bk, ckpt, to.cache_dir, first);
 
     struct sigaction sa, old_int, old_term;
     memset(&sa, 0, sizeof sa);
