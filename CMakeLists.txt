@@ -86,6 +86,16 @@ add_library(sirvdb_core STATIC
   src/mesh_topology.c
   src/rangecoder.c
   src/octree_coder.c
+  src/sparse.c
+  src/nn_ref.c
+  src/nn_ref_bwd.c
+  src/nn_grad_maps.c
+  src/nn_backend_ref.c
+  src/snc_graph.c
+  src/snc_net.c
+  src/codec.c
+  src/train_data.c
+  src/snc_train.c
   vdb/sirvdb_vdb.cpp
 )
 target_include_directories(sirvdb_core PUBLIC src vdb)
@@ -107,8 +117,8 @@ add_executable(sirvdb
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 
-# sirvdb_cl: the OpenCL kernel backend (device layer, sparse tensors, kernels and their
-# C references). The kernels in cl/*.cl are embedded as C strings by cmake/embed.cmake
+# sirvdb_cl: the OpenCL backend (device layer, kernels, their launches and the backend
+# interface over them), opening a backend by name, and the public API on top. The kernels in cl/*.cl are embedded as C strings by cmake/embed.cmake
 # (CMake only, no xxd) into a generated cl_sources.c: nothing is read at run time.
 find_package(OpenCL REQUIRED)
 file(GLOB SIRVDB_CL_KERNELS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/cl/*.cl)
@@ -122,20 +132,11 @@ add_custom_command(OUTPUT ${SIRVDB_CL_EMBEDDED}
   VERBATIM)
 add_library(sirvdb_cl STATIC
   src/cl_device.c
-  src/sparse.c
-  src/nn_ref.c
   src/nn_cl.c
-  src/nn_backend.c
-  src/snc_graph.c
-  src/snc_net.c
-  src/codec.c
+  src/nn_cl_bwd.c
+  src/nn_backend_cl.c
   src/backend.c
   src/api.c
-  src/train_data.c
-  src/nn_ref_bwd.c
-  src/nn_grad_maps.c
-  src/nn_cl_bwd.c
-  src/snc_train.c
   ${SIRVDB_CL_EMBEDDED}
 )
 target_include_directories(sirvdb_cl PUBLIC src include)

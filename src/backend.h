@@ -4,7 +4,7 @@
 #define SIRVDB_BACKEND_H
 
 #include "cl_device.h"
-#include "nn_cl.h"
+#include "nn_backend_cl.h"
 #include "snc_net.h"
 
 typedef struct sv_backend {

@@ -1,16 +1,14 @@
 /* The backend interface the network runs on (STYLE.md, ggml): buffers, transfers and the
  * forward and backward ops of every layer kind, so that inference (snc_net.c) and
  * training (snc_train.c) never know which backend they are talking to. Two backends
- * implement it (nn_backend.c): the C reference kernels (nn_ref.h, nn_ref_bwd.h; host
- * memory) and the OpenCL kernels (nn_cl.h, nn_cl_bwd.h; device buffers). */
+ * implement it: the C reference kernels (nn_backend_ref.c over nn_ref.h, nn_ref_bwd.h;
+ * host memory) and the OpenCL kernels (nn_backend_cl.h; device buffers). This header
+ * needs no OpenCL. */
 #ifndef SIRVDB_NN_BACKEND_H
 #define SIRVDB_NN_BACKEND_H
 
 #include <stddef.h>
 #include <stdint.h>
-
-#include "nn_cl.h"
-#include "nn_cl_bwd.h"
 
 /* A backend buffer (host memory or a cl_mem, depending on the backend); opaque. */
 typedef struct sv_nn_mem sv_nn_mem;
@@ -97,10 +95,5 @@ typedef struct sv_nn_backend {
 
 /* The C reference backend (host memory, nn_ref.h and nn_ref_bwd.h), backward ops included. */
 void sv_nn_backend_ref(sv_nn_backend *be);
-
-/* The OpenCL backend on initialised kernels (nn_cl.h); nn must outlive be. bwd: NULL for
- * inference only, else initialised backward kernels (nn_cl_bwd.h) on the same device,
- * which must outlive be too. */
-void sv_nn_backend_cl(sv_nn_backend *be, sv_cl_nn *nn, sv_cl_nn_bwd *bwd);
 
 #endif

@@ -68,7 +68,7 @@ set_tests_properties(test_net PROPERTIES TIMEOUT 300 ENVIRONMENT POCL_KERNEL_CAC
 
 # Kernel maps (src/sparse.c) on both paths against brute force.
 add_executable(test_sparse test_sparse.c)
-target_link_libraries(test_sparse PRIVATE sirvdb_cl)
+target_link_libraries(test_sparse PRIVATE sirvdb_core)
 add_test(NAME test_sparse COMMAND test_sparse)
 
 # The range coder and the latent-coordinate octree coder (round trips, hostile streams).
@@ -82,30 +82,30 @@ target_link_libraries(test_codec PRIVATE sirvdb_cl)
 add_test(NAME test_codec COMMAND test_codec ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
-# The backward references against double-precision central differences (no device needed;
-# links sirvdb_cl for the sparse maps and the references).
+# The backward references against double-precision central differences (no device needed:
+# the sparse maps and the references are in sirvdb_core).
 add_library(sirvdb_test_twin STATIC twin.c)
-target_link_libraries(sirvdb_test_twin PUBLIC sirvdb_cl)
+target_link_libraries(sirvdb_test_twin PUBLIC sirvdb_core)
 add_executable(test_grad test_grad.c)
 target_link_libraries(test_grad PRIVATE sirvdb_test_twin)
 add_test(NAME test_grad COMMAND test_grad)
 
 # The training data: SIR cache, crops, the 48 cube symmetries, bad folders.
 add_executable(test_train_data test_train_data.c)
-target_link_libraries(test_train_data PRIVATE sirvdb_cl sirvdb_test_shapes)
+target_link_libraries(test_train_data PRIVATE sirvdb_core sirvdb_test_shapes)
 add_test(NAME test_train_data COMMAND test_train_data ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 
 # The SNC trainer (src/snc_train.c): whole-loss gradient check, overfitting, determinism,
 # export and checkpoints.
 add_executable(test_train test_train.c)
-target_link_libraries(test_train PRIVATE sirvdb_test_twin)
+target_link_libraries(test_train PRIVATE sirvdb_test_twin sirvdb_cl)
 add_test(NAME test_train COMMAND test_train)
 set_tests_properties(test_train PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # The whole network's gradient (trainer on the device) against central differences of a
 # double-precision twin of the whole loss.
 add_executable(test_grad_net test_grad_net.c)
-target_link_libraries(test_grad_net PRIVATE sirvdb_test_twin)
+target_link_libraries(test_grad_net PRIVATE sirvdb_test_twin sirvdb_cl)
 add_test(NAME test_grad_net COMMAND test_grad_net)
 set_tests_properties(test_grad_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 

@@ -30,7 +30,7 @@
 #include <time.h>
 #include "mesh_io.h"
 #include "models.h"
-#include "nn_cl.h"
+#include "nn_backend_cl.h"
 #include "sdf.h"
 
 static unsigned long long rng = 0x9E3779B97F4A7C15ull;

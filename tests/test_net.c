@@ -19,7 +19,7 @@
 #include "cl_device.h"
 #include "error.h"
 #include "mesh_io.h"
-#include "nn_cl.h"
+#include "nn_backend_cl.h"
 #include "sdf.h"
 #include "snc_model.h"
 #include "snc_net.h"

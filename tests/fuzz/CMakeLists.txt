@@ -13,10 +13,10 @@ endforeach()
 # the isolated .vdb reader runs this build's sirvdb as its helper
 target_compile_definitions(fuzz_vdb PRIVATE SIRVDB_HELPER="$<TARGET_FILE:sirvdb>")
 add_dependencies(fuzz_vdb sirvdb)
-# The .sirz parser and the round trip need the codec (sirvdb_cl).
+# The .sirz parser and the round trip (on the C reference backend, no OpenCL).
 foreach(t fuzz_sirz fuzz_roundtrip)
   add_executable(${t} ${t}.c)
   target_compile_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
   target_link_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
-  target_link_libraries(${t} PRIVATE sirvdb_cl)
+  target_link_libraries(${t} PRIVATE sirvdb_core)
 endforeach()
