@@ -59,61 +59,63 @@ add_custom_command(OUTPUT ${SIRVDB_MODELS_EMBEDDED}
 # libsirvdb: the C11 core, the OpenMesh shim and the OpenVDB shim.
 add_library(sirvdb_core STATIC
   ${SIRVDB_MODELS_EMBEDDED}
-  src/error.c
-  src/path_util.c
-  src/mesh.c
-  src/mesh_io.cpp
-  src/mesh_sniff.c
-  src/ply_read.c
-  src/mesh_write.c
-  src/parallel.c
-  src/bvh.c
-  src/sdf.c
-  src/sir.c
-  src/surface.c
-  src/vdb_isolate.c
-  src/smc.c
-  src/snc_arch.c
-  src/snc_model.c
-  src/checksum.c
-  src/entropy_model.c
-  src/latent_coder.c
-  src/models.c
-  src/sirz.c
-  src/sample.c
-  src/kdtree.c
-  src/metrics.c
-  src/mesh_topology.c
-  src/rangecoder.c
-  src/octree_coder.c
-  src/sparse.c
-  src/nn_ref.c
-  src/nn_ref_bwd.c
-  src/nn_grad_maps.c
-  src/nn_backend_ref.c
-  src/snc_graph.c
-  src/snc_net.c
-  src/codec.c
-  src/train_data.c
-  src/snc_train.c
+  src/base/error.c
+  src/base/path_util.c
+  src/mesh/mesh.c
+  src/mesh/mesh_io.cpp
+  src/mesh/mesh_sniff.c
+  src/mesh/ply_read.c
+  src/mesh/mesh_write.c
+  src/base/parallel.c
+  src/sir/bvh.c
+  src/sir/sdf.c
+  src/sir/sir.c
+  src/sir/surface.c
+  src/sir/vdb_isolate.c
+  src/sir/smc.c
+  src/model/snc_arch.c
+  src/model/snc_model.c
+  src/base/checksum.c
+  src/model/entropy_model.c
+  src/codec/latent_coder.c
+  src/model/models.c
+  src/codec/sirz.c
+  src/metrics/sample.c
+  src/metrics/kdtree.c
+  src/metrics/metrics.c
+  src/mesh/mesh_topology.c
+  src/codec/rangecoder.c
+  src/codec/octree_coder.c
+  src/nn/sparse.c
+  src/nn/nn_ref.c
+  src/nn/nn_ref_bwd.c
+  src/nn/nn_grad_maps.c
+  src/nn/nn_backend_ref.c
+  src/nn/snc_graph.c
+  src/nn/snc_net.c
+  src/codec/codec.c
+  src/train/train_data.c
+  src/train/snc_train.c
   vdb/sirvdb_vdb.cpp
 )
-target_include_directories(sirvdb_core PUBLIC src vdb)
-set_source_files_properties(src/models.c PROPERTIES COMPILE_DEFINITIONS "SIRVDB_DEFAULT_MODEL=\"${SIRVDB_DEFAULT_MODEL}\"")
+# src/ by layer (HACKING.md); the headers are included by name
+set(SIRVDB_SRC_DIRS src/base src/mesh src/sir src/metrics src/model src/codec src/nn src/train)
+target_include_directories(sirvdb_core PUBLIC ${SIRVDB_SRC_DIRS} vdb)
+set_source_files_properties(src/model/models.c PROPERTIES COMPILE_DEFINITIONS "SIRVDB_DEFAULT_MODEL=\"${SIRVDB_DEFAULT_MODEL}\"")
 target_include_directories(sirvdb_core SYSTEM PRIVATE ${OPENVDB_INCLUDE})
 # OpenMesh templates trip -Wextra (inside its headers and the std ones they instantiate).
-set_source_files_properties(src/mesh_io.cpp PROPERTIES COMPILE_OPTIONS "-Wno-deprecated-copy;-Wno-unused-parameter;$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>")
+set_source_files_properties(src/mesh/mesh_io.cpp PROPERTIES COMPILE_OPTIONS "-Wno-deprecated-copy;-Wno-unused-parameter;$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>")
 target_link_libraries(sirvdb_core PRIVATE PkgConfig::OPENMESH ${OPENVDB_LIB} PkgConfig::TBB
   PkgConfig::IMATH PkgConfig::BLOSC PUBLIC Threads::Threads m)
 
 add_executable(sirvdb
-  src/main.c
-  src/cmd_sir.c
-  src/cmd_eval.c
-  src/cmd_model.c
-  src/cmd_devices.c
-  src/cmd_codec.c
-  src/cmd_train.c
+  src/cli/main.c
+  src/cli/cmd_sir.c
+  src/cli/cmd_eval.c
+  src/cli/cmd_model.c
+  src/cli/cmd_devices.c
+  src/cli/cmd_codec.c
+  src/cli/cmd_train.c
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
 
@@ -131,15 +133,15 @@ add_custom_command(OUTPUT ${SIRVDB_CL_EMBEDDED}
   COMMENT "Embedding OpenCL kernels from cl/"
   VERBATIM)
 add_library(sirvdb_cl STATIC
-  src/cl_device.c
-  src/nn_cl.c
-  src/nn_cl_bwd.c
-  src/nn_backend_cl.c
-  src/backend.c
-  src/api.c
+  src/opencl/cl_device.c
+  src/opencl/nn_cl.c
+  src/opencl/nn_cl_bwd.c
+  src/opencl/nn_backend_cl.c
+  src/opencl/backend.c
+  src/api/api.c
   ${SIRVDB_CL_EMBEDDED}
 )
-target_include_directories(sirvdb_cl PUBLIC src include)
+target_include_directories(sirvdb_cl PUBLIC src/opencl include)
 target_compile_definitions(sirvdb_cl PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(sirvdb_cl PUBLIC OpenCL::OpenCL sirvdb_core m)
 

@@ -1,5 +1,5 @@
 /* Bits per latent point of the coordinate coders, per mesh and K, in one run:
- *   octree  our context-mixing octree coder (src/octree_coder.c), round trip checked
+ *   octree  our context-mixing octree coder (src/codec/octree_coder.c), round trip checked
  *   order0  breadth-first octree, 8-bit child masks, one adaptive 256-symbol model
  *   zlib    compress2 level 9 of the sorted int32 triples
  * The latent set of a mesh at K is unique(ijk >> 2) of its SIR (default band).

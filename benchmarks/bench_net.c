@@ -1,4 +1,4 @@
-/* bench_net: SNC encode and decode wall time (src/snc_net.c) with a random model at
+/* bench_net: SNC encode and decode wall time (src/nn/snc_net.c) with a random model at
  * K = 256 on three test meshes, on the OpenCL backend, and the C reference on the first
  * mesh for comparison; then one profiled pass per mesh (every op waited for) giving the
  * time per op type.
@@ -14,7 +14,7 @@
 #include "cl_device.h"
 #include "error.h"
 #include "mesh_io.h"
-#include "nn_cl.h"
+#include "nn_backend_cl.h"
 #include "sdf.h"
 #include "snc_model.h"
 #include "snc_net.h"

@@ -44,7 +44,7 @@ if(SIRVDB_FUZZ)
 endif()
 
 # The kernels compile warning-free as OpenCL C 1.2 (the library builds them with -w, see
-# src/cl_device.c, so warnings would otherwise go unseen).
+# src/opencl/cl_device.c, so warnings would otherwise go unseen).
 find_program(SIRVDB_CLANG clang)
 if(SIRVDB_CLANG)
   file(GLOB SIRVDB_CL_SOURCES ${CMAKE_SOURCE_DIR}/cl/*.cl)
@@ -59,14 +59,14 @@ add_test(NAME checkkernels COMMAND checkkernels)
 # POCL_KERNEL_CACHE=0: PoCL compiles afresh each run and writes no kernel cache to disk.
 set_tests_properties(checkkernels PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
-# The SNC forward pass (src/snc_net.c) on both backends, reference against OpenCL. The plain C
+# The SNC forward pass (src/nn/snc_net.c) on both backends, reference against OpenCL. The plain C
 # decode at K=128 takes ~80 s under ASan (the surface completion reruns the finest stage).
 add_executable(test_net test_net.c)
 target_link_libraries(test_net PRIVATE sirvdb_cl)
 add_test(NAME test_net COMMAND test_net ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_net PROPERTIES TIMEOUT 300 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
-# Kernel maps (src/sparse.c) on both paths against brute force.
+# Kernel maps (src/nn/sparse.c) on both paths against brute force.
 add_executable(test_sparse test_sparse.c)
 target_link_libraries(test_sparse PRIVATE sirvdb_core)
 add_test(NAME test_sparse COMMAND test_sparse)
@@ -95,7 +95,7 @@ add_executable(test_train_data test_train_data.c)
 target_link_libraries(test_train_data PRIVATE sirvdb_core sirvdb_test_shapes)
 add_test(NAME test_train_data COMMAND test_train_data ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 
-# The SNC trainer (src/snc_train.c): whole-loss gradient check, overfitting, determinism,
+# The SNC trainer (src/train/snc_train.c): whole-loss gradient check, overfitting, determinism,
 # export and checkpoints.
 add_executable(test_train test_train.c)
 target_link_libraries(test_train PRIVATE sirvdb_test_twin sirvdb_cl)

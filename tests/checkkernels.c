@@ -1,5 +1,5 @@
 /* checkkernels: every OpenCL layer kernel, forward and backward, against its C reference
- * (src/nn_ref.c, src/nn_ref_bwd.c), in the manner of dav1d's checkasm: random inputs of
+ * (src/nn/nn_ref.c, src/nn/nn_ref_bwd.c), in the manner of dav1d's checkasm: random inputs of
  * several sizes on sparse sets with real neighbourhoods (voxels near a sphere surface),
  * the same data through both, and the worst error reported per kernel. Errors are
  * measured against the sum of the absolute values of the terms of each output (the scale
@@ -276,7 +276,7 @@ static double run_case(const kcase *kc, const maps *mp)
     return e;
 }
 
-/* ---- the backward kernels (src/nn_cl_bwd.c against src/nn_ref_bwd.c) ---- */
+/* ---- the backward kernels (src/opencl/nn_cl_bwd.c against src/nn/nn_ref_bwd.c) ---- */
 
 enum { B_SCONV_DATA, B_SCONV_W, B_LIN_DATA, B_LIN_W, B_RELU, B_DOWN_DATA, B_DOWN_W, B_UP_DATA,
        B_UP_W, B_BIAS };

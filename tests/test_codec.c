@@ -1,4 +1,4 @@
-/* test_codec: the whole codec (src/codec.c, src/sirz.c) on a real mesh at K = 64 with the
+/* test_codec: the whole codec (src/codec/codec.c, src/codec/sirz.c) on a real mesh at K = 64 with the
  * built-in (random) model.
  * - the latents a file holds are bit-exactly the encoder's rounded latents (coordinates
  *   and features), and decoding them is the same integer result for every device;

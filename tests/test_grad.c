@@ -1,7 +1,7 @@
-/* test_grad: the backward references (src/nn_ref_bwd.c) against central finite differences
+/* test_grad: the backward references (src/nn/nn_ref_bwd.c) against central finite differences
  * in double precision. Every layer, and the Res unit and an MLP head end to end, has a
  * double-precision twin of its forward here. The twin is first checked against the float
- * reference forward (src/nn_ref.c) on the same values, so that differentiating it
+ * reference forward (src/nn/nn_ref.c) on the same values, so that differentiating it
  * differentiates the real layer. Then L = sum_i out[i] * r[i] (r random, so dL/dout = r)
  * is differentiated numerically in every element of every input, weight and bias, and
  * compared with the float analytic gradient of the references.

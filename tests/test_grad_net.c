@@ -1,4 +1,4 @@
-/* test_grad_net: the trainer's gradient of the whole loss (src/snc_train.c on the
+/* test_grad_net: the trainer's gradient of the whole loss (src/train/snc_train.c on the
  * OpenCL device: encoder, rate of the factorized entropy model, decoder with both
  * occupancy heads, MAE and BCE) against central differences of a double-precision twin
  * of the whole network written here from DESIGN.md and the layer twins (tests/twin.h).

@@ -1,5 +1,5 @@
 /* test_latent: the factorized entropy model's export to integer CDF tables
- * (src/entropy_model.c) and the latent feature coder (src/latent_coder.c).
+ * (src/model/entropy_model.c) and the latent feature coder (src/codec/latent_coder.c).
  * - the likelihoods of a channel sum to 1 and the tables follow them (cross entropy of
  *   the tables within 0.5% of the model's entropy);
  * - the exported model passes the .snc validator after a save/load round trip;

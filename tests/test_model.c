@@ -1,5 +1,5 @@
 /* The SNC model: initialisation, the .snc file round trip, and a parser that rejects
- * every malformed file with one clean error (src/FORMAT_snc.md). */
+ * every malformed file with one clean error (src/model/FORMAT_snc.md). */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -11,7 +11,7 @@
 #include "error.h"
 #include "snc_model.h"
 
-/* defined in src/snc_model.c */
+/* defined in src/model/snc_model.c */
 
 static uint64_t rs = 12345;
 static uint64_t rnd(void)

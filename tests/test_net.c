@@ -1,4 +1,4 @@
-/* test_net: the SNC forward pass (src/snc_net.c) on a real input, a real mesh's SIR at
+/* test_net: the SNC forward pass (src/nn/snc_net.c) on a real input, a real mesh's SIR at
  * K = 64 and K = 128, with a random model, through the C reference backend and the
  * OpenCL backend. Checks the shapes (latent count = distinct coords >> 2, per-level counts,
  * decoder output count = k0 exactly, canonical order) and that the two backends agree

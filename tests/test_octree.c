@@ -1,4 +1,4 @@
-/* test_octree: the latent-coordinate octree coder (src/octree_coder.c).
+/* test_octree: the latent-coordinate octree coder (src/codec/octree_coder.c).
  * Bit-exact round trips of synthetic sets (empty, one point, coordinate 0 and 2^31 - 1,
  * a dense cube, random sparse and dense-ish sets) and of a real latent set (a corpus
  * mesh's SIR at K = 128, unique(ijk >> 2)); non-canonical input is rejected; hostile

@@ -1,4 +1,4 @@
-/* test_sparse: the submanifold kernel map (src/sparse.c) against brute force, on both of
+/* test_sparse: the submanifold kernel map (src/nn/sparse.c) against brute force, on both of
  * its paths (row merge for canonical order, voxel hash for any other order), on sets
  * that cover every case: negative coordinates, long z rows, single voxels, empty rows
  * between full ones, duplicates of a row's (x, y) far apart. Also times both paths on a

@@ -1,4 +1,4 @@
-/* test_train: the SNC trainer (src/snc_train.c) on PoCL (its gradient is checked in
+/* test_train: the SNC trainer (src/train/snc_train.c) on PoCL (its gradient is checked in
  * double precision by test_grad_net):
  * (1) overfitting one small crop drives the loss and the MAE down;
  * (2) the same seed gives bit-identical runs (two trainers);

@@ -1,4 +1,4 @@
-/* The training data (src/train_data.h): the SIR cache is built once and reused, crops
+/* The training data (src/train/train_data.h): the SIR cache is built once and reused, crops
  * are canonical, inside their window and a pure function of the seed, the 48 cube
  * symmetries map the grid onto itself exactly, and bad folders fail clearly.
  * The data folder holds two procedural meshes and the shipped example, so the test needs

@@ -1,5 +1,5 @@
 /* Double-precision twins of the layer forwards, written from the definitions in
- * src/nn_ref.h, for the finite-difference gradient checks (test_grad per layer,
+ * src/nn/nn_ref.h, for the finite-difference gradient checks (test_grad per layer,
  * test_grad_net for the whole network). Weights [taps][cin][cout], as nn_ref.h. */
 #ifndef SIRVDB_TEST_TWIN_H
 #define SIRVDB_TEST_TWIN_H

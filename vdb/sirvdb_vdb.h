@@ -41,7 +41,7 @@ int sv_vdb_write(const char *path, const sv_levelset *ls);
 
 /* Reads the first float grid of a .vdb file (or the one named grid_name, if not NULL).
  * After sv_vdb_isolate(exe) the parse runs in a child process with memory and CPU limits
- * (src/vdb_isolate.c: a hostile file cannot take this process down); otherwise, and in
+ * (src/sir/vdb_isolate.c: a hostile file cannot take this process down); otherwise, and in
  * sv_vdb_read_direct, in this process, trusting OpenVDB with the file.
  * "First" is in OpenVDB's own grid order (sorted by name, as vdb_print lists them).
  * Fails with a clear error if the file is not a .vdb, has no float grid, or the grid is

@@ -1,4 +1,4 @@
-/* libFuzzer target: the .vdb reader as the commands use it (src/vdb_isolate.c: OpenVDB
+/* libFuzzer target: the .vdb reader as the commands use it (src/sir/vdb_isolate.c: OpenVDB
  * parses in a child process, the sirvdb binary of this build, with limits) on arbitrary
  * bytes, then the level set to SIR conversion the codec applies. Whatever OpenVDB does
  * with the bytes, this process must get a level set or one error. (OpenVDB's parser on

@@ -1,7 +1,7 @@
 /* The factorized entropy model of the latents (Balle et al. 2018, filters (3, 3, 3)):
  * per channel a monotone cumulative c(x) built from softplus matrices, biases and tanh
  * factors; the likelihood of an integer symbol s is c(s + 0.5) - c(s - 0.5).
- * Parameter layout per channel: src/FORMAT_snc.md, "Entropy parameters".
+ * Parameter layout per channel: src/model/FORMAT_snc.md, "Entropy parameters".
  *
  * Coding never evaluates this model: sv_entropy_export turns it once into the integer
  * CDF tables of the model file, and the latent coder (latent_coder.h) uses only those,

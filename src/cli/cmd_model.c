@@ -1,4 +1,4 @@
-/* sirvdb model: create (and later export) SNC model files (.snc, src/FORMAT_snc.md). */
+/* sirvdb model: create (and later export) SNC model files (.snc, src/model/FORMAT_snc.md). */
 #include <limits.h>
 #include <stdint.h>
 #include <stdio.h>

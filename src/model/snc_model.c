@@ -1,4 +1,4 @@
-/* The SNC model in memory and the .snc model file (format: src/FORMAT_snc.md).
+/* The SNC model in memory and the .snc model file (format: src/model/FORMAT_snc.md).
  * The parser treats every byte as hostile: every length is checked before it is read,
  * and nothing is allocated beyond what the file can actually hold. */
 #include "snc_model.h"

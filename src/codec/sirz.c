@@ -1,4 +1,4 @@
-/* The .sirz container (src/FORMAT_sirz.md). The parser treats every byte as hostile:
+/* The .sirz container (src/codec/FORMAT_sirz.md). The parser treats every byte as hostile:
  * each field is range-checked before anything depends on it, and the size must match
  * the header exactly before the CRC is even computed. */
 #include "sirz.h"

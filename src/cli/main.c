@@ -40,7 +40,7 @@ static void usage(FILE *f)
 
 int main(int argc, char **argv)
 {
-    /* .vdb files are parsed in a child process running this binary (src/vdb_isolate.c) */
+    /* .vdb files are parsed in a child process running this binary (src/sir/vdb_isolate.c) */
     if (argc >= 2 && strcmp(argv[1], "__vdb-helper") == 0) return sv_vdb_helper_main(argc - 1, argv + 1);
     const char *iso = getenv("SIRVDB_VDB_INPROCESS");
     static char self[4096];

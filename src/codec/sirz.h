@@ -1,4 +1,4 @@
-/* The .sirz compressed file (format: src/FORMAT_sirz.md): a header naming the model and
+/* The .sirz compressed file (format: src/codec/FORMAT_sirz.md): a header naming the model and
  * the grid, the latent coordinate stream (octree_coder.h) and the latent feature stream
  * (latent_coder.h), and a CRC-32 of everything before it. This layer only packs and
  * validates bytes; codec.h runs the network. */
