@@ -61,6 +61,7 @@ add_library(sirvdb_core STATIC
   ${SIRVDB_MODELS_EMBEDDED}
   src/base/error.c
   src/base/path_util.c
+  src/base/clock.c
   src/mesh/mesh.c
   src/mesh/mesh_io.cpp
   src/mesh/mesh_sniff.c

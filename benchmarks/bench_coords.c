@@ -18,32 +18,18 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <zlib.h>
 
+#include "clock.h"
 #include "error.h"
 #include "mesh_io.h"
 #include "octree_coder.h"
 #include "rangecoder.h"
 #include "sdf.h"
+#include "sparse.h"
 
 #define MAXK 8
 #define GPCC_NOTE "G-PCC (TMC13 v23, 11 meshes): 1.22 / 0.87 / 0.64 at K = 128 / 256 / 512"
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static int cmp3(const void *a, const void *b)
-{
-    const int32_t *p = a, *q = b;
-    for (int d = 0; d < 3; d++)
-        if (p[d] != q[d]) return p[d] < q[d] ? -1 : 1;
-    return 0;
-}
 
 /* By parent (coords >> 1) in canonical order, then by the child offset. */
 static int cmp_parent(const void *a, const void *b)
@@ -88,10 +74,10 @@ static int latents(const sv_mesh *m, int K, int32_t **out, size_t *n)
         return sv_fail("out of memory");
     }
     for (size_t i = 0; i < 3 * sir.n; i++) c[i] = sir.ijk[i] >> 2;
-    qsort(c, sir.n, 3 * sizeof *c, cmp3);
+    qsort(c, sir.n, 3 * sizeof *c, sv_coord_qsort_cmp);
     size_t u = 0;
     for (size_t i = 0; i < sir.n; i++)
-        if (u == 0 || cmp3(c + 3 * i, c + 3 * (u - 1)) != 0) memmove(c + 3 * u++, c + 3 * i, 12);
+        if (u == 0 || sv_coord_cmp(c + 3 * i, c + 3 * (u - 1)) != 0) memmove(c + 3 * u++, c + 3 * i, 12);
     sv_sir_free(&sir);
     *out = c;
     *n = u;
@@ -185,7 +171,7 @@ static size_t order0_size(const int32_t *pts, size_t n)
         qsort(b, nc, 3 * sizeof *b, cmp_parent);
         size_t u = 0;
         for (size_t i = 0; i < nc; i++)
-            if (u == 0 || cmp3(b + 3 * i, b + 3 * (u - 1)) != 0) memmove(b + 3 * u++, b + 3 * i, 12);
+            if (u == 0 || sv_coord_cmp(b + 3 * i, b + 3 * (u - 1)) != 0) memmove(b + 3 * u++, b + 3 * i, 12);
         nc = u;
         /* the parents in canonical order, each with its child mask */
         for (size_t i = 0; i < nc;) {
@@ -317,13 +303,13 @@ int main(int argc, char **argv)
             int ok = 1;
             for (int r = 0; r < (reps > 0 ? reps : 1) && ok; r++) {
                 free(s);
-                double t0 = now();
+                double t0 = sv_now();
                 ok = sv_octree_encode(pts, n, &s, &ns) == 0;
-                double t1 = now();
+                double t1 = sv_now();
                 int32_t *back = NULL;
                 size_t nb = 0;
                 ok = ok && sv_octree_decode(s, ns, n, &back, &nb) == 0;
-                double t2 = now();
+                double t2 = sv_now();
                 ok = ok && nb == n && memcmp(back, pts, 12 * n) == 0;
                 free(back);
                 if (t1 - t0 < te) te = t1 - t0;

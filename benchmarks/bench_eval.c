@@ -8,8 +8,8 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
-#include <time.h>
 
+#include "clock.h"
 #include "error.h"
 #include "mesh.h"
 #include "mesh_io.h"
@@ -18,13 +18,6 @@
 
 #define DEFAULT_REF "../shared/meshes/hires/objects__sh3d-katorlegaz-towel_rack-sub2.ply"
 #define RUNS 3
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 /* A copy of m with each coordinate moved by a deterministic amount in [-amp, amp]. */
 static int jittered(const sv_mesh *m, double amp, sv_mesh *out)
@@ -47,9 +40,9 @@ static int bench(const char *label, const sv_mesh *ref, const sv_mesh *test)
     sv_metrics r;
     double best = 1e30;
     for (int i = 0; i < RUNS; i++) {
-        double t0 = now();
+        double t0 = sv_now();
         if (sv_eval(ref, test, &o, &r)) return -1;
-        double t = now() - t0;
+        double t = sv_now() - t0;
         if (t < best) best = t;
     }
     printf("%-28s %7.3f s  %10.0f samples/s  (chamfer %.6g, surface chamfer %.6g)\n", label, best,
@@ -61,9 +54,9 @@ int main(int argc, char **argv)
 {
     const char *ref_path = argc > 1 ? argv[1] : DEFAULT_REF;
     sv_mesh ref = {0}, test = {0};
-    double t0 = now();
+    double t0 = sv_now();
     if (sv_mesh_read(ref_path, &ref)) goto fail;
-    double t_read = now() - t0;
+    double t_read = sv_now() - t0;
     if (argc > 2) {
         if (sv_mesh_read(argv[2], &test)) goto fail;
     } else {

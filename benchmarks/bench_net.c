@@ -9,9 +9,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "cl_device.h"
+#include "clock.h"
 #include "error.h"
 #include "mesh_io.h"
 #include "nn_backend_cl.h"
@@ -20,13 +20,6 @@
 #include "snc_net.h"
 
 static const char *const meshes[] = {"cad__cgal-helmet", "humans__cgal-homer", "scanned__cgal-armadillo"};
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static int load_input(const char *dir, const char *name, int res, sv_sparse *in)
 {
@@ -57,12 +50,12 @@ static int pass(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse 
                 size_t counts[2], double *te, double *td, size_t *nlat, size_t *nout)
 {
     sv_sparse y = {0}, t = {0};
-    double t0 = now();
+    double t0 = sv_now();
     if (sv_snc_encode(be, m, in, &y, counts)) return -1;
-    double t1 = now();
+    double t1 = sv_now();
     sv_snc_round(&y);
     int rc = sv_snc_decode(be, m, &y, counts, &t, NULL);
-    double t2 = now();
+    double t2 = sv_now();
     *te = t1 - t0, *td = t2 - t1, *nlat = y.n, *nout = t.n;
     sv_sparse_free(&y);
     sv_sparse_free(&t);

@@ -21,10 +21,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "check.h"
 #include "cl_device.h"
+#include "clock.h"
 #include "error.h"
 #include "nn_cl.h"
 #include "nn_cl_bwd.h"
@@ -47,13 +47,6 @@ static uint64_t rnd64(void)
     return z ^ (z >> 31);
 }
 static float frand(float lo, float hi) { return lo + (hi - lo) * (float)((rnd64() >> 40) * 0x1p-24); }
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 /* ---- voxel sets: the shell |d - R| < 1 around the origin, n voxels of it ---- */
 
@@ -691,10 +684,10 @@ static double time_op(op_fn fn, void *ctx)
     double best = INFINITY, spent = 0.0;
     int reps = 1;
     while (spent < 0.3) {
-        double t0 = now();
+        double t0 = sv_now();
         for (int r = 0; r < reps; r++) fn(ctx);
         clFinish(dev.queue);
-        double dt = now() - t0;
+        double dt = sv_now() - t0;
         spent += dt;
         if (dt / reps < best) best = dt / reps;
         if (dt < 0.05) reps *= 2;
@@ -837,9 +830,9 @@ static void bench(void)
         int32_t *kmap = malloc(n * 27 * sizeof *kmap);
         double tk = INFINITY;
         for (int r = 0; r < 3; r++) {
-            double t0 = now();
+            double t0 = sv_now();
             if (sv_kmap_build(set.coords, n, kmap)) { printf("kmap: %s\n", sv_last_error()); return; }
-            double dt = now() - t0;
+            double dt = sv_now() - t0;
             if (dt < tk) tk = dt;
         }
         size_t pairs = sv_kmap_pairs(kmap, n);
@@ -847,14 +840,14 @@ static void bench(void)
                (double)pairs / (double)n, tk * 1e3, tk * 1e9 / (double)n);
         bctx c = {0};
         int32_t *dcoords, *down, *ucoords, *up;
-        double t0 = now();
+        double t0 = sv_now();
         if (sv_down_map(set.coords, n, &dcoords, &c.nd, &down)) { printf("down map: %s\n", sv_last_error()); return; }
-        double tdown = now() - t0;
+        double tdown = sv_now() - t0;
         c.nu = 8 * c.nd;
         ucoords = malloc(c.nu * 3 * sizeof *ucoords), up = malloc(c.nu * 2 * sizeof *up);
-        t0 = now();
+        t0 = sv_now();
         if (!ucoords || !up || sv_up_map(dcoords, c.nd, ucoords, up)) { printf("up map: %s\n", sv_last_error()); return; }
-        double tup = now() - t0;
+        double tup = sv_now() - t0;
         printf("down: %zu -> %zu voxels, map build %.1f ms; up: %zu -> %zu voxels, map build %.1f ms\n", n, c.nd,
                tdown * 1e3, c.nd, c.nu, tup * 1e3);
         printf("  %-16s %10s %10s %8s\n", "kernel", "ms", "GFLOP/s", "of peak");
@@ -891,9 +884,9 @@ static void bench(void)
         bench_bwd(&c, pairs, down, up, peak);
         if (s == 0) { /* the C reference, one thread, for scale */
             float *o = malloc(n * 16 * sizeof *o);
-            double t0 = now();
+            double t0 = sv_now();
             sv_ref_sconv3(kmap, n, set.feats, 16, w, b, 16, o);
-            double t = now() - t0;
+            double t = sv_now() - t0;
             printf("  %-16s %10.3f %10.2f %7.1f%%\n", "C ref sconv3 16", t * 1e3,
                    2.0 * 256 * (double)pairs / t * 1e-9, peak > 0 ? 100.0 * 2.0 * 256 * (double)pairs / t * 1e-9 / peak : 0.0);
             free(o);
@@ -914,7 +907,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: checkkernels [--bench]\n");
         return 2;
     }
-    double t0 = now();
+    double t0 = sv_now();
     if (sv_cl_open(&dev, NULL)) {
         printf("FAIL: %s\n", sv_last_error());
         return 1;
@@ -932,7 +925,7 @@ int main(int argc, char **argv)
         sv_cl_close(&dev);
         return 1;
     }
-    printf("kernels built in %.2f s\n", now() - t0);
+    printf("kernels built in %.2f s\n", sv_now() - t0);
     check_all();
     check_topk();
     check_errors();
@@ -940,6 +933,6 @@ int main(int argc, char **argv)
     sv_cl_nn_bwd_free(&nnb);
     sv_cl_nn_free(&nn);
     sv_cl_close(&dev);
-    printf("total %.2f s\n", now() - t0);
+    printf("total %.2f s\n", sv_now() - t0);
     return check_result("checkkernels");
 }

@@ -26,10 +26,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "check.h"
 #include "backend.h"
+#include "clock.h"
 #include "entropy_model.h"
 #include "error.h"
 #include "snc_arch.h"
@@ -46,13 +46,6 @@
 #define TOL_DIR 1e-4   /* directional derivative, relative to the layer's |g|_2 */
 #define TOL_ENTRY 1e-4 /* single largest entry, relative */
 #define LN2 0.69314718055994530942
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static double *dalloc(size_t count) { return test_xmalloc(count * sizeof(double)); }
 
@@ -398,9 +391,9 @@ int main(int argc, char **argv)
     twin T = {arch, d, nl, 0, ow, ob, off, p, o.lambda, o.bce_weight, noise, gains + (size_t)arch.width,
               gains + ng + (size_t)arch.width};
 
-    double t0 = now();
+    double t0 = sv_now();
     terms base = twin_loss(&T, &crop);
-    double t_fwd = now() - t0;
+    double t_fwd = sv_now() - t0;
     printf("crop %zu voxels, %zu latents; arch {%d, %d, %d}, %zu layers, %zu parameters\n", crop.n, base.latents,
            arch.width, arch.res_units, arch.stages, nl, np);
     printf("loss: trainer %.9f (mae %.6f bce %.6f bpv %.6f), twin %.9f (mae %.6f bce %.6f bpv %.6f); %.3f s per twin "
@@ -436,7 +429,7 @@ int main(int argc, char **argv)
         check_range(&T, p, &crop, g, gains + ng, gains + 2 * ng, "rate inverse gains (rows 0 and 1)", &st);
         printf("gradient: %d checks over %zu layers, %d entropy channels and the rate gains, %d mismatches; worst error / "
                "tolerance: direction %.3f, entry %.3f; %.1f s\n",
-               st.checks, nl, arch.width, st.bad, st.worst_dir, st.worst_entry, now() - t0);
+               st.checks, nl, arch.width, st.bad, st.worst_dir, st.worst_entry, sv_now() - t0);
         CHECK(st.bad == 0, "%d of %d gradient checks failed", st.bad, st.checks);
     }
     free(g), free(noise), free(p), free(ow), free(ob), free(d);

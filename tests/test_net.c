@@ -13,10 +13,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "check.h"
 #include "cl_device.h"
+#include "clock.h"
 #include "error.h"
 #include "mesh_io.h"
 #include "nn_backend_cl.h"
@@ -29,31 +29,16 @@
 #define REL_TOL 1e-3
 #define KEEP_AGREE 0.999
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static int cmp3(const void *a, const void *b)
-{
-    const int32_t *p = a, *q = b;
-    for (int d = 0; d < 3; d++)
-        if (p[d] != q[d]) return p[d] < q[d] ? -1 : 1;
-    return 0;
-}
-
 /* Number of distinct coords >> shift (coords non-negative). */
 static size_t distinct_shifted(const int32_t *coords, size_t n, int shift)
 {
     int32_t *c = malloc(n * 3 * sizeof *c);
     if (!c) return 0;
     for (size_t i = 0; i < 3 * n; i++) c[i] = coords[i] >> shift;
-    qsort(c, n, 3 * sizeof *c, cmp3);
+    qsort(c, n, 3 * sizeof *c, sv_coord_qsort_cmp);
     size_t u = 0;
     for (size_t i = 0; i < n; i++)
-        if (i == 0 || cmp3(c + 3 * i, c + 3 * (i - 1)) != 0) u++;
+        if (i == 0 || sv_coord_cmp(c + 3 * i, c + 3 * (i - 1)) != 0) u++;
     free(c);
     return u;
 }
@@ -61,7 +46,7 @@ static size_t distinct_shifted(const int32_t *coords, size_t n, int shift)
 static int canonical(const sv_sparse *t)
 {
     for (size_t i = 1; i < t->n; i++)
-        if (cmp3(t->coords + 3 * (i - 1), t->coords + 3 * i) >= 0) return 0;
+        if (sv_coord_cmp(t->coords + 3 * (i - 1), t->coords + 3 * i) >= 0) return 0;
     return 1;
 }
 
@@ -102,10 +87,10 @@ static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
     size_t counts[2][2] = {{0}};
     double tenc[2] = {0}, tdec[2] = {0};
     for (int b = 0; b < 2; b++) {
-        double t0 = now();
+        double t0 = sv_now();
         CHECK(sv_snc_encode(bes[b], model, &in, &y[b], counts[b]) == 0, "%s encode: %s",
               bes[b]->name, sv_last_error());
-        tenc[b] = now() - t0;
+        tenc[b] = sv_now() - t0;
     }
     if (check_failures) goto out;
     size_t nlat = distinct_shifted(in.coords, in.n, 2), n1 = distinct_shifted(in.coords, in.n, 1);
@@ -124,10 +109,10 @@ static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
     /* both decoders get the same y_hat (the reference's, rounded) */
     sv_snc_round(&y[0]);
     for (int b = 0; b < 2; b++) {
-        double t0 = now();
+        double t0 = sv_now();
         CHECK(sv_snc_decode(bes[b], model, &y[0], counts[0], &t[b], NULL) == 0, "%s decode: %s",
               bes[b]->name, sv_last_error());
-        tdec[b] = now() - t0;
+        tdec[b] = sv_now() - t0;
     }
     if (check_failures) goto out;
     for (int b = 0; b < 2; b++) {
@@ -141,7 +126,7 @@ static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
     size_t i = 0, j = 0, common = 0;
     double mag = 0.0, d = 0.0;
     while (i < t[0].n && j < t[1].n) {
-        int c = cmp3(t[0].coords + 3 * i, t[1].coords + 3 * j);
+        int c = sv_coord_cmp(t[0].coords + 3 * i, t[1].coords + 3 * j);
         if (c < 0) i++;
         else if (c > 0) j++;
         else {

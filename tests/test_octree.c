@@ -16,6 +16,7 @@
 #include "mesh_io.h"
 #include "octree_coder.h"
 #include "sdf.h"
+#include "sparse.h"
 
 static uint64_t rng = 0x9E3779B97F4A7C15ull;
 
@@ -27,28 +28,20 @@ static uint32_t rnd(void)
     return (uint32_t)(rng >> 16);
 }
 
-static int cmp3(const void *a, const void *b)
-{
-    const int32_t *p = a, *q = b;
-    for (int d = 0; d < 3; d++)
-        if (p[d] != q[d]) return p[d] < q[d] ? -1 : 1;
-    return 0;
-}
-
 /* Sorts and removes repeats in place; returns the new count. */
 static size_t canonicalise(int32_t *c, size_t n)
 {
-    qsort(c, n, 3 * sizeof *c, cmp3);
+    qsort(c, n, 3 * sizeof *c, sv_coord_qsort_cmp);
     size_t u = 0;
     for (size_t i = 0; i < n; i++)
-        if (u == 0 || cmp3(c + 3 * i, c + 3 * (u - 1)) != 0) memmove(c + 3 * u++, c + 3 * i, 12);
+        if (u == 0 || sv_coord_cmp(c + 3 * i, c + 3 * (u - 1)) != 0) memmove(c + 3 * u++, c + 3 * i, 12);
     return u;
 }
 
 static int is_canonical(const int32_t *c, size_t n)
 {
     for (size_t i = 1; i < n; i++)
-        if (cmp3(c + 3 * (i - 1), c + 3 * i) >= 0) return 0;
+        if (sv_coord_cmp(c + 3 * (i - 1), c + 3 * i) >= 0) return 0;
     return 1;
 }
 

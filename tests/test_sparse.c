@@ -5,9 +5,9 @@
  * 280k-voxel shell (printed, not asserted: speed lives in benchmarks). */
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "check.h"
+#include "clock.h"
 #include "error.h"
 #include "sparse.h"
 
@@ -18,24 +18,16 @@ static unsigned next(void)
     return (unsigned)(rng >> 32);
 }
 
-static int cmp3(const void *a, const void *b)
-{
-    const int32_t *p = a, *q = b;
-    for (int d = 0; d < 3; d++)
-        if (p[d] != q[d]) return p[d] < q[d] ? -1 : 1;
-    return 0;
-}
-
 /* n distinct random voxels in [lo, lo + side)^3 (sorted when sorted != 0). */
 static int32_t *random_set(size_t want, int lo, int side, int sorted, size_t *n)
 {
     int32_t *c = malloc(want * 3 * sizeof *c);
     for (size_t i = 0; i < want; i++)
         for (int d = 0; d < 3; d++) c[3 * i + d] = lo + (int)(next() % (unsigned)side);
-    qsort(c, want, 3 * sizeof *c, cmp3);
+    qsort(c, want, 3 * sizeof *c, sv_coord_qsort_cmp);
     size_t u = 0;
     for (size_t i = 0; i < want; i++)
-        if (u == 0 || cmp3(c + 3 * i, c + 3 * (u - 1)) != 0) memmove(c + 3 * u++, c + 3 * i, 3 * sizeof *c);
+        if (u == 0 || sv_coord_cmp(c + 3 * i, c + 3 * (u - 1)) != 0) memmove(c + 3 * u++, c + 3 * i, 3 * sizeof *c);
     if (!sorted)
         for (size_t i = u; i > 1; i--) {
             size_t j = next() % i;
@@ -53,7 +45,7 @@ static size_t mismatches(const int32_t *c, size_t n, const int32_t *map)
 {
     int32_t *s = malloc(n * 4 * sizeof *s);
     for (size_t i = 0; i < n; i++) memcpy(s + 4 * i, c + 3 * i, 3 * sizeof *s), s[4 * i + 3] = (int32_t)i;
-    qsort(s, n, 4 * sizeof *s, cmp3);
+    qsort(s, n, 4 * sizeof *s, sv_coord_qsort_cmp);
     size_t bad = 0;
     for (size_t i = 0; i < n; i++)
         for (int k = 0; k < SV_KMAP_K; k++) {
@@ -61,10 +53,10 @@ static size_t mismatches(const int32_t *c, size_t n, const int32_t *map)
             size_t lo = 0, hi = n;
             while (lo < hi) {
                 size_t mid = (lo + hi) / 2;
-                if (cmp3(s + 4 * mid, q) < 0) lo = mid + 1;
+                if (sv_coord_cmp(s + 4 * mid, q) < 0) lo = mid + 1;
                 else hi = mid;
             }
-            int32_t want = lo < n && !cmp3(s + 4 * lo, q) ? s[4 * lo + 3] : -1;
+            int32_t want = lo < n && !sv_coord_cmp(s + 4 * lo, q) ? s[4 * lo + 3] : -1;
             bad += map[i * SV_KMAP_K + (size_t)k] != want;
         }
     free(s);
@@ -78,13 +70,6 @@ static void check_set(const char *what, int32_t *c, size_t n)
     size_t bad = mismatches(c, n, map);
     CHECK(bad == 0, "%s (n=%zu): %zu wrong entries", what, n, bad);
     free(map);
-}
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 int main(void)
@@ -133,9 +118,9 @@ int main(void)
                     memcpy(c + 3 * i, c + 3 * (n - 1 - i), sizeof t);
                     memcpy(c + 3 * (n - 1 - i), t, sizeof t);
                 }
-            double t0 = now();
+            double t0 = sv_now();
             CHECK(sv_kmap_build(c, n, map) == 0, "%s", sv_last_error());
-            double dt = now() - t0;
+            double dt = sv_now() - t0;
             if (dt < best[path]) best[path] = dt;
             if (path == 1) /* back to canonical */
                 for (size_t i = 0; i < n / 2; i++) {

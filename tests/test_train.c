@@ -11,24 +11,17 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "check.h"
 #include "backend.h"
+#include "clock.h"
 #include "error.h"
 #include "path_util.h"
 #include "snc_arch.h"
 #include "snc_net.h"
 #include "snc_train.h"
 #include "twin.h"
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static int same_stats(const sv_train_stats *a, const sv_train_stats *b)
 {
@@ -45,7 +38,7 @@ static void overfit(sv_trainer *t, const sv_sparse *crop)
     o.lr = 1e-3;
     CHECK(sv_trainer_set_opts(t, &o) == 0, "%s", sv_last_error());
     sv_train_stats first = {0}, st = {0};
-    double t0 = now();
+    double t0 = sv_now();
     int steps = 80;
     for (int s = 0; s < steps; s++) {
         if (sv_trainer_step(t, crop, &st)) {
@@ -54,7 +47,7 @@ static void overfit(sv_trainer *t, const sv_sparse *crop)
         }
         if (s == 0) first = st;
     }
-    double dt = now() - t0;
+    double dt = sv_now() - t0;
     printf("overfit: %d steps on %zu voxels (%zu latents), %.1f ms/step: loss %.4f -> %.4f, mae %.4f -> %.4f, "
            "bce %.4f -> %.4f, bpv %.4f -> %.4f\n",
            steps, st.voxels, st.latents, 1e3 * dt / steps, first.loss, st.loss, first.mae, st.mae, first.bce,
@@ -205,9 +198,9 @@ static void timing(const sv_snc_model *m, const sv_nn_backend *dev, double r)
         sv_train_stats st;
         CHECK(sv_trainer_step(t, &crop, &st) == 0, "%s", sv_last_error()); /* warm-up */
         int steps = 3;
-        double t0 = now();
+        double t0 = sv_now();
         for (int s = 0; s < steps; s++) CHECK(sv_trainer_step(t, &crop, &st) == 0, "%s", sv_last_error());
-        double dt = (now() - t0) / steps;
+        double dt = (sv_now() - t0) / steps;
         printf("timing: %zu voxels (%zu latents): %.1f ms/step\n", crop.n, st.latents, 1e3 * dt);
     }
     sv_trainer_free(t);
@@ -281,24 +274,24 @@ int main(void)
     test_shell(&crop, 8.0, 5.5);
     printf("crops: %zu and %zu voxels\n", small.n, crop.n);
 
-    double t0 = now();
+    double t0 = sv_now();
     sv_train_opts o;
     sv_train_defaults(&o);
     sv_trainer *t = NULL;
     CHECK(sv_trainer_create(&t, &m, &o, dev) == 0, "%s", sv_last_error());
     if (!t) return check_result("test_train");
-    double t1 = now();
+    double t1 = sv_now();
     overfit(t, &crop);
-    double t2 = now();
+    double t2 = sv_now();
     sv_trainer *a = NULL;
     char ck[256];
     snprintf(ck, sizeof ck, "%s/test_train_%d_0.ckpt", getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp", (int)getpid());
     determinism(&m, dev, &small, &a, t, ck);
-    double t3 = now();
+    double t3 = sv_now();
     export_and_checkpoint(a, t, dev, &small);
     sv_trainer_free(a), sv_trainer_free(t);
     printf("times: create %.1f s, overfit %.1f s, determinism %.1f s, export/checkpoint %.1f s\n", t1 - t0,
-           t2 - t1, t3 - t2, now() - t3);
+           t2 - t1, t3 - t2, sv_now() - t3);
     backends_agree(&m, dev, &small);
     if (getenv("TEST_TRAIN_TIMING")) timing(&m, dev, atof(getenv("TEST_TRAIN_TIMING")));
 

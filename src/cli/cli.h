@@ -4,6 +4,8 @@
 #ifndef SIRVDB_CLI_H
 #define SIRVDB_CLI_H
 
+#include "clock.h"
+
 int cmd_mesh2vdb(int argc, char **argv);
 int cmd_vdb2mesh(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
@@ -41,7 +43,5 @@ int cli_double(const char *cmd, const char *opt, const char *s, double lo, doubl
  * 1 MiB; as cli_int. */
 int cli_size(const char *cmd, const char *opt, const char *s, size_t *out);
 
-/* Wall-clock seconds since an arbitrary origin (for progress and timing output). */
-double cli_now(void);
 
 #endif

@@ -250,7 +250,7 @@ int cmd_compress(int argc, char **argv)
     if (size && target > 0) return cli_usage_error(cmd, "give --size or --error, not both");
     if (!sv_path_has_ext(pos[1], ".sirz")) return cli_usage_error(cmd, "output must end in .sirz: %s", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
-    double t0 = cli_now();
+    double t0 = sv_now();
     sv_snc_model m;
     if (sv_model_open(model, &m)) return cli_report(cmd);
     if (rate < 0.0) rate = sv_snc_default_rate(&m);
@@ -268,7 +268,7 @@ int cmd_compress(int argc, char **argv)
         return cli_report(cmd);
     }
     model_note(model);
-    double t1 = cli_now();
+    double t1 = sv_now();
     sv_sir sir = {0};
     size_t nverts = 0;
     uint8_t *buf = NULL;
@@ -295,10 +295,10 @@ int cmd_compress(int argc, char **argv)
             st.file_bytes = n, st.latents = h.nlatent, st.coords_bytes = h.coords_len, st.feats_bytes = h.feats_len;
             if (!quiet) printf("rate control: K=%d, %zu bytes%s\n", K, n, size ? " (the largest K that fits)" : " (the smallest K that meets the error)");
         }
-        t2 = cli_now();
+        t2 = sv_now();
     } else {
         rc = input_sir(pos[0], (int)res, progress, &sir, &nverts);
-        t2 = cli_now();
+        t2 = sv_now();
         if (!rc) {
             if (!quiet) printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
             fflush(stdout);
@@ -317,10 +317,10 @@ int cmd_compress(int argc, char **argv)
                8.0 * (double)st.feats_bytes / (double)st.latents);
         if (size || target > 0)
             printf("  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
-                   cli_now() - t0);
+                   sv_now() - t0);
         else
             printf("  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
-                   t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, cli_now() - t0);
+                   t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, sv_now() - t0);
     }
     free(buf);
     sv_sir_free(&sir);
@@ -365,7 +365,7 @@ int cmd_decompress(int argc, char **argv)
     if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
         return cli_usage_error(cmd, "output must end in .vdb, .obj, .ply or .stl: %s", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
-    double t0 = cli_now();
+    double t0 = sv_now();
     uint8_t *buf;
     size_t n;
     if (sv_read_file(pos[0], MAX_SIRZ, "a .sirz file", &buf, &n)) return cli_report(cmd);
@@ -383,17 +383,17 @@ int cmd_decompress(int argc, char **argv)
         return cli_report(cmd);
     }
     model_note(model);
-    double t1 = cli_now();
+    double t1 = sv_now();
     sv_sir sir;
     sv_codec_stats st;
     int rc = sv_codec_decode(buf, n, pos[0], &m, &b.be, max_memory, &sir, &st, NULL);
     free(buf);
-    double t2 = cli_now(), t3 = t2;
+    double t2 = sv_now(), t3 = t2;
     size_t faces = 0;
     if (!rc && sir.n == 0) rc = sv_fail("%s: decoded no voxel inside the grid", pos[0]);
     if (!rc) {
         rc = sv_sir_write(pos[1], &sir, &vo, &faces);
-        t3 = cli_now();
+        t3 = sv_now();
     }
     if (!rc && !quiet) {
         printf("%s -> %s: K=%d, %zu latents -> %zu voxels", pos[0], pos[1], sir.res, st.latents, sir.n);
@@ -401,7 +401,7 @@ int cmd_decompress(int argc, char **argv)
         printf(" (%lld bytes)\n", sv_file_size(pos[1]));
         printf("  time: model and device %.2f s, entropy decoding %.3f s, decoder %.2f s (%s), %s %.2f s, total %.2f s\n",
                t1 - t0, st.coding_s, st.net_s, b.name, to_vdb ? "vdb write" : "marching cubes + write", t3 - t2,
-               cli_now() - t0);
+               sv_now() - t0);
     }
     sv_sir_free(&sir);
     sv_backend_close(&b);

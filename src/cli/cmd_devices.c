@@ -159,9 +159,9 @@ int cmd_devices(int argc, char **argv)
         char sel[16];
         snprintf(sel, sizeof sel, "%d", i);
         sv_cl cl;
-        double rel = 0.0, t0 = cli_now();
+        double rel = 0.0, t0 = sv_now();
         if (sv_cl_open(&cl, sel) == 0 && selftest(&cl, &rel) == 0) {
-            printf("ok (rel err %.1e, %.2f s)\n", rel, cli_now() - t0);
+            printf("ok (rel err %.1e, %.2f s)\n", rel, sv_now() - t0);
         } else {
             printf("FAILED: %s\n", sv_last_error());
             failed++;

@@ -84,18 +84,18 @@ int cmd_mesh2vdb(int argc, char **argv)
     if (sv_output_ok(pos[1])) return cli_report(cmd);
 
     o.progress = !quiet && isatty(2);
-    double t0 = cli_now();
+    double t0 = sv_now();
     sv_mesh m;
     if (sv_mesh_read(pos[0], &m)) return cli_report(cmd);
     if (sv_mesh_validate(&m, pos[0])) {
         sv_mesh_free(&m);
         return cli_report(cmd);
     }
-    double t1 = cli_now();
+    double t1 = sv_now();
     sv_sir sir;
     sv_sdf_stats st;
     int rc = sv_mesh_to_sir(&m, &o, &sir, &st);
-    double t2 = cli_now();
+    double t2 = sv_now();
     size_t nfaces = m.nfaces;
     sv_mesh_free(&m);
     if (rc) return cli_report(cmd);
@@ -111,7 +111,7 @@ int cmd_mesh2vdb(int argc, char **argv)
         if (grid_name) snprintf(ls.name, sizeof ls.name, "%s", grid_name);
         rc = sv_vdb_write(pos[1], &ls);
     }
-    double t3 = cli_now();
+    double t3 = sv_now();
     if (!rc && !quiet) {
         printf("%s: %zu faces -> %zu voxels at K=%d (band %.3g, sign %s), voxel size %.6g\n", pos[0], nfaces,
                sir.n, o.res, o.band, sv_sign_name(o.sign), ls.voxel_size);
@@ -164,19 +164,19 @@ int cmd_vdb2mesh(int argc, char **argv)
         return cli_usage_error(cmd, "the output must be .obj, .ply or .stl, got '%s'", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
 
-    double t0 = cli_now();
+    double t0 = sv_now();
     sv_levelset ls;
     if (sv_vdb_read(pos[0], grid, &ls)) return cli_report(cmd);
-    double t1 = cli_now();
+    double t1 = sv_now();
     sv_mesh m;
     int rc = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, threads, &m);
-    double t2 = cli_now();
+    double t2 = sv_now();
     if (!rc && m.nfaces == 0) {
         sv_mesh_free(&m);
         rc = sv_fail("%s: the level set has no zero crossing (empty surface)", pos[0]);
     }
     if (!rc) rc = sv_mesh_write(pos[1], &m);
-    double t3 = cli_now();
+    double t3 = sv_now();
     if (!rc && !quiet) {
         printf("%s: %zu voxels -> %zu vertices, %zu faces\n", pos[0], ls.n, m.nverts, m.nfaces);
         printf("  read %.3f s, marching cubes %.3f s, write %.3f s; %s: %lld bytes\n", t1 - t0, t2 - t1,

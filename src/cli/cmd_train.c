@@ -423,7 +423,7 @@ static int kept_right(const sv_sir *sir, const sv_sparse *kept, int stages, doub
 static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
 {
     memset(r, 0, sizeof *r);
-    double t0 = cli_now();
+    double t0 = sv_now();
     sv_snc_model m;
     if (sv_trainer_export(t, &m)) return -1;
     int rc = 0;
@@ -462,7 +462,7 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         r->surface_chamfer /= r->meshes, r->chamfer /= r->meshes;
     }
     for (int s = 0; s < r->stages && v->n; s++) r->kept_right[s] /= v->n;
-    r->seconds = cli_now() - t0;
+    r->seconds = sv_now() - t0;
     return rc;
 }
 
@@ -866,7 +866,7 @@ int cmd_train(int argc, char **argv)
     sigaction(SIGINT, &sa, &old_int);
     sigaction(SIGTERM, &sa, &old_term);
 
-    double t_start = cli_now(), t_print = t_start, t_ckpt = t_start;
+    double t_start = sv_now(), t_print = t_start, t_ckpt = t_start;
     acc win = {0}, fin = {0}, all = {0}; /* the print window, the last steps, this session */
     sv_train_stats ring[RING];
     long nring = 0;
@@ -878,26 +878,26 @@ int cmd_train(int argc, char **argv)
     prefetch pf = {.d = d, .res = a.res, .nres = a.nres};
     if (first < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)first));
     for (long step = first; step < a.steps && !interrupted && !rc; step++) {
-        double ts = cli_now();
+        double ts = sv_now();
         double lr = lr_at(a.lr, step, a.steps);
         sv_trainer_set_lr(t, lr);
         sv_sparse crop;
         sv_train_stats st;
         size_t band = 0;
-        double tw = cli_now();
+        double tw = sv_now();
         rc = prefetch_take(&pf, &crop, &band);
-        wait_s += cli_now() - tw;
+        wait_s += sv_now() - tw;
         if (!rc && step + 1 < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)step + 1));
         if (!rc) rc = set_step_rate(t, &sc, step, band);
         if (!rc) rc = sv_trainer_step(t, &crop, &st);
         sv_sparse_free(&crop);
         if (rc) break;
-        train_s += cli_now() - ts;
-        steps_s += cli_now() - ts;
+        train_s += sv_now() - ts;
+        steps_s += sv_now() - ts;
         acc_add(&win, &st);
         acc_add(&all, &st);
         ring[nring++ % RING] = st;
-        double now = cli_now();
+        double now = sv_now();
         int last = step + 1 == a.steps;
         if (now - t_print >= PRINT_S || last || step == first || (a.log_every && (step + 1) % a.log_every == 0)) {
             double rate = train_s > 0 ? win.voxels / train_s : 0.0;
@@ -918,9 +918,9 @@ int cmd_train(int argc, char **argv)
             val_print(stdout, &v, &vr, (uint64_t)step + 1);
             fflush(stdout);
         }
-        if (a.ckpt_min > 0 && cli_now() - t_ckpt >= 60.0 * a.ckpt_min && !last) {
-            sc.wall_s += cli_now() - t_ckpt;
-            t_ckpt = cli_now();
+        if (a.ckpt_min > 0 && sv_now() - t_ckpt >= 60.0 * a.ckpt_min && !last) {
+            sc.wall_s += sv_now() - t_ckpt;
+            t_ckpt = sv_now();
             if ((rc = checkpoint(t, ckpt, side, a.out, &sc, &pf, d, &a))) break;
             printf("checkpoint at step %ld: %s, %s\n", step + 1, ckpt, a.out);
             fflush(stdout);
@@ -935,7 +935,7 @@ int cmd_train(int argc, char **argv)
     if (a.profile && !rc) print_profile(t, sv_trainer_steps(t) - (uint64_t)first, steps_s, wait_s, &all);
     if (rc) goto done;
 
-    sc.wall_s += cli_now() - t_ckpt;
+    sc.wall_s += sv_now() - t_ckpt;
     if ((rc = checkpoint(t, ckpt, side, a.out, &sc, NULL, d, &a))) goto done;
     if (interrupted) {
         sv_fail("interrupted at step %" PRIu64 "; checkpoint %s and model %s written (continue with --resume)",
@@ -949,7 +949,7 @@ int cmd_train(int argc, char **argv)
         have_val = 1;
     }
     for (long k = 0; k < (nring < RING ? nring : RING); k++) acc_add(&fin, &ring[k]);
-    rc = write_record(record, argc, argv, &a, sv_dataset_count(d), to.cache_dir, &sc, first, cli_now() - t_start, &bk,
+    rc = write_record(record, argc, argv, &a, sv_dataset_count(d), to.cache_dir, &sc, first, sv_now() - t_start, &bk,
                       &fin, &all, steps_s, &v, &vr, have_val);
     if (!rc) printf("wrote %s (%" PRIu64 " steps), %s, record %s\n", a.out, sv_trainer_steps(t), ckpt, record);
 

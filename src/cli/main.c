@@ -143,9 +143,3 @@ int cli_size(const char *cmd, const char *opt, const char *s, size_t *out)
     return 0;
 }
 
-double cli_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}

@@ -3,21 +3,14 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
+#include "clock.h"
 #include "error.h"
 #include "latent_coder.h"
 #include "metrics.h"
 #include "octree_coder.h"
 #include "surface.h"
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 int sv_codec_input(const sv_sir *sir, sv_sparse *t)
 {
@@ -106,9 +99,9 @@ int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn
     uint8_t *cs = NULL, *fs = NULL;
     size_t cl = 0, fl = 0;
     int rc = -1;
-    double t0 = now();
+    double t0 = sv_now();
     if (sv_codec_input(sir, &in) || sv_snc_encode(be, m, &in, &y, counts)) goto done;
-    double t1 = now();
+    double t1 = sv_now();
     size_t count = y.n * (size_t)y.c;
     sym = malloc((count ? count : 1) * sizeof *sym);
     if (!sym) { sv_fail("out of memory"); goto done; }
@@ -168,7 +161,7 @@ int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn
     h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl;
     if (sv_sirz_pack(&h, out, out_n)) goto done;
     st->voxels = sir->n, st->latents = y.n, st->coords_bytes = cl, st->feats_bytes = fl;
-    st->file_bytes = *out_n, st->net_s = t1 - t0, st->coding_s = now() - t1;
+    st->file_bytes = *out_n, st->net_s = t1 - t0, st->coding_s = sv_now() - t1;
     rc = 0;
 done:
     sv_sparse_free(&in);
@@ -210,7 +203,7 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                        (unsigned long long)h->nlatent, h->feats_len);
     int32_t *coords = NULL, *sym = NULL;
     size_t nc = 0;
-    double t0 = now();
+    double t0 = sv_now();
     if (sv_octree_decode(h->coords, h->coords_len, (size_t)h->nlatent, &coords, &nc))
         return sv_fail("%s: %s", what, sv_last_error());
     int rc = -1;
@@ -237,7 +230,7 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
     for (size_t i = 0; i < nc * (size_t)w; i++) y_hat->feats[i] = (float)sym[i] * igain[i % (size_t)w];
     for (int s = 0; s < h->stages; s++) counts[s] = (size_t)h->counts[s];
     if (st) st->latents = nc, st->coords_bytes = h->coords_len, st->feats_bytes = h->feats_len,
-        st->file_bytes = n, st->coding_s = now() - t0;
+        st->file_bytes = n, st->coding_s = sv_now() - t0;
     rc = 0;
 done:
     free(coords), free(sym);
@@ -290,11 +283,11 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                        (unsigned long long)(h.stages > 1 ? h.counts[1] : 0), (unsigned long long)h.counts[0],
                        (double)max_memory / 1048576.0);
     if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
-    double t0 = now();
+    double t0 = sv_now();
     int rc = sv_snc_decode(be, m, &y, counts, &t, kept_levels);
     sv_sparse_free(&y);
     if (rc) return -1;
-    st->net_s = now() - t0;
+    st->net_s = sv_now() - t0;
     /* keep the voxels inside the grid (Up may create children past K - 1) */
     out->res = h.res, out->band = h.band, out->norm.scale = h.scale;
     memcpy(out->norm.center, h.center, sizeof h.center);

@@ -14,6 +14,7 @@
 
 #include "error.h"
 #include "rangecoder.h"
+#include "sparse.h"
 
 /* ---- a hash set of points, indices into a coordinate array ---- */
 
@@ -368,20 +369,12 @@ static int work_alloc(work *w, size_t n, int enc)
     return 0;
 }
 
-static int cmp3(const void *a, const void *b)
-{
-    const int32_t *p = a, *q = b;
-    for (int d = 0; d < 3; d++)
-        if (p[d] != q[d]) return p[d] < q[d] ? -1 : 1;
-    return 0;
-}
-
 /* unique(coords >> shift) in canonical order (a shift does not keep raster order:
  * (0, 5) < (1, 0) but (0, 2) > (0, 0), so sort again). */
 static size_t shifted_unique(const int32_t *coords, size_t n, int shift, int32_t *out)
 {
     for (size_t i = 0; i < 3 * n; i++) out[i] = coords[i] >> shift;
-    if (shift) qsort(out, n, 3 * sizeof *out, cmp3);
+    if (shift) qsort(out, n, 3 * sizeof *out, sv_coord_qsort_cmp);
     size_t m = 0;
     for (size_t i = 0; i < n; i++) {
         const int32_t *p = out + 3 * i;

@@ -2,8 +2,8 @@
 
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
+#include "clock.h"
 #include "error.h"
 #include "nn_grad_maps.h"
 #include "sparse.h"
@@ -17,21 +17,14 @@ enum { OP_LIN, OP_RELU, OP_SCONV, OP_ADD, OP_DOWN, OP_UP };
  * idle memory never outlives its level. */
 #define STREAM_IDLE 4
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 /* Per-op profile (be->prof): with one attached, every op is waited for. */
-static double prof_begin(const sv_graph *g) { return g->be->prof ? now() : 0.0; }
+static double prof_begin(const sv_graph *g) { return g->be->prof ? sv_now() : 0.0; }
 static int prof_end(const sv_graph *g, int op, double t0, int rc)
 {
     sv_nn_prof *p = g->be->prof;
     if (p) {
         if (rc == 0 && op < SV_NN_OP_MAPS) rc = g->be->finish(g->be->ctx);
-        p->seconds[op] += now() - t0;
+        p->seconds[op] += sv_now() - t0;
         p->calls[op]++;
     }
     return rc;

@@ -28,15 +28,20 @@ void sv_sparse_free(sv_sparse *t)
     memset(t, 0, sizeof *t);
 }
 
+int sv_coord_cmp(const int32_t *a, const int32_t *b)
+{
+    for (int d = 0; d < 3; d++)
+        if (a[d] != b[d]) return a[d] < b[d] ? -1 : 1;
+    return 0;
+}
+
+int sv_coord_qsort_cmp(const void *a, const void *b) { return sv_coord_cmp(a, b); }
+
 static const int32_t *sort_coords; /* qsort has no context argument in C11 */
 
 static int cmp_voxel(const void *pa, const void *pb)
 {
-    const int32_t *a = sort_coords + 3 * (size_t)*(const uint32_t *)pa;
-    const int32_t *b = sort_coords + 3 * (size_t)*(const uint32_t *)pb;
-    for (int d = 0; d < 3; d++)
-        if (a[d] != b[d]) return a[d] < b[d] ? -1 : 1;
-    return 0;
+    return sv_coord_cmp(sort_coords + 3 * (size_t)*(const uint32_t *)pa, sort_coords + 3 * (size_t)*(const uint32_t *)pb);
 }
 
 int sv_sparse_sort(sv_sparse *t)

@@ -24,6 +24,11 @@ int sv_sparse_alloc(sv_sparse *t, size_t n, int c);
 /* Frees the arrays (safe on a zeroed tensor). */
 void sv_sparse_free(sv_sparse *t);
 
+/* The canonical order of voxels: lexicographic on (x, y, z) of int32 [3] coordinates;
+ * -1, 0 or 1. The second form is a qsort comparator over rows of 3 int32. */
+int sv_coord_cmp(const int32_t *a, const int32_t *b);
+int sv_coord_qsort_cmp(const void *a, const void *b);
+
 /* Sorts voxels (with their features) into canonical order. Fails (-1, error
  * recorded) on a duplicate coordinate or when out of memory. */
 int sv_sparse_sort(sv_sparse *t);

@@ -9,10 +9,10 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "bytes.h"
 #include "checksum.h"
+#include "clock.h"
 #include "entropy_model.h"
 #include "error.h"
 #include "nn_ref.h"
@@ -57,20 +57,13 @@ struct sv_trainer {
     double prof_t, prof[SV_TRAIN_T_COUNT + 1];
 };
 
-static double mono_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 /* Profiling: charges the time since the last switch to the current phase, then enters
  * phase next (after draining the queue, so that kernels count where they were queued). */
 static void phase(sv_trainer *t, int next)
 {
     if (!t->prof_on) return;
     t->be->finish(t->be->ctx);
-    double n = mono_now();
+    double n = sv_now();
     t->prof[t->prof_phase] += n - t->prof_t;
     t->prof_t = n, t->prof_phase = next;
 }
@@ -79,7 +72,7 @@ void sv_trainer_set_profile(sv_trainer *t, int on)
 {
     t->prof_on = on;
     memset(t->prof, 0, sizeof t->prof);
-    t->prof_phase = SV_TRAIN_T_COUNT, t->prof_t = mono_now();
+    t->prof_phase = SV_TRAIN_T_COUNT, t->prof_t = sv_now();
 }
 
 const double *sv_trainer_profile(const sv_trainer *t, const char *const **names)
@@ -303,20 +296,13 @@ const float *sv_trainer_grads(const sv_trainer *t) { return t->g; }
 
 /* ---- one forward + backward ---- */
 
-static int cmp3(const int32_t *a, const int32_t *b)
-{
-    for (int k = 0; k < 3; k++)
-        if (a[k] != b[k]) return a[k] < b[k] ? -1 : 1;
-    return 0;
-}
-
 /* idx[i] = the row of gt equal to cand[i], or -1 (both canonical). */
 static void match(const int32_t *cand, size_t n, const int32_t *gt, size_t ngt, int32_t *idx)
 {
     size_t j = 0;
     for (size_t i = 0; i < n; i++) {
-        while (j < ngt && cmp3(gt + 3 * j, cand + 3 * i) < 0) j++;
-        idx[i] = j < ngt && cmp3(gt + 3 * j, cand + 3 * i) == 0 ? (int32_t)j : -1;
+        while (j < ngt && sv_coord_cmp(gt + 3 * j, cand + 3 * i) < 0) j++;
+        idx[i] = j < ngt && sv_coord_cmp(gt + 3 * j, cand + 3 * i) == 0 ? (int32_t)j : -1;
     }
 }
 
@@ -330,7 +316,7 @@ static int check_crop(const sv_sparse *c)
         const int32_t *p = c->coords + 3 * i;
         for (int k = 0; k < 3; k++)
             if (p[k] < 0 || p[k] >= (1 << 29)) return sv_fail("train: crop coordinate out of range");
-        if (i && cmp3(p - 3, p) >= 0) return sv_fail("train: crop coordinates are not in canonical order");
+        if (i && sv_coord_cmp(p - 3, p) >= 0) return sv_fail("train: crop coordinates are not in canonical order");
         if (!isfinite(c->feats[i])) return sv_fail("train: crop value %zu is not finite", i);
     }
     return 0;
