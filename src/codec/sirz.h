@@ -8,9 +8,11 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "snc_model.h"
+
 #define SV_SIRZ_VERSION 2 /* version 1 lacks the rate field; still read */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
-#define SV_SIRZ_MAX_STAGES 4
+#define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
 
 typedef struct sv_sirz {
     uint8_t model_id[32]; /* SHA-256 of the model file the decoder must use */

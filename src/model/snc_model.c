@@ -20,7 +20,7 @@
 #define SNC_LAYER_HEAD 9u    /* kind u8, cin u16, cout u16, scale f32 */
 #define SNC_MAX_WIDTH SV_SNC_MAX_WIDTH
 #define SNC_MAX_RES 16
-#define SNC_MAX_STAGES 4
+#define SNC_MAX_STAGES SV_SNC_MAX_STAGES
 #define SNC_MAX_NCDF 4096u
 #define SNC_CDF_LIMIT 32768  /* |cdf_min| and |cdf_min + ncdf| at most this */
 #define SNC_MAX_FILE (256u << 20)

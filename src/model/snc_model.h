@@ -39,6 +39,7 @@ typedef struct sv_snc_model {
 
 #define SV_SNC_MAX_RATES 64
 #define SV_SNC_MAX_WIDTH 64 /* the file format's limit on arch.width */
+#define SV_SNC_MAX_STAGES 4 /* the limit on arch.stages (.snc and .sirz files, the network) */
 
 /* Gives m nrates rows of rate gains, all 1 (nrates 0 removes them). Returns 0 or -1. */
 int sv_snc_model_set_rates(sv_snc_model *m, int nrates);

@@ -12,7 +12,7 @@
 
 static int check_model(const sv_snc_model *m)
 {
-    if (!m || !m->layers || m->arch.stages < 1 || m->arch.stages > 8 || m->arch.width < 1)
+    if (!m || !m->layers || m->arch.stages < 1 || m->arch.stages > SV_SNC_MAX_STAGES || m->arch.width < 1)
         return sv_fail("model: not initialised");
     return 0;
 }
@@ -36,8 +36,8 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     if (!input || input->n == 0 || input->c != 1)
         return sv_fail("encode: the input needs at least one voxel of 1 channel");
     const int S = m->arch.stages;
-    int32_t *lv[9] = {0};
-    size_t nlv[9] = {0};
+    int32_t *lv[SV_SNC_MAX_STAGES + 1] = {0};
+    size_t nlv[SV_SNC_MAX_STAGES + 1] = {0};
     sv_graph g;
     int rc = -1;
     if (open_graph(&g, be, m, 0)) goto done;

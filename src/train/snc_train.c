@@ -35,7 +35,7 @@ double sv_train_lambda_voxel(double lambda_kb, size_t band_voxels)
     return lambda_kb * (double)band_voxels / REF_BITS_UNIT;
 }
 
-#define MAX_LEVELS 9
+#define MAX_LEVELS (SV_SNC_MAX_STAGES + 1)
 
 struct sv_trainer {
     sv_train_opts o;
