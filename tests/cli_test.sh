@@ -163,6 +163,15 @@ expect_error "decompress bad output" 2 "$dir/x.xyz" -- "$sirvdb" decompress "$z"
 expect_error "compress bad output" 2 "$dir/x.vdb" -- "$sirvdb" compress "$ref" "$dir/x.vdb"
 expect_error "compress missing input" 1 "$dir/x.sirz" -- "$sirvdb" compress "$dir/missing.ply" "$dir/x.sirz"
 expect_error "compress bad device" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --device nosuchdevice
+# the error keeps the reason it wraps (it came out empty: the message was formatted into itself)
+if grep -q 'no OpenCL device matches "nosuchdevice"' "$dir/stderr"; then ok; else bad "bad device: $(cat "$dir/stderr")"; fi
+# - for stdin and stdout: the same bytes as through files, the summary on stderr, no temporary left
+if cat "$ref" | "$sirvdb" compress - - --res 64 >"$dir/p.sirz" 2>"$dir/p.txt" && cmp -s "$dir/p.sirz" "$z" &&
+   grep -q "stdin -> stdout" "$dir/p.txt"; then ok; else bad "compress - -: $(cat "$dir/p.txt")"; fi
+if ! ls "${TMPDIR:-/tmp}" | grep -q "sirvdb-stdin-"; then ok; else bad "compress - left its temporary copy"; fi
+if "$sirvdb" decompress - "$dir/p.ply" <"$z" >/dev/null && "$sirvdb" decompress "$z" "$dir/q.ply" >/dev/null &&
+   cmp -s "$dir/p.ply" "$dir/q.ply"; then ok; else bad "decompress - OUT differs from decompress FILE OUT"; fi
+expect_error "decompress garbage on stdin" 1 "$dir/x.ply" -- sh -c 'echo garbage | "$1" decompress - "$2"' sh "$sirvdb" "$dir/x.ply"
 expect_error "compress unknown model name" 1 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --model nosuchmodel
 expect_error "compress bad res" 2 "$dir/x.sirz" -- "$sirvdb" compress "$ref" "$dir/x.sirz" --res 5
 

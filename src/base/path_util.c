@@ -96,26 +96,22 @@ int sv_write_file(const char *path, const void *buf, size_t n)
     return sv_commit_tmp(tmp, path);
 }
 
-int sv_read_file(const char *path, size_t max, const char *kind, unsigned char **buf, size_t *n)
+int sv_read_stream(FILE *f, const char *name, size_t max, const char *kind, unsigned char **buf, size_t *n)
 {
     *buf = NULL, *n = 0;
-    FILE *f = fopen(path, "rb");
-    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
     unsigned char *b = NULL;
     size_t len = 0, cap = 0;
     for (;;) {
         if (len == cap) {
             if (cap > max) {
-                fclose(f);
                 free(b);
-                return sv_fail("%s: larger than %zu MiB, too large to be %s", path, max >> 20, kind);
+                return sv_fail("%s: larger than %zu MiB, too large to be %s", name, max >> 20, kind);
             }
             cap = cap ? 2 * cap : 1 << 16;
             unsigned char *nb = realloc(b, cap);
             if (!nb) {
-                fclose(f);
                 free(b);
-                return sv_fail("out of memory reading %s", path);
+                return sv_fail("out of memory reading %s", name);
             }
             b = nb;
         }
@@ -123,13 +119,29 @@ int sv_read_file(const char *path, size_t max, const char *kind, unsigned char *
         len += got;
         if (got == 0) break;
     }
-    int bad = ferror(f);
-    fclose(f);
-    if (bad || len > max) {
+    if (ferror(f) || len > max) {
         free(b);
-        return bad ? sv_fail("%s: read error", path)
-                   : sv_fail("%s: larger than %zu MiB, too large to be %s", path, max >> 20, kind);
+        return ferror(f) ? sv_fail("%s: read error", name)
+                         : sv_fail("%s: larger than %zu MiB, too large to be %s", name, max >> 20, kind);
     }
     *buf = b, *n = len;
+    return 0;
+}
+
+int sv_read_file(const char *path, size_t max, const char *kind, unsigned char **buf, size_t *n)
+{
+    *buf = NULL, *n = 0;
+    FILE *f = fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
+    int rc = sv_read_stream(f, path, max, kind, buf, n);
+    fclose(f);
+    return rc;
+}
+
+int sv_write_stdout(const void *buf, size_t n, const char *kind)
+{
+    if (isatty(STDOUT_FILENO)) return sv_fail("refusing to write %s to a terminal: redirect it or name a file", kind);
+    size_t wr = n ? fwrite(buf, 1, n, stdout) : 0;
+    if (wr != n || fflush(stdout) != 0) return sv_fail("stdout: write failed");
     return 0;
 }

@@ -36,6 +36,13 @@ int sv_write_file(const char *path, const void *buf, size_t n);
  * files over max bytes with an error that names `kind`. Returns 0 or -1. */
 int sv_read_file(const char *path, size_t max, const char *kind, unsigned char **buf, size_t *n);
 
+/* sv_read_file from an open stream (stdin for `-`), named name in errors. */
+int sv_read_stream(FILE *f, const char *name, size_t max, const char *kind, unsigned char **buf, size_t *n);
+
+/* Writes buf[0..n-1] to stdout (for `-`), refusing a terminal (kind names the data in
+ * the error). Returns 0 or -1. */
+int sv_write_stdout(const void *buf, size_t n, const char *kind);
+
 /* 1 if a file exists at path. */
 int sv_file_exists(const char *path);
 

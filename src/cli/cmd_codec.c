@@ -1,4 +1,6 @@
 /* sirvdb compress / decompress: the codec's command line. */
+#include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <math.h>
 #include <stdio.h>
@@ -47,7 +49,9 @@ static const char compress_help[] =
     "narrow-band SDF at resolution K goes through the SNC encoder; its latents (at 1/4\n"
     "resolution) are coded losslessly: coordinates by a context-modelled octree coder,\n"
     "features with the model's integer tables. Prints sizes, bits per input vertex and\n"
-    "the time of each stage. The output is written atomically.\n"
+    "the time of each stage. The output is written atomically. IN - reads the mesh or\n"
+    "level set from stdin (its format told by its first bytes), OUT - writes the .sirz to\n"
+    "stdout (the summary then goes to stderr).\n"
     "\n"
     "options:\n"
     "  --res K      grid resolution, 16..2048 (default 256; a .vdb of ours: its own K)\n"
@@ -74,7 +78,8 @@ static const char decompress_help[] =
     "decoder, into a VDB level set (OUT.vdb, the conventions of mesh2vdb) or a mesh\n"
     "(sparse marching cubes), in the input's original coordinates. The memory the\n"
     "decoder needs is estimated from the file's header before anything is allocated, and a\n"
-    "file that would need more than --max-memory is refused with the numbers.\n"
+    "file that would need more than --max-memory is refused with the numbers. IN - reads\n"
+    "the .sirz from stdin.\n"
     "\n"
     "options:\n"
     "  --half-width W  a .vdb output is a standard level set of half width W voxels, rebuilt\n"
@@ -89,7 +94,7 @@ static const char decompress_help[] =
 static void model_note(const char *name)
 {
     if (sv_model_is_placeholder(name))
-        printf("note: no trained default model is compiled in; using the untrained placeholder %s:\n"
+        fprintf(stderr, "note: no trained default model is compiled in; using the untrained placeholder %s:\n"
                "      every stage runs, but the decoded surface is not meaningful\n",
                SV_MODEL_PLACEHOLDER);
 }
@@ -206,6 +211,64 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
     return 0;
 }
 
+/* Removes what spool_stdin made: the file and its folder. */
+static void drop_spooled(char *path)
+{
+    remove(path);
+    char *slash = strrchr(path, '/');
+    if (slash) *slash = 0, rmdir(path);
+}
+
+#define MAX_STDIN_MESH ((size_t)2 << 30) /* what `compress -` reads from stdin at most */
+
+/* `compress -`: the input from stdin, written to a temporary file whose extension the
+ * content names (the mesh readers and OpenVDB take paths): PLY, OFF, OpenVDB and STL by
+ * their first bytes, OBJ otherwise. path (size cap) gets its name; the caller removes it. */
+static int spool_stdin(char *path, size_t cap)
+{
+    unsigned char *b;
+    size_t n;
+    if (isatty(STDIN_FILENO)) return sv_fail("-: stdin is a terminal; pipe a mesh or a .vdb into it");
+    if (sv_read_stream(stdin, "stdin", MAX_STDIN_MESH, "a mesh", &b, &n)) return -1;
+    static const unsigned char vdb_magic[8] = {0x20, 0x42, 0x44, 0x56, 0, 0, 0, 0};
+    const char *ext = ".obj";
+    if (n >= 3 && !memcmp(b, "ply", 3)) ext = ".ply";
+    else if (n >= 3 && !memcmp(b, "OFF", 3)) ext = ".off";
+    else if (n >= 8 && !memcmp(b, vdb_magic, 8)) ext = ".vdb";
+    else if (n >= 5 && !memcmp(b, "solid", 5)) ext = ".stl";
+    else if (n >= 84 && 84 + 50 * (uint64_t)(b[80] | b[81] << 8 | b[82] << 16 | (uint32_t)b[83] << 24) == n) ext = ".stl";
+    /* a private folder (mkdtemp), and in it a file named by the format */
+    const char *tmpdir = getenv("TMPDIR") && *getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
+    char dir[4000];
+    if (snprintf(dir, sizeof dir, "%s/sirvdb-stdin-XXXXXX", tmpdir) >= (int)sizeof dir || !mkdtemp(dir)) {
+        free(b);
+        return sv_fail("%s: cannot create a temporary folder for stdin: %s", tmpdir, strerror(errno));
+    }
+    snprintf(path, cap, "%s/stdin%s", dir, ext);
+    int fd = open(path, O_WRONLY | O_CREAT | O_EXCL, 0600);
+    if (fd < 0) {
+        free(b);
+        rmdir(dir);
+        return sv_fail("%s: cannot create: %s", path, strerror(errno));
+    }
+    size_t off = 0;
+    while (off < n) {
+        ssize_t w = write(fd, b + off, n - off);
+        if (w <= 0) break;
+        off += (size_t)w;
+    }
+    free(b);
+    if (close(fd) != 0 || off != n) {
+        drop_spooled(path);
+        return sv_fail("%s: cannot write the temporary copy of stdin (disk full?)", path);
+    }
+    return 0;
+}
+
+static int compress_run(const char *cmd, const char *const *pos, const char *const *names, const char *model,
+                        const char *device, int res, double rate, int quiet, int progress, int effort, size_t size,
+                        double target);
+
 int cmd_compress(int argc, char **argv)
 {
     const char *cmd = "compress";
@@ -248,8 +311,30 @@ int cmd_compress(int argc, char **argv)
     if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz");
     if ((size || target > 0) && res) return cli_usage_error(cmd, "--size and --error choose K themselves: drop --res");
     if (size && target > 0) return cli_usage_error(cmd, "give --size or --error, not both");
-    if (!sv_path_has_ext(pos[1], ".sirz")) return cli_usage_error(cmd, "output must end in .sirz: %s", pos[1]);
-    if (sv_output_ok(pos[1])) return cli_report(cmd);
+    const int to_stdout = !strcmp(pos[1], "-");
+    if (!to_stdout && !sv_path_has_ext(pos[1], ".sirz"))
+        return cli_usage_error(cmd, "the output must be a .sirz file or - (stdout), got '%s'", pos[1]);
+    if (to_stdout && isatty(STDOUT_FILENO))
+        return cli_usage_error(cmd, "refusing to write a .sirz to a terminal: redirect stdout or name a file");
+    if (!to_stdout && sv_output_ok(pos[1])) return cli_report(cmd);
+    char spooled[4096] = "";
+    if (!strcmp(pos[0], "-")) {
+        if (spool_stdin(spooled, sizeof spooled)) return cli_report(cmd);
+        pos[0] = spooled;
+    }
+    const char *names[2] = {*spooled ? "stdin" : pos[0], to_stdout ? "stdout" : pos[1]};
+    int rc = compress_run(cmd, pos, names, model, device, (int)res, rate, quiet, progress, (int)effort, size, target);
+    if (*spooled) drop_spooled(spooled);
+    return rc;
+}
+
+/* The work of cmd_compress once its arguments are checked: pos the paths (pos[1] "-":
+ * to stdout, the summary to stderr), names them as the summary shows them. */
+static int compress_run(const char *cmd, const char *const *pos, const char *const *names, const char *model,
+                        const char *device, int res, double rate, int quiet, int progress, int effort, size_t size,
+                        double target)
+{
+    FILE *info = strcmp(pos[1], "-") ? stdout : stderr;
     double t0 = sv_now();
     sv_snc_model m;
     if (sv_model_open(model, &m)) return cli_report(cmd);
@@ -293,33 +378,33 @@ int cmd_compress(int argc, char **argv)
             sv_sirz h;
             rc = sv_sirz_parse(buf, n, pos[1], &h);
             st.file_bytes = n, st.latents = h.nlatent, st.coords_bytes = h.coords_len, st.feats_bytes = h.feats_len;
-            if (!quiet) printf("rate control: K=%d, %zu bytes%s\n", K, n, size ? " (the largest K that fits)" : " (the smallest K that meets the error)");
+            if (!quiet) fprintf(info, "rate control: K=%d, %zu bytes%s\n", K, n, size ? " (the largest K that fits)" : " (the smallest K that meets the error)");
         }
         t2 = sv_now();
     } else {
         rc = input_sir(pos[0], (int)res, progress, &sir, &nverts);
         t2 = sv_now();
         if (!rc) {
-            if (!quiet) printf("%s: K=%d, %zu voxels in the band (%.2f s)\n", pos[0], sir.res, sir.n, t2 - t1);
-            fflush(stdout);
+            if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
+            fflush(info);
             rc = sv_codec_encode_effort(&sir, &m, &b.be, rate, (int)effort, &buf, &n, &st);
         }
     }
-    if (!rc) rc = sv_write_file(pos[1], buf, n);
+    if (!rc) rc = info == stdout ? sv_write_file(pos[1], buf, n) : sv_write_stdout(buf, n, "a .sirz");
     if (!rc && !quiet) {
         long long in_bytes = sv_file_size(pos[0]);
         double ratio = (double)in_bytes / (double)n;
-        printf("%s -> %s: %zu bytes (input %lld bytes, %.1fx %s)", pos[0], pos[1], n, in_bytes,
+        fprintf(info, "%s -> %s: %zu bytes (input %lld bytes, %.1fx %s)", names[0], names[1], n, in_bytes,
                ratio >= 1.0 ? ratio : 1.0 / ratio, ratio >= 1.0 ? "smaller" : "larger");
-        if (nverts) printf(", %.2f bits per input vertex", 8.0 * (double)n / (double)nverts);
-        printf("\n  %zu latents: coordinates %zu bytes (%.2f bits each), features %zu bytes (%.2f bits each)\n",
+        if (nverts) fprintf(info, ", %.2f bits per input vertex", 8.0 * (double)n / (double)nverts);
+        fprintf(info, "\n  %zu latents: coordinates %zu bytes (%.2f bits each), features %zu bytes (%.2f bits each)\n",
                st.latents, st.coords_bytes, 8.0 * (double)st.coords_bytes / (double)st.latents, st.feats_bytes,
                8.0 * (double)st.feats_bytes / (double)st.latents);
         if (size || target > 0)
-            printf("  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
+            fprintf(info, "  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
                    sv_now() - t0);
         else
-            printf("  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
+            fprintf(info, "  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
                    t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, sv_now() - t0);
     }
     free(buf);
@@ -363,12 +448,18 @@ int cmd_decompress(int argc, char **argv)
     if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply|stl)");
     int to_vdb = sv_path_has_ext(pos[1], ".vdb");
     if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
-        return cli_usage_error(cmd, "output must end in .vdb, .obj, .ply or .stl: %s", pos[1]);
+        return cli_usage_error(cmd, "the output must be a .vdb, .obj, .ply or .stl file, got '%s'", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
     double t0 = sv_now();
     uint8_t *buf;
     size_t n;
-    if (sv_read_file(pos[0], MAX_SIRZ, "a .sirz file", &buf, &n)) return cli_report(cmd);
+    const int from_stdin = !strcmp(pos[0], "-");
+    if (from_stdin && isatty(STDIN_FILENO))
+        return cli_usage_error(cmd, "-: stdin is a terminal; pipe a .sirz file into it");
+    if (from_stdin) pos[0] = "stdin";
+    if (from_stdin ? sv_read_stream(stdin, "stdin", MAX_SIRZ, "a .sirz file", &buf, &n)
+                   : sv_read_file(pos[0], MAX_SIRZ, "a .sirz file", &buf, &n))
+        return cli_report(cmd);
     sv_sirz hdr;
     sv_snc_model m;
     /* without --model, the shipped model the file names */

@@ -161,7 +161,7 @@ int cmd_vdb2mesh(int argc, char **argv)
     }
     if (npos != 2) return cli_usage_error(cmd, "needs an input .vdb and an output mesh");
     if (!sv_mesh_writable_ext(pos[1]))
-        return cli_usage_error(cmd, "the output must be .obj, .ply or .stl, got '%s'", pos[1]);
+        return cli_usage_error(cmd, "the output must be an .obj, .ply or .stl file, got '%s'", pos[1]);
     if (sv_output_ok(pos[1])) return cli_report(cmd);
 
     double t0 = sv_now();

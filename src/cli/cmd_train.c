@@ -241,7 +241,7 @@ static int parse_args(int argc, char **argv, train_args *a)
     if (a->have_lambda && a->nrates >= 2 && !(a->lambda > 0.0 && a->lambda_hi > a->lambda))
         return cli_usage_error(cmd, "--rates %d needs --lambda LO,HI with 0 < LO < HI", a->nrates);
     if (!a->out) return cli_usage_error(cmd, "needs --out MODEL.snc");
-    if (!sv_path_has_ext(a->out, ".snc")) return cli_usage_error(cmd, "--out must end in .snc: %s", a->out);
+    if (!sv_path_has_ext(a->out, ".snc")) return cli_usage_error(cmd, "--out must be a .snc file, got '%s'", a->out);
     if (!is_dir(a->data)) return cli_usage_error(cmd, "--data: no such folder: %s", a->data);
     if (!strcmp(a->val, "none")) a->val = NULL;
     else if (!is_dir(a->val)) {
