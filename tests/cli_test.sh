@@ -60,6 +60,19 @@ if command -v vdb_tool >/dev/null; then
   # a foreign level set (OpenVDB's own, band 3 voxels) goes through vdb2mesh
   vdb_tool -quiet -read "$ref" -mesh2ls voxel=0.02 -write "$dir/foreign.vdb"
   if "$sirvdb" vdb2mesh "$dir/foreign.vdb" "$dir/foreign.ply" >/dev/null && [ -s "$dir/foreign.ply" ]; then ok; else bad "vdb2mesh of vdb_tool's level set"; fi
+  # compressed at its own voxel size and decoded onto its own index space
+  if "$sirvdb" compress "$dir/foreign.vdb" "$dir/foreign.sirz" >"$dir/fc.txt" &&
+     "$sirvdb" decompress "$dir/foreign.sirz" "$dir/foreign_d.vdb" >/dev/null; then ok; else bad "foreign .vdb round trip: $(cat "$dir/fc.txt")"; fi
+  if command -v vdb_print >/dev/null; then
+    vs_in=$(vdb_print -l "$dir/foreign.vdb" | sed -n 's/.*voxel size: //p')
+    vs_out=$(vdb_print -l "$dir/foreign_d.vdb" | sed -n 's/.*voxel size: //p')
+    if [ -n "$vs_in" ] && [ "$vs_in" = "$vs_out" ]; then ok; else bad "foreign voxel size '$vs_in' came back as '$vs_out'"; fi
+    # the bounding boxes of active voxels agree to a voxel or two (same index space, not shifted)
+    bb() { vdb_print -l "$1" | sed -n 's/.*Bounding box of active voxels: //p' | sed 's/->/ /' | tr -d '[],' ; }
+    if paste <(bb "$dir/foreign.vdb" | tr ' ' '\n' | grep .) <(bb "$dir/foreign_d.vdb" | tr ' ' '\n' | grep .) |
+       awk 'NF == 2 { d = $1 - $2; if (d < -2 || d > 2) bad = 1; n++ } END { exit bad || n != 6 }'; then ok
+    else bad "foreign index bbox $(bb "$dir/foreign.vdb") came back as $(bb "$dir/foreign_d.vdb")"; fi
+  fi
   vdb_tool -quiet -sphere r=1 dim=32 -ls2fog -write "$dir/fog.vdb"
   expect_error "fog volume" 1 "$dir/fog.obj" -- "$sirvdb" vdb2mesh "$dir/fog.vdb" "$dir/fog.obj"
 else

@@ -19,6 +19,23 @@ void sv_sir_free(sv_sir *s)
     memset(s, 0, sizeof *s);
 }
 
+/* Where a SIR's grid sits in a whole-voxel index space: when the world position of
+ * grid index 0 on axis r is (to 1e-7 voxel) a whole number off[r] of voxels v from the
+ * origin, its level set is written with indices i + off[r] and no translation on that axis,
+ * so a grid that came from a foreign level set (sv_foreign_to_sir) goes back to that
+ * grid's own index space, voxel for voxel. Returns the axes so placed, as bits. */
+static int index_offset(const double origin[3], double v, int res, int32_t off[3])
+{
+    int placed = 0;
+    for (int r = 0; r < 3; r++) {
+        off[r] = 0;
+        double k = nearbyint(origin[r] / v);
+        if (fabs(k) < (double)(INT32_MAX / 2 - res) && fabs(origin[r] - k * v) <= 1e-7 * v)
+            off[r] = (int32_t)k, placed |= 1 << r;
+    }
+    return placed;
+}
+
 int sv_sir_to_levelset(const sv_sir *s, sv_levelset *ls)
 {
     memset(ls, 0, sizeof *ls);
@@ -34,10 +51,15 @@ int sv_sir_to_levelset(const sv_sir *s, sv_levelset *ls)
     for (size_t i = 0; i < s->n; i++) ls->value[i] = (float)(s->dist[i] * unit);
     /* index i -> normalised -1 + i h -> world c + (-1 + i h) * unit */
     ls->voxel_size = h * unit;
+    double origin[3];
+    int32_t off[3];
+    for (int r = 0; r < 3; r++) origin[r] = s->norm.center[r] - unit;
+    int placed = index_offset(origin, ls->voxel_size, s->res, off);
     for (int r = 0; r < 3; r++) {
         ls->xform[4 * r + r] = ls->voxel_size;
-        ls->xform[4 * r + 3] = s->norm.center[r] - unit;
+        ls->xform[4 * r + 3] = placed >> r & 1 ? 0.0 : origin[r];
     }
+    for (size_t i = 0; i < 3 * s->n; i++) ls->ijk[i] += off[i % 3];
     ls->background = sv_sir_tau(s->res, s->band) * unit;
     strcpy(ls->name, "surface");
     ls->has_meta = 1;
@@ -59,13 +81,17 @@ int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out)
     memcpy(s.norm.center, ls->center, sizeof s.norm.center);
     s.norm.scale = ls->scale;
     double unit = sv_norm_unit(&s.norm), h = sv_sir_spacing(s.res), vs = h * unit;
+    double origin[3];
+    int32_t off[3];
+    for (int r = 0; r < 3; r++) origin[r] = s.norm.center[r] - unit;
+    int placed = index_offset(origin, vs, s.res, off);
     for (int r = 0; r < 3; r++) /* our transform: uniform voxel size, origin at -1 */
         for (int c = 0; c < 4; c++) {
-            double want = c == 3 ? s.norm.center[r] - unit : c == r ? vs : 0.0;
+            double want = c == 3 ? (placed >> r & 1 ? 0.0 : origin[r]) : c == r ? vs : 0.0;
             if (fabs(ls->xform[4 * r + c] - want) > 1e-9 * (fabs(want) + unit)) return 1;
         }
     for (size_t i = 0; i < 3 * ls->n; i++)
-        if (ls->ijk[i] < 0 || ls->ijk[i] >= s.res) return 1;
+        if (ls->ijk[i] - off[i % 3] < 0 || ls->ijk[i] - off[i % 3] >= s.res) return 1;
     s.ijk = malloc((ls->n ? ls->n : 1) * 3 * sizeof *s.ijk);
     s.dist = malloc((ls->n ? ls->n : 1) * sizeof *s.dist);
     if (!s.ijk || !s.dist) {
@@ -77,8 +103,65 @@ int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out)
     for (size_t i = 0; i < ls->n; i++) {
         double d = ls->value[i] / unit;
         if (!(fabs(d) < tau * (1.0 + 1e-6))) continue; /* (float storage rounds at the edge) */
-        memcpy(s.ijk + 3 * s.n, ls->ijk + 3 * i, 3 * sizeof *s.ijk);
+        for (int r = 0; r < 3; r++) s.ijk[3 * s.n + r] = ls->ijk[3 * i + r] - off[r];
         s.dist[s.n++] = (float)d;
+    }
+    *out = s;
+    return 0;
+}
+
+int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
+{
+    memset(out, 0, sizeof *out);
+    const double *x = ls->xform, v = x[0];
+    if (!(v > 0.0) || !isfinite(v)) return 1;
+    for (int r = 0; r < 3; r++) { /* a uniform scale and a finite translation, nothing else */
+        if (!isfinite(x[4 * r + 3]) || fabs(x[4 * r + 3]) > 1e300) return 1;
+        for (int c = 0; c < 3; c++)
+            if (!(fabs(x[4 * r + c] - (r == c ? v : 0.0)) <= 1e-9 * v)) return 1;
+    }
+    /* tau in voxels does not depend on K: B sqrt(3) */
+    double tau = band * sqrt(3.0) * v;
+    if (!(ls->background >= tau * (1.0 - 1e-6))) return 1; /* its band is thinner than ours */
+    int32_t lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {INT32_MIN, INT32_MIN, INT32_MIN};
+    size_t n = 0;
+    for (size_t i = 0; i < ls->n; i++) {
+        if (!(fabs(ls->value[i]) < tau)) continue;
+        n++;
+        for (int r = 0; r < 3; r++) {
+            int32_t c = ls->ijk[3 * i + r];
+            lo[r] = c < lo[r] ? c : lo[r], hi[r] = c > hi[r] ? c : hi[r];
+        }
+    }
+    if (n == 0) return 1;
+    /* a margin of FOREIGN_MARGIN voxels each side: the decoder's candidates around the band */
+    enum { FOREIGN_MARGIN = 2 };
+    int64_t extent = 0;
+    for (int r = 0; r < 3; r++)
+        if ((int64_t)hi[r] - lo[r] + 1 > extent) extent = (int64_t)hi[r] - lo[r] + 1;
+    int64_t K = extent + 2 * FOREIGN_MARGIN;
+    if (K < SV_RES_MIN) K = SV_RES_MIN;
+    if (K > SV_RES_MAX) return 1;
+    for (int r = 0; r < 3; r++)
+        if ((int64_t)lo[r] - FOREIGN_MARGIN < INT32_MIN / 2 || (int64_t)hi[r] > INT32_MAX / 2) return 1;
+    sv_sir s = {.res = (int)K, .band = band};
+    double unit = v / sv_sir_spacing(s.res); /* h unit = v */
+    s.norm.scale = unit * SV_NORM_SPAN;
+    int32_t off[3];
+    for (int r = 0; r < 3; r++) {
+        off[r] = lo[r] - FOREIGN_MARGIN;
+        s.norm.center[r] = x[4 * r + 3] + (double)off[r] * v + unit;
+    }
+    s.ijk = malloc(n * 3 * sizeof *s.ijk);
+    s.dist = malloc(n * sizeof *s.dist);
+    if (!s.ijk || !s.dist) {
+        sv_sir_free(&s);
+        return sv_fail("out of memory for %zu voxels", n);
+    }
+    for (size_t i = 0; i < ls->n; i++) { /* sorted (i, j, k): the shift keeps the order */
+        if (!(fabs(ls->value[i]) < tau)) continue;
+        for (int r = 0; r < 3; r++) s.ijk[3 * s.n + r] = ls->ijk[3 * i + r] - off[r];
+        s.dist[s.n++] = (float)(ls->value[i] / unit);
     }
     *out = s;
     return 0;

@@ -40,6 +40,14 @@ int sv_sir_to_levelset(const sv_sir *s, sv_levelset *ls);
  * is not one of ours (resample through its surface instead), or -1 on error. */
 int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out);
 
+/* A foreign level set taken at its own voxel size and index space, without resampling:
+ * its voxels within our band tau (B sqrt(3) voxels) become the SIR, on a grid K just large
+ * enough (its extent plus a margin), placed so that decoding writes the same voxel size
+ * and index space back (sv_sir_to_levelset). Returns 0, 1 when it does not fit (a rotated
+ * or non-uniform transform, a band thinner than ours, no voxel in it, K over
+ * SV_RES_MAX: resample through its surface instead), or -1 on error. */
+int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out);
+
 /* Reads a .vdb level set and extracts its zero surface with sparse marching cubes,
  * in world coordinates. Works for foreign level sets too. */
 int sv_vdb_file_to_mesh(const char *path, sv_mesh *out);

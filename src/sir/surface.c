@@ -19,11 +19,12 @@ int sv_surface_to_sir(const char *path, const sv_sdf_opts *o, sv_sir *sir, size_
         sv_levelset ls;
         if (sv_vdb_read(path, NULL, &ls)) return -1;
         int r = (so.res == 0 || so.res == ls.res) ? sv_levelset_to_sir(&ls, sir) : 1;
-        if (r != 1) { /* ours, taken as it is (or an error) */
+        if (r == 1 && so.res == 0) r = sv_foreign_to_sir(&ls, so.band, sir); /* at its own voxels */
+        if (r != 1) { /* ours or a foreign one taken as it is (or an error) */
             sv_levelset_free(&ls);
             return r;
         }
-        /* foreign, or another K: resample through the zero surface */
+        /* another K, or a foreign one that does not fit: resample through the zero surface */
         r = sv_smc(ls.n, ls.ijk, ls.value, ls.xform, 0, &m);
         sv_levelset_free(&ls);
         if (r) return -1;
