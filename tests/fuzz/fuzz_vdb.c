@@ -23,6 +23,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (sv_vdb_read(path, NULL, &ls) == 0) {
         sv_sir sir;
         if (sv_levelset_to_sir(&ls, &sir) == 0) sv_sir_free(&sir);
+        if (sv_foreign_to_sir(&ls, 1.0, &sir) == 0) sv_sir_free(&sir);
         sv_levelset_free(&ls);
     }
     return 0;
