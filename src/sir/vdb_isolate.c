@@ -29,6 +29,7 @@
 #define HELPER_HEAP_PER_BYTE 32.0
 #define HELPER_CPU_BASE_S 0.5 /* a small file reads in 0.05 s; a parser that spins stops at 1 s */
 #define HELPER_CPU_BYTES_PER_S (20.0 * 1048576.0)
+#define HELPER_WALL_BASE_S 30.0
 
 /* AddressSanitizer maps terabytes of shadow memory at start-up, which a heap limit
  * forbids: a sanitized build (CI) runs its helper without one (the CPU limit stays). */
@@ -117,8 +118,11 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     if (stat(path, &st) != 0) return sv_fail("%s: cannot open: %s", path, strerror(errno));
     double size = (double)st.st_size;
     double heap = HELPER_HEAP_BASE + HELPER_HEAP_PER_BYTE * size;
-    /* the wall-clock limit is looser than the CPU one: the machine may be busy */
-    double cpu = HELPER_CPU_BASE_S + size / HELPER_CPU_BYTES_PER_S, wall = 4.0 * cpu + 1.0;
+    /* The CPU limit stops a parser that spins; the wall-clock one only a child that neither
+     * computes nor ends, so it is loose: a reader under `nice` on a busy machine gets a few
+     * percent of a core (4 x the CPU budget killed a nice'd training run's read of a 30 MB
+     * cache file while builds ran). */
+    double cpu = HELPER_CPU_BASE_S + size / HELPER_CPU_BYTES_PER_S, wall = HELPER_WALL_BASE_S + 50.0 * cpu;
     int fds[2];
     if (pipe(fds) != 0) return sv_fail("%s: cannot start the .vdb reader: %s", path, strerror(errno));
     fflush(stdout), fflush(stderr);

@@ -260,7 +260,7 @@ static int load_sir(sv_dataset *d, size_t i, int res, sv_sir *out)
     if (cache_build(d, i, res, cache)) return -1;
     /* read back what was written, so a fresh build and a later run see the same floats */
     if (cache_read(cache, res, d->o.band, out))
-        return sv_fail("%s: the cache file just written does not read back", cache);
+        return sv_fail("the cache file just written does not read back: %s", sv_last_error());
     return 0;
 }
 
