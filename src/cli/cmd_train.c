@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include <sys/stat.h>
 #include <time.h>
 
@@ -565,9 +566,22 @@ static int prefetch_wait(prefetch *f)
     return f->rc ? sv_fail("%s", f->err) : 0;
 }
 
+/* How often a crop that failed is drawn again (the same seed: the same crop) before the
+ * run stops: a long run should outlive a passing failure (a starved reader, a full disk
+ * that frees up), not a permanent one. */
+#define CROP_RETRIES 2
+#define CROP_RETRY_WAIT_S 10
+
 static int prefetch_take(prefetch *f, sv_sparse *crop, size_t *band)
 {
     memset(crop, 0, sizeof *crop);
+    for (int retry = 1; prefetch_wait(f) && f->ready && retry <= CROP_RETRIES; retry++) {
+        fprintf(stderr, "warning: %s; drawing the crop again in %d s (%d of %d)\n", f->err, CROP_RETRY_WAIT_S,
+                retry, CROP_RETRIES);
+        sleep(CROP_RETRY_WAIT_S);
+        sv_sparse_free(&f->crop);
+        prefetch_run(f); /* on this thread, the same seed */
+    }
     if (prefetch_wait(f)) return -1;
     f->ready = 0;
     *band = f->band; /* written by the thread: read after the join */
