@@ -52,8 +52,11 @@ if(SIRVDB_CLANG)
            "for f in \"$@\"; do ${SIRVDB_CLANG} -x cl -cl-std=CL1.2 -Xclang -finclude-default-header -fsyntax-only -Wall -Wextra -Werror \"$f\" || exit 1; done" sh ${SIRVDB_CL_SOURCES})
 endif()
 
-# The OpenCL kernels against their C references (`checkkernels --bench` for GFLOP/s).
-add_executable(checkkernels checkkernels.c)
+# The OpenCL kernels against their C references, one file per part (`checkkernels --test
+# layers,topk,errors` for some, `--bench` for GFLOP/s).
+add_executable(checkkernels checkkernels/main.c checkkernels/harness.c checkkernels/layers.c checkkernels/topk.c
+  checkkernels/bench.c)
+target_include_directories(checkkernels PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/checkkernels)
 target_link_libraries(checkkernels PRIVATE sirvdb_cl)
 add_test(NAME checkkernels COMMAND checkkernels)
 # POCL_KERNEL_CACHE=0: PoCL compiles afresh each run and writes no kernel cache to disk.
