@@ -1,5 +1,5 @@
 /* Plain C reference implementations of the network's layer kernels. Every OpenCL kernel
- * (cl/) is checked against these (tests/checkkernels.c). Features are row-major
+ * (cl/) is checked against these (tests/checkkernels/layers.c). Features are row-major
  * [n][channels] float32. */
 #ifndef SIRVDB_NN_REF_H
 #define SIRVDB_NN_REF_H

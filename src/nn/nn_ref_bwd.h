@@ -1,5 +1,5 @@
 /* Plain C references of the backward passes of the layers of nn_ref.h. Every backward
- * OpenCL kernel (cl/ *_bwd.cl) is checked against these (tests/checkkernels.c), and these
+ * OpenCL kernel (cl/ *_bwd.cl) is checked against these (tests/checkkernels/layers.c), and these
  * against finite differences of double-precision forwards (tests/test_grad.c).
  *
  * Naming: for a forward out = f(in; w, bias), dout = dL/dout is given and the functions
