@@ -62,31 +62,27 @@ add_library(sirvdb_core STATIC
   src/base/error.c
   src/base/path_util.c
   src/base/clock.c
+  src/base/parallel.c
+  src/base/checksum.c
   src/mesh/mesh.c
   src/mesh/mesh_io.cpp
   src/mesh/mesh_sniff.c
   src/mesh/ply_read.c
   src/mesh/mesh_write.c
-  src/base/parallel.c
+  src/mesh/mesh_topology.c
   src/sir/bvh.c
   src/sir/sdf.c
   src/sir/sir.c
   src/sir/surface.c
   src/sir/vdb_isolate.c
   src/sir/smc.c
-  src/model/snc_arch.c
-  src/model/snc_model.c
-  src/base/checksum.c
-  src/model/entropy_model.c
-  src/codec/latent_coder.c
-  src/model/models.c
-  src/codec/sirz.c
   src/metrics/sample.c
   src/metrics/kdtree.c
   src/metrics/metrics.c
-  src/mesh/mesh_topology.c
-  src/codec/rangecoder.c
-  src/codec/octree_coder.c
+  src/model/snc_arch.c
+  src/model/snc_model.c
+  src/model/entropy_model.c
+  src/model/models.c
   src/nn/sparse.c
   src/nn/nn_ref.c
   src/nn/nn_ref_bwd.c
@@ -94,6 +90,10 @@ add_library(sirvdb_core STATIC
   src/nn/nn_backend_ref.c
   src/nn/snc_graph.c
   src/nn/snc_net.c
+  src/codec/latent_coder.c
+  src/codec/sirz.c
+  src/codec/rangecoder.c
+  src/codec/octree_coder.c
   src/codec/codec.c
   src/train/train_data.c
   src/train/snc_train.c
