@@ -53,10 +53,15 @@ curves() {
   done
 }
 codecs=$(tail -n +2 "$tsv" | cut -f4 | grep -v '^floor$' | sort -u)
-style() { # a fixed colour and point type per codec
+style() { # a fixed colour, point type and dash per codec: the sirvdb models differ in all three
   case $1 in
-    sirvdb:low) echo "lc rgb '#ff9896' pt 7" ;;
-    sirvdb:high) echo "lc rgb '#8c1a1a' pt 7" ;;
+    sirvdb:low) echo "lc rgb '#ff9896' pt 6 dt 2" ;;
+    sirvdb:high) echo "lc rgb '#8c1a1a' pt 4 dt 4" ;;
+    sirvdb:best) echo "lc rgb '#000000' pt 3 dt 1" ;;
+    sirvdb:*/r*) # the rows of a variable-rate model: purple, darker for higher rates
+      local r=${1##*/r}; r=${r%%.*}
+      case $r in 0|1) echo "lc rgb '#c5b0d5' pt 8 dt 1" ;; 2|3) echo "lc rgb '#9467bd' pt 8 dt 1" ;;
+        4|5) echo "lc rgb '#6a3d9a' pt 8 dt 1" ;; *) echo "lc rgb '#3f007d' pt 8 dt 1" ;; esac ;;
     sirvdb*) echo "lc rgb '#d62728' pt 7" ;;
     draco) echo "lc rgb '#1f77b4' pt 5" ;;
     vdb) echo "lc rgb '#2ca02c' pt 9" ;;
@@ -83,7 +88,9 @@ set ylabel "$5"
 plot $plots
 EOF
 }
-common='set logscale xy; set format x "10^{%L}"; set format y "10^{%L}"; set grid; set key top right font ",8" noenhanced;'
+# the key goes under each panel (inside, it hid the vdb and nvdb curves); distances are in
+# the units of `sirvdb eval`: the reference's largest bounding-box side is 1.99
+common='set logscale xy; set format x "10^{%L}"; set format y "10^{%L}"; set grid; set key below maxrows 4 font ",7" noenhanced;'
 
 curves category cat
 curves all all
@@ -91,14 +98,14 @@ groups=$("$bdrate" curves "$tsv" --by category | tail -n +2 | cut -f1 | sort -u)
 ng=$(( $(echo "$groups" | wc -w) + 1 ))
 cols=4; rows=$(( (ng + cols - 1) / cols ))
 {
-  echo "set terminal pngcairo size $((cols * 340)),$((rows * 290)) font ',9'"
+  echo "set terminal pngcairo size $((cols * 340)),$((rows * 380)) font ',9'"
   echo "set output '$outdir/rd_categories.png'"
   echo "$common"
-  echo "set multiplot layout $rows,$cols title 'median over meshes: bytes vs surface Chamfer-L1 (floor-free)'"
-  panel all all "all meshes ($(tail -n +2 "$tsv" | cut -f1 | sort -u | wc -l))" 2 "surface Chamfer-L1"
+  echo "set multiplot layout $rows,$cols title 'median over meshes: bytes vs surface Chamfer-L1 (floor-free; normalised: largest bbox side of the mesh = 1.99)'"
+  panel all all "all meshes ($(tail -n +2 "$tsv" | cut -f1 | sort -u | wc -l))" 2 "surface Chamfer-L1 (normalised)"
   for g in $groups; do
     n=$(awk -F'\t' -v g="$g" 'NR > 1 && $2 == g {print $1}' "$tsv" | sort -u | wc -l)
-    panel cat "$g" "$g ($n)" 2 "surface Chamfer-L1"
+    panel cat "$g" "$g ($n)" 2 "surface Chamfer-L1 (normalised)"
   done
   echo "unset multiplot"
 } >"$tmp/cat.gp"
@@ -106,10 +113,11 @@ gnuplot "$tmp/cat.gp"
 
 floor=$(awk -F'\t' 'NR > 1 && $4 == "floor" {print $9}' "$tsv" | sort -g | awk '{a[NR]=$1} END{if (NR) print (NR%2)?a[(NR+1)/2]:(a[NR/2]+a[NR/2+1])/2}')
 {
-  echo "set terminal pngcairo size 560,420 font ',9'"
+  echo "set terminal pngcairo size 560,480 font ',9'"
   echo "set output '$outdir/rd_paper.png'"
   echo "$common"
-  panel all all "all meshes: paper protocol (100k samples)" 3 "paper Chamfer-L1" "$floor"
+  echo 'set ytics 2; set format y "%.1t{/Symbol \264}10^{%T}"' # a labelled tick per factor 2 (the range is narrow)
+  panel all all "all meshes: paper protocol (100k samples)" 3 "paper Chamfer-L1 (normalised)" "$floor"
 } >"$tmp/paper.gp"
 gnuplot "$tmp/paper.gp"
 
@@ -119,13 +127,13 @@ if [ -z "$meshes" ]; then
 fi
 curves mesh mesh
 {
-  echo "set terminal pngcairo size 1140,360 font ',9'"
+  echo "set terminal pngcairo size 1140,440 font ',9'"
   echo "set output '$outdir/rd_meshes.png'"
   echo "$common"
   echo "set multiplot layout 1,3 title 'single meshes: bytes vs surface Chamfer-L1'"
   for m in $meshes; do
     f=$(awk -F'\t' -v m="$m" '$1 == m {print $3; exit}' "$tsv")
-    panel mesh "$m" "${m%.*} ($f faces)" 2 "surface Chamfer-L1"
+    panel mesh "$m" "${m%.*} ($f faces)" 2 "surface Chamfer-L1 (normalised)"
   done
   echo "unset multiplot"
 } >"$tmp/mesh.gp"
@@ -136,8 +144,15 @@ echo "rd_plots.sh: $outdir/rd_categories.png $outdir/rd_paper.png $outdir/rd_mes
 [ -n "$strip" ] || exit 0
 [ -x "$sirvdb" ] || { echo "rd_plots.sh: no sirvdb at $sirvdb; no strip" >&2; exit 0; }
 command -v vdb_tool >/dev/null || { echo "rd_plots.sh: no vdb_tool; no strip" >&2; exit 0; }
+# every panel framed alike on the mesh's bounding box: an orthographic camera on +z whose
+# frame is the box's largest side plus 10% (a perspective camera left the subject tiny)
+read -r bx0 by0 bz0 < <("$sirvdb" info "$strip" | sed -n 's/^ *bbox min *//p')
+read -r bx1 by1 bz1 < <("$sirvdb" info "$strip" | sed -n 's/^ *bbox max *//p')
+cam=$(awk -v a="$bx0" -v b="$by0" -v c="$bz0" -v d="$bx1" -v e="$by1" -v f="$bz1" 'BEGIN {
+  s = d - a; if (e - b > s) s = e - b; if (f - c > s) s = f - c
+  printf "frame=%.6g translate=(%.6g,%.6g,%.6g)", 1.1 * s, (a + d) / 2, (b + e) / 2, f + 3 * s }')
 render() { # in.vdb out.png
-  vdb_tool -read "$1" -render files="$2" image=240x240 camera=persp >/dev/null 2>&1
+  vdb_tool -read "$1" -render files="$2" image=360x360 camera=ortho $cam >/dev/null 2>&1
 }
 labels=()
 imgs=()
@@ -161,7 +176,14 @@ for b in "${sizes[@]}"; do
   pick+=("$best")
 done
 note=""
-if [ "$(printf '%s\n' "${pick[@]}" | sort -u | wc -l)" = 1 ]; then pick=(7 9 11); note=" (no Draco setting comes near the sirvdb sizes: qp 7, 9, 11 shown)"; fi
+if [ "$(printf '%s\n' "${pick[@]}" | sort -u | wc -l)" = 1 ]; then pick=(7 9 11); note=" (no Draco setting comes near the sirvdb sizes: qp 7, 9, 11 shown)"
+else # no setting twice: a repeat moves to the next finer qp not shown yet
+  for i in "${!pick[@]}"; do
+    for j in $(seq 0 $((i - 1))); do
+      while [ "${pick[$i]}" = "${pick[$j]}" ] && [ "${pick[$i]}" -lt 14 ]; do pick[$i]=$((pick[$i] + 1)); done
+    done
+  done
+fi
 for q in "${pick[@]}"; do
   draco_decoder -i "$tmp/q$q.drc" -o "$tmp/q$q.ply" >/dev/null 2>&1
   "$sirvdb" mesh2vdb "$tmp/q$q.ply" "$tmp/q$q.vdb" --res 512 >/dev/null 2>&1
@@ -170,9 +192,9 @@ for q in "${pick[@]}"; do
 done
 n=${#imgs[@]}
 {
-  echo "set terminal pngcairo size $((n / 2 * 250)),540 font ',9'"
+  echo "set terminal pngcairo size $((n / 2 * 370)),800 font ',9'"
   echo "set output '$outdir/strip.png'"
-  echo "set multiplot layout 2,$((n / 2)) title '$(basename "$strip"): top sirvdb, bottom Draco$note' noenhanced"
+  echo "set multiplot layout 2,$((n / 2)) title '$(basename "$strip"): top sirvdb (its decoded level set), bottom Draco (its decoded mesh, made a level set by mesh2vdb --res 512 to be rendered alike)$note' noenhanced"
   echo "unset border; unset tics; unset key; set size ratio -1"
   for i in $(seq 0 $((n - 1))); do
     echo "set title '${labels[$i]}' noenhanced"
