@@ -184,8 +184,7 @@ size_t sv_graph_decoder_start(const sv_graph *g)
 
 /* ---- tensors, maps, transfers ---- */
 
-/* Keeps host array a alive until the reset (tape mode); frees it and fails when a is NULL. */
-static void *keep_host(sv_graph *g, void *a)
+void *sv_graph_keep_host(sv_graph *g, void *a)
 {
     if (!a) return sv_fail("out of memory"), NULL;
     if (grow((void **)&g->host, &g->caphost, g->nhost + 1, sizeof *g->host)) {
@@ -234,7 +233,7 @@ int sv_graph_input(sv_graph *g, const float *host, size_t n, int c)
 
 sv_nn_mem *sv_graph_map(sv_graph *g, int32_t *host, size_t count)
 {
-    if (g->tape && !keep_host(g, host)) return NULL;
+    if (g->tape && !sv_graph_keep_host(g, host)) return NULL;
     sv_nn_mem *m = upload(g, host, count * sizeof *host);
     if (!g->tape) free(host);
     return m;

@@ -95,6 +95,10 @@ void sv_graph_reset(sv_graph *g);
  * mode; in tape mode host must stay unchanged until sv_graph_reset). No gradient. */
 int sv_graph_input(sv_graph *g, const float *host, size_t n, int c);
 
+/* Keeps host array a (malloc'd) alive until sv_graph_reset, which frees it; returns a, or
+ * NULL (error recorded) when a is NULL or on failure (a freed). */
+void *sv_graph_keep_host(sv_graph *g, void *a);
+
 /* A new uninitialised tensor of n x c floats (tape mode: a gradient may flow into it). */
 int sv_graph_tensor(sv_graph *g, size_t n, int c);
 

@@ -20,6 +20,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "clock.h"
 #include "error.h"
 #include "sirvdb_vdb.h"
 
@@ -103,13 +104,6 @@ int sv_vdb_helper_main(int argc, char **argv)
 
 /* ---- the parent's side ---- */
 
-static double mono(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 /* Runs the helper on path and returns what it wrote (malloc'd, *n bytes, at most max). */
 static int run_helper(const char *op, const char *path, const char *arg, size_t max, char **buf, size_t *n)
 {
@@ -151,9 +145,9 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     char *b = malloc(65536);
     size_t len = 0, cap = 65536;
     int over = 0, timeout = 0;
-    double deadline = mono() + wall;
+    double deadline = sv_now() + wall;
     while (b) {
-        double left = deadline - mono();
+        double left = deadline - sv_now();
         if (left <= 0) {
             timeout = 1;
             break;

@@ -84,24 +84,6 @@ const double *sv_trainer_profile(const sv_trainer *t, const char *const **names)
     return t->prof;
 }
 
-/* Keeps host array a alive until the end of the step (the graph frees it); NULL on failure. */
-static void *keep_host(sv_trainer *t, void *a)
-{
-    sv_graph *g = &t->net;
-    if (!a) return sv_fail("out of memory"), NULL;
-    if (g->nhost == g->caphost) {
-        size_t nc = g->caphost ? 2 * g->caphost : 64;
-        void **q = realloc(g->host, nc * sizeof *q);
-        if (!q) {
-            free(a);
-            return sv_fail("out of memory"), NULL;
-        }
-        g->host = q, g->caphost = nc;
-    }
-    g->host[g->nhost++] = a;
-    return a;
-}
-
 /* the graph's host map building counts as the maps phase */
 static void maps_phase(void *user, int begin)
 {
@@ -360,7 +342,7 @@ static int encode(sv_trainer *t, step *s)
     sv_graph *g = NET;
     phase(t, SV_TRAIN_T_FORWARD);
     size_t n = s->crop->n;
-    float *in = keep_host(t, malloc(n * sizeof *in));
+    float *in = sv_graph_keep_host(NET, malloc(n * sizeof *in));
     if (!in) return -1;
     memcpy(in, s->crop->feats, n * sizeof *in);
     int x = sv_graph_encoder(g, sv_graph_input(g, in, n, 1), s->crop->coords, n, t->arch.stages, s->lv, s->lvn);
@@ -377,10 +359,10 @@ static int rate(sv_trainer *t, step *s, sv_train_stats *st)
 {
     const int W = t->arch.width;
     const size_t count = s->nlat * (size_t)W;
-    s->yt = keep_host(t, malloc(count * sizeof *s->yt));
-    s->dyr = keep_host(t, malloc(count * sizeof *s->dyr));
-    s->y0 = keep_host(t, malloc(count * sizeof *s->y0));
-    float *u = keep_host(t, malloc(count * sizeof *u));
+    s->yt = sv_graph_keep_host(NET, malloc(count * sizeof *s->yt));
+    s->dyr = sv_graph_keep_host(NET, malloc(count * sizeof *s->dyr));
+    s->y0 = sv_graph_keep_host(NET, malloc(count * sizeof *s->y0));
+    float *u = sv_graph_keep_host(NET, malloc(count * sizeof *u));
     if (!s->yt || !s->dyr || !s->y0 || !u || sv_graph_read(NET, s->enc_out, s->y0)) return -1;
     phase(t, SV_TRAIN_T_HOST);
     const float *lg_gain = t->p + t->gain_off + (size_t)t->o.rate * (size_t)W;
@@ -406,7 +388,7 @@ static int rate(sv_trainer *t, step *s, sv_train_stats *st)
     st->bits = bits, st->bpv = bits / (double)s->crop->n;
     s->zin = s->yt;
     if (t->nrates) {
-        s->zin = keep_host(t, malloc(count * sizeof *s->zin));
+        s->zin = sv_graph_keep_host(NET, malloc(count * sizeof *s->zin));
         if (!s->zin) return -1;
         for (size_t i = 0; i < count; i++) s->zin[i] = s->yt[i] * s->igain[i % (size_t)W];
     }
@@ -419,10 +401,10 @@ static int rate(sv_trainer *t, step *s, sv_train_stats *st)
 static int occupancy(sv_trainer *t, step *s, int lev, const int32_t *upc, size_t nup, int32_t **lab,
                      int32_t **kr, int32_t **kc, size_t *nk)
 {
-    float *z = keep_host(t, malloc(nup * sizeof *z));
-    uint8_t *keep = keep_host(t, malloc(nup));
-    *lab = keep_host(t, malloc(nup * sizeof **lab));
-    s->dlog[lev] = keep_host(t, malloc(nup * sizeof *s->dlog[lev]));
+    float *z = sv_graph_keep_host(NET, malloc(nup * sizeof *z));
+    uint8_t *keep = sv_graph_keep_host(NET, malloc(nup));
+    *lab = sv_graph_keep_host(NET, malloc(nup * sizeof **lab));
+    s->dlog[lev] = sv_graph_keep_host(NET, malloc(nup * sizeof *s->dlog[lev]));
     if (!z || !*lab || !keep || !s->dlog[lev] || sv_graph_read(NET, s->logit[lev], z)) return -1;
     phase(t, SV_TRAIN_T_HOST);
     match(upc, nup, s->lv[lev], s->lvn[lev], *lab);
@@ -434,8 +416,8 @@ static int occupancy(sv_trainer *t, step *s, int lev, const int32_t *upc, size_t
     s->bce_level[lev] /= (double)nup;
     if (t->debug & SV_TRAIN_DBG_KEEP_GT) memset(keep, 0, nup);
     else if (sv_ref_topk(z, nup, s->lvn[lev] < nup ? s->lvn[lev] : nup, keep)) return -1;
-    *kr = keep_host(t, malloc(nup * sizeof **kr));
-    *kc = keep_host(t, malloc(nup * 3 * sizeof **kc));
+    *kr = sv_graph_keep_host(NET, malloc(nup * sizeof **kr));
+    *kc = sv_graph_keep_host(NET, malloc(nup * 3 * sizeof **kc));
     if (!*kr || !*kc) return -1;
     size_t j = 0;
     for (size_t i = 0; i < nup; i++)
@@ -464,7 +446,7 @@ static int decode(sv_trainer *t, step *s)
     for (int lev = S - 1; x >= 0 && lev >= 0; lev--) {
         int32_t *upc = NULL, *lab, *kr, *kc;
         x = sv_graph_decoder_stage(g, x, kept, cur, nkept, &upc, &s->logit[lev]);
-        if (x < 0 || !keep_host(t, upc)) return -1;
+        if (x < 0 || !sv_graph_keep_host(NET, upc)) return -1;
         s->ncand[lev] = 8 * nkept;
         if (occupancy(t, s, lev, upc, s->ncand[lev], &lab, &kr, &kc, &nkept)) return -1;
         kept = kr, cur = kc;
@@ -486,8 +468,8 @@ static int losses(sv_trainer *t, step *s, sv_train_stats *st)
     sv_graph *g = NET;
     const int S = t->arch.stages;
     size_t nc = g->t[s->out].n;
-    float *th = keep_host(t, malloc(nc * sizeof *th));
-    float *dt = keep_host(t, calloc(nc, sizeof *dt));
+    float *th = sv_graph_keep_host(NET, malloc(nc * sizeof *th));
+    float *dt = sv_graph_keep_host(NET, calloc(nc, sizeof *dt));
     if (!th || !dt || sv_graph_read(g, s->out, th)) return -1;
     phase(t, SV_TRAIN_T_HOST);
     size_t common = 0;
@@ -529,7 +511,7 @@ static int backward_latents(sv_trainer *t, step *s)
     sv_graph *g = NET;
     const int W = t->arch.width;
     const size_t count = s->nlat * (size_t)W;
-    float *gy = keep_host(t, malloc(count * sizeof *gy));
+    float *gy = sv_graph_keep_host(NET, malloc(count * sizeof *gy));
     if (!gy) return -1;
     if (g->t[s->dec_in].g) {
         if (BE->read(CTX, g->t[s->dec_in].g, gy, count * sizeof *gy)) return -1;
