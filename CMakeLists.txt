@@ -97,6 +97,7 @@ add_library(sirvdb_core STATIC
   src/codec/codec.c
   src/train/train_data.c
   src/train/snc_train.c
+  src/train/refine.c
   vdb/sirvdb_vdb.cpp
 )
 # src/ by layer (HACKING.md); the headers are included by name

@@ -7,7 +7,9 @@
 # Codecs (setting column in brackets):
 #   sirvdb:MODEL  sirvdb compress/decompress --model MODEL, for every model of --models [K of --res];
 #                 a variable-rate model given as MODEL@R1,R2,... runs at each rate position
-#                 R (compress --rate R) as its own curve, sirvdb:MODEL/rR
+#                 R (compress --rate R) as its own curve, sirvdb:MODEL/rR; with --efforts
+#                 "0 3 9", every encoder effort (compress --effort N) as its own curve,
+#                 sirvdb:MODEL/eN (BD-rate of one against another: bdrate bd --test)
 #   draco         draco_encoder -qp Q -cl 10, decoded by draco_decoder [Q]
 #   vdb           our narrow band (sirvdb mesh2vdb) stored natively by OpenVDB with its
 #                 default compression (blosc), decoded by sirvdb vdb2mesh [K of --vdb-res]
@@ -28,7 +30,7 @@
 # usage: benchmarks/rd.sh [--dir DIR] [--models "default m.snc ..."] [--res "128 192 256"]
 #          [--vdb-res "128 256"] [--qp "6 7 8 9 10 11 12 13 14"] [--codecs "sirvdb draco vdb vdb-half nvdb"]
 #          [--meshes N] [--jobs N] [--samples N] [--nvdb-tol T] [--quick] [--out FILE.tsv]
-#          [--sirvdb PATH] [--bdrate PATH] [--device D] [MESH...]
+#          [--efforts "0 3 9"] [--sirvdb PATH] [--bdrate PATH] [--device D] [MESH...]
 #   MESH...: these meshes instead of the folder (category from the manifest next to their folder)
 #   --quick: 4 meshes of different sizes, K 128 256, qp 7 10 13 (for day-to-day use)
 #   --jobs: meshes run in parallel (default: the number of cores)
@@ -36,6 +38,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 dir="$root/../shared/meshes/test"
 models="default"
+efforts="0"
 res="128 192 256"
 vdb_res="128 256"
 qps="6 7 8 9 10 11 12 13 14"
@@ -57,6 +60,7 @@ while [ $# -gt 0 ]; do
   case $1 in
     --dir) dir=$2; shift 2 ;;
     --models) models=$2; shift 2 ;;
+    --efforts) efforts=$2; shift 2 ;;
     --res) res=$2; res_set=1; shift 2 ;;
     --vdb-res) vdb_res=$2; vdb_res_set=1; shift 2 ;;
     --qp) qps=$2; qp_set=1; shift 2 ;;
@@ -160,13 +164,15 @@ run_mesh() {
       rates=-
       [ "$spec" = "$model" ] || rates=${spec#*@}
       for rate in ${rates//,/ }; do
+      for eff in $efforts; do
       local label="sirvdb:$(basename "${model%.snc}")"
       rateopt=()
       if [ "$rate" != - ]; then label="$label/r$rate"; rateopt=(--rate "$rate"); fi
+      [ "$efforts" = 0 ] || label="$label/e$eff"
       for k in $res; do
         rm -f "$t/s.sirz" "$t/s.ply"
         t0=$(now)
-        if "$sirvdb" compress "$m" "$t/s.sirz" --res "$k" --model "$model" "${rateopt[@]}" "${devopt[@]}" >"$t/c.txt" 2>&1; then
+        if "$sirvdb" compress "$m" "$t/s.sirz" --res "$k" --model "$model" --effort "$eff" "${rateopt[@]}" "${devopt[@]}" >"$t/c.txt" 2>&1; then
           t1=$(now)
           ! grep -q 'untrained placeholder' "$t/c.txt" || echo "$label" >>"$parts/untrained.list"
           "$sirvdb" decompress "$t/s.sirz" "$t/s.ply" --model "$model" "${devopt[@]}" >"$t/d.txt" 2>&1 || true
@@ -175,6 +181,7 @@ run_mesh() {
         else
           echo "rd.sh: $name $label K=$k: compress failed: $(tail -1 "$t/c.txt")" >&2
         fi
+      done
       done
       done
     done
@@ -255,7 +262,7 @@ run_mesh() {
 
 total=${#meshes[@]}
 start=$(now)
-echo "rd.sh: ${total} meshes, codecs: $codecs; models: $models; K: $res; native K: $vdb_res; qp: $qps; jobs $jobs" >&2
+echo "rd.sh: ${total} meshes, codecs: $codecs; models: $models; efforts: $efforts; K: $res; native K: $vdb_res; qp: $qps; jobs $jobs" >&2
 i=0
 for m in "${meshes[@]}"; do
   i=$((i + 1))

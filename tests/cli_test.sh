@@ -264,7 +264,17 @@ expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref"
 # encoder effort: deterministic (two runs, the same bytes), decoded by the unchanged decoder
 if "$sirvdb" compress "$ref" "$dir/e1.sirz" --res 64 --effort 2 --quiet && "$sirvdb" compress "$ref" "$dir/e2.sirz" --res 64 --effort 2 --quiet &&
    cmp -s "$dir/e1.sirz" "$dir/e2.sirz" && "$sirvdb" decompress "$dir/e1.sirz" "$dir/e1.ply" --quiet; then ok; else bad "--effort 2"; fi
-expect_error "effort out of range" 2 "$dir/e3.sirz" -- "$sirvdb" compress "$ref" "$dir/e3.sirz" --effort 9
+# effort 3 (latent refinement): the same bytes twice, says what it did, decodes
+if "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 48 --effort 3 >"$dir/stdout" 2>&1 &&
+   "$sirvdb" compress "$ref" "$dir/r2.sirz" --res 48 --effort 3 --quiet && cmp -s "$dir/r1.sirz" "$dir/r2.sirz" &&
+   grep -q "effort 3: 6 refinement steps" "$dir/stdout" && "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
+else bad "--effort 3: $(cat "$dir/stdout")"; fi
+# rate control at an effort, to stdout: the tries go to stderr, the stream stays clean
+if "$sirvdb" compress "$ref" - --size 1500 --effort 3 >"$dir/fit_e.sirz" 2>"$dir/stderr" &&
+   [ "$(stat -c %s "$dir/fit_e.sirz")" -le 1500 ] && grep -q "rate control: K=" "$dir/stderr" &&
+   "$sirvdb" decompress "$dir/fit_e.sirz" "$dir/fit_e.ply" --quiet; then ok
+else bad "--size --effort 3 to stdout: $(cat "$dir/stderr")"; fi
+expect_error "effort out of range" 2 "$dir/e3.sirz" -- "$sirvdb" compress "$ref" "$dir/e3.sirz" --effort 10
 
 # --quiet prints nothing
 if [ -z "$("$sirvdb" compress "$ref" "$dir/q.sirz" --res 32 --quiet 2>&1)" ] &&

@@ -260,6 +260,47 @@ static void backends_agree(const sv_snc_model *m, const sv_nn_backend *cl, const
           "a backend without backward ops was accepted");
 }
 
+/* (5) latent refinement's gradient (sv_trainer_decoder_grad) against a central difference
+ * of its loss along a random direction. KEEP_GT and float weights: the voxels the loss sees
+ * do not move with z, so the loss is smooth but for the MAE's kinks, which a step of h
+ * rarely crosses. */
+static void decoder_grad(const sv_snc_model *m, const sv_nn_backend *dev, const sv_sparse *crop)
+{
+    sv_train_opts o;
+    sv_train_defaults(&o);
+    sv_trainer *t = NULL;
+    CHECK(sv_trainer_create(&t, m, &o, dev) == 0, "%s", sv_last_error());
+    if (!t) return;
+    sv_trainer_set_debug(t, SV_TRAIN_DBG_KEEP_GT | SV_TRAIN_DBG_NO_QUANT);
+    sv_train_stats st;
+    CHECK(sv_trainer_eval(t, crop, &st) == 0, "%s", sv_last_error());
+    size_t nlat = st.latents, count = nlat * (size_t)m->arch.width;
+    float *z = malloc(count * sizeof *z), *dir = malloc(count * sizeof *dir), *zp = malloc(count * sizeof *zp);
+    float *dz = malloc(count * sizeof *dz), *scratch = malloc(count * sizeof *scratch);
+    CHECK(z && dir && zp && dz && scratch, "out of memory");
+    if (z && dir && zp && dz && scratch && !check_failures) {
+        sv_train_noise(5, 1, z, count);
+        sv_train_noise(5, 2, dir, count);
+        for (size_t i = 0; i < count; i++) z[i] *= 6.0f, dir[i] *= 2.0f;
+        sv_train_stats s0, sp, sm;
+        CHECK(sv_trainer_decoder_grad(t, crop, z, nlat, dz, &s0) == 0, "%s", sv_last_error());
+        double analytic = 0.0, h = 1e-2;
+        for (size_t i = 0; i < count; i++) analytic += (double)dz[i] * (double)dir[i];
+        for (size_t i = 0; i < count; i++) zp[i] = z[i] + (float)h * dir[i];
+        CHECK(sv_trainer_decoder_grad(t, crop, zp, nlat, scratch, &sp) == 0, "%s", sv_last_error());
+        for (size_t i = 0; i < count; i++) zp[i] = z[i] - (float)h * dir[i];
+        CHECK(sv_trainer_decoder_grad(t, crop, zp, nlat, scratch, &sm) == 0, "%s", sv_last_error());
+        double numeric = (sp.loss - sm.loss) / (2.0 * h), rel = fabs(numeric - analytic) / fabs(numeric);
+        printf("decoder gradient along a random direction: analytic %.6g, central difference %.6g (rel %.2g)\n",
+               analytic, numeric, rel);
+        CHECK(s0.bpv == 0.0 && s0.loss > 0.0, "the decoder's loss has a rate term (%g) or none at all", s0.bpv);
+        CHECK(rel <= 0.02, "decoder gradient: analytic %.6g, central difference %.6g", analytic, numeric);
+        CHECK(sv_trainer_decoder_grad(t, crop, z, nlat + 1, dz, &s0) != 0, "a wrong latent count was accepted");
+    }
+    free(z), free(dir), free(zp), free(dz), free(scratch);
+    sv_trainer_free(t);
+}
+
 int main(void)
 {
     sv_backend dev_;
@@ -293,6 +334,7 @@ int main(void)
     printf("times: create %.1f s, overfit %.1f s, determinism %.1f s, export/checkpoint %.1f s\n", t1 - t0,
            t2 - t1, t3 - t2, sv_now() - t3);
     backends_agree(&m, dev, &small);
+    decoder_grad(&m, dev, &small);
     if (getenv("TEST_TRAIN_TIMING")) timing(&m, dev, atof(getenv("TEST_TRAIN_TIMING")));
 
     sv_sparse_free(&small), sv_sparse_free(&crop);

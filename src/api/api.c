@@ -9,6 +9,7 @@
 
 #include "backend.h"
 #include "codec.h"
+#include "refine.h"
 #include "error.h"
 #include "mesh.h"
 #include "models.h"
@@ -63,8 +64,8 @@ static int get_opts(const sirvdb_options *in, sirvdb_options *o)
     memcpy(o, in, sizeof *o);
     if (o->res != 0 && (o->res < SV_RES_MIN || o->res > SV_RES_MAX))
         return sv_fail("resolution %d outside %d..%d", o->res, SV_RES_MIN, SV_RES_MAX);
-    if (o->effort < 0 || o->effort > SV_CODEC_MAX_EFFORT)
-        return sv_fail("effort %d outside 0..%d", o->effort, SV_CODEC_MAX_EFFORT);
+    if (o->effort < 0 || o->effort > SV_REFINE_MAX_EFFORT)
+        return sv_fail("effort %d outside 0..%d", o->effort, SV_REFINE_MAX_EFFORT);
     return 0;
 }
 
@@ -85,8 +86,14 @@ static int encode(const sv_sir *sir, const sirvdb_options *o, uint8_t **out, siz
         sv_snc_model_free(&m);
         return SIRVDB_ERROR_DEVICE;
     }
+    if (o->effort > SV_CODEC_MAX_EFFORT && sv_backend_add_backward(&b)) { /* refinement's backward kernels */
+        sv_backend_close(&b);
+        sv_snc_model_free(&m);
+        return SIRVDB_ERROR_DEVICE;
+    }
     sv_codec_stats cs;
-    int rc = sv_codec_encode_effort(sir, &m, &b.be, rate, o->effort, out, out_size, &cs) ? fail_code(SIRVDB_ERROR_ARGUMENT) : 0;
+    sv_refine_opts ro = {.effort = o->effort};
+    int rc = sv_refine_encode(sir, &m, &b.be, rate, &ro, out, out_size, &cs, NULL) ? fail_code(SIRVDB_ERROR_ARGUMENT) : 0;
     if (!rc) put_stats(st, &cs, sir->res);
     sv_backend_close(&b);
     sv_snc_model_free(&m);

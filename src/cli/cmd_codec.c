@@ -11,6 +11,7 @@
 #include "backend.h"
 #include "cli.h"
 #include "codec.h"
+#include "refine.h"
 #include "error.h"
 #include "mesh_io.h"
 #include "models.h"
@@ -64,9 +65,14 @@ static const char compress_help[] =
     "               K = 32..1024 in steps of 8, 7 encodes; prints each try and the choice)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
-    "  --effort N   encoder effort 0..2 (default 0: one pass): 1 and 2 choose the voxel counts\n"
-    "               the decoder keeps (in the header) by decoding 3 or 12 candidates and\n"
-    "               keeping the one closest to the input; same size, same decoder\n"
+    "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
+    "               same decoder reads every file. 1, 2: the voxel counts the decoder keeps\n"
+    "               (in the header) chosen by decoding 3 or 12 candidates against the\n"
+    "               input (same size). 3..9: the latents refined for this surface by 6, 10,\n"
+    "               16, 24, 32, 48 or 64 gradient steps through the decoder (loss: error +\n"
+    "               rate, as in training), then the counts as at 1: a smaller error at\n"
+    "               about the same size, for ~10x (3) to ~60x (9) effort 0's time and a\n"
+    "               few times its memory. With --size or --error every try is at N\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
     "               row (best quality), fractions interpolate (default: the model's middle;\n"
     "               a one-rate model takes only 0)\n";
@@ -122,6 +128,40 @@ static int input_sir(const char *path, int res, int progress, sv_sir *sir, size_
     return sv_surface_to_sir(path, &o, sir, nverts);
 }
 
+/* Refinement's percentage on stderr, at most twice a second. */
+typedef struct refine_progress {
+    double next;
+} refine_progress;
+
+static void show_refine(void *user, double fraction)
+{
+    refine_progress *p = user;
+    double now = sv_now();
+    if (now < p->next && fraction < 1.0) return;
+    fprintf(stderr, "\r  refining the latents: %3.0f%%%s", 100.0 * fraction, fraction >= 1.0 ? "\n" : "");
+    p->next = now + 0.5;
+}
+
+/* The encode at an effort: the codec's up to 2, with latent refinement (which needs the
+ * backward ops) above; info (NULL: quiet) gets refinement's figures. */
+static int encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate, int effort,
+                            int progress, FILE *info, uint8_t **buf, size_t *n, sv_codec_stats *st)
+{
+    if (effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, &b->be, rate, effort, buf, n, st);
+    if (sv_backend_add_backward(b)) return -1;
+    refine_progress rp = {0};
+    sv_refine_opts o = {.effort = effort, .progress = progress ? show_refine : NULL, .user = &rp};
+    sv_refine_stats rs;
+    sv_codec_stats local;
+    if (!st) st = &local;
+    if (sv_refine_encode(sir, m, &b->be, rate, &o, buf, n, st, &rs)) return -1;
+    if (info)
+        fprintf(info, "  effort %d: %d refinement steps (%.2f s), loss %.5f -> %.5f (kept step %d), latent rate "
+                      "%.0f -> %.0f bits\n",
+                effort, rs.iters, st->search_s, rs.loss0, rs.loss, rs.best_iter, rs.bits0, rs.bits);
+    return 0;
+}
+
 /* ---- rate control: the K that meets a byte budget or an error target ---- */
 
 /* The resolutions rate control tries: every multiple of FIT_STEP in [FIT_MIN, FIT_MAX],
@@ -137,9 +177,10 @@ static int fit_res_at(int i) { return FIT_MIN + FIT_STEP * i; }
 typedef struct fit_ctx {
     const char *path;
     const sv_snc_model *m;
-    const sv_backend *b;
+    sv_backend *b;
     double rate;
-    int quiet;
+    int effort;
+    FILE *info; /* where the tries are listed (NULL: quiet) */
     sv_mesh ref;  /* the input's surface, for --error */
     int have_ref;
     sv_eval_ref *er;
@@ -152,7 +193,7 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
     sv_sir sir = {0};
     *buf = NULL, *n = 0;
     int rc = input_sir(f->path, K, 0, &sir, nverts);
-    if (!rc) rc = sv_codec_encode(&sir, f->m, &f->b->be, f->rate, buf, n, NULL);
+    if (!rc) rc = encode_at_effort(&sir, f->m, f->b, f->rate, f->effort, 0, NULL, buf, n, NULL);
     if (!rc && err) {
         sv_sir dec = {0};
         sv_mesh test = {0};
@@ -163,10 +204,11 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
         *err = rc ? INFINITY : met.surface_chamfer_l1;
         sv_sir_free(&dec), sv_mesh_free(&test);
     }
-    if (!f->quiet && !rc) {
-        printf("  rate control: K=%d: %zu bytes", K, *n);
-        if (err) printf(", surface Chamfer-L1 %.3g", *err);
-        printf("\n");
+    if (f->info && !rc) {
+        fprintf(f->info, "  rate control: K=%d: %zu bytes", K, *n);
+        if (err) fprintf(f->info, ", surface Chamfer-L1 %.3g", *err);
+        fprintf(f->info, "\n");
+        fflush(f->info);
     }
     if (!rc && sir_out) *sir_out = sir;
     else sv_sir_free(&sir);
@@ -299,7 +341,7 @@ int cmd_compress(int argc, char **argv)
         } else if (!strcmp(a, "--rate")) {
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0.0, SV_SNC_MAX_RATES - 1, &rate)) return 2;
         } else if (!strcmp(a, "--effort")) {
-            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, SV_CODEC_MAX_EFFORT, &effort)) return 2;
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 0, SV_REFINE_MAX_EFFORT, &effort)) return 2;
         } else if (!strcmp(a, "--size")) {
             long v;
             if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 64, 1L << 40, &v)) return 2;
@@ -365,7 +407,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     int rc = 0;
     double t2 = t1;
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
-        fit_ctx f = {pos[0], &m, &b, rate, quiet, {0}, 0, NULL};
+        fit_ctx f = {pos[0], &m, &b, rate, effort, quiet ? NULL : info, {0}, 0, NULL};
         if (target > 0) {
             /* the input's own surface as the reference: the mesh, or a level set's zero surface */
             rc = sv_path_has_ext(pos[0], ".vdb") ? sv_vdb_file_to_mesh(pos[0], &f.ref) : sv_mesh_read(pos[0], &f.ref);
@@ -389,7 +431,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         if (!rc) {
             if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
             fflush(info);
-            rc = sv_codec_encode_effort(&sir, &m, &b.be, rate, (int)effort, &buf, &n, &st);
+            rc = encode_at_effort(&sir, &m, &b, rate, effort, progress, quiet ? NULL : info, &buf, &n, &st);
         }
     }
     if (!rc) rc = info == stdout ? sv_write_file(pos[1], buf, n) : sv_write_stdout(buf, n, "a .sirz");

@@ -5,6 +5,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "checksum.h"
 #include "clock.h"
 #include "error.h"
 #include "latent_coder.h"
@@ -75,98 +76,159 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
     return sv_codec_encode_effort(sir, m, be, rate, 0, out, out_n, st);
 }
 
-int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                           int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
+/* The rate position as the header's fixed-point field, checked against the model, and
+ * the gains (and inverse gains) of the stored value. */
+static int rate_position(const sv_snc_model *m, double rate, uint32_t *field, float *gain, float *igain)
 {
-    if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
-    *out = NULL, *out_n = 0;
-    sv_codec_stats local;
-    if (!st) st = &local;
-    memset(st, 0, sizeof *st);
+    double top = m->nrates > 0 ? (double)(m->nrates - 1) : 0.0;
+    if (!(rate >= 0.0 && rate <= top)) return sv_fail("rate %g outside the model's range 0..%g", rate, top);
+    *field = (uint32_t)nearbyint(rate * SV_SIRZ_RATE_ONE);
+    if (m->arch.width > SV_SNC_MAX_WIDTH) return sv_fail("model width %d is not supported", m->arch.width);
+    return sv_snc_rate_gains(m, sv_codec_rate_of(*field), gain, igain);
+}
+
+int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate, sv_sparse *v,
+                     size_t counts[SV_SIRZ_MAX_STAGES], double *net_s)
+{
+    memset(v, 0, sizeof *v);
+    for (int s = 0; s < SV_SIRZ_MAX_STAGES; s++) counts[s] = 0;
     if (m->arch.stages > SV_SIRZ_MAX_STAGES) return sv_fail("model has %d stages", m->arch.stages);
     if (m->ncdf <= 0) return sv_fail("the model has no CDF tables (not exported for coding)");
     if (sir->n == 0) return sv_fail("nothing to compress: no voxel lies within the band");
-    /* the position travels as a fixed-point field: the gains are those of the stored value */
-    double top = m->nrates > 0 ? (double)(m->nrates - 1) : 0.0;
-    if (!(rate >= 0.0 && rate <= top)) return sv_fail("rate %g outside the model's range 0..%g", rate, top);
-    uint32_t rate_field = (uint32_t)nearbyint(rate * SV_SIRZ_RATE_ONE);
+    uint32_t field;
     float gain[SV_SNC_MAX_WIDTH];
-    if (m->arch.width > SV_SNC_MAX_WIDTH || sv_snc_rate_gains(m, sv_codec_rate_of(rate_field), gain, NULL))
-        return -1;
-    sv_sparse in = {0}, y = {0};
-    size_t counts[SV_SIRZ_MAX_STAGES] = {0};
-    int32_t *sym = NULL;
+    if (rate_position(m, rate, &field, gain, NULL)) return -1;
+    sv_sparse in = {0};
+    double t0 = sv_now();
+    int rc = sv_codec_input(sir, &in) || sv_snc_encode(be, m, &in, v, counts) ? -1 : 0;
+    sv_sparse_free(&in);
+    if (rc) return -1;
+    for (size_t i = 0; i < v->n * (size_t)v->c; i++) v->feats[i] *= gain[i % (size_t)v->c];
+    if (net_s) *net_s = sv_now() - t0;
+    return 0;
+}
+
+/* Effort's search for the counts the decoder keeps: candidates around the true counts,
+ * each decoded from the symbols and measured against sir's surface; the closest wins. */
+static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
+                         const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint32_t *digest)
+{
+    size_t count = v->n * (size_t)v->c;
+    sv_sparse yh = {0};
+    if (sv_sparse_alloc(&yh, v->n, v->c)) return -1;
+    memcpy(yh.coords, v->coords, v->n * 3 * sizeof *v->coords);
+    for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)v->c];
+    size_t best[SV_SIRZ_MAX_STAGES], tried[SV_SIRZ_MAX_STAGES];
+    memcpy(best, counts, sizeof best);
+    double best_e = INFINITY;
+    sv_mesh tm = {0};
+    sv_eval_opts eo = sv_eval_defaults();
+    eo.samples = EFFORT_SAMPLES;
+    sv_eval_ref *truth = NULL;
+    int rc = sv_sir_mesh(sir, &tm) || !(truth = sv_eval_ref_new(&tm, &eo)) ? -1 : 0;
+    sv_mesh_free(&tm);
+    for (int a = 0; !rc && a < 4 && effort_coarse[effort][a] > 0; a++)
+        for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++) {
+            memcpy(tried, counts, sizeof tried);
+            tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
+            for (int s = 1; s < m->arch.stages; s++) {
+                tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
+                size_t cap = 8 * (s + 1 < m->arch.stages ? tried[s + 1] : v->n);
+                if (tried[s] > cap) tried[s] = cap;
+            }
+            if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
+            sv_sparse th = {0};
+            double e = INFINITY;
+            rc = sv_snc_decode(be, m, &yh, tried, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
+            if (!rc && e < best_e) best_e = e, memcpy(best, tried, sizeof best), *digest = sv_codec_digest(&th);
+            sv_sparse_free(&th);
+        }
+    sv_sparse_free(&yh);
+    sv_eval_ref_free(truth);
+    if (!rc) memcpy(counts, best, sizeof best);
+    return rc;
+}
+
+int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                  const sv_sparse *v, const size_t true_counts[SV_SIRZ_MAX_STAGES], int effort, uint8_t **out,
+                  size_t *out_n, sv_codec_stats *st)
+{
+    *out = NULL, *out_n = 0;
+    if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
+    if (m->arch.stages > SV_SIRZ_MAX_STAGES || v->c != m->arch.width) return sv_fail("latents do not fit the model");
+    uint32_t field;
+    float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
+    if (rate_position(m, rate, &field, gain, igain)) return -1;
+    size_t count = v->n * (size_t)v->c, counts[SV_SIRZ_MAX_STAGES];
+    memcpy(counts, true_counts, sizeof counts);
+    int32_t *sym = malloc((count ? count : 1) * sizeof *sym);
     uint8_t *cs = NULL, *fs = NULL;
     size_t cl = 0, fl = 0;
     int rc = -1;
     double t0 = sv_now();
-    if (sv_codec_input(sir, &in) || sv_snc_encode(be, m, &in, &y, counts)) goto done;
-    double t1 = sv_now();
-    size_t count = y.n * (size_t)y.c;
-    sym = malloc((count ? count : 1) * sizeof *sym);
     if (!sym) { sv_fail("out of memory"); goto done; }
-    for (size_t i = 0; i < count; i++) {
-        float v = nearbyintf(y.feats[i] * gain[i % (size_t)y.c]); /* ties to even */
-        sym[i] = !(v >= -SV_LATENT_MAX) ? -SV_LATENT_MAX : v > SV_LATENT_MAX ? SV_LATENT_MAX : (int32_t)v;
-    }
-    if (sv_octree_encode(y.coords, y.n, &cs, &cl) || sv_latent_encode(m, sym, y.n, &fs, &fl)) goto done;
-    if (effort > 0 && m->arch.stages >= 2) { /* the counts whose decode is closest to the truth */
-        float igain[SV_SNC_MAX_WIDTH];
-        sv_sparse yh = {0};
-        if (sv_snc_rate_gains(m, sv_codec_rate_of(rate_field), NULL, igain) || sv_sparse_alloc(&yh, y.n, y.c)) goto done;
-        memcpy(yh.coords, y.coords, y.n * 3 * sizeof *y.coords);
-        for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)y.c];
-        size_t best[SV_SIRZ_MAX_STAGES], tried[SV_SIRZ_MAX_STAGES];
-        memcpy(best, counts, sizeof best);
-        double best_e = INFINITY;
-        sv_mesh tm = {0};
-        sv_eval_opts eo = sv_eval_defaults();
-        eo.samples = EFFORT_SAMPLES;
-        sv_eval_ref *truth = NULL;
-        if (sv_sir_mesh(sir, &tm) || !(truth = sv_eval_ref_new(&tm, &eo))) {
-            sv_mesh_free(&tm), sv_sparse_free(&yh);
-            goto done;
-        }
-        sv_mesh_free(&tm);
-        for (int a = 0; a < 4 && effort_coarse[effort][a] > 0; a++)
-            for (int b = 0; b < 3 && effort_fine[effort][b] > 0; b++) {
-                memcpy(tried, counts, sizeof tried);
-                tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
-                for (int s = 1; s < m->arch.stages; s++) {
-                    tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
-                    size_t cap = 8 * (s + 1 < m->arch.stages ? tried[s + 1] : y.n);
-                    if (tried[s] > cap) tried[s] = cap;
-                }
-                if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
-                sv_sparse th = {0};
-                double e = INFINITY;
-                if (sv_snc_decode(be, m, &yh, tried, &th, NULL) || decode_error(truth, &th, sir, &e)) {
-                    sv_sparse_free(&th), sv_sparse_free(&yh), sv_eval_ref_free(truth);
-                    goto done;
-                }
-                sv_sparse_free(&th);
-                if (e < best_e) best_e = e, memcpy(best, tried, sizeof best);
-            }
-        sv_sparse_free(&yh);
-        sv_eval_ref_free(truth);
-        memcpy(counts, best, sizeof best);
-    }
+    for (size_t i = 0; i < count; i++) sym[i] = sv_codec_symbol(v->feats[i]);
+    if (sv_octree_encode(v->coords, v->n, &cs, &cl) || sv_latent_encode(m, sym, v->n, &fs, &fl)) goto done;
+    double t1 = sv_now();
+    uint32_t digest = 0;
+    if (effort > 0 && m->arch.stages >= 2 && search_counts(sir, m, be, igain, v, sym, effort, counts, &digest))
+        goto done;
     sv_sirz h = {0};
     memcpy(h.model_id, m->id, 32);
     h.res = sir->res, h.band = sir->band, h.scale = sir->norm.scale, h.stages = m->arch.stages;
     memcpy(h.center, sir->norm.center, sizeof h.center);
-    h.nlatent = y.n;
-    h.rate = rate_field;
+    h.nlatent = v->n;
+    h.rate = field;
     for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
     h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl;
     if (sv_sirz_pack(&h, out, out_n)) goto done;
-    st->voxels = sir->n, st->latents = y.n, st->coords_bytes = cl, st->feats_bytes = fl;
-    st->file_bytes = *out_n, st->net_s = t1 - t0, st->coding_s = sv_now() - t1;
+    if (st) {
+        st->voxels = sir->n, st->latents = v->n, st->coords_bytes = cl, st->feats_bytes = fl;
+        st->file_bytes = *out_n, st->coding_s = t1 - t0, st->search_s = sv_now() - t1;
+        st->decoded_digest = digest;
+    }
     rc = 0;
 done:
-    sv_sparse_free(&in);
-    sv_sparse_free(&y);
     free(sym), free(cs), free(fs);
+    return rc;
+}
+
+uint32_t sv_codec_digest(const sv_sparse *t)
+{
+    uint32_t a = sv_crc32((const uint8_t *)t->coords, t->n * 3 * sizeof *t->coords);
+    uint32_t b = sv_crc32((const uint8_t *)t->feats, t->n * (size_t)t->c * sizeof *t->feats);
+    return a ^ (b << 1 | b >> 31);
+}
+
+int sv_codec_gains(const sv_snc_model *m, double rate, float *gain, float *igain)
+{
+    uint32_t field;
+    return rate_position(m, rate, &field, gain, igain);
+}
+
+int32_t sv_codec_symbol(float v)
+{
+    float r = nearbyintf(v); /* ties to even */
+    return !(r >= -SV_LATENT_MAX) ? -SV_LATENT_MAX : r > SV_LATENT_MAX ? SV_LATENT_MAX : (int32_t)r;
+}
+
+int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                           int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
+{
+    *out = NULL, *out_n = 0;
+    if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
+    sv_codec_stats local;
+    if (!st) st = &local;
+    memset(st, 0, sizeof *st);
+    sv_sparse v = {0};
+    size_t counts[SV_SIRZ_MAX_STAGES];
+    double net_s = 0.0;
+    int rc = sv_codec_analyse(sir, m, be, rate, &v, counts, &net_s) ||
+                     sv_codec_pack(sir, m, be, rate, &v, counts, effort, out, out_n, st)
+                 ? -1
+                 : 0;
+    st->net_s = net_s;
+    sv_sparse_free(&v);
     return rc;
 }
 
@@ -288,6 +350,7 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
     sv_sparse_free(&y);
     if (rc) return -1;
     st->net_s = sv_now() - t0;
+    st->decoded_digest = sv_codec_digest(&t);
     /* keep the voxels inside the grid (Up may create children past K - 1) */
     out->res = h.res, out->band = h.band, out->norm.scale = h.scale;
     memcpy(out->norm.center, h.center, sizeof h.center);

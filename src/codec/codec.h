@@ -23,6 +23,10 @@ typedef struct sv_codec_stats {
     size_t file_bytes;   /* the whole .sirz image */
     double net_s;        /* encoder or decoder network */
     double coding_s;     /* entropy coding (both streams) */
+    double search_s;     /* encoder effort: the kept-count search (and latent refinement) */
+    uint32_t decoded_digest; /* sv_codec_digest of the decoder network's output: the decode
+                                that sv_codec_decode made, or the one the encoder measured and
+                                chose (effort >= 1; 0 at effort 0, which decodes nothing) */
 } sv_codec_stats;
 
 /* The network's input for a SIR: its voxels with t = clamp(d / tau, -1, 1). */
@@ -38,10 +42,34 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
  * decoder keeps per level (sent in the header) are searched around the true counts for the
  * decode closest to sir (the encoder knows the truth), effort 2 searching wider. The file
  * keeps its size; its decode is the unchanged decoder's. Deterministic for a given
- * input, model, effort and device. */
+ * input, model, effort and device. (Latent refinement, efforts above this, is
+ * sv_refine_encode of the trainer's layer.) */
 #define SV_CODEC_MAX_EFFORT 2
 int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                            int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st);
+
+/* The two halves of sv_codec_encode_effort, for an encoder that changes the latents in
+ * between. Analyse: the encoder network on sir; v gets the latents times the rate
+ * position's gains (the values rounded into symbols; canonical order), counts the true
+ * voxel count of every decoder level, *net_s (may be NULL) the network's seconds. */
+int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate, sv_sparse *v,
+                     size_t counts[SV_SIRZ_MAX_STAGES], double *net_s);
+/* Pack: v rounded (sv_codec_symbol), the kept counts searched from counts (effort 0..2 as
+ * above), both streams coded, the .sirz image malloc'd into *out. st may be NULL. */
+int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                  const sv_sparse *v, const size_t counts[SV_SIRZ_MAX_STAGES], int effort, uint8_t **out,
+                  size_t *out_n, sv_codec_stats *st);
+
+/* A digest of a decoder output (coordinates and values, as sv_snc_decode gives them), so
+ * that a test can tell that a file decodes to exactly what its encoder measured. */
+uint32_t sv_codec_digest(const sv_sparse *t);
+
+/* The gains and inverse gains (either may be NULL) of rate position rate as a file stores
+ * it (the header's fixed-point field). Returns 0 or -1. */
+int sv_codec_gains(const sv_snc_model *m, double rate, float *gain, float *igain);
+
+/* The symbol a scaled latent value is coded as: rounded (ties to even) and clamped. */
+int32_t sv_codec_symbol(float v);
 
 /* The rate position a .sirz header's field stands for. */
 double sv_codec_rate_of(uint32_t field);

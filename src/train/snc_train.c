@@ -311,7 +311,8 @@ typedef struct step {
     size_t lvn[MAX_LEVELS];
     int enc_out, dec_in, out; /* tensors: the latents y, the decoder's input, t_hat */
     size_t enc_ops, nlat;     /* the encoder's ops on the tape; latents */
-    float *y0, *yt, *dyr, *zin; /* y, y g + u, d rate / d(y g + u), the decoder's input */
+    float *y0, *yt, *dyr;     /* y, y g + u, d rate / d(y g + u) */
+    const float *zin;         /* the decoder's input */
     float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
     int logit[MAX_LEVELS];      /* per level: the logits' tensor, d loss / d logit, candidates */
     float *dlog[MAX_LEVELS];
@@ -388,9 +389,10 @@ static int rate(sv_trainer *t, step *s, sv_train_stats *st)
     st->bits = bits, st->bpv = bits / (double)s->crop->n;
     s->zin = s->yt;
     if (t->nrates) {
-        s->zin = sv_graph_keep_host(NET, malloc(count * sizeof *s->zin));
-        if (!s->zin) return -1;
-        for (size_t i = 0; i < count; i++) s->zin[i] = s->yt[i] * s->igain[i % (size_t)W];
+        float *z = sv_graph_keep_host(NET, malloc(count * sizeof *z));
+        if (!z) return -1;
+        for (size_t i = 0; i < count; i++) z[i] = s->yt[i] * s->igain[i % (size_t)W];
+        s->zin = z;
     }
     return 0;
 }
@@ -590,6 +592,54 @@ static int forward_backward(sv_trainer *t, const sv_sparse *crop, sv_train_stats
     sv_graph_reset(g);
     for (int lev = 1; lev < MAX_LEVELS; lev++) free(s.lv[lev]);
     phase(t, rc ? SV_TRAIN_T_COUNT : SV_TRAIN_T_UPDATE); /* the update follows in a step */
+    return rc;
+}
+
+/* The true voxels of every level of crop (lv[0] borrowed), as the encoder's Down makes them. */
+static int crop_levels(const sv_sparse *crop, int stages, int32_t **lv, size_t *lvn)
+{
+    lv[0] = crop->coords, lvn[0] = crop->n;
+    for (int s = 0; s < stages; s++) {
+        int32_t *dmap = NULL;
+        int rc = sv_down_map(lv[s], lvn[s], &lv[s + 1], &lvn[s + 1], &dmap);
+        free(dmap);
+        if (rc) return -1;
+    }
+    return 0;
+}
+
+int sv_trainer_decoder_grad(sv_trainer *t, const sv_sparse *crop, const float *z, size_t nlat, float *dz,
+                            sv_train_stats *st)
+{
+    memset(st, 0, sizeof *st);
+    if (check_crop(crop)) return -1;
+    sv_graph *g = NET;
+    const int S = t->arch.stages;
+    step s;
+    memset(&s, 0, sizeof s);
+    s.crop = crop, s.zin = z, s.nlat = nlat;
+    memset(t->layer_done, 0, t->nlayers * sizeof *t->layer_done);
+    sv_graph_layers(g, t->dec_start, t->nlayers);
+    int rc = crop_levels(crop, S, s.lv, s.lvn);
+    if (!rc && s.lvn[S] != nlat)
+        rc = sv_fail("train: %zu latents given, the crop has %zu at stride %d", nlat, s.lvn[S], 1 << S);
+    if (!rc) rc = upload_weights(t) || decode(t, &s) ? -1 : 0;
+    if (!rc) {
+        st->voxels = crop->n, st->latents = nlat;
+        sv_graph_flops(g, &st->flops, &st->useful_flops);
+        rc = losses(t, &s, st);
+    }
+    if (!rc) {
+        phase(t, SV_TRAIN_T_BACKWARD);
+        rc = sv_graph_backward(g, 0, g->nops) ? -1 : 0;
+        if (!rc && g->t[s.dec_in].g)
+            rc = BE->read(CTX, g->t[s.dec_in].g, dz, nlat * (size_t)t->arch.width * sizeof *dz);
+        else if (!rc)
+            memset(dz, 0, nlat * (size_t)t->arch.width * sizeof *dz);
+    }
+    sv_graph_reset(g);
+    for (int lev = 1; lev < MAX_LEVELS; lev++) free(s.lv[lev]);
+    phase(t, SV_TRAIN_T_COUNT);
     return rc;
 }
 

@@ -70,6 +70,13 @@ int sv_trainer_create(sv_trainer **t, const sv_snc_model *init, const sv_train_o
  * of target values t = clamp(d / tau, -1, 1). Returns 0 or -1. */
 int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
 
+/* With the parameters fixed, the decoder's part of a step's loss (MAE + bce_weight x BCE;
+ * no rate term) on target crop from the decoder input z (nlat x width floats: the latents
+ * times the inverse gains, at crop's coarsest level in canonical order), and its gradient
+ * dz (nlat x width) with respect to z: latent refinement's step (refine.h). */
+int sv_trainer_decoder_grad(sv_trainer *t, const sv_sparse *crop, const float *z, size_t nlat, float *dz,
+                            sv_train_stats *st);
+
 /* Sets the learning rate for the next steps. */
 void sv_trainer_set_lr(sv_trainer *t, double lr);
 

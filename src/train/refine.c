@@ -1,0 +1,146 @@
+/* Latent refinement (refine.h). The decoder's loss and its gradient come from the
+ * trainer's step with the parameters fixed (sv_trainer_decoder_grad, the same graph the
+ * model was trained on), the rate and its gradient from the model's entropy parameters
+ * on the host (the latents are few); Adam moves the latents. */
+#include "refine.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "clock.h"
+#include "entropy_model.h"
+#include "error.h"
+#include "snc_train.h"
+
+/* Gradient steps per effort: each costs about one decoder forward and backward on the
+ * whole band, ~3x the feed-forward decoder. */
+static const int effort_iters[SV_REFINE_MAX_EFFORT + 1] = {0, 0, 0, 6, 10, 16, 24, 32, 48, 64};
+#define NOISE_SHARE 0.5   /* the first half of the steps relax the rounding to noise */
+#define DEFAULT_LR 0.1    /* symbol units per step */
+#define FINAL_LR_SHARE 0.1 /* the step decays (cosine) to this share of lr */
+#define NOISE_SEED 0x51C0DEull
+/* The kept-count search after refinement: effort 1's 3 candidates (homer K = 128, effort 9:
+ * surface Chamfer-L1 1.26e-3 without, 1.080e-3 at 1, 1.088e-3 at 2's 12 candidates). */
+#define REFINE_COUNT_EFFORT 1
+
+int sv_refine_iters(int effort)
+{
+    return effort >= 0 && effort <= SV_REFINE_MAX_EFFORT ? effort_iters[effort] : 0;
+}
+
+/* -log2 p(x) of every latent under the entropy model, summed; dx gets scale x d/dx. */
+static double rate_grad(const sv_entropy_ch *e, const float *x, size_t n, int w, double scale, float *dx)
+{
+    double bits = 0.0;
+    for (size_t i = 0; i < n * (size_t)w; i++) {
+        double dp[SV_ENTROPY_PARAMS] = {0}, d;
+        bits += sv_entropy_bits_grad(&e[i % (size_t)w], x[i], scale, dp, &d);
+        dx[i] = (float)d;
+    }
+    return bits;
+}
+
+int sv_refine_latents(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                      const sv_refine_opts *o, sv_sparse *v, sv_refine_stats *rs)
+{
+    sv_refine_stats local;
+    if (!rs) rs = &local;
+    memset(rs, 0, sizeof *rs);
+    const int w = m->arch.width;
+    if (v->c != w || v->n == 0) return sv_fail("refine: the latents do not fit the model");
+    int iters = o->iters > 0 ? o->iters : sv_refine_iters(o->effort);
+    double lambda = o->lambda > 0 ? o->lambda : SV_REFINE_LAMBDA, lr0 = o->lr > 0 ? o->lr : DEFAULT_LR;
+    float igain[SV_SNC_MAX_WIDTH];
+    if (sv_codec_gains(m, rate, NULL, igain)) return -1;
+    const size_t n = v->n, count = n * (size_t)w;
+    sv_sparse in = {0};
+    sv_trainer *t = NULL;
+    sv_train_opts to;
+    sv_train_defaults(&to);
+    to.lambda = 0.0, to.clip = 0.0;
+    float *x = malloc(count * sizeof *x), *q = malloc(count * sizeof *q), *z = malloc(count * sizeof *z);
+    float *dz = malloc(count * sizeof *dz), *dq = malloc(count * sizeof *dq), *best = malloc(count * sizeof *best);
+    float *m1 = calloc(count, sizeof *m1), *m2 = calloc(count, sizeof *m2);
+    sv_entropy_ch *e = malloc((size_t)w * sizeof *e);
+    int rc = -1;
+    if (!x || !q || !z || !dz || !dq || !best || !m1 || !m2 || !e) {
+        sv_fail("out of memory for refining %zu latents", n);
+        goto done;
+    }
+    if (sv_codec_input(sir, &in) || sv_trainer_create(&t, m, &to, be)) goto done;
+    for (int c = 0; c < w; c++) sv_entropy_prepare(&e[c], m->entropy + (size_t)c * SV_ENTROPY_PARAMS);
+    memcpy(x, v->feats, count * sizeof *x);
+    const double rscale = lambda / (double)in.n;
+    const int noise_steps = (int)(iters * NOISE_SHARE);
+    double best_loss = INFINITY;
+    for (int it = 0; it <= iters; it++) {
+        /* step 0 measures the encoder's own rounded latents */
+        int hard = it == 0 || it > noise_steps;
+        if (hard) {
+            for (size_t i = 0; i < count; i++) q[i] = (float)sv_codec_symbol(x[i]);
+        } else {
+            sv_train_noise(NOISE_SEED, (uint64_t)it, q, count);
+            for (size_t i = 0; i < count; i++) q[i] += x[i];
+        }
+        for (size_t i = 0; i < count; i++) z[i] = q[i] * igain[i % (size_t)w];
+        sv_train_stats st;
+        if (sv_trainer_decoder_grad(t, &in, z, n, dz, &st)) goto done;
+        double bits = rate_grad(e, q, n, w, rscale, dq);
+        double loss = st.loss + rscale * bits;
+        if (it == 0) rs->loss0 = loss, rs->bits0 = bits;
+        if (hard && loss < best_loss) {
+            best_loss = loss, rs->loss = loss, rs->bits = bits, rs->best_iter = it;
+            memcpy(best, q, count * sizeof *best);
+        }
+        if (o->progress) o->progress(o->user, (double)(it + 1) / (double)(iters + 1));
+        if (it == iters) break;
+        /* Adam on x; the rounding's gradient passes straight through */
+        double k = (double)it / (double)(iters > 1 ? iters - 1 : 1);
+        double lr = lr0 * (FINAL_LR_SHARE + (1.0 - FINAL_LR_SHARE) * 0.5 * (1.0 + cos(3.14159265358979323846 * k)));
+        double c1 = 1.0 - pow(0.9, it + 1), c2 = 1.0 - pow(0.999, it + 1);
+        for (size_t i = 0; i < count; i++) {
+            double g = (double)dz[i] * igain[i % (size_t)w] + (double)dq[i];
+            m1[i] = (float)(0.9 * m1[i] + 0.1 * g);
+            m2[i] = (float)(0.999 * m2[i] + 0.001 * g * g);
+            x[i] = (float)(x[i] - lr * (m1[i] / c1) / (sqrt(m2[i] / c2) + 1e-12));
+        }
+    }
+    rs->iters = iters;
+    memcpy(v->feats, best, count * sizeof *best);
+    rc = 0;
+done:
+    sv_trainer_free(t);
+    sv_sparse_free(&in);
+    free(x), free(q), free(z), free(dz), free(dq), free(best), free(m1), free(m2), free(e);
+    return rc;
+}
+
+int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                     const sv_refine_opts *o, uint8_t **out, size_t *out_n, sv_codec_stats *st,
+                     sv_refine_stats *rs)
+{
+    sv_refine_opts def = {0};
+    if (!o) o = &def;
+    if (rs) memset(rs, 0, sizeof *rs);
+    if (o->effort < 0 || o->effort > SV_REFINE_MAX_EFFORT)
+        return sv_fail("effort %d outside 0..%d", o->effort, SV_REFINE_MAX_EFFORT);
+    if (o->effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, be, rate, o->effort, out, out_n, st);
+    *out = NULL, *out_n = 0;
+    sv_codec_stats local;
+    if (!st) st = &local;
+    memset(st, 0, sizeof *st);
+    sv_sparse v = {0};
+    size_t counts[SV_SIRZ_MAX_STAGES];
+    double net_s = 0.0;
+    if (sv_codec_analyse(sir, m, be, rate, &v, counts, &net_s)) return -1;
+    double t0 = sv_now();
+    int rc = sv_refine_latents(sir, m, be, rate, o, &v, rs) ||
+                     sv_codec_pack(sir, m, be, rate, &v, counts, REFINE_COUNT_EFFORT, out, out_n, st)
+                 ? -1
+                 : 0;
+    st->net_s = net_s;
+    st->search_s = sv_now() - t0 - st->coding_s;
+    sv_sparse_free(&v);
+    return rc;
+}

@@ -1,0 +1,60 @@
+/* Encoder effort 3..9: latent refinement (issue "encoder effort"). With the model fixed,
+ * the latents of the mesh at hand are optimised by gradient descent on the training loss
+ * (snc_train.h: MAE + bce_weight x BCE through the decoder, + lambda x the rate of the
+ * entropy model), first with the rounding relaxed to uniform noise, then through the
+ * rounding itself (straight-through); the rounded latents of lowest loss are kept, so the
+ * result is never worse on that loss than the feed-forward encoder's. Then the codec's
+ * kept-count search (effort 1's) and coding: the file is read by the unchanged decoder. */
+#ifndef SIRVDB_REFINE_H
+#define SIRVDB_REFINE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "codec.h"
+#include "nn_backend.h"
+#include "sir.h"
+#include "snc_model.h"
+
+#define SV_REFINE_MAX_EFFORT 9
+
+/* The rate weight per input voxel of refinement when none is given: the one the shipped
+ * default model was trained with (models/medium.txt). */
+#define SV_REFINE_LAMBDA 0.05
+
+typedef struct sv_refine_opts {
+    int effort;     /* 0..SV_REFINE_MAX_EFFORT: 0..2 the codec's, 3..9 with refinement */
+    double lambda;  /* rate weight per input voxel; <= 0: SV_REFINE_LAMBDA */
+    double lr;      /* Adam's step on the latents (symbol units); <= 0: the default */
+    int iters;      /* gradient steps; 0: the effort's own */
+    /* progress: called with the fraction done (NULL: not called) */
+    void (*progress)(void *user, double fraction);
+    void *user;
+} sv_refine_opts;
+
+/* What refinement did. */
+typedef struct sv_refine_stats {
+    int iters;            /* gradient steps taken */
+    int best_iter;        /* the step whose rounded latents were kept (0: the encoder's) */
+    double loss0, loss;   /* the loss of the encoder's rounded latents, of the kept ones */
+    double bits0, bits;   /* their rate (bits, from the entropy model) */
+} sv_refine_stats;
+
+/* The gradient steps of an effort (0 below 3). */
+int sv_refine_iters(int effort);
+
+/* Refines v (sv_codec_analyse's latents times the gains, canonical order) for sir in
+ * place: v comes back as whole numbers (the symbols the coder writes). be needs backward
+ * ops. rs may be NULL. Deterministic for a given input, model, options and device.
+ * Returns 0 or -1. */
+int sv_refine_latents(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                      const sv_refine_opts *o, sv_sparse *v, sv_refine_stats *rs);
+
+/* Compresses sir at effort o->effort (NULL: 0) into a malloc'd .sirz image, as
+ * sv_codec_encode_effort up to 2 and with refinement from 3 (be then needs backward ops).
+ * st, rs may be NULL. Returns 0 or -1. */
+int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                     const sv_refine_opts *o, uint8_t **out, size_t *out_n, sv_codec_stats *st,
+                     sv_refine_stats *rs);
+
+#endif

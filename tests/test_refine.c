@@ -1,0 +1,103 @@
+/* Encoder effort with latent refinement (src/train/refine.c) on a real mesh with the
+ * shipped default model: refinement lowers its loss and the decoded surface's error, two
+ * runs write the same bytes, and the file decodes with the unchanged decoder to exactly
+ * the output the encoder measured. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "backend.h"
+#include "check.h"
+#include "codec.h"
+#include "error.h"
+#include "mesh_io.h"
+#include "metrics.h"
+#include "models.h"
+#include "refine.h"
+#include "sdf.h"
+#include "surface.h"
+
+/* Surface Chamfer-L1 of a .sirz's decode against ref (the decode's digest into *digest). */
+static double decoded_error(const uint8_t *f, size_t n, const sv_snc_model *m, const sv_nn_backend *be,
+                            const sv_eval_ref *ref, uint32_t *digest)
+{
+    sv_sir out;
+    sv_codec_stats st;
+    sv_mesh dm = {0};
+    sv_metrics met;
+    double e = -1.0;
+    if (sv_codec_decode(f, n, "file", m, be, 0, &out, &st, NULL) == 0) {
+        *digest = st.decoded_digest;
+        if (sv_sir_mesh(&out, &dm) == 0 && sv_eval_test(ref, &dm, &met) == 0) e = met.surface_chamfer_l1;
+        sv_mesh_free(&dm);
+        sv_sir_free(&out);
+    }
+    CHECK(e >= 0.0, "decode: %s", sv_last_error());
+    return e;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: test_refine EXAMPLE_MESH\n");
+        return 2;
+    }
+    sv_mesh mesh;
+    if (sv_mesh_read(argv[1], &mesh)) {
+        printf("FAIL %s\n", sv_last_error());
+        return 1;
+    }
+    sv_sdf_opts o;
+    sv_sdf_defaults(&o);
+    o.res = 64;
+    sv_sir sir;
+    sv_snc_model m;
+    sv_backend b;
+    CHECK(sv_mesh_to_sir(&mesh, &o, &sir, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_model_open(NULL, &m) == 0, "%s", sv_last_error());
+    CHECK(sv_backend_open(NULL, &b) == 0 && sv_backend_add_backward(&b) == 0, "%s", sv_last_error());
+    sv_eval_opts eo = sv_eval_defaults();
+    sv_eval_ref *ref = sv_eval_ref_new(&mesh, &eo);
+    CHECK(ref != NULL, "%s", sv_last_error());
+    if (check_failures) return check_result("test_refine");
+
+    uint8_t *f0 = NULL, *f3 = NULL, *f3b = NULL;
+    size_t n0 = 0, n3 = 0, n3b = 0;
+    sv_codec_stats s0, s3, s3b;
+    sv_refine_stats r3, r3b;
+    sv_refine_opts ro = {.effort = 0};
+    CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &f0, &n0, &s0, NULL) == 0, "%s", sv_last_error());
+    ro.effort = 3;
+    CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &f3, &n3, &s3, &r3) == 0, "%s", sv_last_error());
+    CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &f3b, &n3b, &s3b, &r3b) == 0, "%s", sv_last_error());
+    if (check_failures) return check_result("test_refine");
+    printf("K=64: effort 0 %zu bytes; effort 3 %zu bytes, %d steps, loss %.5f -> %.5f (step %d), bits %.0f -> %.0f\n",
+           n0, n3, r3.iters, r3.loss0, r3.loss, r3.best_iter, r3.bits0, r3.bits);
+    CHECK(r3.iters == sv_refine_iters(3) && r3.iters > 0, "%d refinement steps", r3.iters);
+    CHECK(r3.loss < 0.97 * r3.loss0, "refinement lowered the loss by less than 3%%: %.5f -> %.5f", r3.loss0, r3.loss);
+    CHECK(n3 == n3b && !memcmp(f3, f3b, n3), "two runs at effort 3 wrote different files");
+
+    uint32_t d0 = 0, d3 = 0;
+    double e0 = decoded_error(f0, n0, &m, &b.be, ref, &d0), e3 = decoded_error(f3, n3, &m, &b.be, ref, &d3);
+    printf("surface Chamfer-L1: effort 0 %.5g, effort 3 %.5g\n", e0, e3);
+    CHECK(s0.decoded_digest == 0, "effort 0 decodes nothing, yet reports a digest");
+    CHECK(d3 == s3.decoded_digest && d3 != 0, "the file does not decode to what the encoder measured (%08x vs %08x)",
+          (unsigned)d3, (unsigned)s3.decoded_digest);
+    CHECK(e3 < e0, "effort 3 did not lower the surface error: %.5g vs %.5g", e3, e0);
+
+    /* out of range: refused with the range */
+    uint8_t *fx = NULL;
+    size_t nx = 0;
+    ro.effort = SV_REFINE_MAX_EFFORT + 1;
+    CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &fx, &nx, NULL, NULL) != 0 && !fx &&
+              strstr(sv_last_error(), "effort"),
+          "effort %d accepted", ro.effort);
+
+    free(f0), free(f3), free(f3b);
+    sv_eval_ref_free(ref);
+    sv_mesh_free(&mesh);
+    sv_sir_free(&sir);
+    sv_snc_model_free(&m);
+    sv_backend_close(&b);
+    return check_result("test_refine");
+}
