@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package sirvdb needs to build, test and benchmark.
-# Safe to run again; needs root (or sudo) for apt-get.
+# Safe to run again; needs root (or sudo) for apt-get. --interop adds Blender (about 400
+# MB), for the interop test that imports our level sets (CI runs with it).
 set -euo pipefail
 pkgs=(
   build-essential cmake pkg-config clang
@@ -10,6 +11,7 @@ pkgs=(
   ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
   draco gnuplot-nox
 )
+[ "${1:-}" != --interop ] || pkgs+=(blender)
 sudo=""
 [ "$(id -u)" = 0 ] || sudo="sudo"
 missing=()

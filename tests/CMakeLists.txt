@@ -13,6 +13,16 @@ endfunction()
 sirvdb_test(test_sdf ${SIRVDB_MESHES})
 sirvdb_test(test_smc)
 sirvdb_test(test_vdb)
+# Blender (headless) imports a decoded level set and meshes it (Volume to Mesh), when it is
+# installed (scripts/install-deps.sh --interop, as CI runs it).
+find_program(SIRVDB_BLENDER blender)
+if(SIRVDB_BLENDER)
+  add_test(NAME blender_interop COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/blender_interop.sh $<TARGET_FILE:sirvdb>
+           ${CMAKE_SOURCE_DIR}/examples/homer.ply ${SIRVDB_BLENDER})
+  set_tests_properties(blender_interop PROPERTIES TIMEOUT 300)
+else()
+  message(STATUS "blender not found: the Blender interop test is skipped (scripts/install-deps.sh --interop)")
+endif()
 add_test(NAME cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:sirvdb> ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 if(SIRVDB_SANITIZE OR SIRVDB_FUZZ)
   set_tests_properties(cli_test PROPERTIES ENVIRONMENT SIRVDB_SANITIZED=1)

@@ -254,6 +254,14 @@ if "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.vdb" --grid-name density >/dev
    "$sirvdb" compress "$dir/vfx.vdb" "$dir/vfx2.sirz" >/dev/null &&
    "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.stl" >/dev/null && "$sirvdb" info "$dir/vfx.stl" | grep -q "faces"; then ok
 else bad "half width / grid name / STL output"; fi
+# homer at K = 64 is a band whose holes make OpenVDB's levelSetRebuild leak (its mesh came
+# back with 402 vertices of 5,000): the widened band must keep the whole surface
+if command -v vdb_tool >/dev/null && "$sirvdb" decompress "$dir/vfx.sirz" "$dir/vfx.ply" >/dev/null &&
+   vdb_tool -quiet -read "$dir/vfx.vdb" -ls2mesh -write "$dir/vfx_vt.obj"; then
+  a=$(grep -c '^v ' "$dir/vfx_vt.obj"); b=$("$sirvdb" info "$dir/vfx.ply" | awk '$1 == "vertices" {print $2}')
+  if awk -v a="$a" -v b="$b" 'BEGIN { exit !(a >= 0.9 * b && a <= 1.1 * b) }'; then ok
+  else bad "half width 3 at K=64: vdb_tool meshes $a vertices, our decode has $b"; fi
+fi
 
 # rate control: the largest K that fits a budget, an impossible one names the smallest size
 if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && [ "$(stat -c %s "$dir/fit.sirz")" -le 3000 ] &&

@@ -2,7 +2,9 @@
 #include "sirvdb_vdb.h"
 
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/ChangeBackground.h>
 #include <openvdb/tools/LevelSetRebuild.h>
+#include <openvdb/tools/LevelSetTracker.h>
 #include <openvdb/tools/SignedFloodFill.h>
 
 #include <algorithm>
@@ -80,6 +82,37 @@ int check_xform(const char *path, const sv_levelset *ls)
     return 0;
 }
 
+/* levelSetRebuild meshes the band and fills that mesh's inside, which also closes the
+ * small holes of a decoded band (a dropped voxel); but a hole it cannot close lets the
+ * fill leak and the rebuilt grid loses most of its surface (homer at K = 64: 402 vertices
+ * of 5,000). Whether the rebuild kept the sign of the band's voxels that are clearly off
+ * the surface (all but 1 in 1,000). */
+static bool rebuild_agrees(const openvdb::FloatGrid &band, const openvdb::FloatGrid &re, double voxel)
+{
+    openvdb::FloatGrid::ConstAccessor acc = re.getConstAccessor();
+    size_t n = 0, flipped = 0;
+    for (openvdb::FloatGrid::ValueOnCIter it = band.cbeginValueOn(); it; ++it) {
+        const float v = *it;
+        if (std::fabs(v) < 0.5 * voxel) continue;
+        n++;
+        flipped += (acc.getValue(it.getCoord()) < 0.0f) != (v < 0.0f);
+    }
+    return flipped * 1000 <= n;
+}
+
+/* The fallback: the band widened outwards in place (LevelSetTracker: dilation, then the
+ * Eikonal equation's renormalisation), every new distance from its neighbours. */
+static void widen_band(openvdb::FloatGrid &grid, double half_width, double voxel)
+{
+    openvdb::tools::LevelSetTracker<openvdb::FloatGrid> tracker(grid);
+    tracker.setSpatialScheme(openvdb::math::FIRST_BIAS);
+    tracker.setTemporalScheme(openvdb::math::TVD_RK1);
+    tracker.resize(unsigned(std::ceil(half_width)));
+    const float bg = float(half_width * voxel);
+    for (openvdb::FloatGrid::ValueOnIter it = grid.beginValueOn(); it; ++it) it.setValue(std::clamp(*it, -bg, bg));
+    openvdb::tools::changeLevelSetBackground(grid.tree(), bg);
+}
+
 openvdb::FloatGrid::Ptr build_grid(const char *path, const sv_levelset *ls)
 {
     openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(float(ls->background));
@@ -106,11 +139,15 @@ openvdb::FloatGrid::Ptr build_grid(const char *path, const sv_levelset *ls)
     openvdb::tools::signedFloodFill(grid->tree());
     if (ls->half_width > 0) { /* a standard band, as OpenVDB's and Houdini's tools expect */
         openvdb::FloatGrid::Ptr re = openvdb::tools::levelSetRebuild(*grid, 0.0f, float(ls->half_width));
-        re->setTransform(grid->transform().copy());
-        re->setGridClass(openvdb::GRID_LEVEL_SET);
-        re->setSaveFloatAsHalf(false);
-        re->setName(grid->getName());
-        grid = re;
+        if (rebuild_agrees(*grid, *re, ls->voxel_size)) {
+            re->setTransform(grid->transform().copy());
+            re->setGridClass(openvdb::GRID_LEVEL_SET);
+            re->setSaveFloatAsHalf(false);
+            re->setName(grid->getName());
+            grid = re;
+        } else {
+            widen_band(*grid, ls->half_width, ls->voxel_size);
+        }
     }
 
     if (ls->has_meta) {

@@ -571,15 +571,18 @@ static int backward_op(sv_graph *g, const sv_gop *o)
         return 0;
     }
     int L = o->layer, cin = in->c, cout = out->c, rc = 0;
-    switch (o->kind) {
-    case OP_LIN: rc = be->lin_bwd_weight(B, out->n, in->x, cin, out->g, cout, g->gw[L]); break;
-    case OP_SCONV: rc = be->sconv3_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, g->gw[L]); break;
-    case OP_DOWN: rc = be->down_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, g->gw[L]); break;
-    case OP_UP: rc = be->up_bwd_weight(B, o->map, in->n, in->x, cin, out->g, cout, g->gw[L]); break;
-    default: return sv_fail("train: internal: bad op");
+    if (o->kind != OP_LIN && o->kind != OP_SCONV && o->kind != OP_DOWN && o->kind != OP_UP)
+        return sv_fail("train: internal: bad op");
+    if (!g->data_grads_only) {
+        switch (o->kind) {
+        case OP_LIN: rc = be->lin_bwd_weight(B, out->n, in->x, cin, out->g, cout, g->gw[L]); break;
+        case OP_SCONV: rc = be->sconv3_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, g->gw[L]); break;
+        case OP_DOWN: rc = be->down_bwd_weight(B, o->map, out->n, in->x, cin, out->g, cout, g->gw[L]); break;
+        default: rc = be->up_bwd_weight(B, o->map, in->n, in->x, cin, out->g, cout, g->gw[L]); break;
+        }
+        if (rc || be->bias_bwd(B, out->n, out->g, cout, g->gb[L])) return -1;
+        g->layer_done[L] = 1;
     }
-    if (rc || be->bias_bwd(B, out->n, out->g, cout, g->gb[L])) return -1;
-    g->layer_done[L] = 1;
     if (!in->nograd) {
         sv_nn_mem *d = pool_get(g, in->n * (size_t)cin * sizeof(float));
         if (!d) return -1;

@@ -64,6 +64,8 @@ typedef struct sv_graph {
     void **host;   /* host arrays behind queued writes (tape mode), freed by sv_graph_reset */
     size_t nhost, caphost;
     int own_weights; /* w, b were uploaded by sv_graph_upload_weights */
+    int data_grads_only; /* tape mode: the backward makes the inputs' gradients, not the
+                            weights' (latent refinement) */
     /* called with 1 before and 0 after the host builds maps (NULL: not called) */
     void (*on_maps)(void *user, int begin);
     void *user;

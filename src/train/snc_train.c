@@ -631,7 +631,9 @@ int sv_trainer_decoder_grad(sv_trainer *t, const sv_sparse *crop, const float *z
     }
     if (!rc) {
         phase(t, SV_TRAIN_T_BACKWARD);
+        g->data_grads_only = 1; /* the weights stay as they are */
         rc = sv_graph_backward(g, 0, g->nops) ? -1 : 0;
+        g->data_grads_only = 0;
         if (!rc && g->t[s.dec_in].g)
             rc = BE->read(CTX, g->t[s.dec_in].g, dz, nlat * (size_t)t->arch.width * sizeof *dz);
         else if (!rc)
