@@ -61,8 +61,9 @@ static const char compress_help[] =
     "  --quiet      print nothing but errors\n"
     "  --progress   show the percentage of long stages on stderr even when it is not a\n"
     "               terminal (on a terminal it is shown by default)\n"
-    "  --size BYTES the largest K whose file fits BYTES (rate control: a binary search over\n"
-    "               K = 32..1024 in steps of 8, 7 encodes; prints each try and the choice)\n"
+    "  --size BYTES the largest K whose file fits BYTES (rate control: a search over K =\n"
+    "               32..1024 in steps of 8, from K=128 on a log-log guess, usually 3-5\n"
+    "               encodes; prints each try and the choice)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
     "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
@@ -217,41 +218,63 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
 }
 
 /* The largest K whose file fits size bytes (size > 0), or the smallest K whose error is at
- * most target; the chosen file in *buf. Returns 0 or -1 (with the reachable extreme). */
+ * most target; the chosen file in *buf. Returns 0 or -1 (with the reachable extreme).
+ * Both measures are monotone in K, so the answer is the edge of a bracket [lo, hi] of
+ * resolution indices (lo: under the budget / over the error target; hi: the other side).
+ * Each try guesses the edge from the two nearest tries on a log-log line (bytes ~ K^2,
+ * error ~ 1/K; one try and those slopes at first), strictly inside the bracket; after
+ * FIT_GUESSES guesses, bisection. Typically 3-4 encodes, where bisection needs 7. */
+#define FIT_GUESSES 4
+#define FIT_START 128 /* the first try's K */
 static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K_out, size_t *nverts)
 {
-    int lo = 0, hi = FIT_N - 1, best = -1;
-    uint8_t *bb = NULL;
-    size_t bn = 0;
-    double extreme = target > 0 ? INFINITY : 0;
-    while (lo <= hi) {
-        int mid = (lo + hi) / 2;
+    int lo = -1, hi = FIT_N, tries = 0;
+    uint8_t *blo = NULL, *bhi = NULL; /* the files at lo and hi */
+    size_t nlo = 0, nhi = 0;
+    double goal = log(size ? (double)size : target), slope = size ? 2.0 : -1.0;
+    double lk[2] = {0}, lv[2] = {0}; /* the last two tries: log K, log of the measure */
+    double extreme = size ? INFINITY : INFINITY; /* smallest file, or smallest error, seen */
+    while (hi - lo > 1) {
+        int i;
+        if (tries == 0) {
+            i = (FIT_START - FIT_MIN) / FIT_STEP;
+        } else if (tries <= FIT_GUESSES) {
+            double b = slope;
+            if (tries >= 2 && fabs(lk[1] - lk[0]) > 1e-9) b = (lv[1] - lv[0]) / (lk[1] - lk[0]);
+            if (!(size ? b > 0.2 : b < -0.1)) b = slope; /* a flat or reversed pair: the model's slope */
+            double k = exp(lk[1] + (goal - lv[1]) / b);
+            i = (int)floor((k - FIT_MIN) / FIT_STEP);
+        } else {
+            i = lo + (hi - lo) / 2;
+        }
+        if (i <= lo) i = lo + 1;
+        if (i >= hi) i = hi - 1;
         uint8_t *t;
         size_t tn;
         double e = 0;
-        if (fit_try(f, fit_res_at(mid), &t, &tn, target > 0 ? &e : NULL, NULL, nverts)) {
-            free(bb);
+        if (fit_try(f, fit_res_at(i), &t, &tn, size ? NULL : &e, NULL, nverts)) {
+            free(blo), free(bhi);
             return -1;
         }
-        int ok = size ? tn <= size : e <= target;
-        if (size && (extreme == 0 || (double)tn < extreme)) extreme = (double)tn;
-        if (!size && e < extreme) extreme = e;
-        if (ok) {
-            free(bb);
-            bb = t, bn = tn, best = mid;
-        } else {
-            free(t);
-        }
-        /* fits the budget: try larger; meets the error: try smaller */
-        if (size ? ok : !ok) lo = mid + 1;
-        else hi = mid - 1;
+        double v = size ? (double)tn : e;
+        if (v < extreme) extreme = v;
+        lk[0] = lk[1], lv[0] = lv[1];
+        lk[1] = log((double)fit_res_at(i)), lv[1] = log(v > 0 ? v : 1e-300);
+        tries++;
+        int below = size ? tn <= size : !(e <= target); /* the low-K side of the edge */
+        if (below) free(blo), blo = t, nlo = tn, lo = i;
+        else free(bhi), bhi = t, nhi = tn, hi = i;
     }
-    if (best < 0)
+    int ok = size ? lo >= 0 : hi < FIT_N;
+    if (!ok) {
+        free(blo), free(bhi);
         return size ? sv_fail("%s: no setting fits %zu bytes: the smallest file this model makes of it is %.0f bytes "
                               "(K=%d)", f->path, size, extreme, fit_res_at(0))
                     : sv_fail("%s: no setting reaches surface Chamfer-L1 %g: the best is %.3g (up to K=%d)", f->path,
                               target, extreme, fit_res_at(FIT_N - 1));
-    *buf = bb, *n = bn, *K_out = fit_res_at(best);
+    }
+    if (size) free(bhi), *buf = blo, *n = nlo, *K_out = fit_res_at(lo);
+    else free(blo), *buf = bhi, *n = nhi, *K_out = fit_res_at(hi);
     return 0;
 }
 

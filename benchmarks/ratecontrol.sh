@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# Rate control over a folder of meshes: `sirvdb compress --size B` for every budget and
+# `--error E` for every target. One TSV row per (mesh, mode, goal): the K chosen, the file's
+# bytes, the encodes tried, the wall time, and for --error the surface Chamfer-L1 of the
+# decoded file against the mesh, measured again by `sirvdb eval` (not the encoder's own
+# figure). Then per goal: files that meet it, and for budgets the median and largest
+# shortfall below the budget (the issue's goal: every file fits, median within 10%).
+# usage: benchmarks/ratecontrol.sh [--dir DIR] [--every N] [--sizes "4096 8192 16384 32768"]
+#          [--errors "0.002 0.001"] [--effort N] [--sirvdb PATH] [--out FILE.tsv]
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+dir="$root/../shared/meshes/test"; every=1; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0
+sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/ratecontrol.tsv"
+while [ $# -gt 0 ]; do
+  case $1 in
+    --dir) dir=$2; shift 2 ;;
+    --every) every=$2; shift 2 ;;
+    --sizes) sizes=$2; shift 2 ;;
+    --errors) errors=$2; shift 2 ;;
+    --effort) effort=$2; shift 2 ;;
+    --sirvdb) sirvdb=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+    *) echo "ratecontrol.sh: unknown option $1" >&2; exit 2 ;;
+  esac
+done
+. "$root/benchmarks/common.sh"
+[ -x "$sirvdb" ] || { echo "ratecontrol.sh: no sirvdb at $sirvdb" >&2; exit 1; }
+mkdir -p "$(dirname "$out")"
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+meshes=(); i=0
+for m in "$dir"/*.ply "$dir"/*.obj "$dir"/*.off "$dir"/*.stl; do
+  [ -e "$m" ] || continue
+  [ $((i % every)) = 0 ] && meshes+=("$m"); i=$((i + 1))
+done
+printf 'mesh\tmode\tgoal\tK\tbytes\ttries\tseconds\tsurface_chamfer_l1\n' >"$out"
+echo "ratecontrol.sh: ${#meshes[@]} meshes of $dir, budgets $sizes, errors $errors, effort $effort" >&2
+n=0
+for m in "${meshes[@]}"; do
+  n=$((n + 1)); printf '\r[%d/%d] %s          ' "$n" "${#meshes[@]}" "$(basename "$m")" >&2
+  for mode in size error; do
+    goals=$sizes; [ $mode = size ] || goals=$errors
+    for g in $goals; do
+      t0=$(now)
+      if "$sirvdb" compress "$m" "$work/f.sirz" --$mode "$g" --effort "$effort" >"$work/c.txt" 2>&1; then
+        t=$(awk -v a="$t0" -v b="$(now)" 'BEGIN{printf "%.2f", b - a}')
+        K=$(sed -n 's/^rate control: K=\([0-9]*\),.*/\1/p' "$work/c.txt")
+        tries=$(grep -c '^  rate control: K=' "$work/c.txt")
+        e=NA
+        if [ $mode = error ]; then
+          "$sirvdb" decompress "$work/f.sirz" "$work/f.ply" --quiet
+          e=$("$sirvdb" eval "$m" "$work/f.ply" --json | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')
+        fi
+        printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(basename "$m")" $mode "$g" "$K" "$(stat -c %s "$work/f.sirz")" "$tries" "$t" "$e" >>"$out"
+      else
+        printf '%s\t%s\t%s\tNA\tNA\tNA\tNA\tNA\n' "$(basename "$m")" $mode "$g" >>"$out"
+        echo "ratecontrol.sh: $(basename "$m") --$mode $g: $(tail -1 "$work/c.txt")" >&2
+      fi
+    done
+  done
+done
+echo >&2
+echo "| goal | meshes | met | median shortfall below budget | largest | median encodes | median s |"
+echo "|---|---|---|---|---|---|---|"
+for g in $sizes; do
+  awk -F'\t' -v g="$g" '$2 == "size" && $3 == g' "$out" >"$work/rows"
+  tot=$(wc -l <"$work/rows"); met=$(awk -F'\t' '$5 != "NA" && $5 <= $3' "$work/rows" | wc -l)
+  short=$(awk -F'\t' '$5 != "NA" {print ($3 - $5) / $3}' "$work/rows" | median)
+  worst=$(awk -F'\t' '$5 != "NA" {print ($3 - $5) / $3}' "$work/rows" | sort -g | tail -1)
+  tr=$(awk -F'\t' '$6 != "NA" {print $6}' "$work/rows" | median); sec=$(awk -F'\t' '$7 != "NA" {print $7}' "$work/rows" | median)
+  printf '| --size %s | %s | %s | %.1f%% | %.1f%% | %s | %s |\n' "$g" "$tot" "$met" "$(awk -v x="$short" 'BEGIN{print 100*x}')" "$(awk -v x="${worst:-nan}" 'BEGIN{print 100*x}')" "$tr" "$sec"
+done
+for g in $errors; do
+  awk -F'\t' -v g="$g" '$2 == "error" && $3 == g' "$out" >"$work/rows"
+  tot=$(wc -l <"$work/rows"); met=$(awk -F'\t' '$8 != "NA" && $8 <= $3' "$work/rows" | wc -l)
+  rel=$(awk -F'\t' '$8 != "NA" {print $8 / $3}' "$work/rows" | median)
+  tr=$(awk -F'\t' '$6 != "NA" {print $6}' "$work/rows" | median); sec=$(awk -F'\t' '$7 != "NA" {print $7}' "$work/rows" | median)
+  printf '| --error %s | %s | %s | median error / target %s | | %s | %s |\n' "$g" "$tot" "$met" "$rel" "$tr" "$sec"
+done
