@@ -157,7 +157,7 @@ static int encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend
     if (!st) st = &local;
     if (sv_refine_encode(sir, m, &b->be, rate, &o, buf, n, st, &rs)) return -1;
     if (info)
-        fprintf(info, "  effort %d: %d refinement steps (%.2f s), loss %.5f -> %.5f (kept step %d), latent rate "
+        fprintf(info, "  effort %d: %d refinement steps and the count search (%.2f s), loss %.5f -> %.5f (kept step %d), latent rate "
                       "%.0f -> %.0f bits\n",
                 effort, rs.iters, st->search_s, rs.loss0, rs.loss, rs.best_iter, rs.bits0, rs.bits);
     return 0;

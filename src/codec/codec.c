@@ -212,8 +212,9 @@ int32_t sv_codec_symbol(float v)
     return !(r >= -SV_LATENT_MAX) ? -SV_LATENT_MAX : r > SV_LATENT_MAX ? SV_LATENT_MAX : (int32_t)r;
 }
 
-int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                           int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
+int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                         int effort, sv_codec_latents_fn change, void *user, uint8_t **out, size_t *out_n,
+                         sv_codec_stats *st)
 {
     *out = NULL, *out_n = 0;
     if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
@@ -223,13 +224,19 @@ int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn
     sv_sparse v = {0};
     size_t counts[SV_SIRZ_MAX_STAGES];
     double net_s = 0.0;
-    int rc = sv_codec_analyse(sir, m, be, rate, &v, counts, &net_s) ||
-                     sv_codec_pack(sir, m, be, rate, &v, counts, effort, out, out_n, st)
-                 ? -1
-                 : 0;
+    if (sv_codec_analyse(sir, m, be, rate, &v, counts, &net_s)) return -1;
+    double t0 = sv_now();
+    int rc = (change && change(user, &v)) || sv_codec_pack(sir, m, be, rate, &v, counts, effort, out, out_n, st) ? -1 : 0;
     st->net_s = net_s;
+    st->search_s = sv_now() - t0 - st->coding_s;
     sv_sparse_free(&v);
     return rc;
+}
+
+int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                           int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
+{
+    return sv_codec_encode_with(sir, m, be, rate, effort, NULL, NULL, out, out_n, st);
 }
 
 static void hex(const uint8_t id[32], char out[17]) /* the first 8 bytes suffice to tell */

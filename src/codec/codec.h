@@ -68,6 +68,13 @@ uint32_t sv_codec_digest(const sv_sparse *t);
  * it (the header's fixed-point field). Returns 0 or -1. */
 int sv_codec_gains(const sv_snc_model *m, double rate, float *gain, float *igain);
 
+/* sv_codec_analyse, then change(user, v) (may change the latents in place; 0 or -1), then
+ * sv_codec_pack at effort: how a higher layer (latent refinement) works on the latents. */
+typedef int (*sv_codec_latents_fn)(void *user, sv_sparse *v);
+int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                         int effort, sv_codec_latents_fn change, void *user, uint8_t **out, size_t *out_n,
+                         sv_codec_stats *st);
+
 /* The symbol a scaled latent value is coded as: rounded (ties to even) and clamped. */
 int32_t sv_codec_symbol(float v);
 

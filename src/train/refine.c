@@ -8,7 +8,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "clock.h"
 #include "entropy_model.h"
 #include "error.h"
 #include "snc_train.h"
@@ -116,6 +115,21 @@ done:
     return rc;
 }
 
+typedef struct refine_job {
+    const sv_sir *sir;
+    const sv_snc_model *m;
+    const sv_nn_backend *be;
+    double rate;
+    const sv_refine_opts *o;
+    sv_refine_stats *rs;
+} refine_job;
+
+static int refine_step(void *user, sv_sparse *v)
+{
+    refine_job *j = user;
+    return sv_refine_latents(j->sir, j->m, j->be, j->rate, j->o, v, j->rs);
+}
+
 int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                      const sv_refine_opts *o, uint8_t **out, size_t *out_n, sv_codec_stats *st,
                      sv_refine_stats *rs)
@@ -123,24 +137,10 @@ int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     sv_refine_opts def = {0};
     if (!o) o = &def;
     if (rs) memset(rs, 0, sizeof *rs);
+    *out = NULL, *out_n = 0;
     if (o->effort < 0 || o->effort > SV_REFINE_MAX_EFFORT)
         return sv_fail("effort %d outside 0..%d", o->effort, SV_REFINE_MAX_EFFORT);
     if (o->effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, be, rate, o->effort, out, out_n, st);
-    *out = NULL, *out_n = 0;
-    sv_codec_stats local;
-    if (!st) st = &local;
-    memset(st, 0, sizeof *st);
-    sv_sparse v = {0};
-    size_t counts[SV_SIRZ_MAX_STAGES];
-    double net_s = 0.0;
-    if (sv_codec_analyse(sir, m, be, rate, &v, counts, &net_s)) return -1;
-    double t0 = sv_now();
-    int rc = sv_refine_latents(sir, m, be, rate, o, &v, rs) ||
-                     sv_codec_pack(sir, m, be, rate, &v, counts, REFINE_COUNT_EFFORT, out, out_n, st)
-                 ? -1
-                 : 0;
-    st->net_s = net_s;
-    st->search_s = sv_now() - t0 - st->coding_s;
-    sv_sparse_free(&v);
-    return rc;
+    refine_job j = {sir, m, be, rate, o, rs};
+    return sv_codec_encode_with(sir, m, be, rate, REFINE_COUNT_EFFORT, refine_step, &j, out, out_n, st);
 }
