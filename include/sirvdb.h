@@ -61,7 +61,7 @@ typedef struct sirvdb_options {
     int effort;         /* encoder effort 0..9; 0: one feed-forward pass; 1, 2: the kept voxel
                            counts chosen by decoding candidates (same size, slower encode);
                            3..9: the latents refined by gradient descent for this surface
-                           (6..64 steps; the same decoder reads the file) */
+                           (4..32 steps; the same decoder reads the file) */
     size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's
                            counts); 0: half of the machine's memory */
 } sirvdb_options;

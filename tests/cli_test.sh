@@ -275,7 +275,7 @@ if "$sirvdb" compress "$ref" "$dir/e1.sirz" --res 64 --effort 2 --quiet && "$sir
 # effort 3 (latent refinement): the same bytes twice, says what it did, decodes
 if "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 48 --effort 3 >"$dir/stdout" 2>&1 &&
    "$sirvdb" compress "$ref" "$dir/r2.sirz" --res 48 --effort 3 --quiet && cmp -s "$dir/r1.sirz" "$dir/r2.sirz" &&
-   grep -q "effort 3: 6 refinement steps" "$dir/stdout" && "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
+   grep -q "effort 3: 4 refinement steps" "$dir/stdout" && "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
 else bad "--effort 3: $(cat "$dir/stdout")"; fi
 # rate control at an effort, to stdout: the tries go to stderr, the stream stays clean
 if "$sirvdb" compress "$ref" - --size 1500 --effort 3 >"$dir/fit_e.sirz" 2>"$dir/stderr" &&

@@ -67,23 +67,23 @@ int main(int argc, char **argv)
     sv_refine_stats r3, r3b;
     sv_refine_opts ro = {.effort = 0};
     CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &f0, &n0, &s0, NULL) == 0, "%s", sv_last_error());
-    ro.effort = 3;
+    ro.effort = 4;
     CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &f3, &n3, &s3, &r3) == 0, "%s", sv_last_error());
     CHECK(sv_refine_encode(&sir, &m, &b.be, 0.0, &ro, &f3b, &n3b, &s3b, &r3b) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_refine");
-    printf("K=64: effort 0 %zu bytes; effort 3 %zu bytes, %d steps, loss %.5f -> %.5f (step %d), bits %.0f -> %.0f\n",
+    printf("K=64: effort 0 %zu bytes; effort 4 %zu bytes, %d steps, loss %.5f -> %.5f (step %d), bits %.0f -> %.0f\n",
            n0, n3, r3.iters, r3.loss0, r3.loss, r3.best_iter, r3.bits0, r3.bits);
-    CHECK(r3.iters == sv_refine_iters(3) && r3.iters > 0, "%d refinement steps", r3.iters);
+    CHECK(r3.iters == sv_refine_iters(4) && r3.iters > 0, "%d refinement steps", r3.iters);
     CHECK(r3.loss < 0.97 * r3.loss0, "refinement lowered the loss by less than 3%%: %.5f -> %.5f", r3.loss0, r3.loss);
-    CHECK(n3 == n3b && !memcmp(f3, f3b, n3), "two runs at effort 3 wrote different files");
+    CHECK(n3 == n3b && !memcmp(f3, f3b, n3), "two runs at effort 4 wrote different files");
 
     uint32_t d0 = 0, d3 = 0;
     double e0 = decoded_error(f0, n0, &m, &b.be, ref, &d0), e3 = decoded_error(f3, n3, &m, &b.be, ref, &d3);
-    printf("surface Chamfer-L1: effort 0 %.5g, effort 3 %.5g\n", e0, e3);
+    printf("surface Chamfer-L1: effort 0 %.5g, effort 4 %.5g\n", e0, e3);
     CHECK(s0.decoded_digest == 0, "effort 0 decodes nothing, yet reports a digest");
     CHECK(d3 == s3.decoded_digest && d3 != 0, "the file does not decode to what the encoder measured (%08x vs %08x)",
           (unsigned)d3, (unsigned)s3.decoded_digest);
-    CHECK(e3 < e0, "effort 3 did not lower the surface error: %.5g vs %.5g", e3, e0);
+    CHECK(e3 < e0, "effort 4 did not lower the surface error: %.5g vs %.5g", e3, e0);
 
     /* out of range: refused with the range */
     uint8_t *fx = NULL;

@@ -12,9 +12,13 @@
 #include "error.h"
 #include "snc_train.h"
 
-/* Gradient steps per effort: each costs about one decoder forward and backward on the
- * whole band, ~3x the feed-forward decoder. */
-static const int effort_iters[SV_REFINE_MAX_EFFORT + 1] = {0, 0, 0, 6, 10, 16, 24, 32, 48, 64};
+/* Gradient steps per effort. A step is a decoder forward and backward on the whole band,
+ * about 1.5x a whole effort-0 compress; 32 steps and the count search keep effort 9 near
+ * 60x effort 0's time (a CAD mesh at K = 128: 64 steps took 110x). On homer at K = 128,
+ * 32 steps reach 1.19e-3 surface Chamfer-L1 at 4,139 bytes, 64 steps 1.09e-3 at 4,059
+ * (effort 0: 1.83e-3 at 3,980). Adam at 0.1 with the noise for half the steps is stable;
+ * 0.2 or a shorter noise phase diverged there (the kept latents were the encoder's). */
+static const int effort_iters[SV_REFINE_MAX_EFFORT + 1] = {0, 0, 0, 4, 6, 8, 12, 16, 24, 32};
 #define NOISE_SHARE 0.5   /* the first half of the steps relax the rounding to noise */
 #define DEFAULT_LR 0.1    /* symbol units per step */
 #define FINAL_LR_SHARE 0.1 /* the step decays (cosine) to this share of lr */
