@@ -149,6 +149,15 @@ static int encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend
                             int progress, FILE *info, uint8_t **buf, size_t *n, sv_codec_stats *st)
 {
     if (effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, &b->be, rate, effort, buf, n, st);
+    /* the tape of the whole band: said when over half the machine, refused beyond all of it */
+    double need = sv_refine_memory(sir->n), half = (double)sv_codec_default_max_memory();
+    if (need > 2.0 * half)
+        return sv_fail("effort %d on %zu voxels needs about %.1f GiB, more than this machine's %.1f GiB: use a lower "
+                       "--res, or --effort 0-2 (they need a fraction of that)",
+                       effort, sir->n, need / 1073741824.0, 2.0 * half / 1073741824.0);
+    if (need > half && info)
+        fprintf(stderr, "  note: effort %d on %zu voxels needs about %.1f GiB of memory (of %.1f GiB)\n", effort, sir->n,
+                need / 1073741824.0, 2.0 * half / 1073741824.0);
     if (sv_backend_add_backward(b)) return -1;
     refine_progress rp = {0};
     sv_refine_opts o = {.effort = effort, .progress = progress ? show_refine : NULL, .user = &rp};

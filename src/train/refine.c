@@ -27,6 +27,12 @@ static const int effort_iters[SV_REFINE_MAX_EFFORT + 1] = {0, 0, 0, 4, 6, 8, 12,
  * surface Chamfer-L1 1.26e-3 without, 1.080e-3 at 1, 1.088e-3 at 2's 12 candidates). */
 #define REFINE_COUNT_EFFORT 1
 
+/* measured: (1.36 GB - 0.19 GB of the effort-0 process) / 212,830 voxels = 5.5 KB, with room */
+#define REFINE_BYTES_PER_VOXEL 6500.0
+#define REFINE_BASE_BYTES (256.0 * 1048576.0)
+
+double sv_refine_memory(size_t voxels) { return REFINE_BASE_BYTES + REFINE_BYTES_PER_VOXEL * (double)voxels; }
+
 int sv_refine_iters(int effort)
 {
     return effort >= 0 && effort <= SV_REFINE_MAX_EFFORT ? effort_iters[effort] : 0;

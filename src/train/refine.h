@@ -40,6 +40,10 @@ typedef struct sv_refine_stats {
     double bits0, bits;   /* their rate (bits, from the entropy model) */
 } sv_refine_stats;
 
+/* Refinement's peak memory for a band of voxels, an upper estimate in bytes (the decoder's
+ * tape over the whole band: homer at K = 256, 213k voxels, peaked at 1.36 GB). */
+double sv_refine_memory(size_t voxels);
+
 /* The gradient steps of an effort (0 below 3). */
 int sv_refine_iters(int effort);
 
