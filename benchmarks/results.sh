@@ -142,6 +142,9 @@ bdcell() {
   echo "Reproduce: \`bash benchmarks/results.sh\` (everything: the RD run took ${mins} min here, the speed run a few),"
   echo "\`bash benchmarks/rd.sh [--quick]\` (the RD table alone), \`bash benchmarks/speed.sh\`"
   echo "(the speed table alone), \`bash benchmarks/results.sh --reuse\` (tables and plots from the last run)."
+  echo "The rows below are effort 0 (one feed-forward pass); encoder effort 3-9 (latent refinement) and"
+  echo "rate control (\`--size\`, \`--error\`) are measured in \`benchmarks/EFFORT.md\`"
+  echo "(\`rd.sh --efforts\`, \`benchmarks/ratecontrol.sh\`): they take too long for this run."
   echo
   echo "## Rate-distortion"
   echo
