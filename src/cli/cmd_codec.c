@@ -43,7 +43,7 @@ static void common_help(void)
 
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
-    "                       [--effort N] [--device D] [--quiet] [--progress]\n"
+    "                       [--effort N] [--max-memory SIZE] [--device D] [--quiet] [--progress]\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one at its own voxel size, K its extent, and decodes\n"
@@ -66,6 +66,8 @@ static const char compress_help[] =
     "               encodes; prints each try and the choice)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
+    "  --max-memory SIZE  with --size or --error: a K whose file would need more to decode\n"
+    "               (decompress's limit; K, M, G suffixes; default half the RAM) is out of reach\n"
     "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
     "               same decoder reads every file. 1, 2: the voxel counts the decoder keeps\n"
     "               (in the header) chosen by decoding 3 or 12 candidates against the\n"
@@ -190,6 +192,7 @@ typedef struct fit_ctx {
     sv_backend *b;
     double rate;
     int effort;
+    size_t max_memory; /* a try whose decode would need more is out of reach */
     FILE *info; /* where the tries are listed (NULL: quiet) */
     sv_mesh ref;  /* the input's surface, for --error */
     int have_ref;
@@ -204,6 +207,15 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
     *buf = NULL, *n = 0;
     int rc = input_sir(f->path, K, 0, &sir, nverts);
     if (!rc) rc = encode_at_effort(&sir, f->m, f->b, f->rate, f->effort, 0, NULL, buf, n, NULL);
+    sv_sirz h;
+    if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
+        sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
+        if (f->info) fprintf(f->info, "  rate control: K=%d: %zu bytes, but decoding it needs about %.0f MiB\n", K, *n,
+                             sv_codec_decode_memory(&h) / 1048576.0);
+        sv_sir_free(&sir);
+        free(*buf), *buf = NULL;
+        return 1;
+    }
     if (!rc && err) {
         sv_sir dec = {0};
         sv_mesh test = {0};
@@ -237,7 +249,7 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
 #define FIT_START 128 /* the first try's K */
 static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K_out, size_t *nverts)
 {
-    int lo = -1, hi = FIT_N, tries = 0;
+    int lo = -1, hi = FIT_N, tries = 0, cap = FIT_N, capped = 0; /* cap: the first K whose decode needs too much memory */
     uint8_t *blo = NULL, *bhi = NULL; /* the files at lo and hi */
     size_t nlo = 0, nhi = 0;
     double goal = log(size ? (double)size : target), slope = size ? 2.0 : -1.0;
@@ -247,7 +259,7 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
         int i;
         if (tries == 0) {
             i = (FIT_START - FIT_MIN) / FIT_STEP;
-        } else if (tries <= FIT_GUESSES) {
+        } else if (tries <= FIT_GUESSES && !capped) {
             double b = slope;
             if (tries >= 2 && fabs(lk[1] - lk[0]) > 1e-9) b = (lv[1] - lv[0]) / (lk[1] - lk[0]);
             if (!(size ? b > 0.2 : b < -0.1)) b = slope; /* a flat or reversed pair: the model's slope */
@@ -261,9 +273,15 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
         uint8_t *t;
         size_t tn;
         double e = 0;
-        if (fit_try(f, fit_res_at(i), &t, &tn, size ? NULL : &e, NULL, nverts)) {
+        int tr = fit_try(f, fit_res_at(i), &t, &tn, size ? NULL : &e, NULL, nverts);
+        if (tr < 0) {
             free(blo), free(bhi);
             return -1;
+        }
+        if (tr > 0) { /* over the decode memory: so is every larger K; the bracket ends here */
+            free(bhi), bhi = NULL, hi = cap = i;
+            tries++, capped = 1; /* bisect from here: the line's guess would land at the cap again */
+            continue;
         }
         double v = size ? (double)tn : e;
         if (v < extreme) extreme = v;
@@ -274,7 +292,13 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
         if (below) free(blo), blo = t, nlo = tn, lo = i;
         else free(bhi), bhi = t, nhi = tn, hi = i;
     }
-    int ok = size ? lo >= 0 : hi < FIT_N;
+    int ok = size ? lo >= 0 : hi < cap;
+    if (!ok && !size && cap < FIT_N) {
+        free(blo), free(bhi);
+        return sv_fail("%s: no setting whose decode fits --max-memory (default: half the machine) reaches surface "
+                       "Chamfer-L1 %g: the best reached is %.3g, and K=%d or more would need more", f->path, target,
+                       extreme, fit_res_at(cap));
+    }
     if (!ok) {
         free(blo), free(bhi);
         return size ? sv_fail("%s: no setting fits %zu bytes: the smallest file this model makes of it is %.0f bytes "
@@ -343,7 +367,7 @@ static int spool_stdin(char *path, size_t cap)
 
 static int compress_run(const char *cmd, const char *const *pos, const char *const *names, const char *model,
                         const char *device, int res, double rate, int quiet, int progress, int effort, size_t size,
-                        double target);
+                        double target, size_t max_memory);
 
 int cmd_compress(int argc, char **argv)
 {
@@ -354,7 +378,7 @@ int cmd_compress(int argc, char **argv)
     double rate = -1.0, target = 0.0;
     int quiet = 0, progress = -1;
     long effort = 0;
-    size_t size = 0;
+    size_t size = 0, max_memory = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -380,6 +404,8 @@ int cmd_compress(int argc, char **argv)
             size = (size_t)v;
         } else if (!strcmp(a, "--error")) {
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1e-7, 1.0, &target)) return 2;
+        } else if (!strcmp(a, "--max-memory")) {
+            if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
@@ -399,7 +425,8 @@ int cmd_compress(int argc, char **argv)
         pos[0] = spooled;
     }
     const char *names[2] = {*spooled ? "stdin" : pos[0], to_stdout ? "stdout" : pos[1]};
-    int rc = compress_run(cmd, pos, names, model, device, (int)res, rate, quiet, progress, (int)effort, size, target);
+    int rc = compress_run(cmd, pos, names, model, device, (int)res, rate, quiet, progress, (int)effort, size, target,
+                          max_memory);
     if (*spooled) drop_spooled(spooled);
     return rc;
 }
@@ -408,7 +435,7 @@ int cmd_compress(int argc, char **argv)
  * to stdout, the summary to stderr), names them as the summary shows them. */
 static int compress_run(const char *cmd, const char *const *pos, const char *const *names, const char *model,
                         const char *device, int res, double rate, int quiet, int progress, int effort, size_t size,
-                        double target)
+                        double target, size_t max_memory)
 {
     FILE *info = strcmp(pos[1], "-") ? stdout : stderr;
     double t0 = sv_now();
@@ -439,7 +466,8 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     int rc = 0;
     double t2 = t1;
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
-        fit_ctx f = {pos[0], &m, &b, rate, effort, quiet ? NULL : info, {0}, 0, NULL};
+        fit_ctx f = {pos[0], &m, &b, rate, effort, max_memory ? max_memory : sv_codec_default_max_memory(),
+                     quiet ? NULL : info, {0}, 0, NULL};
         if (target > 0) {
             /* the input's own surface as the reference: the mesh, or a level set's zero surface */
             rc = sv_path_has_ext(pos[0], ".vdb") ? sv_vdb_file_to_mesh(pos[0], &f.ref) : sv_mesh_read(pos[0], &f.ref);
