@@ -100,7 +100,7 @@ set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_C
 add_executable(test_refine test_refine.c)
 target_link_libraries(test_refine PRIVATE sirvdb_cl)
 add_test(NAME test_refine COMMAND test_refine ${CMAKE_SOURCE_DIR}/examples/homer.ply)
-set_tests_properties(test_refine PROPERTIES TIMEOUT 300 ENVIRONMENT POCL_KERNEL_CACHE=0)
+set_tests_properties(test_refine PROPERTIES TIMEOUT 600 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # The backward references against double-precision central differences (no device needed:
 # the sparse maps and the references are in sirvdb_core).

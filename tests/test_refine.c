@@ -17,7 +17,7 @@
 #include "sdf.h"
 #include "surface.h"
 
-/* Surface Chamfer-L1 of a .sirz's decode against ref (the decode's digest into *digest). */
+/* Surface Chamfer-L1 of a .sirz's decode against ref (NULL: 0), the decode's digest into *digest. */
 static double decoded_error(const uint8_t *f, size_t n, const sv_snc_model *m, const sv_nn_backend *be,
                             const sv_eval_ref *ref, uint32_t *digest)
 {
@@ -28,7 +28,8 @@ static double decoded_error(const uint8_t *f, size_t n, const sv_snc_model *m, c
     double e = -1.0;
     if (sv_codec_decode(f, n, "file", m, be, 0, &out, &st, NULL) == 0) {
         *digest = st.decoded_digest;
-        if (sv_sir_mesh(&out, &dm) == 0 && sv_eval_test(ref, &dm, &met) == 0) e = met.surface_chamfer_l1;
+        if (!ref) e = 0.0; /* the digest alone */
+        else if (sv_sir_mesh(&out, &dm) == 0 && sv_eval_test(ref, &dm, &met) == 0) e = met.surface_chamfer_l1;
         sv_mesh_free(&dm);
         sv_sir_free(&out);
     }
@@ -84,6 +85,29 @@ int main(int argc, char **argv)
     CHECK(d3 == s3.decoded_digest && d3 != 0, "the file does not decode to what the encoder measured (%08x vs %08x)",
           (unsigned)d3, (unsigned)s3.decoded_digest);
     CHECK(e3 < e0, "effort 4 did not lower the surface error: %.5g vs %.5g", e3, e0);
+
+    /* every effort, on a small grid: the same bytes twice, and the file decodes to exactly
+     * the output the encoder measured (effort 0 measures nothing) */
+    sv_sir small;
+    o.res = 32;
+    CHECK(sv_mesh_to_sir(&mesh, &o, &small, NULL) == 0, "%s", sv_last_error());
+    for (int e = 1; e <= SV_REFINE_MAX_EFFORT && !check_failures; e++) {
+        uint8_t *a = NULL, *b2 = NULL;
+        size_t na = 0, nb = 0;
+        sv_codec_stats sa, sb;
+        sv_refine_opts oe = {.effort = e};
+        CHECK(sv_refine_encode(&small, &m, &b.be, 0.0, &oe, &a, &na, &sa, NULL) == 0 &&
+                  sv_refine_encode(&small, &m, &b.be, 0.0, &oe, &b2, &nb, &sb, NULL) == 0,
+              "effort %d: %s", e, sv_last_error());
+        CHECK(na == nb && a && b2 && !memcmp(a, b2, na), "effort %d: two runs wrote different files", e);
+        uint32_t d = 0;
+        if (a) decoded_error(a, na, &m, &b.be, NULL, &d);
+        CHECK(d == sa.decoded_digest && d != 0, "effort %d: the file decodes to %08x, the encoder measured %08x", e,
+              (unsigned)d, (unsigned)sa.decoded_digest);
+        free(a), free(b2);
+    }
+    sv_sir_free(&small);
+    printf("efforts 1..%d at K=32: the same bytes twice, decoded as measured\n", SV_REFINE_MAX_EFFORT);
 
     /* out of range: refused with the range */
     uint8_t *fx = NULL;
