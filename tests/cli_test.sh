@@ -267,6 +267,9 @@ fi
 if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && [ "$(stat -c %s "$dir/fit.sirz")" -le 3000 ] &&
    grep -q "^rate control: K=" "$dir/stdout"; then ok; else bad "--size 3000: $(cat "$dir/stdout")"; fi
 expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" compress "$ref" "$dir/fit2.sirz" --size 100
+# a target no file within the decode memory reaches: an error naming the best error reached
+expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compress "$ref" "$dir/mm.sirz" --error 0.0002 --max-memory 300M
+if grep -q "no setting whose decode fits --max-memory .* the best reached is" "$dir/stderr"; then ok; else bad "--max-memory message: $(cat "$dir/stderr")"; fi
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
 
 # encoder effort: deterministic (two runs, the same bytes), decoded by the unchanged decoder

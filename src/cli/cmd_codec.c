@@ -246,6 +246,7 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
  * error ~ 1/K; one try and those slopes at first), strictly inside the bracket; after
  * FIT_GUESSES guesses, bisection. Typically 3-4 encodes, where bisection needs 7. */
 #define FIT_GUESSES 4
+#define FIT_JUMP 2.5
 #define FIT_START 128 /* the first try's K */
 static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K_out, size_t *nverts)
 {
@@ -263,7 +264,9 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
             double b = slope;
             if (tries >= 2 && fabs(lk[1] - lk[0]) > 1e-9) b = (lv[1] - lv[0]) / (lk[1] - lk[0]);
             if (!(size ? b > 0.2 : b < -0.1)) b = slope; /* a flat or reversed pair: the model's slope */
-            double k = exp(lk[1] + (goal - lv[1]) / b);
+            /* at most FIT_JUMP x the last K either way: a guess from the model's slope alone
+             * can be far off (homer --error 0.0002 went from K = 128 straight to 1024) */
+            double k = exp(lk[1] + fmax(-log(FIT_JUMP), fmin(log(FIT_JUMP), (goal - lv[1]) / b)));
             i = (int)floor((k - FIT_MIN) / FIT_STEP);
         } else {
             i = lo + (hi - lo) / 2;
