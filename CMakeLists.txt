@@ -136,6 +136,7 @@ add_custom_command(OUTPUT ${SIRVDB_CL_EMBEDDED}
   VERBATIM)
 add_library(sirvdb_cl STATIC
   src/opencl/cl_device.c
+  src/opencl/cl_cache.c
   src/opencl/nn_cl.c
   src/opencl/nn_cl_bwd.c
   src/opencl/nn_backend_cl.c

@@ -74,6 +74,10 @@ set_tests_properties(checkkernels PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL
 
 # The SNC forward pass (src/nn/snc_net.c) on both backends, reference against OpenCL. The plain C
 # decode at K=128 takes ~80 s under ASan (the surface completion reruns the finest stage).
+add_executable(test_clcache test_clcache.c)
+target_link_libraries(test_clcache PRIVATE sirvdb_cl)
+add_test(NAME test_clcache COMMAND test_clcache)
+set_tests_properties(test_clcache PROPERTIES TIMEOUT 300)
 add_executable(test_net test_net.c)
 target_link_libraries(test_net PRIVATE sirvdb_cl)
 add_test(NAME test_net COMMAND test_net ${CMAKE_SOURCE_DIR}/examples/homer.ply)

@@ -134,6 +134,22 @@ int main(int argc, char **argv)
         CHECK(d <= 1e-3 * mag, "t_hat agrees to %.3g relative", d / mag);
     }
     sv_sparse_free(&ta), sv_sparse_free(&tb);
+
+    /* the finest stage rerun only near the stride-2 voxels the completion added gives
+     * what a rerun over all of them gives, value for value (one device, the same kernels
+     * on the same rows) */
+    sv_sparse kw[2] = {{0}};
+    sv_snc_rerun_mode = SV_RERUN_WHOLE;
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &ta, kw) == 0, "%s", sv_last_error());
+    sv_snc_rerun_mode = SV_RERUN_PARTIAL;
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
+    sv_snc_rerun_mode = SV_RERUN_AUTO;
+    CHECK(kw[1].n > fcounts[1], "the completion kept stride-2 voxels (%zu > %zu): the reruns ran", kw[1].n,
+          fcounts[1]);
+    CHECK(ta.n == tb.n && !memcmp(ta.coords, tb.coords, ta.n * 3 * sizeof *ta.coords) &&
+              !memcmp(ta.feats, tb.feats, ta.n * sizeof *ta.feats),
+          "partial reruns = whole reruns (%zu and %zu voxels)", ta.n, tb.n);
+    sv_sparse_free(&ta), sv_sparse_free(&tb), sv_sparse_free(&kw[0]), sv_sparse_free(&kw[1]);
     sv_sir out;
     CHECK(sv_codec_decode(file, n, "file", &m, &cl, 0, &out, NULL, NULL) == 0 && out.n > 0 && out.res == 64,
           "%s", sv_last_error());

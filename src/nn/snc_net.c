@@ -124,21 +124,27 @@ static int32_t hash_find(const cand_hash *h, int32_t x, int32_t y, int32_t z)
     }
 }
 
-/* keep[i] (0/1) over the n candidates at coords with values t: adds corners in place.
- * *need gets the (malloc'd) coordinates of the missing corners that are no candidate,
- * *nneed their count (with repeats). Returns the corners added, or -1. */
+/* keep[i] (0/1) over the n candidates at coords (canonical order) with values t: adds
+ * corners in place. *need gets the (malloc'd) coordinates of the missing corners that
+ * are no candidate, *nneed their count (with repeats). Returns the corners added, or -1.
+ * Every corner of a cube around a voxel is one of its 27 neighbours, so the submanifold
+ * kernel map (row-merged, no hashing) names them all. */
 static long complete_surface(const int32_t *coords, size_t n, const float *t, uint8_t *keep, int32_t **need,
                              size_t *nneed)
 {
     *need = NULL, *nneed = 0;
-    cand_hash h;
-    if (hash_build(&h, coords, n)) return -1;
+    if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", n), -1;
     size_t capneed = 64;
+    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
     int32_t *todo = malloc((n ? n : 1) * sizeof *todo), *next = malloc((n ? n : 1) * sizeof *next);
     int32_t *nd = malloc(capneed * 3 * sizeof *nd);
-    if (!todo || !next || !nd) {
-        hash_free(&h), free(todo), free(next), free(nd);
+    if (!map || !todo || !next || !nd) {
+        free(map), free(todo), free(next), free(nd);
         return sv_fail("out of memory"), -1;
+    }
+    if (sv_kmap_build(coords, n, map)) {
+        free(map), free(todo), free(next), free(nd);
+        return -1;
     }
     size_t ntodo = 0, nn = 0;
     for (size_t i = 0; i < n; i++)
@@ -148,20 +154,20 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
     while (ntodo) { /* every cube around a voxel kept in the last round */
         size_t nnext = 0;
         for (size_t q = 0; q < ntodo; q++) {
-            const int32_t *v = coords + 3 * (size_t)todo[q];
+            const int32_t *v = coords + 3 * (size_t)todo[q], *nb = map + SV_KMAP_K * (size_t)todo[q];
             for (int cube = 0; cube < 8; cube++) {
-                int32_t o[3] = {v[0] - (cube & 1), v[1] - (cube >> 1 & 1), v[2] - (cube >> 2 & 1)};
                 int32_t corner[8];
                 int neg = 0, pos = 0, missing = 0, absent = 0, have = 0;
                 for (int k = 0; k < 8; k++) {
-                    corner[k] = hash_find(&h, o[0] + (k & 1), o[1] + (k >> 1 & 1), o[2] + (k >> 2 & 1));
+                    int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
+                    corner[k] = nb[(dx + 1) * 9 + (dy + 1) * 3 + dz + 1];
                     if (corner[k] >= 0 && keep[corner[k]]) {
                         have++;
                         if (t[corner[k]] < 0.0f) neg = 1;
                         else pos = 1;
                     } else if (corner[k] >= 0) {
                         missing = 1;
-                    } else if (o[0] + (k & 1) >= 0 && o[1] + (k >> 1 & 1) >= 0 && o[2] + (k >> 2 & 1) >= 0) {
+                    } else if (v[0] + dx >= 0 && v[1] + dy >= 0 && v[2] + dz >= 0) {
                         absent = 1;
                     }
                 }
@@ -177,12 +183,13 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                 if (absent && first)
                     for (int k = 0; k < 8; k++) {
                         if (corner[k] >= 0) continue;
-                        int32_t p[3] = {o[0] + (k & 1), o[1] + (k >> 1 & 1), o[2] + (k >> 2 & 1)};
+                        int32_t p[3] = {v[0] + (k & 1) - (cube & 1), v[1] + (k >> 1 & 1) - (cube >> 1 & 1),
+                                        v[2] + (k >> 2 & 1) - (cube >> 2 & 1)};
                         if (p[0] < 0 || p[1] < 0 || p[2] < 0) continue;
                         if (nn == capneed) {
                             int32_t *g = realloc(nd, 2 * capneed * 3 * sizeof *nd);
                             if (!g) {
-                                hash_free(&h), free(todo), free(next), free(nd);
+                                free(map), free(todo), free(next), free(nd);
                                 return sv_fail("out of memory"), -1;
                             }
                             nd = g, capneed *= 2;
@@ -195,7 +202,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
         todo = next, next = sw, ntodo = nnext;
         first = 0;
     }
-    hash_free(&h), free(todo), free(next);
+    free(map), free(todo), free(next);
     *need = nd, *nneed = nn;
     return added;
 }
@@ -263,50 +270,151 @@ static int kept_coords(const int32_t *cand, size_t n, const uint8_t *keep, sv_sp
     return 0;
 }
 
-/* The finest stage from the stride-2 candidates (x, cand, keep as stage_up): Up, Block,
- * Occ keeping the top k0, the output MLP over every candidate, the surface completion;
- * t_hat gets the kept voxels, *need / *nneed the missing corners no candidate holds.
- * Starts at layer `layer` (it may run twice). Returns 0 or -1. */
-static int finest_stage(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, const uint8_t *keep,
-                        size_t k0, sv_sparse *t_hat, int32_t **need, size_t *nneed)
+/* The finest stage's values before any pruning: Up, Block, the Occ head's logits and the
+ * output MLP over the children of the stride-2 voxels keep marks (x, cand, n as
+ * stage_up), from layer `layer` on (it may run more than once). *upc gets the
+ * candidates (canonical order), *lgv their logits, *tv their values (host arrays). */
+static int finest_values(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, const uint8_t *keep,
+                         int32_t **upc, size_t *nup, float **lgv, float **tv)
 {
     sv_graph_layers(g, layer, g->nlayers);
-    int32_t *upc = NULL;
-    size_t nup = 0;
-    int y = -1, lg = -1;
-    uint8_t *keep0 = NULL;
-    float *t = NULL;
-    int rc = -1;
-    if (stage_up(g, x, cand, n, keep, &upc, &nup, &y, &lg)) return -1;
-    if (keep_topk(g, lg, k0 < nup ? k0 : nup, &keep0)) goto done;
+    *lgv = *tv = NULL;
+    int y = -1, lg = -1, rc = -1;
+    if (stage_up(g, x, cand, n, keep, upc, nup, &y, &lg)) return -1;
+    *lgv = malloc((*nup ? *nup : 1) * sizeof **lgv);
+    *tv = malloc((*nup ? *nup : 1) * sizeof **tv);
+    if (!*lgv || !*tv) {
+        sv_fail("out of memory");
+        goto done;
+    }
+    if (sv_graph_read(g, lg, *lgv)) goto done;
     y = sv_graph_mlp(g, y);
     if (y < 0) goto done;
     if (g->t[y].c != 1 || g->next != g->last) {
         sv_fail("model: the decoder's layers do not end in a 1-channel MLP");
         goto done;
     }
-    t = malloc((nup ? nup : 1) * sizeof *t);
-    if (!t) { sv_fail("out of memory"); goto done; }
-    if (sv_graph_read(g, y, t)) goto done;
-    double t0 = sv_graph_prof_begin(g);
-    long added = complete_surface(upc, nup, t, keep0, need, nneed);
-    sv_graph_prof_end(g, SV_NN_OP_MAPS, t0, 0);
-    if (added < 0) goto done;
-    size_t nk = 0;
-    for (size_t i = 0; i < nup; i++) nk += keep0[i] != 0;
-    if (sv_sparse_alloc(t_hat, nk, 1)) goto done;
-    for (size_t i = 0, j = 0; i < nup; i++)
-        if (keep0[i]) t_hat->feats[j] = t[i], memcpy(t_hat->coords + 3 * j++, upc + 3 * i, 3 * sizeof *upc);
+    if (sv_graph_read(g, y, *tv)) goto done;
     rc = 0;
 done:
-    sv_graph_drop(g, y);
-    free(upc), free(keep0), free(t);
+    sv_graph_drop(g, lg), sv_graph_drop(g, y);
+    if (rc) free(*upc), free(*lgv), free(*tv), *upc = NULL, *lgv = *tv = NULL, *nup = 0;
     return rc;
 }
 
-/* How often the finest stage may run again for stride-2 voxels the surface needs (each
- * run costs about the decoder's time again; on 6 val meshes at K = 256 one run removes
- * 86-97% of the boundary edges, a second one about half of the rest). */
+/* The finest stage's output from its values (finest_values): the top k0 logits, then
+ * the surface completion; t_hat gets the kept voxels, *need / *nneed the missing corners
+ * no candidate holds. Returns 0 or -1. */
+static int finest_select(sv_graph *g, const int32_t *upc, size_t nup, const float *lgv, const float *tv, size_t k0,
+                         sv_sparse *t_hat, int32_t **need, size_t *nneed)
+{
+    uint8_t *keep0 = NULL;
+    int lg = sv_graph_input(g, lgv, nup, 1);
+    if (lg < 0 || keep_topk(g, lg, k0 < nup ? k0 : nup, &keep0)) return -1;
+    double t0 = sv_graph_prof_begin(g);
+    long added = complete_surface(upc, nup, tv, keep0, need, nneed);
+    sv_graph_prof_end(g, SV_NN_OP_MAPS, t0, 0);
+    int rc = -1;
+    size_t nk = 0;
+    for (size_t i = 0; i < nup; i++) nk += keep0[i] != 0;
+    if (added >= 0 && !sv_sparse_alloc(t_hat, nk, 1)) {
+        for (size_t i = 0, j = 0; i < nup; i++)
+            if (keep0[i]) t_hat->feats[j] = tv[i], memcpy(t_hat->coords + 3 * j++, upc + 3 * i, 3 * sizeof *upc);
+        rc = 0;
+    }
+    free(keep0);
+    return rc;
+}
+
+static int canon_less(const int32_t *a, const int32_t *b)
+{
+    return a[0] != b[0] ? a[0] < b[0] : a[1] != b[1] ? a[1] < b[1] : a[2] < b[2];
+}
+
+/* Runs the finest stage again after the stride-2 voxels `added` (na rows of cand) joined
+ * the kept ones in keep, recomputing only what they can change. Up gives each child from
+ * its parent alone and the Block's 2 x res_units submanifold convolutions see 1 voxel
+ * further each, so a child changes only within L = 2 x res_units voxels of a new child:
+ * the children of parents within res_units (stride-2 units) of a new one. Those come
+ * from a run over the parents within 2 x res_units, which holds all they see; every other
+ * value is the last run's (*upc, *lgv, *tv, replaced by the merged full arrays). The
+ * result equals a run over all kept parents, value for value (tests/test_codec.c). */
+static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, const uint8_t *keep,
+                        const cand_hash *h, const int32_t *added, size_t na, int32_t **upc, size_t *nup, float **lgv,
+                        float **tv)
+{
+    const int r_in = g->res_units, r_run = 2 * g->res_units;
+    uint8_t *dist = malloc(n ? n : 1), *sub = malloc(n ? n : 1);
+    int32_t *kc = NULL, *fc = NULL, *fmap = NULL, *sc = NULL;
+    float *sl = NULL, *st = NULL, *fl = NULL, *ft = NULL;
+    size_t ns = 0, nk = 0, nf = 0;
+    int rc = -1;
+    if (!dist || !sub) {
+        sv_fail("out of memory");
+        goto done;
+    }
+    memset(dist, 255, n);
+    for (size_t a = 0; a < na; a++) {
+        const int32_t *p = cand + 3 * (size_t)added[a];
+        for (int dx = -r_run; dx <= r_run; dx++)
+            for (int dy = -r_run; dy <= r_run; dy++)
+                for (int dz = -r_run; dz <= r_run; dz++) {
+                    int32_t q = hash_find(h, p[0] + dx, p[1] + dy, p[2] + dz);
+                    if (q < 0 || !keep[q]) continue;
+                    int d = abs(dx) > abs(dy) ? abs(dx) : abs(dy);
+                    d = abs(dz) > d ? abs(dz) : d;
+                    if (d < dist[q]) dist[q] = (uint8_t)d;
+                }
+    }
+    size_t nsub = 0;
+    for (size_t i = 0; i < n; i++) sub[i] = dist[i] <= r_run, nk += keep[i] != 0, nsub += sub[i];
+    /* most of them: one whole run costs less than a run and a merge */
+    if (4 * nsub > 3 * nk && sv_snc_rerun_mode != SV_RERUN_PARTIAL) {
+        free(*upc), free(*lgv), free(*tv);
+        rc = finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv);
+        goto done;
+    }
+    if (finest_values(g, layer, x, cand, n, sub, &sc, &ns, &sl, &st)) goto done;
+    /* the full candidate list, as a run over every kept parent would make it */
+    nf = 8 * nk;
+    kc = malloc((nk ? nk : 1) * 3 * sizeof *kc);
+    fc = malloc(nf * 3 * sizeof *fc), fmap = malloc(nf * 2 * sizeof *fmap);
+    fl = malloc(nf * sizeof *fl), ft = malloc(nf * sizeof *ft);
+    if (!kc || !fc || !fmap || !fl || !ft) {
+        sv_fail("out of memory");
+        goto done;
+    }
+    for (size_t i = 0, j = 0; i < n; i++)
+        if (keep[i]) memcpy(kc + 3 * j++, cand + 3 * i, 3 * sizeof *kc);
+    if (sv_up_map(kc, nk, fc, fmap)) goto done;
+    /* both lists are in canonical order, so one walk along each finds every value */
+    for (size_t o = 0, ip = 0, is = 0; o < nf; o++) {
+        const int32_t *c = fc + 3 * o;
+        int32_t parent = hash_find(h, c[0] >> 1, c[1] >> 1, c[2] >> 1);
+        int fresh = parent >= 0 && dist[parent] <= r_in;
+        const int32_t *lc = fresh ? sc : *upc;
+        size_t *at = fresh ? &is : &ip, len = fresh ? ns : *nup;
+        while (*at < len && canon_less(lc + 3 * *at, c)) ++*at;
+        if (*at >= len || memcmp(lc + 3 * *at, c, 3 * sizeof *c)) {
+            sv_fail("decode: internal: candidate (%d,%d,%d) missing from a finest run", c[0], c[1], c[2]);
+            goto done;
+        }
+        fl[o] = (fresh ? sl : *lgv)[*at], ft[o] = (fresh ? st : *tv)[*at];
+    }
+    free(*upc), free(*lgv), free(*tv);
+    *upc = fc, *lgv = fl, *tv = ft, *nup = nf;
+    fc = NULL, fl = ft = NULL;
+    rc = 0;
+done:
+    free(dist), free(sub), free(kc), free(fc), free(fmap), free(sc), free(sl), free(st), free(fl), free(ft);
+    return rc;
+}
+
+int sv_snc_rerun_mode = SV_RERUN_AUTO;
+
+/* How often the finest stage may run again for stride-2 voxels the surface needs (on 6
+ * val meshes at K = 256 one run removes 86-97% of the boundary edges, a second one about
+ * half of the rest; each reruns only the neighbourhood of the voxels it adds). */
 #define REFINE_ROUNDS 2
 
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
@@ -323,7 +431,8 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     int rc = -1;
     size_t n = y_hat->n;
     /* the current level: n candidates at cand with features x, keep[i] for the kept */
-    int32_t *cand = NULL, *need = NULL;
+    int32_t *cand = NULL, *need = NULL, *upc = NULL, *added = NULL;
+    float *lgv = NULL, *tv = NULL;
     uint8_t *keep = NULL;
     int x = -1;
     cand_hash h = {0};
@@ -348,20 +457,28 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
         if (kept_levels && s >= 2 && kept_coords(cand, n, keep, &kept_levels[s])) goto done;
     }
     /* the finest stage; again while the surface needs stride-2 voxels the head dropped */
-    size_t layer = g.next, nneed = 0;
+    size_t layer = g.next, nneed = 0, nup = 0;
+    if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
     for (int round = 0;; round++) {
-        if (finest_stage(&g, layer, x, cand, n, keep, counts[0], t_hat, &need, &nneed)) goto done;
+        if (finest_select(&g, upc, nup, lgv, tv, counts[0], t_hat, &need, &nneed)) goto done;
         if (round == REFINE_ROUNDS || nneed == 0 || S < 2) break;
         if (!h.key && hash_build(&h, cand, n)) goto done;
+        if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }
         size_t more = 0;
         for (size_t i = 0; i < nneed; i++) {
             const int32_t *p = need + 3 * i;
             int32_t r = hash_find(&h, p[0] >> 1, p[1] >> 1, p[2] >> 1);
-            if (r >= 0 && !keep[r]) keep[r] = 1, more++;
+            if (r >= 0 && !keep[r]) keep[r] = 1, added[more++] = r;
         }
         free(need), need = NULL;
         if (!more) break;
         sv_sparse_free(t_hat);
+        if (sv_snc_rerun_mode == SV_RERUN_WHOLE) {
+            free(upc), free(lgv), free(tv), upc = NULL, lgv = tv = NULL;
+            if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
+        } else if (finest_rerun(&g, layer, x, cand, n, keep, &h, added, more, &upc, &nup, &lgv, &tv)) {
+            goto done;
+        }
     }
     if (kept_levels) {
         if (sv_sparse_alloc(&kept_levels[0], t_hat->n, 0)) goto done;
@@ -371,7 +488,7 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     rc = 0;
 done:
     hash_free(&h);
-    free(need), free(cand), free(keep);
+    free(need), free(cand), free(keep), free(upc), free(lgv), free(tv), free(added);
     sv_graph_free(&g);
     if (rc) {
         sv_sparse_free(t_hat);

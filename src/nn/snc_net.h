@@ -40,6 +40,13 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels);
 
+/* For tests, how the decoder reruns its finest stage after the completion kept more
+ * stride-2 voxels: SV_RERUN_AUTO (the default) only near the added ones unless that is
+ * most of them, SV_RERUN_WHOLE over every kept one, SV_RERUN_PARTIAL always only near
+ * them. Every mode gives the same output. */
+enum { SV_RERUN_AUTO, SV_RERUN_WHOLE, SV_RERUN_PARTIAL };
+extern int sv_snc_rerun_mode;
+
 /* y_hat = round(y) in place, ties to even (as torch.round). */
 void sv_snc_round(sv_sparse *y);
 

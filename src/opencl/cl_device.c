@@ -1,4 +1,5 @@
 #include "cl_device.h"
+#include "cl_cache.h"
 
 #include <ctype.h>
 #include <limits.h>
@@ -167,6 +168,9 @@ int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *
 {
     cl_int err;
     *out = NULL;
+    uint8_t key[32];
+    int keyed = sv_cl_cache_key(cl, sources, n, options, key) == 0;
+    if (keyed && sv_cl_cache_load(cl, key, options, out) == 0) return 0;
     cl_program p = clCreateProgramWithSource(cl->ctx, (cl_uint)n, (const char **)sources, NULL, &err);
     if (err != CL_SUCCESS) return sv_fail("clCreateProgramWithSource: %s", sv_cl_errstr(err));
     err = clBuildProgram(p, 1, &cl->info.device_id, options ? options : "", NULL, NULL);
@@ -190,6 +194,7 @@ int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *
         clReleaseProgram(p);
         return sv_fail("OpenCL program build failed (%s): %s", sv_cl_errstr(err), log);
     }
+    if (keyed) sv_cl_cache_store(key, p);
     *out = p;
     return 0;
 }

@@ -1,0 +1,175 @@
+/* The per-user cache of built OpenCL programs (cl_cache.h).
+ *
+ * A file is: "SVCLBIN1", the 32-byte key, the binary's length (8 bytes, little endian),
+ * the SHA-256 of the binary, the binary. The key hashes everything the binary depends
+ * on (platform, device, driver version, build options, every source), so a file is
+ * never used for another build; the digest catches a torn or corrupt file, which is
+ * then rebuilt from source and written again (atomically: a temporary name, then
+ * rename). A cache that cannot be read or written only costs the build. */
+#include "cl_cache.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "checksum.h"
+
+#define MAGIC "SVCLBIN1"
+#define HEAD (8 + 32 + 8 + 32)
+#define MAX_BINARY ((uint64_t)256 << 20) /* no kernel program of ours is near this */
+
+static int last_hit;
+
+int sv_cl_cache_last_hit(void) { return last_hit; }
+
+/* The cache folder into dir (created), or 0 when the cache is off or has no home. */
+static int cache_dir(char *dir, size_t cap)
+{
+    const char *env = getenv("SIRVDB_CL_CACHE");
+    int n;
+    if (env && (!strcmp(env, "0") || !strcmp(env, "off"))) return 0;
+    if (env && *env) {
+        n = snprintf(dir, cap, "%s", env);
+    } else if (getenv("XDG_CACHE_HOME") && *getenv("XDG_CACHE_HOME")) {
+        n = snprintf(dir, cap, "%s/sirvdb/cl", getenv("XDG_CACHE_HOME"));
+    } else if (getenv("HOME") && *getenv("HOME")) {
+        n = snprintf(dir, cap, "%s/.cache/sirvdb/cl", getenv("HOME"));
+    } else {
+        return 0;
+    }
+    if (n <= 0 || (size_t)n >= cap) return 0;
+    /* mkdir -p, private to the user */
+    for (char *p = dir + 1; *p; p++) {
+        if (*p != '/') continue;
+        *p = 0;
+        if (mkdir(dir, 0700) && errno != EEXIST) return 0;
+        *p = '/';
+    }
+    if (mkdir(dir, 0700) && errno != EEXIST) return 0;
+    return 1;
+}
+
+static void put_info(uint8_t **buf, size_t *len, size_t *cap, const void *p, size_t n)
+{
+    if (!*buf) return;
+    if (*len + n + 8 > *cap) {
+        size_t c = 2 * (*len + n + 8);
+        uint8_t *g = realloc(*buf, c);
+        if (!g) {
+            free(*buf), *buf = NULL;
+            return;
+        }
+        *buf = g, *cap = c;
+    }
+    uint64_t l = n; /* a length before each part, so parts cannot run together */
+    for (int i = 0; i < 8; i++) (*buf)[*len + (size_t)i] = (uint8_t)(l >> (8 * i));
+    memcpy(*buf + *len + 8, p, n);
+    *len += n + 8;
+}
+
+static void put_device_string(uint8_t **buf, size_t *len, size_t *cap, const sv_cl *cl, cl_device_info what)
+{
+    char s[512] = "";
+    clGetDeviceInfo(cl->info.device_id, what, sizeof s - 1, s, NULL);
+    put_info(buf, len, cap, s, strlen(s));
+}
+
+int sv_cl_cache_key(const sv_cl *cl, const char *const *sources, int n, const char *options, uint8_t key[32])
+{
+    size_t len = 0, cap = 4096;
+    uint8_t *buf = malloc(cap);
+    static const char tag[] = "sirvdb OpenCL program cache 1";
+    put_info(&buf, &len, &cap, tag, sizeof tag);
+    char s[512] = "";
+    clGetPlatformInfo(cl->info.platform_id, CL_PLATFORM_VERSION, sizeof s - 1, s, NULL);
+    put_info(&buf, &len, &cap, cl->info.platform, strlen(cl->info.platform));
+    put_info(&buf, &len, &cap, s, strlen(s));
+    put_device_string(&buf, &len, &cap, cl, CL_DEVICE_NAME);
+    put_device_string(&buf, &len, &cap, cl, CL_DEVICE_VERSION);
+    put_device_string(&buf, &len, &cap, cl, CL_DRIVER_VERSION);
+    put_info(&buf, &len, &cap, options ? options : "", options ? strlen(options) : 0);
+    for (int i = 0; i < n; i++) put_info(&buf, &len, &cap, sources[i], strlen(sources[i]));
+    if (!buf) return -1;
+    sv_sha256(buf, len, key);
+    free(buf);
+    return 0;
+}
+
+static int file_name(char *path, size_t cap, const uint8_t key[32])
+{
+    char dir[4096];
+    if (!cache_dir(dir, sizeof dir)) return 0;
+    char hex[65];
+    for (int i = 0; i < 32; i++) snprintf(hex + 2 * i, 3, "%02x", key[i]);
+    int n = snprintf(path, cap, "%s/%s.bin", dir, hex);
+    return n > 0 && (size_t)n < cap;
+}
+
+int sv_cl_cache_load(const sv_cl *cl, const uint8_t key[32], const char *options, cl_program *out)
+{
+    *out = NULL;
+    last_hit = 0;
+    char path[4200];
+    if (!file_name(path, sizeof path, key)) return -1;
+    FILE *f = fopen(path, "rb");
+    if (!f) return -1;
+    uint8_t head[HEAD], digest[32], *bin = NULL;
+    uint64_t len = 0;
+    int ok = fread(head, 1, HEAD, f) == HEAD && !memcmp(head, MAGIC, 8) && !memcmp(head + 8, key, 32);
+    for (int i = 0; ok && i < 8; i++) len |= (uint64_t)head[40 + i] << (8 * i);
+    ok = ok && len > 0 && len <= MAX_BINARY && (bin = malloc((size_t)len)) != NULL;
+    ok = ok && fread(bin, 1, (size_t)len, f) == len && fgetc(f) == EOF;
+    fclose(f);
+    if (ok) sv_sha256(bin, (size_t)len, digest);
+    if (!ok || memcmp(digest, head + 48, 32)) {
+        free(bin);
+        return -1;
+    }
+    size_t blen = (size_t)len;
+    const unsigned char *bp = bin;
+    cl_int status = CL_SUCCESS, err;
+    cl_program p = clCreateProgramWithBinary(cl->ctx, 1, &cl->info.device_id, &blen, &bp, &status, &err);
+    free(bin);
+    if (err != CL_SUCCESS || status != CL_SUCCESS) {
+        if (err == CL_SUCCESS) clReleaseProgram(p);
+        return -1;
+    }
+    if (clBuildProgram(p, 1, &cl->info.device_id, options ? options : "", NULL, NULL) != CL_SUCCESS) {
+        clReleaseProgram(p);
+        return -1;
+    }
+    *out = p;
+    last_hit = 1;
+    return 0;
+}
+
+void sv_cl_cache_store(const uint8_t key[32], cl_program p)
+{
+    char path[4200], tmp[4300];
+    if (!file_name(path, sizeof path, key)) return;
+    cl_uint nd = 0;
+    size_t len = 0;
+    if (clGetProgramInfo(p, CL_PROGRAM_NUM_DEVICES, sizeof nd, &nd, NULL) != CL_SUCCESS || nd != 1) return;
+    if (clGetProgramInfo(p, CL_PROGRAM_BINARY_SIZES, sizeof len, &len, NULL) != CL_SUCCESS) return;
+    if (len == 0 || len > MAX_BINARY) return;
+    unsigned char *bin = malloc(len);
+    if (!bin) return;
+    if (clGetProgramInfo(p, CL_PROGRAM_BINARIES, sizeof bin, &bin, NULL) != CL_SUCCESS) {
+        free(bin);
+        return;
+    }
+    uint8_t head[HEAD];
+    memcpy(head, MAGIC, 8);
+    memcpy(head + 8, key, 32);
+    for (int i = 0; i < 8; i++) head[40 + i] = (uint8_t)((uint64_t)len >> (8 * i));
+    sv_sha256(bin, len, head + 48);
+    snprintf(tmp, sizeof tmp, "%s.%ld.tmp", path, (long)getpid());
+    FILE *f = fopen(tmp, "wb");
+    int ok = f && fwrite(head, 1, HEAD, f) == HEAD && fwrite(bin, 1, len, f) == len;
+    if (f && fclose(f)) ok = 0;
+    free(bin);
+    if (!ok || rename(tmp, path)) remove(tmp);
+}
