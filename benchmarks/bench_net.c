@@ -3,7 +3,10 @@
  * mesh for comparison; then one profiled pass per mesh (every op waited for) giving the
  * time per op type.
  *
- *   bench_net MESHDIR [K] [--no-ref]     (MESHDIR/test/<mesh>.ply; K defaults to 256)
+ *   bench_net MESHDIR [K] [--no-ref] [--model M]   (MESHDIR/test/<mesh>.ply; K defaults to 256)
+ *
+ * --model M: a shipped model's name ("default", "medium", ...) or an .snc file instead of
+ * the random one, so the decoder keeps and completes what a real file would. 
  *
  * Device: SIRVDB_DEVICE (see cl_device.h). */
 #include <stdio.h>
@@ -14,6 +17,7 @@
 #include "clock.h"
 #include "error.h"
 #include "mesh_io.h"
+#include "models.h"
 #include "nn_backend_cl.h"
 #include "sdf.h"
 #include "snc_model.h"
@@ -65,12 +69,14 @@ static int pass(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse 
 int main(int argc, char **argv)
 {
     if (argc < 2) {
-        fprintf(stderr, "usage: bench_net MESHDIR [K] [--no-ref]\n");
+        fprintf(stderr, "usage: bench_net MESHDIR [K] [--no-ref] [--model M]\n");
         return 2;
     }
     int res = 256, with_ref = 1;
+    const char *model_name = NULL;
     for (int a = 2; a < argc; a++) {
         if (!strcmp(argv[a], "--no-ref")) with_ref = 0;
+        else if (!strcmp(argv[a], "--model") && a + 1 < argc) model_name = argv[++a];
         else res = atoi(argv[a]);
     }
     sv_cl dev = {0};
@@ -81,14 +87,16 @@ int main(int argc, char **argv)
     }
     sv_snc_arch arch = sv_snc_default_arch();
     sv_snc_model model;
-    if (sv_snc_model_init(&model, &arch, 1)) {
+    if (model_name ? sv_model_open(model_name, &model)
+                   : sv_snc_model_init(&model, &arch, 1)) {
         fprintf(stderr, "bench_net: %s\n", sv_last_error());
         return 1;
     }
     sv_nn_backend ref, cl;
     sv_nn_backend_ref(&ref);
     sv_nn_backend_cl(&cl, &nn, NULL);
-    printf("device: %s; K = %d; random model (He-normal)\n\n", dev.info.name, res);
+    printf("device: %s; K = %d; %s model%s\n\n", dev.info.name, res, model_name ? model_name : "random",
+           model_name ? "" : " (He-normal)");
     printf("%-24s %-7s %9s %8s %8s %8s %9s %9s %9s\n", "mesh", "backend", "voxels", "k1",
            "latents", "t_hat", "encode_s", "decode_s", "kvox/s");
 

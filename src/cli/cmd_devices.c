@@ -21,7 +21,8 @@ static const char devices_help[] =
     "\n"
     "Select a device for other commands with --device D or SIRVDB_DEVICE=D, where D is an\n"
     "index from this list, a type (gpu, cpu, accelerator) or part of the name; the\n"
-    "default is the first GPU, else the first CPU.\n"
+    "default is the first GPU, else the first CPU. Built kernel programs are kept in\n"
+    "~/.cache/sirvdb/cl (SIRVDB_CL_CACHE=DIR for another folder, =off for none).\n"
     "\n"
     "options:\n"
     "  --no-test  list only, skip the self-tests\n";
