@@ -64,6 +64,7 @@ add_library(sirvdb_core STATIC
   src/base/clock.c
   src/base/parallel.c
   src/base/checksum.c
+  src/base/sealed.c
   src/mesh/mesh.c
   src/mesh/mesh_io.cpp
   src/mesh/mesh_sniff.c

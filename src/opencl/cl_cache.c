@@ -1,11 +1,11 @@
 /* The per-user cache of built OpenCL programs (cl_cache.h).
  *
- * A file is: "SVCLBIN1", the 32-byte key, the binary's length (8 bytes, little endian),
- * the SHA-256 of the binary, the binary. The key hashes everything the binary depends
- * on (platform, device, driver version, build options, every source), so a file is
- * never used for another build; the digest catches a torn or corrupt file, which is
- * then rebuilt from source and written again (atomically: a temporary name, then
- * rename). A cache that cannot be read or written only costs the build. */
+ * A file is the program binary sealed (sealed.h) under magic "SVCLBIN1" and the key,
+ * which hashes everything the binary depends on (platform, device, driver version, build
+ * options, every source), so a file is never used for another build; a torn or corrupt
+ * file is refused, rebuilt from source and written again (atomically: a temporary name,
+ * then rename). A cache that cannot be read or written only costs the build. The
+ * driver still parses the binary itself: the folder is the user's own (0700). */
 #include "cl_cache.h"
 
 #include <errno.h>
@@ -16,9 +16,9 @@
 #include <unistd.h>
 
 #include "checksum.h"
+#include "sealed.h"
 
 #define MAGIC "SVCLBIN1"
-#define HEAD (8 + 32 + 8 + 32)
 #define MAX_BINARY ((uint64_t)256 << 20) /* no kernel program of ours is near this */
 
 static int last_hit;
@@ -116,23 +116,20 @@ int sv_cl_cache_load(const sv_cl *cl, const uint8_t key[32], const char *options
     if (!file_name(path, sizeof path, key)) return -1;
     FILE *f = fopen(path, "rb");
     if (!f) return -1;
-    uint8_t head[HEAD], digest[32], *bin = NULL;
-    uint64_t len = 0;
-    int ok = fread(head, 1, HEAD, f) == HEAD && !memcmp(head, MAGIC, 8) && !memcmp(head + 8, key, 32);
-    for (int i = 0; ok && i < 8; i++) len |= (uint64_t)head[40 + i] << (8 * i);
-    ok = ok && len > 0 && len <= MAX_BINARY && (bin = malloc((size_t)len)) != NULL;
-    ok = ok && fread(bin, 1, (size_t)len, f) == len && fgetc(f) == EOF;
+    uint8_t *buf = NULL;
+    long size = fseek(f, 0, SEEK_END) == 0 ? ftell(f) : -1;
+    int ok = size >= SV_SEALED_HEAD && (uint64_t)size <= MAX_BINARY + SV_SEALED_HEAD && fseek(f, 0, SEEK_SET) == 0 &&
+             (buf = malloc((size_t)size)) != NULL && fread(buf, 1, (size_t)size, f) == (size_t)size;
     fclose(f);
-    if (ok) sv_sha256(bin, (size_t)len, digest);
-    if (!ok || memcmp(digest, head + 48, 32)) {
-        free(bin);
+    const uint8_t *bin = NULL;
+    size_t blen = 0;
+    if (!ok || sv_sealed_open(buf, (size_t)size, MAGIC, key, MAX_BINARY, &bin, &blen)) {
+        free(buf);
         return -1;
     }
-    size_t blen = (size_t)len;
-    const unsigned char *bp = bin;
     cl_int status = CL_SUCCESS, err;
-    cl_program p = clCreateProgramWithBinary(cl->ctx, 1, &cl->info.device_id, &blen, &bp, &status, &err);
-    free(bin);
+    cl_program p = clCreateProgramWithBinary(cl->ctx, 1, &cl->info.device_id, &blen, &bin, &status, &err);
+    free(buf);
     if (err != CL_SUCCESS || status != CL_SUCCESS) {
         if (err == CL_SUCCESS) clReleaseProgram(p);
         return -1;
@@ -161,14 +158,11 @@ void sv_cl_cache_store(const uint8_t key[32], cl_program p)
         free(bin);
         return;
     }
-    uint8_t head[HEAD];
-    memcpy(head, MAGIC, 8);
-    memcpy(head + 8, key, 32);
-    for (int i = 0; i < 8; i++) head[40 + i] = (uint8_t)((uint64_t)len >> (8 * i));
-    sv_sha256(bin, len, head + 48);
+    uint8_t head[SV_SEALED_HEAD];
+    sv_sealed_head(MAGIC, key, bin, len, head);
     snprintf(tmp, sizeof tmp, "%s.%ld.tmp", path, (long)getpid());
     FILE *f = fopen(tmp, "wb");
-    int ok = f && fwrite(head, 1, HEAD, f) == HEAD && fwrite(bin, 1, len, f) == len;
+    int ok = f && fwrite(head, 1, sizeof head, f) == sizeof head && fwrite(bin, 1, len, f) == len;
     if (f && fclose(f)) ok = 0;
     free(bin);
     if (!ok || rename(tmp, path)) remove(tmp);
