@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
+#include <utime.h>
 
 #include "check.h"
 #include "cl_cache.h"
@@ -113,6 +114,27 @@ int main(void)
     c = f && fseek(f, 8, SEEK_SET) == 0 ? fgetc(f) : 0;
     if (f) fseek(f, 8, SEEK_SET), fputc(c ^ 1, f), fclose(f);
     CHECK(build_and_run(&cl, in, w, b, out) == 0, "an entry for another key is not used");
+
+    /* the folder keeps the 16 most recent entries: 20 stale ones are pruned to 15 + ours */
+    CHECK(build_and_run(&cl, in, w, b, out) == 1 && entry(path, sizeof path) == 1, "rewritten after a foreign key");
+    for (int i = 0; i < 20; i++) {
+        char stale[600];
+        snprintf(stale, sizeof stale, "%s/%064d.bin", dir, i);
+        FILE *s = fopen(stale, "wb");
+        if (s) fputs("stale", s), fclose(s);
+        struct utimbuf old = {1000000 + i, 1000000 + i};
+        utime(stale, &old);
+    }
+    remove(path);
+    CHECK(build_and_run(&cl, in, w, b, out) == 0, "rebuilt");
+    int kept = 0, ours = 0;
+    for (int i = 0; i < 20; i++) {
+        char stale[600];
+        snprintf(stale, sizeof stale, "%s/%064d.bin", dir, i);
+        if (access(stale, F_OK) == 0) kept++, remove(stale);
+    }
+    ours = access(path, F_OK) == 0;
+    CHECK(kept == 15 && ours, "pruned to the 15 newest stale entries and ours (%d stale kept, ours %d)", kept, ours);
 
     /* off: nothing is read or written */
     setenv("SIRVDB_CL_CACHE", "off", 1);

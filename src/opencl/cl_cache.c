@@ -8,11 +8,13 @@
  * driver still parses the binary itself: the folder is the user's own (0700). */
 #include "cl_cache.h"
 
+#include <dirent.h>
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "checksum.h"
@@ -20,6 +22,7 @@
 
 #define MAGIC "SVCLBIN1"
 #define MAX_BINARY ((uint64_t)256 << 20) /* no kernel program of ours is near this */
+#define MAX_ENTRIES 16 /* a few builds' programs (forward, backward) on a few devices */
 
 static int last_hit;
 
@@ -143,6 +146,32 @@ int sv_cl_cache_load(const sv_cl *cl, const uint8_t key[32], const char *options
     return 0;
 }
 
+/* Deletes the least recently written entries of dir beyond MAX_ENTRIES - 1, so a new one
+ * keeps the folder at MAX_ENTRIES (each sirvdb version leaves its own). */
+static void prune(const char *dir)
+{
+    DIR *d = opendir(dir);
+    if (!d) return;
+    for (;;) {
+        char oldest[4200] = "", path[4200];
+        time_t t_old = 0;
+        int n = 0;
+        rewinddir(d);
+        struct dirent *e;
+        struct stat st;
+        while ((e = readdir(d))) {
+            size_t l = strlen(e->d_name);
+            if (l != 68 || strcmp(e->d_name + 64, ".bin")) continue; /* 64 hex digits + .bin */
+            snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+            if (stat(path, &st)) continue;
+            n++;
+            if (!*oldest || st.st_mtime < t_old) t_old = st.st_mtime, snprintf(oldest, sizeof oldest, "%s", path);
+        }
+        if (n < MAX_ENTRIES || !*oldest || remove(oldest)) break;
+    }
+    closedir(d);
+}
+
 void sv_cl_cache_store(const uint8_t key[32], cl_program p)
 {
     char path[4200], tmp[4300];
@@ -165,5 +194,11 @@ void sv_cl_cache_store(const uint8_t key[32], cl_program p)
     int ok = f && fwrite(head, 1, sizeof head, f) == sizeof head && fwrite(bin, 1, len, f) == len;
     if (f && fclose(f)) ok = 0;
     free(bin);
-    if (!ok || rename(tmp, path)) remove(tmp);
+    if (!ok) {
+        remove(tmp);
+        return;
+    }
+    char dir[4096];
+    if (cache_dir(dir, sizeof dir)) prune(dir);
+    if (rename(tmp, path)) remove(tmp);
 }

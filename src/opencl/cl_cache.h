@@ -3,7 +3,7 @@
  * time it starts. Folder: $SIRVDB_CL_CACHE, else $XDG_CACHE_HOME/sirvdb/cl, else
  * ~/.cache/sirvdb/cl; SIRVDB_CL_CACHE=off (or 0) turns it off. Entries are keyed by the
  * SHA-256 of platform, device, driver version, options and sources, and checked by a
- * digest of their contents before use. */
+ * digest of their contents before use; the folder keeps the 16 most recently written. */
 #ifndef SIRVDB_CL_CACHE_H
 #define SIRVDB_CL_CACHE_H
 
