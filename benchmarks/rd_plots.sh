@@ -57,6 +57,7 @@ style() { # a fixed colour, point type and dash per codec: the sirvdb models dif
   case $1 in
     sirvdb:low) echo "lc rgb '#ff9896' pt 6 dt 2" ;;
     sirvdb:high) echo "lc rgb '#8c1a1a' pt 4 dt 4" ;;
+    sirvdb:medium-1) echo "lc rgb '#e8685f' pt 12 dt 3" ;; # the previous default, next to medium
     sirvdb:best) echo "lc rgb '#000000' pt 3 dt 1" ;;
     sirvdb:*/r*) # the rows of a variable-rate model: purple, darker for higher rates
       local r=${1##*/r}; r=${r%%.*}
@@ -177,10 +178,16 @@ for b in "${sizes[@]}"; do
 done
 note=""
 if [ "$(printf '%s\n' "${pick[@]}" | sort -u | wc -l)" = 1 ]; then pick=(7 9 11); note=" (no Draco setting comes near the sirvdb sizes: qp 7, 9, 11 shown)"
-else # no setting twice: a repeat moves to the next finer qp not shown yet
+else # no setting twice: a repeat moves to the next finer qp not shown yet, and where
+  # there is none (the finest, qp 14, already shown) the earlier one moves coarser
   for i in "${!pick[@]}"; do
     for j in $(seq 0 $((i - 1))); do
       while [ "${pick[$i]}" = "${pick[$j]}" ] && [ "${pick[$i]}" -lt 14 ]; do pick[$i]=$((pick[$i] + 1)); done
+    done
+  done
+  for ((i = ${#pick[@]} - 2; i >= 0; i--)); do
+    for ((j = ${#pick[@]} - 1; j > i; j--)); do
+      while [ "${pick[$i]}" -ge "${pick[$j]}" ] && [ "${pick[$i]}" -gt 6 ]; do pick[$i]=$((pick[$i] - 1)); done
     done
   done
 fi

@@ -88,7 +88,7 @@ if [ $reuse = 0 ]; then
   bash "$root/benchmarks/speed.sh" --reps "$reps" --sirvdb "$S" --checkkernels "$ck" >"$speedmd"
 fi
 bash "$root/benchmarks/rd_plots.sh" --tsv "$rdtsv" --outdir "$plots" --bdrate "$B" --sirvdb "$S" --strip "$strip" \
-  --model "$(echo "$models" | awk '{print $1}')"
+  --model default
 
 # ---- RESULTS.md ----
 measured_at=$(cat "$rdtsv.commit" 2>/dev/null || echo "unknown")
@@ -191,8 +191,9 @@ bdcell() {
   echo
   echo "![decoded meshes](strip.png)"
   echo
-  echo "(The strip: $(basename "$strip") decoded by sirvdb with \`$(echo "$models" | awk '{print $1}' | sed "s|^$root/||")\` at three K, above Draco at the"
-  echo "nearest sizes, rendered by \`vdb_tool -render\`.)"
+  echo "(The strip: $(basename "$strip") decoded by sirvdb with the default model at three K, above Draco at the"
+  echo "nearest sizes, no setting twice; Draco's decoded mesh is made a level set by \`sirvdb mesh2vdb --res 512\`"
+  echo "so that both rows are rendered alike by \`vdb_tool -render\`.)"
   echo
   echo "### BD-rate"
   echo
