@@ -65,6 +65,9 @@ static double max_rel(const float *a, const float *b, size_t n)
     return m / s;
 }
 
+/* uniform in [-0.5, 0.5] */
+static float frand(void) { return (float)((double)rand() / (double)RAND_MAX - 0.5); }
+
 int main(void)
 {
     snprintf(dir, sizeof dir, "/tmp/sirvdb-clcache-XXXXXX");
@@ -77,9 +80,9 @@ int main(void)
     }
     static float in[N * C], w[C * C], b[C], ref[N * C], out[N * C];
     srand(7);
-    for (int i = 0; i < N * C; i++) in[i] = (float)rand() / RAND_MAX - 0.5f;
-    for (int i = 0; i < C * C; i++) w[i] = (float)rand() / RAND_MAX - 0.5f;
-    for (int i = 0; i < C; i++) b[i] = (float)rand() / RAND_MAX - 0.5f;
+    for (int i = 0; i < N * C; i++) in[i] = frand();
+    for (int i = 0; i < C * C; i++) w[i] = frand();
+    for (int i = 0; i < C; i++) b[i] = frand();
     sv_ref_lin(N, in, C, w, b, C, ref);
 
     char path[512] = "";
