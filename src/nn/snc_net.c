@@ -345,7 +345,7 @@ static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, s
 {
     const int r_in = g->res_units, r_run = 2 * g->res_units;
     uint8_t *dist = malloc(n ? n : 1), *sub = malloc(n ? n : 1);
-    int32_t *kc = NULL, *fc = NULL, *fmap = NULL, *sc = NULL;
+    int32_t *kc = NULL, *krow = NULL, *fc = NULL, *fmap = NULL, *sc = NULL;
     float *sl = NULL, *st = NULL, *fl = NULL, *ft = NULL;
     size_t ns = 0, nk = 0, nf = 0;
     int rc = -1;
@@ -377,21 +377,21 @@ static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, s
     if (finest_values(g, layer, x, cand, n, sub, &sc, &ns, &sl, &st)) goto done;
     /* the full candidate list, as a run over every kept parent would make it */
     nf = 8 * nk;
-    kc = malloc((nk ? nk : 1) * 3 * sizeof *kc);
+    kc = malloc((nk ? nk : 1) * 3 * sizeof *kc), krow = malloc((nk ? nk : 1) * sizeof *krow);
     fc = malloc(nf * 3 * sizeof *fc), fmap = malloc(nf * 2 * sizeof *fmap);
     fl = malloc(nf * sizeof *fl), ft = malloc(nf * sizeof *ft);
-    if (!kc || !fc || !fmap || !fl || !ft) {
+    if (!kc || !krow || !fc || !fmap || !fl || !ft) {
         sv_fail("out of memory");
         goto done;
     }
     for (size_t i = 0, j = 0; i < n; i++)
-        if (keep[i]) memcpy(kc + 3 * j++, cand + 3 * i, 3 * sizeof *kc);
+        if (keep[i]) krow[j] = (int32_t)i, memcpy(kc + 3 * j++, cand + 3 * i, 3 * sizeof *kc);
     if (sv_up_map(kc, nk, fc, fmap)) goto done;
-    /* both lists are in canonical order, so one walk along each finds every value */
+    /* both lists are in canonical order, so one walk along each finds every value; the Up
+     * map names each child's parent (an index into kc) */
     for (size_t o = 0, ip = 0, is = 0; o < nf; o++) {
         const int32_t *c = fc + 3 * o;
-        int32_t parent = hash_find(h, c[0] >> 1, c[1] >> 1, c[2] >> 1);
-        int fresh = parent >= 0 && dist[parent] <= r_in;
+        int fresh = dist[krow[fmap[2 * o]]] <= r_in;
         const int32_t *lc = fresh ? sc : *upc;
         size_t *at = fresh ? &is : &ip, len = fresh ? ns : *nup;
         while (*at < len && canon_less(lc + 3 * *at, c)) ++*at;
@@ -406,7 +406,7 @@ static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, s
     fc = NULL, fl = ft = NULL;
     rc = 0;
 done:
-    free(dist), free(sub), free(kc), free(fc), free(fmap), free(sc), free(sl), free(st), free(fl), free(ft);
+    free(dist), free(sub), free(kc), free(krow), free(fc), free(fmap), free(sc), free(sl), free(st), free(fl), free(ft);
     return rc;
 }
 
