@@ -271,6 +271,13 @@ expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" co
 expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compress "$ref" "$dir/mm.sirz" --error 0.0002 --max-memory 300M
 if grep -q "no setting whose decode fits --max-memory .* the best reached is" "$dir/stderr"; then ok; else bad "--max-memory message: $(cat "$dir/stderr")"; fi
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
+# a variable-rate model: the rate then fills what the K step left, never past the budget
+if "$sirvdb" compress "$ref" "$dir/fitk.sirz" --size 3000 --model "$vr" --rate 1 --quiet &&
+   "$sirvdb" compress "$ref" "$dir/fitr.sirz" --size 3000 --model "$vr" >"$dir/stdout" 2>&1 &&
+   grep -q "^rate control: K=[0-9]*, rate [0-9.]*, " "$dir/stdout" &&
+   [ "$(stat -c %s "$dir/fitr.sirz")" -le 3000 ] && [ "$(stat -c %s "$dir/fitr.sirz")" -ge "$(stat -c %s "$dir/fitk.sirz")" ] &&
+   "$sirvdb" decompress "$dir/fitr.sirz" "$dir/fitr.ply" --model "$vr" --quiet; then ok
+else bad "--size with a variable-rate model: $(stat -c %s "$dir/fitk.sirz" "$dir/fitr.sirz" 2>&1 | tr '\n' ' ') $(cat "$dir/stdout")"; fi
 
 # encoder effort: deterministic (two runs, the same bytes), decoded by the unchanged decoder
 if "$sirvdb" compress "$ref" "$dir/e1.sirz" --res 64 --effort 2 --quiet && "$sirvdb" compress "$ref" "$dir/e2.sirz" --res 64 --effort 2 --quiet &&

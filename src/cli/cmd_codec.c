@@ -63,7 +63,9 @@ static const char compress_help[] =
     "               terminal (on a terminal it is shown by default)\n"
     "  --size BYTES the largest K whose file fits BYTES (rate control: a search over K =\n"
     "               32..1024 in steps of 8, from K=128 on a log-log guess, usually 3-5\n"
-    "               encodes; prints each try and the choice)\n"
+    "               encodes; then, for a variable-rate model without --rate, the highest\n"
+    "               rate up to one row above the default that still fits, 1-4 encodes;\n"
+    "               prints each try and the choice)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
     "  --max-memory SIZE  with --size or --error: a K whose file would need more to decode\n"
@@ -191,6 +193,7 @@ typedef struct fit_ctx {
     const sv_snc_model *m;
     sv_backend *b;
     double rate;
+    int refine_rate; /* --size: after the K search, the rate within [rate, rate + 1] (variable-rate models) */
     int effort;
     size_t max_memory; /* a try whose decode would need more is out of reach */
     FILE *info; /* where the tries are listed (NULL: quiet) */
@@ -199,14 +202,15 @@ typedef struct fit_ctx {
     sv_eval_ref *er;
 } fit_ctx;
 
-/* Encodes path at K into *buf; with err, also decodes it and measures the surface
- * Chamfer-L1 against the input's surface. */
-static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_sir *sir_out, size_t *nverts)
+/* Encodes path at K and rate into *buf; with err, also decodes it and measures the
+ * surface Chamfer-L1 against the input's surface. */
+static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, double *err, sv_sir *sir_out,
+                      size_t *nverts)
 {
     sv_sir sir = {0};
     *buf = NULL, *n = 0;
     int rc = input_sir(f->path, K, 0, &sir, nverts);
-    if (!rc) rc = encode_at_effort(&sir, f->m, f->b, f->rate, f->effort, 0, NULL, buf, n, NULL);
+    if (!rc) rc = encode_at_effort(&sir, f->m, f->b, rate, f->effort, 0, NULL, buf, n, NULL);
     sv_sirz h;
     if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
         sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
@@ -227,7 +231,9 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
         sv_sir_free(&dec), sv_mesh_free(&test);
     }
     if (f->info && !rc) {
-        fprintf(f->info, "  rate control: K=%d: %zu bytes", K, *n);
+        fprintf(f->info, "  rate control: K=%d", K);
+        if (f->m->nrates >= 2) fprintf(f->info, " rate %.3f", rate);
+        fprintf(f->info, ": %zu bytes", *n);
         if (err) fprintf(f->info, ", surface Chamfer-L1 %.3g", *err);
         fprintf(f->info, "\n");
         fflush(f->info);
@@ -236,6 +242,49 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
     else sv_sir_free(&sir);
     if (rc) free(*buf), *buf = NULL;
     return rc;
+}
+
+static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_sir *sir_out, size_t *nverts)
+{
+    return fit_try_at(f, K, f->rate, buf, n, err, sir_out, nverts);
+}
+
+/* A variable-rate model's rate fills the budget the steps of K leave: from the fitting
+ * file at K and f->rate in *buf, the largest rate in [f->rate, f->rate + 1] whose file
+ * still fits replaces *buf, *n and *rate. One row up costs about 20% more bytes, more than
+ * a step of 8 in K (6% at K = 256, 13% at 128), and rows 0 and 1 of the shipped model are
+ * about equally efficient along K (models/TRAINING.md), so the rate stays near the best
+ * curve. Bytes are taken as log-linear in the rate between the bracket's ends (regula
+ * falsi), at most FIT_RATE_TRIES guesses, stopping within FIT_RATE_CLOSE of the budget.
+ * Not for --error: there the gain was 1.6% of bytes on homer for 40% more time (each try
+ * decodes), and the error is not smooth enough in the rate (1% noise) to aim at. */
+#define FIT_RATE_TRIES 3
+#define FIT_RATE_CLOSE 0.99
+#define FIT_RATE_AIM 0.995
+static int fit_rate(fit_ctx *f, int K, size_t size, uint8_t **buf, size_t *n, double *rate, size_t *nverts)
+{
+    double r0 = f->rate, r1 = fmin(f->rate + 1.0, (double)(f->m->nrates - 1)), v0 = log((double)*n), v1 = 0;
+    double goal = log(FIT_RATE_AIM * (double)size), r = r1; /* aimed a little under: a miss costs a try */
+    for (int k = 0; r1 > r0 && k <= FIT_RATE_TRIES && (double)*n < FIT_RATE_CLOSE * (double)size; k++) {
+        if (k > 0) { /* the guess on the line through the bracket's ends, strictly inside */
+            double u = v1 - v0 > 1e-12 ? (goal - v0) / (v1 - v0) : 0.5;
+            r = r0 + (r1 - r0) * fmin(0.98, fmax(0.02, u));
+        }
+        uint8_t *t;
+        size_t tn;
+        int tr = fit_try_at(f, K, r, &t, &tn, NULL, NULL, nverts);
+        if (tr < 0) return -1;
+        if (tr > 0) break; /* over the decode memory: a higher rate would be too */
+        if (tn <= size) {
+            free(*buf), *buf = t, *n = tn, *rate = r;
+            if (k == 0) break; /* the whole row up fits */
+            r0 = r, v0 = log((double)tn);
+        } else {
+            free(t);
+            r1 = r, v1 = log((double)tn);
+        }
+    }
+    return 0;
 }
 
 /* The largest K whose file fits size bytes (size > 0), or the smallest K whose error is at
@@ -248,7 +297,8 @@ static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_
 #define FIT_GUESSES 4
 #define FIT_JUMP 2.5
 #define FIT_START 128 /* the first try's K */
-static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K_out, size_t *nverts)
+static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K_out, double *rate_out,
+               size_t *nverts)
 {
     int lo = -1, hi = FIT_N, tries = 0, cap = FIT_N, capped = 0; /* cap: the first K whose decode needs too much memory */
     uint8_t *blo = NULL, *bhi = NULL; /* the files at lo and hi */
@@ -309,8 +359,12 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
                     : sv_fail("%s: no setting reaches surface Chamfer-L1 %g: the best is %.3g (up to K=%d)", f->path,
                               target, extreme, fit_res_at(FIT_N - 1));
     }
-    if (size) free(bhi), *buf = blo, *n = nlo, *K_out = fit_res_at(lo);
-    else free(blo), *buf = bhi, *n = nhi, *K_out = fit_res_at(hi);
+    *rate_out = f->rate;
+    if (size) {
+        free(bhi), *buf = blo, *n = nlo, *K_out = fit_res_at(lo);
+        return f->refine_rate ? fit_rate(f, *K_out, size, buf, n, rate_out, nverts) : 0;
+    }
+    free(blo), *buf = bhi, *n = nhi, *K_out = fit_res_at(hi);
     return 0;
 }
 
@@ -444,6 +498,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     double t0 = sv_now();
     sv_snc_model m;
     if (sv_model_open(model, &m)) return cli_report(cmd);
+    const int rate_given = rate >= 0.0;
     if (rate < 0.0) rate = sv_snc_default_rate(&m);
     if (progress < 0) progress = !quiet && isatty(2); /* percentages for long stages, on stderr */
     if (quiet) progress = 0;
@@ -469,8 +524,8 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     int rc = 0;
     double t2 = t1;
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
-        fit_ctx f = {pos[0], &m, &b, rate, effort, max_memory ? max_memory : sv_codec_default_max_memory(),
-                     quiet ? NULL : info, {0}, 0, NULL};
+        fit_ctx f = {pos[0], &m, &b, rate, size && !rate_given && m.nrates >= 2, effort,
+                     max_memory ? max_memory : sv_codec_default_max_memory(), quiet ? NULL : info, {0}, 0, NULL};
         if (target > 0) {
             /* the input's own surface as the reference: the mesh, or a level set's zero surface */
             rc = sv_path_has_ext(pos[0], ".vdb") ? sv_vdb_file_to_mesh(pos[0], &f.ref) : sv_mesh_read(pos[0], &f.ref);
@@ -478,14 +533,18 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
             if (!rc && !(f.er = sv_eval_ref_new(&f.ref, &eo))) rc = -1;
         }
         int K = 0;
-        if (!rc) rc = fit(&f, size, target, &buf, &n, &K, &nverts);
+        if (!rc) rc = fit(&f, size, target, &buf, &n, &K, &rate, &nverts);
         sv_eval_ref_free(f.er);
         sv_mesh_free(&f.ref);
         if (!rc) {
             sv_sirz h;
             rc = sv_sirz_parse(buf, n, pos[1], &h);
             st.file_bytes = n, st.latents = h.nlatent, st.coords_bytes = h.coords_len, st.feats_bytes = h.feats_len;
-            if (!quiet) fprintf(info, "rate control: K=%d, %zu bytes%s\n", K, n, size ? " (the largest K that fits)" : " (the smallest K that meets the error)");
+            if (!quiet) {
+                fprintf(info, "rate control: K=%d", K);
+                if (m.nrates >= 2) fprintf(info, ", rate %.3f", rate);
+                fprintf(info, ", %zu bytes%s\n", n, size ? " (the best setting that fits)" : " (the smallest K that meets the error)");
+            }
         }
         t2 = sv_now();
     } else {
