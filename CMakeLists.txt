@@ -119,8 +119,22 @@ add_executable(sirvdb
   src/cli/cmd_devices.c
   src/cli/cmd_codec.c
   src/cli/cmd_train.c
+  src/cli/train_mpi.c
 )
 target_link_libraries(sirvdb PRIVATE sirvdb_core sirvdb_cl)
+# Data-parallel training under mpirun when Debian's OpenMPI (libopenmpi-dev) is there;
+# without it `sirvdb train` is one process, as before (src/cli/train_mpi.h).
+option(SIRVDB_WITH_MPI "build `sirvdb train` with MPI when it is found" ON)
+if(SIRVDB_WITH_MPI)
+  find_package(MPI COMPONENTS C QUIET)
+endif()
+if(MPI_C_FOUND)
+  target_compile_definitions(sirvdb PRIVATE SIRVDB_MPI)
+  target_link_libraries(sirvdb PRIVATE MPI::MPI_C)
+  message(STATUS "sirvdb train: MPI ${MPI_C_VERSION} (data-parallel training under mpirun)")
+else()
+  message(STATUS "sirvdb train: no MPI (libopenmpi-dev): one process")
+endif()
 
 # sirvdb_cl: the OpenCL backend (device layer, kernels, their launches and the backend
 # interface over them), opening a backend by name, and the public API on top. The kernels in cl/*.cl are embedded as C strings by cmake/embed.cmake

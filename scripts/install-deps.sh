@@ -9,6 +9,7 @@ pkgs=(
   libboost-iostreams-dev zlib1g-dev
   libopenmesh-dev
   ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
+  libopenmpi-dev openmpi-bin
   draco gnuplot-nox
 )
 [ "${1:-}" != --interop ] || pkgs+=(blender)

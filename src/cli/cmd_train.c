@@ -25,8 +25,10 @@
 #include "snc_train.h"
 #include "surface.h"
 #include "train_data.h"
+#include "train_mpi.h"
 
 #define MAX_RES 16       /* entries of --res */
+#define MAX_BATCH 256    /* crops per step */
 #define RING 100         /* steps averaged for the final losses */
 #define PRINT_S 10.0     /* seconds between progress lines */
 #define WARMUP_STEPS 200 /* linear warm-up of the learning rate */
@@ -88,6 +90,12 @@ static const char train_help[] =
     "  --resume       continue from MODEL.snc.ckpt: weights, Adam moments, step count,\n"
     "                 lambda and seed come from the checkpoint\n"
     "  --seed S       seed of the init, the crops and the rate noise (default 1)\n"
+    "  --batch N      crops per step, 1..256 (default 1; with --resume, the checkpoint's):\n"
+    "                 one Adam step on their mean gradient. Under `mpirun -np R` (a build\n"
+    "                 with OpenMPI) the R processes share each step's N crops (N a\n"
+    "                 multiple of R) and sum their gradients in crop order, so the run\n"
+    "                 equals one process with --batch N bit for bit; rank 0 writes the\n"
+    "                 files and prints\n"
     "  --device D     OpenCL device: an index or name from `sirvdb devices`, or gpu|cpu,\n"
     "                 or ref (the plain C reference: slow, for checking the kernels)\n"
     "                 (default: SIRVDB_DEVICE, else the first GPU, else the CPU)\n"
@@ -115,10 +123,10 @@ typedef struct train_args {
     double lambda, lambda_hi, lr; /* lambda: the reference's lambda_kb (lowest of a range) */
     int nrates;                   /* rate rows of a variable-rate model (0: one rate) */
     int per_voxel;                /* --lambda-voxel: lambda per input voxel, as before */
-    long steps, val_every, val_count, val_res, val_samples, log_every, threads;
+    long steps, val_every, val_count, val_res, val_samples, log_every, threads, batch;
     double ckpt_min;
     uint64_t seed;
-    int resume, have_lambda, have_seed, profile, check_resume, res_given, lr_given;
+    int resume, have_lambda, have_seed, profile, check_resume, res_given, lr_given, batch_given;
     int val_default; /* --val not given */
 } train_args;
 
@@ -157,6 +165,7 @@ static int parse_args(int argc, char **argv, train_args *a)
     a->res[0] = 128, a->res[1] = 192, a->res[2] = 256, a->res[3] = 384, a->nres = 4;
     a->lr = 1e-4;
     a->steps = 20000;
+    a->batch = 1;
     a->val_every = 2000, a->val_count = 6, a->val_res = 128, a->val_samples = 20000;
     a->ckpt_min = 5.0;
     a->seed = 1;
@@ -179,7 +188,7 @@ static int parse_args(int argc, char **argv, train_args *a)
         static const char *const valued[] = {"--data", "--out", "--init", "--device", "--val", "--cache",
                                              "--res", "--lambda", "--lambda-voxel", "--rates", "--lr", "--steps", "--val-every",
                                              "--val-count", "--val-res", "--val-samples", "--log-every",
-                                             "--threads", "--checkpoint-minutes", "--seed"};
+                                             "--threads", "--checkpoint-minutes", "--seed", "--batch"};
         int known = 0;
         for (size_t k = 0; k < sizeof valued / sizeof *valued; k++) known |= strcmp(o, valued[k]) == 0;
         if (!known) return cli_usage_error(cmd, "unknown option '%s'", o);
@@ -217,6 +226,9 @@ static int parse_args(int argc, char **argv, train_args *a)
         } else if (!strcmp(o, "--seed")) {
             if (cli_int(cmd, o, v, 0, LONG_MAX, &n)) return 2;
             a->seed = (uint64_t)n, a->have_seed = 1;
+        } else if (!strcmp(o, "--batch")) {
+            if (cli_int(cmd, o, v, 1, MAX_BATCH, &a->batch)) return 2;
+            a->batch_given = 1;
         } else {
             struct {
                 const char *name;
@@ -274,6 +286,7 @@ typedef struct sidecar {
     int nrates, per_voxel;
     double probe; /* the loss of the next step, evaluated when the checkpoint was made (NAN: none) */
     double lr;    /* the run's peak learning rate (0: not recorded) */
+    int batch;    /* crops per step (not recorded: 1) */
     char res[128];
 } sidecar;
 
@@ -282,9 +295,9 @@ static int sidecar_write(const char *path, const sidecar *s)
     char buf[640];
     int n = snprintf(buf, sizeof buf,
                      "sirvdb-train 2\nseed %" PRIu64 "\nstep %" PRIu64 "\nlambda %.17g\nwall_s %.3f\nres %s\n"
-                     "lambda_hi %.17g\nrates %d\nper_voxel %d\nprobe %.17g\nlr %.17g\n",
+                     "lambda_hi %.17g\nrates %d\nper_voxel %d\nprobe %.17g\nlr %.17g\nbatch %d\n",
                      s->seed, s->step, s->lambda, s->wall_s, s->res, s->lambda_hi, s->nrates, s->per_voxel,
-                     s->probe, s->lr);
+                     s->probe, s->lr, s->batch);
     return sv_write_file(path, buf, (size_t)n);
 }
 
@@ -299,13 +312,14 @@ static int sidecar_read(const char *path, sidecar *s)
     int ok = fscanf(f, "%31s %d seed %" SCNu64 " step %" SCNu64 " lambda %lf wall_s %lf res %127s", magic, &version,
                     &s->seed, &s->step, &s->lambda, &s->wall_s, s->res) == 7 &&
              !strcmp(magic, "sirvdb-train") && (version == 1 || version == 2);
-    s->lambda_hi = s->lambda, s->per_voxel = 1, s->probe = NAN;
+    s->lambda_hi = s->lambda, s->per_voxel = 1, s->probe = NAN, s->batch = 1;
     if (ok && version == 2) {
         ok = fscanf(f, " lambda_hi %lf rates %d per_voxel %d", &s->lambda_hi, &s->nrates, &s->per_voxel) == 3 &&
              s->nrates >= 0 && s->nrates <= SV_SNC_MAX_RATES && s->lambda_hi >= s->lambda;
         char word[64] = "";
         if (ok && fscanf(f, " probe %63s", word) == 1) s->probe = strtod(word, NULL); /* "nan" reads as NAN */
         if (ok && fscanf(f, " lr %lf", &s->lr) != 1) s->lr = 0;
+        if (ok && (fscanf(f, " batch %d", &s->batch) != 1 || s->batch < 1 || s->batch > MAX_BATCH)) s->batch = 1;
     }
     fclose(f);
     return ok ? 0 : sv_fail("%s: not a sirvdb training state file", path);
@@ -319,17 +333,28 @@ static double row_lambda(const sidecar *s, int r)
     return s->lambda_hi * pow(s->lambda / s->lambda_hi, (double)r / (double)(s->nrates - 1));
 }
 
-/* The rate row of a step: drawn from the seed and the step, so --resume repeats it. */
-static int step_row(const sidecar *s, long step)
+/* Crop slot j of a step draws from a hash of the seed, the step and j (slot 0 as before
+ * batches: a run of one crop per step keeps its crops), so --resume repeats it. */
+static uint64_t slot_hash(uint64_t h, int slot) { return slot ? sv_td_hash(h ^ 0x62617463ull, (uint64_t)slot) : h; }
+static uint64_t crop_seed(const sidecar *s, long step, int slot)
 {
-    return s->nrates < 2 ? 0 : (int)(sv_td_hash(s->seed ^ 0x72617465ull, (uint64_t)step) % (uint64_t)s->nrates);
+    return slot_hash(sv_td_hash(s->seed, (uint64_t)step), slot);
 }
 
-/* Sets the trainer's rate row and rate weight for step (a crop from a band of band voxels). */
-static int set_step_rate(sv_trainer *t, const sidecar *s, long step, size_t band)
+/* The rate row of a crop: drawn from the seed, the step and the slot. */
+static int step_row(const sidecar *s, long step, int slot)
+{
+    uint64_t h = slot_hash(sv_td_hash(s->seed ^ 0x72617465ull, (uint64_t)step), slot);
+    return s->nrates < 2 ? 0 : (int)(h % (uint64_t)s->nrates);
+}
+
+/* Sets the trainer's rate row, rate weight and noise seed for crop slot of step (a crop
+ * from a band of band voxels). */
+static int set_step_rate(sv_trainer *t, const sidecar *s, long step, int slot, size_t band)
 {
     sv_train_opts so = *sv_trainer_opts(t);
-    so.rate = step_row(s, step);
+    so.seed = slot_hash(s->seed, slot); /* each crop of a step its own rate noise */
+    so.rate = step_row(s, step, slot);
     double lk = row_lambda(s, so.rate);
     so.lambda = s->per_voxel ? lk : sv_train_lambda_voxel(lk, band);
     return sv_trainer_set_opts(t, &so);
@@ -622,16 +647,16 @@ static int probe_loss(sv_trainer *t, prefetch *pf, sv_dataset *d, const train_ar
     const sv_sparse *crop = &own;
     size_t band;
     int rc = 0;
-    if (pf && pf->seed == sv_td_hash(sc->seed, (uint64_t)step) && (pf->running || pf->ready)) {
+    if (pf && pf->seed == crop_seed(sc, step, 0) && (pf->running || pf->ready)) {
         rc = prefetch_wait(pf);
         crop = &pf->crop, band = pf->band;
     } else {
         sv_crop_info ci;
-        rc = sv_dataset_sample(d, a->res, a->nres, sv_td_hash(sc->seed, (uint64_t)step), &own, &ci);
+        rc = sv_dataset_sample(d, a->res, a->nres, crop_seed(sc, step, 0), &own, &ci);
         band = ci.band;
     }
     sv_train_stats st = {0};
-    if (!rc) rc = set_step_rate(t, sc, step, band);
+    if (!rc) rc = set_step_rate(t, sc, step, 0, band);
     if (!rc) rc = sv_trainer_eval(t, crop, &st);
     sv_sparse_free(&own);
     *loss = st.loss;
@@ -767,6 +792,9 @@ static int resume_options(train_args *a, sidecar *sc, const char *side)
     sc->probe = old.probe;
     if (!a->lr_given && old.lr > 0) a->lr = old.lr; /* the run's own schedule */
     sc->lr = a->lr;
+    if (!a->batch_given) a->batch = old.batch;
+    else if (a->batch != old.batch)
+        printf("note: the checkpoint was made with --batch %d, now %ld\n", old.batch, a->batch);
     return rc;
 }
 
@@ -800,6 +828,9 @@ static void print_banner(const train_args *a, const sidecar *sc, const sv_datase
         printf("training %s: %zu meshes in %s, K %s, lambda %g%s, %ld steps, device %s, cache %s\n", a->out,
                sv_dataset_count(d), a->data, sc->res, a->lambda,
                sc->per_voxel ? " per input voxel" : " per 8192 bits of a mesh", a->steps, device_name(bk), cache_dir);
+    if (a->batch > 1 || sv_mpi_size() > 1)
+        printf("batch: %ld crops per step (their mean gradient), %d per process on %d process%s\n", a->batch,
+               (int)a->batch / sv_mpi_size(), sv_mpi_size(), sv_mpi_size() > 1 ? "es (mpirun)" : "");
     fflush(stdout);
 }
 
@@ -809,6 +840,11 @@ int cmd_train(int argc, char **argv)
     train_args a;
     int u = parse_args(argc, argv, &a);
     if (u) return u < 0 ? 0 : u;
+    if (sv_mpi_init(&argc, &argv)) return cli_report(cmd);
+    if (sv_mpi_rank() > 0) { /* rank 0 prints, validates and writes the files */
+        if (!freopen("/dev/null", "w", stdout)) return sv_mpi_finalize(), cli_report(cmd);
+        a.val = NULL;
+    }
 
     size_t ol = strlen(a.out);
     char *ckpt = malloc(ol + 16), *side = malloc(ol + 16), *record = malloc(ol + 16), *cache = malloc(ol + 16);
@@ -846,6 +882,10 @@ int cmd_train(int argc, char **argv)
     to.progress = 1;
 
     if (a.resume) rc = resume_options(&a, &sc, side);
+    sc.batch = (int)a.batch;
+    if (!rc && a.batch % sv_mpi_size())
+        rc = sv_fail("--batch %ld: the %d processes need a multiple of %d crops per step", a.batch, sv_mpi_size(),
+                     sv_mpi_size());
     if (!rc) rc = sv_dataset_open(&d, a.data, &to);
     if (!rc) rc = sv_backend_open(a.device, &bk);
     if (!rc) rc = sv_backend_add_backward(&bk);
@@ -890,27 +930,65 @@ int cmd_train(int argc, char **argv)
     val_result vr;
     int have_val = 0;
     prefetch pf = {.d = d, .res = a.res, .nres = a.nres};
-    if (first < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)first));
-    for (long step = first; step < a.steps && !interrupted && !rc; step++) {
+    /* this rank's crops: slots rank, rank + R, ... of each step's batch (R ranks) */
+    const int R = sv_mpi_size(), me = sv_mpi_rank(), B = (int)a.batch, per = B / R;
+    size_t np = 0;
+    (void)sv_trainer_params(t, &np);
+    float *gsum = malloc(np * sizeof *gsum), *gall = malloc(np * sizeof *gall * (size_t)R);
+    sv_train_stats *sall = malloc(sizeof *sall * (size_t)R);
+    if (!gsum || !gall || !sall) rc = sv_fail("out of memory");
+    if (!rc && first < a.steps) rc = prefetch_start(&pf, crop_seed(&sc, first, me));
+    for (long step = first; step < a.steps; step++) {
+        int why = sv_mpi_max(rc ? 2 : interrupted ? 1 : 0); /* every rank leaves the loop at the same step */
+        if (why == 2 && !rc) rc = sv_fail("another training process failed (its error is in its output)");
+        if (why) {
+            interrupted |= why == 1;
+            break;
+        }
         double ts = sv_now();
         double lr = lr_at(a.lr, step, a.steps);
         sv_trainer_set_lr(t, lr);
-        sv_sparse crop;
-        sv_train_stats st;
-        size_t band = 0;
-        double tw = sv_now();
-        rc = prefetch_take(&pf, &crop, &band);
-        wait_s += sv_now() - tw;
-        if (!rc && step + 1 < a.steps) rc = prefetch_start(&pf, sv_td_hash(sc.seed, (uint64_t)step + 1));
-        if (!rc) rc = set_step_rate(t, &sc, step, band);
-        if (!rc) rc = sv_trainer_step(t, &crop, &st);
-        sv_sparse_free(&crop);
+        sv_train_stats st = {0};
+        for (int k = 0; k < per && !rc; k++) { /* round k: slots k R .. k R + R - 1, one per rank */
+            int slot = k * R + me;
+            sv_sparse crop;
+            size_t band = 0;
+            double tw = sv_now();
+            rc = prefetch_take(&pf, &crop, &band);
+            wait_s += sv_now() - tw;
+            int more = k + 1 < per || step + 1 < a.steps; /* this rank's next crop */
+            if (!rc && more) rc = prefetch_start(&pf, k + 1 < per ? crop_seed(&sc, step, slot + R) : crop_seed(&sc, step + 1, me));
+            if (!rc) rc = set_step_rate(t, &sc, step, slot, band);
+            if (!rc) rc = sv_trainer_eval(t, &crop, &st);
+            sv_sparse_free(&crop);
+            if (sv_mpi_max(rc != 0)) { /* every rank stops at the same point */
+                if (!rc) rc = sv_fail("another training process failed (its error is in its output)");
+                break;
+            }
+            /* every rank's gradient of this round, summed in slot order by every rank */
+            if (sv_mpi_allgather(sv_trainer_grads(t), np * sizeof(float), gall) ||
+                sv_mpi_allgather(&st, sizeof st, sall)) {
+                rc = -1;
+                break;
+            }
+            for (int r = 0; r < R; r++) {
+                const float *g = gall + (size_t)r * np;
+                if (k == 0 && r == 0) memcpy(gsum, g, np * sizeof *g);
+                else for (size_t i = 0; i < np; i++) gsum[i] += g[i];
+                acc_add(&win, &sall[r]);
+                acc_add(&all, &sall[r]);
+                ring[nring++ % RING] = sall[r];
+            }
+        }
         if (rc) break;
+        if (B > 1) for (size_t i = 0; i < np; i++) gsum[i] /= (float)B; /* the mean gradient */
+        sv_train_opts so = *sv_trainer_opts(t);
+        so.seed = sc.seed; /* slot 0's noise seed again: the one the checkpoint keeps */
+        if ((rc = sv_trainer_set_opts(t, &so)) ||
+            (rc = sv_trainer_apply(t, gsum, B > 1 ? sv_train_grad_norm(gsum, np) : st.grad_norm)))
+            break;
         train_s += sv_now() - ts;
         steps_s += sv_now() - ts;
-        acc_add(&win, &st);
-        acc_add(&all, &st);
-        ring[nring++ % RING] = st;
         double now = sv_now();
         int last = step + 1 == a.steps;
         if (now - t_print >= PRINT_S || last || step == first || (a.log_every && (step + 1) % a.log_every == 0)) {
@@ -927,12 +1005,12 @@ int cmd_train(int argc, char **argv)
             train_s = 0.0;
             t_print = now;
         }
-        if (a.val && a.val_every && (step + 1) % a.val_every == 0 && !last) {
+        if (me == 0 && a.val && a.val_every && (step + 1) % a.val_every == 0 && !last) {
             if ((rc = validate(&v, t, &vr))) break;
             val_print(stdout, &v, &vr, (uint64_t)step + 1);
             fflush(stdout);
         }
-        if (a.ckpt_min > 0 && sv_now() - t_ckpt >= 60.0 * a.ckpt_min && !last) {
+        if (me == 0 && a.ckpt_min > 0 && sv_now() - t_ckpt >= 60.0 * a.ckpt_min && !last) {
             sc.wall_s += sv_now() - t_ckpt;
             t_ckpt = sv_now();
             if ((rc = checkpoint(t, ckpt, side, a.out, &sc, &pf, d, &a))) break;
@@ -944,12 +1022,17 @@ int cmd_train(int argc, char **argv)
         if (pf.running) pthread_join(pf.th, NULL);
         sv_sparse_free(&pf.crop);
     }
+    free(gsum), free(gall), free(sall);
     sigaction(SIGINT, &old_int, NULL);
     sigaction(SIGTERM, &old_term, NULL);
     if (a.profile && !rc) print_profile(t, sv_trainer_steps(t) - (uint64_t)first, steps_s, wait_s, &all);
     if (rc) goto done;
 
     sc.wall_s += sv_now() - t_ckpt;
+    if (me > 0) { /* rank 0 writes the files */
+        if (interrupted) rc = sv_fail("interrupted at step %" PRIu64 " (rank %d)", sv_trainer_steps(t), me);
+        goto done;
+    }
     if ((rc = checkpoint(t, ckpt, side, a.out, &sc, NULL, d, &a))) goto done;
     if (interrupted) {
         sv_fail("interrupted at step %" PRIu64 "; checkpoint %s and model %s written (continue with --resume)",
@@ -974,5 +1057,7 @@ done:
     sv_dataset_free(d);
     sv_backend_close(&bk);
     free(ckpt), free(side), free(record), free(cache);
-    return rc ? cli_report(cmd) : 0;
+    rc = rc ? cli_report(cmd) : 0;
+    sv_mpi_finalize();
+    return rc;
 }

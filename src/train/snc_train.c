@@ -557,9 +557,7 @@ static int gather_gradients(sv_trainer *t, sv_train_stats *st)
             return -1;
     }
     if (BE->finish(CTX)) return -1;
-    double gn = 0.0;
-    for (size_t i = 0; i < t->nparams; i++) gn += (double)t->g[i] * (double)t->g[i];
-    st->grad_norm = sqrt(gn);
+    st->grad_norm = sv_train_grad_norm(t->g, t->nparams);
     if (!isfinite(st->grad_norm) || !isfinite(st->loss))
         return sv_fail("train: the loss or its gradient is not finite (loss %g, gradient norm %g)", st->loss,
                        st->grad_norm);
@@ -652,18 +650,15 @@ int sv_trainer_eval(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
     return rc;
 }
 
-int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
+int sv_trainer_apply(sv_trainer *t, const float *grad, double grad_norm)
 {
-    sv_train_stats tmp;
-    if (!st) st = &tmp;
-    if (forward_backward(t, crop, st)) return -1;
     double scale = 1.0;
-    if (t->o.clip > 0.0 && st->grad_norm > t->o.clip) scale = t->o.clip / st->grad_norm;
+    if (t->o.clip > 0.0 && grad_norm > t->o.clip) scale = t->o.clip / grad_norm;
     const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
     double step = (double)(t->steps + 1);
     double c1 = 1.0 - pow(b1, step), c2 = 1.0 - pow(b2, step), lr = t->o.lr;
     for (size_t i = 0; i < t->nparams; i++) {
-        double g = (double)t->g[i] * scale;
+        double g = (double)grad[i] * scale;
         double m = b1 * (double)t->m[i] + (1.0 - b1) * g;
         double v = b2 * (double)t->v[i] + (1.0 - b2) * g * g;
         t->m[i] = (float)m, t->v[i] = (float)v;
@@ -672,6 +667,21 @@ int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
     t->steps++;
     phase(t, SV_TRAIN_T_COUNT);
     return 0;
+}
+
+double sv_train_grad_norm(const float *grad, size_t n)
+{
+    double gn = 0.0;
+    for (size_t i = 0; i < n; i++) gn += (double)grad[i] * (double)grad[i];
+    return sqrt(gn);
+}
+
+int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st)
+{
+    sv_train_stats tmp;
+    if (!st) st = &tmp;
+    if (forward_backward(t, crop, st)) return -1;
+    return sv_trainer_apply(t, t->g, st->grad_norm);
 }
 
 /* ---- export ---- */

@@ -67,8 +67,17 @@ int sv_trainer_create(sv_trainer **t, const sv_snc_model *init, const sv_train_o
                       const sv_nn_backend *be);
 
 /* One step on crop: coords at stride 1 in canonical order (non-negative), 1 channel
- * of target values t = clamp(d / tau, -1, 1). Returns 0 or -1. */
+ * of target values t = clamp(d / tau, -1, 1). sv_trainer_eval then sv_trainer_apply of
+ * its gradient. Returns 0 or -1. */
 int sv_trainer_step(sv_trainer *t, const sv_sparse *crop, sv_train_stats *st);
+
+/* One Adam step with gradient grad (as many floats as sv_trainer_params has; its norm
+ * grad_norm, for clipping): a step over several crops (their mean gradient). Returns 0. */
+int sv_trainer_apply(sv_trainer *t, const float *grad, double grad_norm);
+
+/* The Euclidean norm of n gradient values, summed in double in index order (the norm
+ * sv_train_stats reports). */
+double sv_train_grad_norm(const float *grad, size_t n);
 
 /* With the parameters fixed, the decoder's part of a step's loss (MAE + bce_weight x BCE;
  * no rate term) on target crop from the decoder input z (nlat x width floats: the latents
