@@ -6,10 +6,12 @@
 # figure). Then per goal: files that meet it, and for budgets the median and largest
 # shortfall below the budget (the issue's goal: every file fits, median within 10%).
 # usage: benchmarks/ratecontrol.sh [--dir DIR] [--every N] [--sizes "4096 8192 16384 32768"]
-#          [--errors "0.002 0.001"] [--effort N] [--sirvdb PATH] [--out FILE.tsv]
+#          [--errors "0.002 0.001"] [--effort N] [--rate R] [--sirvdb PATH] [--out FILE.tsv]
+#   --rate R: compress --rate R (a variable-rate model's rate fixed: the search is over K
+#             alone; without it the rate fills what the K step leaves, compress --help)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-dir="$root/../shared/meshes/test"; every=1; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0
+dir="$root/../shared/meshes/test"; every=1; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
 sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/ratecontrol.tsv"
 while [ $# -gt 0 ]; do
   case $1 in
@@ -18,6 +20,7 @@ while [ $# -gt 0 ]; do
     --sizes) sizes=$2; shift 2 ;;
     --errors) errors=$2; shift 2 ;;
     --effort) effort=$2; shift 2 ;;
+    --rate) rateopt=(--rate "$2"); shift 2 ;;
     --sirvdb) sirvdb=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
@@ -33,7 +36,7 @@ for m in "$dir"/*.ply "$dir"/*.obj "$dir"/*.off "$dir"/*.stl; do
   [ -e "$m" ] || continue
   [ $((i % every)) = 0 ] && meshes+=("$m"); i=$((i + 1))
 done
-printf 'mesh\tmode\tgoal\tK\tbytes\ttries\tseconds\tsurface_chamfer_l1\n' >"$out"
+printf 'mesh\tmode\tgoal\tK\tbytes\ttries\tseconds\tsurface_chamfer_l1\trate\n' >"$out"
 echo "ratecontrol.sh: ${#meshes[@]} meshes of $dir, budgets $sizes, errors $errors, effort $effort" >&2
 n=0
 for m in "${meshes[@]}"; do
@@ -42,18 +45,19 @@ for m in "${meshes[@]}"; do
     goals=$sizes; [ $mode = size ] || goals=$errors
     for g in $goals; do
       t0=$(now)
-      if "$sirvdb" compress "$m" "$work/f.sirz" --$mode "$g" --effort "$effort" >"$work/c.txt" 2>&1; then
+      if "$sirvdb" compress "$m" "$work/f.sirz" --$mode "$g" --effort "$effort" "${rateopt[@]}" >"$work/c.txt" 2>&1; then
         t=$(awk -v a="$t0" -v b="$(now)" 'BEGIN{printf "%.2f", b - a}')
         K=$(sed -n 's/^rate control: K=\([0-9]*\),.*/\1/p' "$work/c.txt")
+        r=$(sed -n 's/^rate control: K=[0-9]*, rate \([0-9.]*\),.*/\1/p' "$work/c.txt"); r=${r:-NA}
         tries=$(grep -c '^  rate control: K=' "$work/c.txt")
         e=NA
         if [ $mode = error ]; then
           "$sirvdb" decompress "$work/f.sirz" "$work/f.ply" --quiet
           e=$("$sirvdb" eval "$m" "$work/f.ply" --json | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')
         fi
-        printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(basename "$m")" $mode "$g" "$K" "$(stat -c %s "$work/f.sirz")" "$tries" "$t" "$e" >>"$out"
+        printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(basename "$m")" $mode "$g" "$K" "$(stat -c %s "$work/f.sirz")" "$tries" "$t" "$e" "$r" >>"$out"
       else
-        printf '%s\t%s\t%s\tNA\tNA\tNA\tNA\tNA\n' "$(basename "$m")" $mode "$g" >>"$out"
+        printf '%s\t%s\t%s\tNA\tNA\tNA\tNA\tNA\tNA\n' "$(basename "$m")" $mode "$g" >>"$out"
         echo "ratecontrol.sh: $(basename "$m") --$mode $g: $(tail -1 "$work/c.txt")" >&2
       fi
     done
