@@ -354,7 +354,12 @@ static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, s
         goto done;
     }
     memset(dist, 255, n);
-    for (size_t a = 0; a < na; a++) {
+    for (size_t i = 0; i < n; i++) nk += keep[i] != 0;
+    /* most of them (more than 3/4 of the kept parents): one whole run costs less than a run
+     * and a merge; the count only grows, so the scan stops as soon as it is decided */
+    size_t nsub = 0;
+    const int may_whole = sv_snc_rerun_mode != SV_RERUN_PARTIAL;
+    for (size_t a = 0; a < na && !(may_whole && 4 * nsub > 3 * nk); a++) {
         const int32_t *p = cand + 3 * (size_t)added[a];
         for (int dx = -r_run; dx <= r_run; dx++)
             for (int dy = -r_run; dy <= r_run; dy++)
@@ -363,13 +368,12 @@ static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, s
                     if (q < 0 || !keep[q]) continue;
                     int d = abs(dx) > abs(dy) ? abs(dx) : abs(dy);
                     d = abs(dz) > d ? abs(dz) : d;
+                    nsub += dist[q] == 255; /* every hit is within r_run */
                     if (d < dist[q]) dist[q] = (uint8_t)d;
                 }
     }
-    size_t nsub = 0;
-    for (size_t i = 0; i < n; i++) sub[i] = dist[i] <= r_run, nk += keep[i] != 0, nsub += sub[i];
-    /* most of them: one whole run costs less than a run and a merge */
-    if (4 * nsub > 3 * nk && sv_snc_rerun_mode != SV_RERUN_PARTIAL) {
+    for (size_t i = 0; i < n; i++) sub[i] = dist[i] <= r_run;
+    if (may_whole && 4 * nsub > 3 * nk) {
         free(*upc), free(*lgv), free(*tv);
         rc = finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv);
         goto done;
