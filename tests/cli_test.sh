@@ -218,6 +218,12 @@ else bad "train --resume: $(cat "$dir/stdout")"; fi
 "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/d2.snc" --cache "$dir/tcache" --steps 2 --res 64 --val none >"$dir/stdout" 2>&1
 if [ -s "$dir/d1.snc" ] && cmp -s "$dir/d1.snc" "$dir/d2.snc"; then ok; else bad "train is not deterministic"; fi
 if ! grep -q "^cache:" "$dir/stdout"; then ok; else bad "train rebuilt a cached SIR"; fi
+# several crops per step: another model than one crop, the batch kept across --resume
+"$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/b2.snc" --cache "$dir/tcache" --steps 1 --res 64 --val none --batch 2 >/dev/null 2>&1
+if "$sirvdb" train --data "$dir/tdata" --out "$dir/b2.snc" --cache "$dir/tcache" --steps 2 --res 64 --val none --resume >"$dir/stdout" 2>&1 &&
+   grep -q "^batch: 2 crops per step" "$dir/stdout" && grep -q "^batch 2$" "$dir/b2.snc.ckpt.data" &&
+   ! cmp -s "$dir/d1.snc" "$dir/b2.snc"; then ok; else bad "train --batch 2: $(cat "$dir/stdout")"; fi
+expect_error "train --batch 0" 2 "$dir/b0.snc" -- "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/b0.snc" --batch 0
 # a checkpoint reproduces the next step's loss bit for bit
 if "$sirvdb" train --data "$dir/tdata" --out "$t" --steps 5 --res 64 --val none --check-resume >"$dir/stdout" 2>&1 &&
    grep -q "bit-exact" "$dir/stdout"; then ok; else bad "train --check-resume: $(cat "$dir/stdout")"; fi
@@ -230,7 +236,7 @@ if "$sirvdb" train --data "$dir/tdata" --lambda 0.001,0.1 --rates 3 --out "$vr" 
    "$sirvdb" decompress "$dir/r0.sirz" "$dir/r0.ply" --model "$vr" >/dev/null &&
    ! cmp -s "$dir/r0.sirz" "$dir/r2.sirz"; then ok; else bad "variable-rate train/compress: $(cat "$dir/stdout")"; fi
 expect_error "rate past the model's rows" 2 "$dir/r5.sirz" -- "$sirvdb" compress "$ref" "$dir/r5.sirz" --res 64 --model "$vr" --rate 5
-expect_error "rate of a one-rate model" 2 "$dir/r1.sirz" -- "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 64 --rate 1
+expect_error "rate of a one-rate model" 2 "$dir/r1.sirz" -- "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 64 --model medium --rate 1
 
 # a hostile .vdb is parsed in a child process with limits: a 100-byte truncated file took
 # 11 s and 3.7 GB inside OpenVDB; now a clean error at once
