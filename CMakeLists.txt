@@ -43,7 +43,7 @@ find_path(OPENVDB_INCLUDE openvdb/openvdb.h REQUIRED)
 
 # The shipped models (models/*.snc) are compiled in the same way as the kernels below;
 # SIRVDB_DEFAULT_MODEL names the one `--model default` means.
-set(SIRVDB_DEFAULT_MODEL "medium" CACHE STRING "the shipped model used by default")
+set(SIRVDB_DEFAULT_MODEL "vr2" CACHE STRING "the shipped model used by default")
 # A removed file changes no file's time, so the list itself is a dependency: the glob
 # re-runs CMake when the set changes, and file(CONFIGURE) rewrites the list only then.
 file(GLOB SIRVDB_MODEL_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/models/*.snc)

@@ -57,7 +57,8 @@ style() { # a fixed colour, point type and dash per codec: the sirvdb models dif
   case $1 in
     sirvdb:low) echo "lc rgb '#ff9896' pt 6 dt 2" ;;
     sirvdb:high) echo "lc rgb '#8c1a1a' pt 4 dt 4" ;;
-    sirvdb:medium-1) echo "lc rgb '#e8685f' pt 12 dt 3" ;; # the previous default, next to medium
+    sirvdb:medium-1) echo "lc rgb '#e8685f' pt 12 dt 3" ;; # the default before medium
+    sirvdb:vr2) echo "lc rgb '#6a3d9a' pt 8 dt 1" ;; # the variable-rate default since 2026-12-20
     sirvdb:best) echo "lc rgb '#000000' pt 3 dt 1" ;;
     sirvdb:*/r*) # the rows of a variable-rate model: purple, darker for higher rates
       local r=${1##*/r}; r=${r%%.*}

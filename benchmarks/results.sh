@@ -109,6 +109,9 @@ sirlabel=$(awk -F'\t' 'NR > 1 && $4 ~ /^sirvdb/ {print $4}' "$rdtsv" | sort | un
 ! grep -q $'\tsirvdb:best\t' "$rdtsv" || sirlabel="sirvdb:best"
 [ -n "$sirlabel" ] || sirlabel="sirvdb:default"
 sirlabels=$(awk -F'\t' 'NR > 1 && $4 ~ /^sirvdb/ {print $4}' "$rdtsv" | sort -u | tr '\n' ' ')
+# the default model's rows: by its name (compress --help names it), else sirvdb:default
+deflabel="sirvdb:$("$S" compress --help | sed -n 's/.*; default: \([A-Za-z0-9_.-]*\).*/\1/p' | head -1)"
+grep -q $'\t'"$deflabel"$'\t' "$rdtsv" || deflabel="sirvdb:default"
 untrained=0   # rd.sh lists in RD.tsv.untrained the labels whose compress said "untrained placeholder"
 ! grep -qx "$sirlabel" "$rdtsv.untrained" 2>/dev/null || untrained=1
 bd_sd=$("$B" bd "$rdtsv" --metric surface_chamfer_l1)
@@ -278,8 +281,15 @@ bdcell() {
     echo "  surface Chamfer-L1 is $(bdcell "$bd_sd" "$sirlabel" all draco) (median / mean over the meshes whose"
     echo "  curves overlap, n), against the paper's aim of -30% or better. By band: < 5k faces"
     echo "  $(bdcell "$bd_sd" "$sirlabel" "band < 5k faces" draco), 5k-50k $(bdcell "$bd_sd" "$sirlabel" "band 5k-50k faces" draco)."
-    echo "  At K = 256 the median file of \`sirvdb:medium\` is $(mb sirvdb:medium 256) bytes at a surface Chamfer-L1"
-    echo "  of $(md_ sirvdb:medium 256); Draco at qp 11 needs $(mb draco 11) bytes for $(md_ draco 11). The models"
+    if [ "$deflabel" != "$sirlabel" ]; then
+      echo "  The default model \`$deflabel\` alone: $(bdcell "$bd_sd" "$deflabel" all draco) (< 5k faces"
+      echo "  $(bdcell "$bd_sd" "$deflabel" "band < 5k faces" draco), 5k-50k $(bdcell "$bd_sd" "$deflabel" "band 5k-50k faces" draco));"
+      echo "  it can beat \`$sirlabel\`: that curve joins every model's undominated points, which"
+      echo "  interpolate above the best model's own curve where the models alternate, and its wider"
+      echo "  range takes in the high-quality end where Draco is cheapest."
+    fi
+    echo "  At K = 256 the median file of \`$deflabel\` (the default model) is $(mb "$deflabel" 256) bytes at a surface"
+    echo "  Chamfer-L1 of $(md_ "$deflabel" 256); Draco at qp 11 needs $(mb draco 11) bytes for $(md_ draco 11). The models"
     echo "  were trained for CPU-hours (how long: models/README.md), the paper's for a GPU-day."
   fi
   echo "- **Against Draco on small meshes, by construction**: Draco's rate grows with the vertex"

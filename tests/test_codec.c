@@ -90,7 +90,12 @@ int main(int argc, char **argv)
     size_t counts[2], fcounts[SV_SIRZ_MAX_STAGES];
     sv_sirz h;
     CHECK(sv_codec_input(&sir, &in) == 0 && sv_snc_encode(&cl, &m, &in, &y, counts) == 0, "%s", sv_last_error());
+    /* a variable-rate model codes round(y * gain) and decodes it times the inverse gain */
+    float gain[SV_SNC_MAX_WIDTH], igain[SV_SNC_MAX_WIDTH];
+    CHECK(sv_codec_gains(&m, 0.0, gain, igain) == 0, "%s", sv_last_error());
+    for (size_t i = 0; i < y.n * (size_t)y.c; i++) y.feats[i] *= gain[i % (size_t)y.c];
     sv_snc_round(&y);
+    for (size_t i = 0; i < y.n * (size_t)y.c; i++) y.feats[i] *= igain[i % (size_t)y.c];
     CHECK(sv_codec_decode_latents(file, n, "file", &m, &h, &yh, fcounts, NULL) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_codec");
     CHECK(yh.n == y.n && !memcmp(yh.coords, y.coords, y.n * 3 * sizeof *y.coords), "latent coordinates bit-exact");

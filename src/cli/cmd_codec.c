@@ -79,8 +79,10 @@ static const char compress_help[] =
     "               about the same size, for ~10x (3) to ~60x (9) effort 0's time and a\n"
     "               few times its memory. With --size or --error every try is at N\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
-    "               row (best quality), fractions interpolate (default: the model's middle;\n"
-    "               a one-rate model takes only 0)\n";
+    "               row (best quality), fractions interpolate (default: the middle row,\n"
+    "               rounded down: 1 of vr2's 0..3; a one-rate model takes only 0). For\n"
+    "               a better surface, a larger K usually costs fewer bytes than a higher\n"
+    "               rate (models/validation.md)\n";
 
 static const char decompress_help[] =
     "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply|stl) [--half-width W] [--grid-name NAME]\n"

@@ -9,7 +9,7 @@
 #include "error.h"
 
 #ifndef SIRVDB_DEFAULT_MODEL
-#define SIRVDB_DEFAULT_MODEL "medium"
+#define SIRVDB_DEFAULT_MODEL "vr2"
 #endif
 
 const char *sv_model_default_name(void) { return SIRVDB_DEFAULT_MODEL; }

@@ -18,8 +18,10 @@
 
 #define SV_REFINE_MAX_EFFORT 9
 
-/* The rate weight per input voxel of refinement when none is given: the one the shipped
- * default model was trained with (models/medium.txt). */
+/* The rate weight per input voxel of refinement when none is given: the one `medium` was
+ * trained with (models/medium.txt); the default `vr2` at rate 1 weighs a band of N voxels
+ * with 0.00147 x N / 8192, the same for N = 280k (homer at K = 256: 213k, effort 3 there:
+ * -16% surface Chamfer-L1 for +0.7% bytes at K = 128). */
 #define SV_REFINE_LAMBDA 0.05
 
 typedef struct sv_refine_opts {
