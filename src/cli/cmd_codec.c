@@ -204,21 +204,22 @@ typedef struct fit_ctx {
     sv_eval_ref *er;
 } fit_ctx;
 
-/* Encodes path at K and rate into *buf; with err, also decodes it and measures the
- * surface Chamfer-L1 against the input's surface. */
-static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, double *err, sv_sir *sir_out,
+/* Encodes path at K and rate into *buf (from given, its SIR at K, when not NULL); with
+ * err, also decodes it and measures the surface Chamfer-L1 against the input's surface. */
+static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, double *err, const sv_sir *given,
                       size_t *nverts)
 {
-    sv_sir sir = {0};
+    sv_sir own = {0};
     *buf = NULL, *n = 0;
-    int rc = input_sir(f->path, K, 0, &sir, nverts);
-    if (!rc) rc = encode_at_effort(&sir, f->m, f->b, rate, f->effort, 0, NULL, buf, n, NULL);
+    int rc = given ? 0 : input_sir(f->path, K, 0, &own, nverts);
+    const sv_sir *sir = given ? given : &own;
+    if (!rc) rc = encode_at_effort(sir, f->m, f->b, rate, f->effort, 0, NULL, buf, n, NULL);
     sv_sirz h;
     if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
         sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
         if (f->info) fprintf(f->info, "  rate control: K=%d: %zu bytes, but decoding it needs about %.0f MiB\n", K, *n,
                              sv_codec_decode_memory(&h) / 1048576.0);
-        sv_sir_free(&sir);
+        sv_sir_free(&own);
         free(*buf), *buf = NULL;
         return 1;
     }
@@ -240,15 +241,14 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
         fprintf(f->info, "\n");
         fflush(f->info);
     }
-    if (!rc && sir_out) *sir_out = sir;
-    else sv_sir_free(&sir);
+    sv_sir_free(&own);
     if (rc) free(*buf), *buf = NULL;
     return rc;
 }
 
-static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, sv_sir *sir_out, size_t *nverts)
+static int fit_try(fit_ctx *f, int K, uint8_t **buf, size_t *n, double *err, size_t *nverts)
 {
-    return fit_try_at(f, K, f->rate, buf, n, err, sir_out, nverts);
+    return fit_try_at(f, K, f->rate, buf, n, err, NULL, nverts);
 }
 
 /* A variable-rate model's rate fills the budget the steps of K leave: from the fitting
@@ -267,6 +267,9 @@ static int fit_rate(fit_ctx *f, int K, size_t size, uint8_t **buf, size_t *n, do
 {
     double r0 = f->rate, r1 = fmin(f->rate + 1.0, (double)(f->m->nrates - 1)), v0 = log((double)*n), v1 = 0;
     double goal = log(FIT_RATE_AIM * (double)size), r = r1; /* aimed a little under: a miss costs a try */
+    if (!(r1 > r0) || (double)*n >= FIT_RATE_CLOSE * (double)size) return 0;
+    sv_sir sir = {0}; /* the SIR at K, made once for every rate tried */
+    if (input_sir(f->path, K, 0, &sir, nverts)) return -1;
     for (int k = 0; r1 > r0 && k <= FIT_RATE_TRIES && (double)*n < FIT_RATE_CLOSE * (double)size; k++) {
         if (k > 0) { /* the guess on the line through the bracket's ends, strictly inside */
             double u = v1 - v0 > 1e-12 ? (goal - v0) / (v1 - v0) : 0.5;
@@ -274,8 +277,11 @@ static int fit_rate(fit_ctx *f, int K, size_t size, uint8_t **buf, size_t *n, do
         }
         uint8_t *t;
         size_t tn;
-        int tr = fit_try_at(f, K, r, &t, &tn, NULL, NULL, nverts);
-        if (tr < 0) return -1;
+        int tr = fit_try_at(f, K, r, &t, &tn, NULL, &sir, nverts);
+        if (tr < 0) {
+            sv_sir_free(&sir);
+            return -1;
+        }
         if (tr > 0) break; /* over the decode memory: a higher rate would be too */
         if (tn <= size) {
             free(*buf), *buf = t, *n = tn, *rate = r;
@@ -286,6 +292,7 @@ static int fit_rate(fit_ctx *f, int K, size_t size, uint8_t **buf, size_t *n, do
             r1 = r, v1 = log((double)tn);
         }
     }
+    sv_sir_free(&sir);
     return 0;
 }
 
@@ -328,7 +335,7 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
         uint8_t *t;
         size_t tn;
         double e = 0;
-        int tr = fit_try(f, fit_res_at(i), &t, &tn, size ? NULL : &e, NULL, nverts);
+        int tr = fit_try(f, fit_res_at(i), &t, &tn, size ? NULL : &e, nverts);
         if (tr < 0) {
             free(blo), free(bhi);
             return -1;
