@@ -93,6 +93,7 @@ add_library(sirvdb_core STATIC
   src/nn/snc_net.c
   src/codec/latent_coder.c
   src/codec/sirz.c
+  src/codec/sirs.c
   src/codec/rangecoder.c
   src/codec/octree_coder.c
   src/codec/codec.c
@@ -118,6 +119,7 @@ add_executable(sirvdb
   src/cli/cmd_model.c
   src/cli/cmd_devices.c
   src/cli/cmd_codec.c
+  src/cli/cmd_sequence.c
   src/cli/cmd_train.c
   src/cli/train_mpi.c
 )

@@ -27,6 +27,12 @@ add_test(NAME cli_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TA
 if(SIRVDB_SANITIZE OR SIRVDB_FUZZ)
   set_tests_properties(cli_test PROPERTIES ENVIRONMENT SIRVDB_SANITIZED=1)
 endif()
+# Frame sequences (.sirs) on test sequences made by seqgen (also benchmarks/sequences.sh's).
+add_executable(seqgen seqgen.c)
+target_link_libraries(seqgen PRIVATE sirvdb_core m)
+add_test(NAME sequence_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sequence_test.sh $<TARGET_FILE:sirvdb>
+  $<TARGET_FILE:seqgen> ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+set_tests_properties(sequence_test PROPERTIES TIMEOUT 300)
 # the committed training state resumes exactly (models/state/)
 add_test(NAME state_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/state_test.sh $<TARGET_FILE:sirvdb>
   ${CMAKE_SOURCE_DIR}/models/state ${SIRVDB_MESHES})
@@ -103,6 +109,7 @@ add_test(NAME test_sparse COMMAND test_sparse)
 sirvdb_test(test_rangecoder)
 sirvdb_test(test_octree ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 sirvdb_test(test_latent)
+sirvdb_test(test_sirs)
 
 # The codec end to end: bit-exact latents, both decoders, hostile files.
 add_executable(test_codec test_codec.c)

@@ -11,6 +11,7 @@
 #include "backend.h"
 #include "cli.h"
 #include "codec.h"
+#include "codec_cli.h"
 #include "refine.h"
 #include "error.h"
 #include "mesh_io.h"
@@ -20,6 +21,7 @@
 #include "nn_cl.h"
 #include "path_util.h"
 #include "sdf.h"
+#include "sirs.h"
 #include "surface.h"
 
 #define MAX_SIRZ ((size_t)1 << 30) /* no honest .sirz comes near 1 GiB */
@@ -31,8 +33,7 @@ static const char device_help[] =
     "  --model M    model: the name of a shipped model (compiled in), `default`, or the\n"
     "               path of a .snc file\n";
 
-/* The device and model help, with the shipped models' names. */
-static void common_help(void)
+void codec_common_help(void)
 {
     char list[256];
     sv_model_list(list, sizeof list);
@@ -44,6 +45,7 @@ static void common_help(void)
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
     "                       [--effort N] [--max-memory SIZE] [--device D] [--quiet] [--progress]\n"
+    "       sirvdb compress FRAMES OUT.sirs [--frames A-B] [--res K] [--rate R] [--effort N] ...\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one at its own voxel size, K its extent, and decodes\n"
@@ -78,6 +80,13 @@ static const char compress_help[] =
     "               rate, as in training), then the counts as at 1: a smaller error at\n"
     "               about the same size, for ~10x (3) to ~60x (9) effort 0's time and a\n"
     "               few times its memory. With --size or --error every try is at N\n"
+    "  --frames A-B a sequence: FRAMES is a pattern (cache.%04d.vdb, cache.####.ply: the\n"
+    "               frame number in the file name) or a folder of meshes or .vdb files (in\n"
+    "               the order of the numbers in their names); without --frames, every file\n"
+    "               the pattern matches. Every frame goes on one grid (K over the union of\n"
+    "               the frames' boxes, so they line up in world space; level sets are\n"
+    "               resampled onto it), coded one at a time (memory: one frame's), into one\n"
+    "               .sirs file from which any frame decodes alone (src/codec/FORMAT_sirs.md)\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
     "               row (best quality), fractions interpolate (default: the middle row,\n"
     "               rounded down: 1 of vr2's 0..3; a one-rate model takes only 0). For\n"
@@ -87,6 +96,7 @@ static const char compress_help[] =
 static const char decompress_help[] =
     "usage: sirvdb decompress IN.sirz OUT.(vdb|obj|ply|stl) [--half-width W] [--grid-name NAME]\n"
     "                         [--max-memory SIZE] [--model M] [--device D] [--quiet]\n"
+    "       sirvdb decompress IN.sirs OUT-PATTERN [--frame I | --frames A-B] ...\n"
     "\n"
     "Decodes a .sirz file with the model it was made with (a shipped model is found by\n"
     "the id the file names; --model only for a .snc file): the latents, then the SNC\n"
@@ -104,9 +114,13 @@ static const char decompress_help[] =
     "               modifier looks for density)\n"
     "  --quiet      print nothing but errors\n"
     "  --max-memory SIZE  most memory the decoder may use (K, M, G suffixes; default: half\n"
-    "               of this machine's memory)\n";
+    "               of this machine's memory)\n"
+    "  --frame I, --frames A-B  of a .sirs sequence, only frame I or the frames numbered A to\n"
+    "               B, read and decoded without the others (default: every frame). Each\n"
+    "               frame is written to OUT-PATTERN with its number (out.%04d.vdb,\n"
+    "               out.####.ply); a plain OUT takes one frame\n";
 
-static void model_note(const char *name)
+void codec_model_note(const char *name)
 {
     if (sv_model_is_placeholder(name))
         fprintf(stderr, "note: no trained default model is compiled in; using the untrained placeholder %s:\n"
@@ -114,8 +128,7 @@ static void model_note(const char *name)
                SV_MODEL_PLACEHOLDER);
 }
 
-/* Shared options of both commands; returns 1 if argv[*i] was one, 0 if not, -1 on error. */
-static int common_option(const char *cmd, int argc, char **argv, int *i, const char **model,
+int codec_common_option(const char *cmd, int argc, char **argv, int *i, const char **model,
                          const char **device)
 {
     const char *a = argv[*i];
@@ -149,9 +162,14 @@ static void show_refine(void *user, double fraction)
     p->next = now + 0.5;
 }
 
-/* The encode at an effort: the codec's up to 2, with latent refinement (which needs the
- * backward ops) above; info (NULL: quiet) gets refinement's figures. */
-static int encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate, int effort,
+int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate)
+{
+    if (rate <= (m->nrates > 0 ? m->nrates - 1 : 0)) return 0;
+    if (m->nrates < 1) return cli_usage_error(cmd, "--rate %g: this model has one rate (0)", rate);
+    return cli_usage_error(cmd, "--rate %g: this model's rates are 0 to %d", rate, m->nrates - 1);
+}
+
+int codec_encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate, int effort,
                             int progress, FILE *info, uint8_t **buf, size_t *n, sv_codec_stats *st)
 {
     if (effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, &b->be, rate, effort, buf, n, st);
@@ -213,7 +231,7 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
     *buf = NULL, *n = 0;
     int rc = given ? 0 : input_sir(f->path, K, 0, &own, nverts);
     const sv_sir *sir = given ? given : &own;
-    if (!rc) rc = encode_at_effort(sir, f->m, f->b, rate, f->effort, 0, NULL, buf, n, NULL);
+    if (!rc) rc = codec_encode_at_effort(sir, f->m, f->b, rate, f->effort, 0, NULL, buf, n, NULL);
     sv_sirz h;
     if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
         sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
@@ -445,14 +463,15 @@ int cmd_compress(int argc, char **argv)
     int quiet = 0, progress = -1;
     long effort = 0;
     size_t size = 0, max_memory = 0;
+    seq_range frames = {0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
         if (cli_is_help(a)) {
             fputs(compress_help, stdout);
-            common_help();
+            codec_common_help();
             return 0;
-        } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
+        } else if ((c = codec_common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
             if (c < 0) return 2;
         } else if (!strcmp(a, "--res")) {
             if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, SV_RES_MIN, SV_RES_MAX, &res)) return 2;
@@ -472,11 +491,23 @@ int cmd_compress(int argc, char **argv)
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1e-7, 1.0, &target)) return 2;
         } else if (!strcmp(a, "--max-memory")) {
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
+        } else if (!strcmp(a, "--frames")) {
+            if (seq_range_parse(cmd, a, i + 1 < argc ? argv[++i] : NULL, &frames)) return 2;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
     }
     if (npos < 2) return cli_usage_error(cmd, "needs IN and OUT.sirz");
+    if (sv_path_has_ext(pos[1], ".sirs") || frames.given || seq_is_sequence_input(pos[0])) {
+        if (!sv_path_has_ext(pos[1], ".sirs"))
+            return cli_usage_error(cmd, "a sequence of frames goes into a .sirs file, got '%s'", pos[1]);
+        if (size || target > 0)
+            return cli_usage_error(cmd, "--size and --error fit one surface, not a sequence: use --res and --rate");
+        if (!strcmp(pos[0], "-")) return cli_usage_error(cmd, "a sequence is read from a pattern or a folder, not stdin");
+        seq_compress_opts so = {model, device, (int)res, (int)effort, quiet, quiet ? 0 : progress < 0 ? isatty(2) : progress,
+                                rate, frames};
+        return seq_compress(pos[0], pos[1], &so);
+    }
     if ((size || target > 0) && res) return cli_usage_error(cmd, "--size and --error choose K themselves: drop --res");
     if (size && target > 0) return cli_usage_error(cmd, "give --size or --error, not both");
     const int to_stdout = !strcmp(pos[1], "-");
@@ -511,18 +542,16 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     if (rate < 0.0) rate = sv_snc_default_rate(&m);
     if (progress < 0) progress = !quiet && isatty(2); /* percentages for long stages, on stderr */
     if (quiet) progress = 0;
-    if (rate > (m.nrates > 0 ? m.nrates - 1 : 0)) {
-        int top = m.nrates - 1;
+    if (codec_rate_check(cmd, &m, rate)) {
         sv_snc_model_free(&m);
-        if (top < 0) return cli_usage_error(cmd, "--rate %g: this model has one rate (0)", rate);
-        return cli_usage_error(cmd, "--rate %g: this model's rates are 0 to %d", rate, top);
+        return 2;
     }
     sv_backend b;
     if (sv_backend_open(device, &b)) {
         sv_snc_model_free(&m);
         return cli_report(cmd);
     }
-    model_note(model);
+    codec_model_note(model);
     double t1 = sv_now();
     sv_sir sir = {0};
     size_t nverts = 0;
@@ -562,7 +591,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         if (!rc) {
             if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
             fflush(info);
-            rc = encode_at_effort(&sir, &m, &b, rate, effort, progress, quiet ? NULL : info, &buf, &n, &st);
+            rc = codec_encode_at_effort(&sir, &m, &b, rate, effort, progress, quiet ? NULL : info, &buf, &n, &st);
         }
     }
     if (!rc) rc = info == stdout ? sv_write_file(pos[1], buf, n) : sv_write_stdout(buf, n, "a .sirz");
@@ -589,6 +618,16 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     return rc ? cli_report(cmd) : 0;
 }
 
+/* 1 if the file at path starts as a .sirs sequence does (whatever its name). */
+static int file_is_sirs(const char *path)
+{
+    uint8_t head[4];
+    FILE *f = fopen(path, "rb");
+    size_t n = f ? fread(head, 1, sizeof head, f) : 0;
+    if (f) fclose(f);
+    return sv_sirs_sniff(head, n);
+}
+
 int cmd_decompress(int argc, char **argv)
 {
     const char *cmd = "decompress";
@@ -597,14 +636,15 @@ int cmd_decompress(int argc, char **argv)
     size_t max_memory = 0;
     sv_vdb_out vo = {3.0, NULL};
     int quiet = 0;
+    seq_range frames = {0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
         if (cli_is_help(a)) {
             fputs(decompress_help, stdout);
-            common_help();
+            codec_common_help();
             return 0;
-        } else if ((c = common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
+        } else if ((c = codec_common_option(cmd, argc, argv, &i, &model, &device)) != 0) {
             if (c < 0) return 2;
         } else if (!strcmp(a, "--max-memory")) {
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
@@ -616,11 +656,20 @@ int cmd_decompress(int argc, char **argv)
             const char *v = i + 1 < argc ? argv[++i] : NULL;
             if (!v || !*v || strlen(v) > 63) return cli_usage_error(cmd, "--grid-name needs a name of 1 to 63 bytes");
             vo.grid_name = v;
+        } else if (!strcmp(a, "--frame") || !strcmp(a, "--frames")) {
+            if (seq_range_parse(cmd, a, i + 1 < argc ? argv[++i] : NULL, &frames)) return 2;
+            if (!strcmp(a, "--frame") && frames.lo != frames.hi)
+                return cli_usage_error(cmd, "--frame takes one frame number (--frames A-B for a range)");
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
     }
     if (npos < 2) return cli_usage_error(cmd, "needs IN.sirz and OUT.(vdb|obj|ply|stl)");
+    if (strcmp(pos[0], "-") && (sv_path_has_ext(pos[0], ".sirs") || file_is_sirs(pos[0]))) {
+        seq_decompress_opts so = {model, device, quiet, max_memory, vo, frames};
+        return seq_decompress(pos[0], pos[1], &so);
+    }
+    if (frames.given) return cli_usage_error(cmd, "--frame and --frames pick frames of a .sirs sequence");
     int to_vdb = sv_path_has_ext(pos[1], ".vdb");
     if (!to_vdb && !sv_mesh_writable_ext(pos[1]))
         return cli_usage_error(cmd, "the output must be a .vdb, .obj, .ply or .stl file, got '%s'", pos[1]);
@@ -648,7 +697,7 @@ int cmd_decompress(int argc, char **argv)
         sv_snc_model_free(&m);
         return cli_report(cmd);
     }
-    model_note(model);
+    codec_model_note(model);
     double t1 = sv_now();
     sv_sir sir;
     sv_codec_stats st;

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "codec_cli.h"
 #include "error.h"
 #include "mesh.h"
 #include "mesh_io.h"
@@ -15,6 +16,7 @@
 #include "path_util.h"
 #include "sir.h"
 #include "sirz.h"
+#include "sirs.h"
 #include "snc_model.h"
 #include "sirvdb_vdb.h"
 
@@ -349,6 +351,12 @@ static int info_sirz(const char *path)
     return rc;
 }
 
+static int is_sirs(const char *path, const unsigned char *head, size_t n)
+{
+    (void)path;
+    return sv_sirs_sniff(head, n);
+}
+
 static int is_sirz(const char *path, const unsigned char *head, size_t n)
 {
     (void)path;
@@ -384,6 +392,7 @@ static const struct {
     {is_vdb, info_vdb},
     {is_snc, info_snc},
     {is_sirz, info_sirz},
+    {is_sirs, seq_info},
     {is_mesh, info_mesh},
 };
 
@@ -396,7 +405,7 @@ static int info_file(const char *path)
     fclose(f);
     for (size_t i = 0; i < sizeof info_kinds / sizeof *info_kinds; i++)
         if (info_kinds[i].probe(path, head, n)) return info_kinds[i].print(path);
-    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, a .vdb, .snc or .sirz)", path);
+    return sv_fail("%s: unknown file type (expected a mesh: .obj .ply .off .stl, a .vdb, .snc, .sirz or .sirs)", path);
 }
 
 int cmd_info(int argc, char **argv)

@@ -93,6 +93,11 @@ sv_norm sv_norm_from_mesh(const sv_mesh *m)
 {
     double lo[3], hi[3];
     sv_mesh_bbox(m, lo, hi);
+    return sv_norm_from_bbox(lo, hi);
+}
+
+sv_norm sv_norm_from_bbox(const double lo[3], const double hi[3])
+{
     sv_norm n;
     n.scale = 0;
     for (int k = 0; k < 3; k++) {

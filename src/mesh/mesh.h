@@ -39,6 +39,8 @@ void sv_mesh_bbox(const sv_mesh *m, double lo[3], double hi[3]);
 
 /* The normalisation of DESIGN.md computed from the mesh's bounding box. */
 sv_norm sv_norm_from_mesh(const sv_mesh *m);
+/* The same normalisation for a given box (a sequence's union of its frames' boxes). */
+sv_norm sv_norm_from_bbox(const double lo[3], const double hi[3]);
 
 /* Normalised coordinate of an input-space point, and back. */
 void sv_norm_apply(const sv_norm *n, const double in[3], double out[3]);

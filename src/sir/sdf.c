@@ -49,6 +49,7 @@ void sv_sdf_defaults(sv_sdf_opts *o)
     o->trim_open = 1;
     o->threads = 0;
     o->progress = 0;
+    o->norm = NULL;
 }
 
 int sv_mesh_normalised(const sv_mesh *m, const sv_norm *n, sv_mesh *out)
@@ -629,7 +630,16 @@ int sv_mesh_to_sir(const sv_mesh *m, const sv_sdf_opts *o, sv_sir *out, sv_sdf_s
     if (!(o->band > 0) || !isfinite(o->band)) return sv_fail("band must be a positive number");
     if (o->sign >= SV_SIGN_COUNT) return sv_fail("unknown sign method");
 
-    sv_norm norm = sv_norm_from_mesh(m);
+    sv_norm norm = o->norm ? *o->norm : sv_norm_from_mesh(m);
+    if (o->norm) { /* a shared grid must hold this mesh: the search covers [-1, 1]^3 only */
+        double lo[3], hi[3], a[3], b[3];
+        sv_mesh_bbox(m, lo, hi);
+        sv_norm_apply(&norm, lo, a);
+        sv_norm_apply(&norm, hi, b);
+        for (int k = 0; k < 3; k++)
+            if (!(a[k] >= -1.0 && b[k] <= 1.0))
+                return sv_fail("the mesh lies outside the shared grid's box (axis %d: %.4g..%.4g of -1..1)", k, a[k], b[k]);
+    }
     sv_mesh nm;
     if (sv_mesh_normalised(m, &norm, &nm)) return -1;
     int nthreads = o->threads > 0 ? o->threads : sv_default_threads();

@@ -21,6 +21,8 @@ typedef struct sv_sdf_opts {
     int trim_open;    /* drop points past open boundaries (no skirts); off: the plain band */
     int threads;      /* <= 0: default */
     int progress;     /* 1: print a percentage on stderr while working (for terminals) */
+    const sv_norm *norm; /* NULL: the mesh's own normalisation; else this one (a sequence's
+                            shared grid), whose box must hold the mesh */
 } sv_sdf_opts;
 
 /* Statistics of one conversion, for progress output and benchmarks. */
@@ -36,7 +38,8 @@ const char *sv_sign_name(sv_sign_method m);
 /* Parses a sign method name; returns -1 if unknown. */
 int sv_sign_parse(const char *name);
 
-/* Fills opts with the defaults (K = 256, B = 1, pseudo-normal sign, trimming, all threads). */
+/* Fills opts with the defaults (K = 256, B = 1, pseudo-normal sign, trimming, all threads,
+ * the mesh's own normalisation). */
 void sv_sdf_defaults(sv_sdf_opts *opts);
 
 /* Converts a validated mesh (input coordinates) to its SIR. stats may be NULL. */

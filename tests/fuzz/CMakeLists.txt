@@ -14,7 +14,7 @@ endforeach()
 target_compile_definitions(fuzz_vdb PRIVATE SIRVDB_HELPER="$<TARGET_FILE:sirvdb>")
 add_dependencies(fuzz_vdb sirvdb)
 # The .sirz parser and the round trip (on the C reference backend, no OpenCL).
-foreach(t fuzz_sirz fuzz_roundtrip)
+foreach(t fuzz_sirz fuzz_sirs fuzz_roundtrip)
   add_executable(${t} ${t}.c)
   target_compile_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
   target_link_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})

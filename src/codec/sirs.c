@@ -1,0 +1,201 @@
+/* The .sirs container (src/codec/FORMAT_sirs.md). As in sirz.c every byte is hostile:
+ * the frame count is bounded before the index is allocated, the frames must fill the
+ * file exactly (the size comes from the file system, not the header), and each frame is
+ * a .sirz that must agree with the container before it is decoded. */
+#include "sirs.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "bytes.h"
+#include "checksum.h"
+#include "error.h"
+#include "sir.h"
+
+#define MAX_BAND 16.0
+
+size_t sv_sirs_head_len(uint32_t nframes) { return SV_SIRS_FIXED_LEN + 8u * (size_t)nframes + 4u; }
+
+int sv_sirs_sniff(const uint8_t *buf, size_t n) { return n >= 4 && !memcmp(buf, "SIRS", 4); }
+
+int sv_sirs_pack_head(const sv_sirs *h, uint8_t *b)
+{
+    if (h->nframes < 1 || h->nframes > SV_SIRS_MAX_FRAMES) return sv_fail("sirs: %u frames", h->nframes);
+    memcpy(b, "SIRS", 4);
+    sv_put_u32(b + 4, SV_SIRS_VERSION);
+    memcpy(b + 8, h->model_id, 32);
+    sv_put_u32(b + 40, (uint32_t)h->res);
+    sv_put_f64(b + 44, h->band);
+    for (int d = 0; d < 3; d++) sv_put_f64(b + 52 + 8 * d, h->center[d]);
+    sv_put_f64(b + 76, h->scale);
+    sv_put_u32(b + 84, h->nframes);
+    sv_put_u32(b + 88, h->update_len);
+    uint8_t *p = b + SV_SIRS_FIXED_LEN;
+    for (uint32_t i = 0; i < h->nframes; i++, p += 8) {
+        sv_put_u32(p, h->frames[i].number);
+        sv_put_u32(p + 4, h->frames[i].length);
+    }
+    sv_put_u32(p, sv_crc32(b, (size_t)(p - b)));
+    return 0;
+}
+
+void sv_sirs_free(sv_sirs *h)
+{
+    free(h->frames);
+    memset(h, 0, sizeof *h);
+}
+
+int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const char *what, sv_sirs *h)
+{
+    memset(h, 0, sizeof *h);
+    if (avail < 8 || memcmp(buf, "SIRS", 4) != 0) return sv_fail("%s: not a sirvdb sequence file (bad magic)", what);
+    uint32_t version = sv_get_u32(buf + 4);
+    if (version != SV_SIRS_VERSION)
+        return sv_fail("%s: sequence format version %u, this sirvdb reads version %d", what, version, SV_SIRS_VERSION);
+    if (avail < SV_SIRS_FIXED_LEN) return sv_fail("%s: truncated header (%zu bytes)", what, avail);
+    memcpy(h->model_id, buf + 8, 32);
+    uint32_t res = sv_get_u32(buf + 40);
+    if (res < SV_RES_MIN || res > SV_RES_MAX) return sv_fail("%s: resolution %u out of range", what, res);
+    h->res = (int)res;
+    h->band = sv_get_f64(buf + 44);
+    if (!(h->band > 0.0 && h->band <= MAX_BAND)) return sv_fail("%s: band %g out of range", what, h->band);
+    for (int d = 0; d < 3; d++) {
+        h->center[d] = sv_get_f64(buf + 52 + 8 * d);
+        if (!(fabs(h->center[d]) < 1e30)) return sv_fail("%s: center not finite", what);
+    }
+    h->scale = sv_get_f64(buf + 76);
+    if (!(h->scale > 0.0 && h->scale < 1e30)) return sv_fail("%s: scale %g out of range", what, h->scale);
+    h->nframes = sv_get_u32(buf + 84);
+    if (h->nframes < 1 || h->nframes > SV_SIRS_MAX_FRAMES)
+        return sv_fail("%s: %u frames, out of range 1..%u (corrupt header)", what, h->nframes, SV_SIRS_MAX_FRAMES);
+    h->update_len = sv_get_u32(buf + 88);
+    if (h->update_len != 0) /* version 1 has no decoder update yet (--fit-decoder) */
+        return sv_fail("%s: a decoder update of %u bytes, which this version does not define (corrupt header)", what,
+                       h->update_len);
+    size_t head = sv_sirs_head_len(h->nframes);
+    if (file_size < head || avail < head)
+        return sv_fail("%s: truncated frame index (%llu bytes, the header needs %zu)", what,
+                       (unsigned long long)(file_size < avail ? file_size : avail), head);
+    if (sv_crc32(buf, head - 4) != sv_get_u32(buf + head - 4))
+        return sv_fail("%s: CRC mismatch in the header or frame index (corrupt file)", what);
+    h->frames = malloc(h->nframes * sizeof *h->frames);
+    if (!h->frames) return sv_fail("out of memory for %u frames", h->nframes);
+    uint64_t at = head + h->update_len;
+    const size_t min_frame = sv_sirz_header_len(1) + 4;
+    for (uint32_t i = 0; i < h->nframes; i++) {
+        const uint8_t *p = buf + SV_SIRS_FIXED_LEN + 8u * i;
+        sv_sirs_frame *fr = &h->frames[i];
+        fr->number = sv_get_u32(p);
+        fr->length = sv_get_u32(p + 4);
+        fr->offset = at;
+        if (i > 0 && fr->number <= h->frames[i - 1].number) {
+            sv_fail("%s: frame numbers not increasing (%u after %u; corrupt index)", what, fr->number,
+                    h->frames[i - 1].number);
+            goto bad;
+        }
+        if (fr->length < min_frame || fr->length > SV_SIRS_MAX_FRAME_BYTES) {
+            sv_fail("%s: frame %u is %u bytes (corrupt index)", what, fr->number, fr->length);
+            goto bad;
+        }
+        at += fr->length;
+    }
+    if (at != file_size) {
+        sv_fail("%s: %s (%llu bytes, the index says %llu)", what, file_size < at ? "truncated" : "trailing bytes",
+                (unsigned long long)file_size, (unsigned long long)at);
+        goto bad;
+    }
+    return 0;
+bad:
+    sv_sirs_free(h);
+    return -1;
+}
+
+int sv_sirs_check_frame(const sv_sirs *h, uint32_t index, const sv_sirz *fh, const char *what)
+{
+    int same = !memcmp(fh->model_id, h->model_id, 32) && fh->res == h->res && fh->band == h->band &&
+               fh->scale == h->scale;
+    for (int d = 0; d < 3; d++) same = same && fh->center[d] == h->center[d];
+    if (!same)
+        return sv_fail("%s: frame %u disagrees with the sequence's model or grid (corrupt file)", what,
+                       h->frames[index].number);
+    return 0;
+}
+
+long sv_sirs_find(const sv_sirs *h, uint32_t number)
+{
+    size_t lo = 0, hi = h->nframes; /* the numbers increase: bisect */
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (h->frames[mid].number < number) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo < h->nframes && h->frames[lo].number == number ? (long)lo : -1;
+}
+
+int sv_sirs_open(const char *path, sv_sirs *h, FILE **out)
+{
+    memset(h, 0, sizeof *h);
+    *out = NULL;
+    FILE *f = fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, strerror(errno));
+    struct stat sb;
+    if (fstat(fileno(f), &sb) != 0 || !S_ISREG(sb.st_mode)) {
+        fclose(f);
+        return sv_fail("%s: not a regular file", path);
+    }
+    uint8_t fixed[SV_SIRS_FIXED_LEN];
+    size_t got = fread(fixed, 1, sizeof fixed, f);
+    uint32_t nframes = got == sizeof fixed ? sv_get_u32(fixed + 84) : 0;
+    if (got < sizeof fixed || !sv_sirs_sniff(fixed, got) || nframes < 1 || nframes > SV_SIRS_MAX_FRAMES) {
+        int rc = sv_sirs_parse(fixed, got, (uint64_t)sb.st_size, path, h); /* names the problem */
+        if (rc == 0) sv_sirs_free(h), sv_fail("%s: truncated", path);
+        fclose(f);
+        return -1;
+    }
+    size_t head = sv_sirs_head_len(nframes);
+    if ((uint64_t)sb.st_size < head) {
+        fclose(f);
+        return sv_fail("%s: truncated frame index (%lld bytes, the header needs %zu)", path, (long long)sb.st_size, head);
+    }
+    uint8_t *b = malloc(head);
+    if (!b) {
+        fclose(f);
+        return sv_fail("out of memory for a frame index of %u frames", nframes);
+    }
+    memcpy(b, fixed, sizeof fixed);
+    int rc = fread(b + sizeof fixed, 1, head - sizeof fixed, f) == head - sizeof fixed
+                 ? sv_sirs_parse(b, head, (uint64_t)sb.st_size, path, h)
+                 : sv_fail("%s: read error", path);
+    free(b);
+    if (rc) {
+        fclose(f);
+        return -1;
+    }
+    *out = f;
+    return 0;
+}
+
+int sv_sirs_read_frame(FILE *f, const sv_sirs *h, uint32_t index, const char *what, uint8_t **buf, size_t *n)
+{
+    *buf = NULL, *n = 0;
+    if (index >= h->nframes) return sv_fail("%s: no frame at index %u", what, index);
+    const sv_sirs_frame *fr = &h->frames[index];
+    uint8_t *b = malloc(fr->length);
+    if (!b) return sv_fail("out of memory for frame %u (%u bytes)", fr->number, fr->length);
+    if (fseeko(f, (off_t)fr->offset, SEEK_SET) != 0 || fread(b, 1, fr->length, f) != fr->length) {
+        free(b);
+        return sv_fail("%s: cannot read frame %u (truncated?)", what, fr->number);
+    }
+    char name[4200];
+    snprintf(name, sizeof name, "%s (frame %u)", what, fr->number);
+    sv_sirz fh;
+    if (sv_sirz_parse(b, fr->length, name, &fh) || sv_sirs_check_frame(h, index, &fh, what)) {
+        free(b);
+        return -1;
+    }
+    *buf = b, *n = fr->length;
+    return 0;
+}

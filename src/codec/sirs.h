@@ -1,0 +1,69 @@
+/* The .sirs sequence file (format: src/codec/FORMAT_sirs.md): one grid for every frame (the
+ * union of their boxes), a frame index, and each frame as a complete .sirz image, so that
+ * one frame is read and decoded without touching the others. This layer packs and
+ * validates the container; the frames are sirz.h's. */
+#ifndef SIRVDB_SIRS_H
+#define SIRVDB_SIRS_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "sirz.h"
+
+#define SV_SIRS_VERSION 1
+#define SV_SIRS_FIXED_LEN 92u         /* header bytes before the frame index */
+#define SV_SIRS_MAX_FRAMES 100000u    /* a bound for the index's allocation (4 days at 24 fps) */
+#define SV_SIRS_MAX_FRAME_BYTES (1u << 30)
+
+typedef struct sv_sirs_frame {
+    uint32_t number; /* the frame's number (strictly increasing through the index) */
+    uint32_t length; /* bytes of its .sirz image */
+    uint64_t offset; /* where the image starts in the file (from the lengths before it) */
+} sv_sirs_frame;
+
+typedef struct sv_sirs {
+    uint8_t model_id[32];    /* the model every frame names */
+    int res;                 /* K of every frame */
+    double band;             /* B of every frame */
+    double center[3], scale; /* the shared normalisation (the union of the frames' boxes) */
+    uint32_t nframes;
+    uint32_t update_len;     /* bytes of the decoder update (0: the model as shipped) */
+    sv_sirs_frame *frames;   /* nframes entries (malloc'd by sv_sirs_parse) */
+} sv_sirs;
+
+/* Bytes of the header and index for nframes frames (everything the CRC covers, and it). */
+size_t sv_sirs_head_len(uint32_t nframes);
+
+/* Writes h's header, index and CRC into out (sv_sirs_head_len bytes). The frames'
+ * lengths must be set; offsets are not read. Returns 0 or -1. */
+int sv_sirs_pack_head(const sv_sirs *h, uint8_t *out);
+
+/* Parses and validates a header and index from buf (avail bytes: at least the head)
+ * for a file of file_size bytes: magic, version, every field's range, increasing frame
+ * numbers, the CRC, and that the frames fill the file exactly. Allocates h->frames
+ * (sv_sirs_free). Errors name `what`. Returns 0 or -1. */
+int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const char *what, sv_sirs *h);
+
+/* Checks that a frame's parsed .sirz header agrees with the container (model, K, band,
+ * normalisation). Returns 0 or -1 (an error naming what and the frame). */
+int sv_sirs_check_frame(const sv_sirs *h, uint32_t index, const sv_sirz *fh, const char *what);
+
+/* Opens path and parses its head (reading only the head). *f stays open for
+ * sv_sirs_read_frame; the caller closes it and frees h. Returns 0 or -1. */
+int sv_sirs_open(const char *path, sv_sirs *h, FILE **f);
+
+/* Reads frame `index` of an open sequence into a malloc'd *buf (*n bytes) and checks it
+ * as a .sirz image that belongs to the container. Returns 0 or -1. */
+int sv_sirs_read_frame(FILE *f, const sv_sirs *h, uint32_t index, const char *what, uint8_t **buf, size_t *n);
+
+/* The index of the frame numbered `number`, or -1. */
+long sv_sirs_find(const sv_sirs *h, uint32_t number);
+
+/* 1 if the first bytes of a file (n of them) are a .sirs magic. */
+int sv_sirs_sniff(const uint8_t *buf, size_t n);
+
+/* Frees the index and zeroes the struct. */
+void sv_sirs_free(sv_sirs *h);
+
+#endif

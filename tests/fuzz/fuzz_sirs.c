@@ -1,0 +1,54 @@
+/* libFuzzer target: the .sirs sequence container (src/codec/sirs.c) through the file
+ * reader decompress uses (sv_sirs_open, sv_sirs_read_frame on every frame), then each
+ * frame's latents with the built-in model. Half the inputs get the head's CRC fixed
+ * first, so the fuzzer reaches the index and the frames instead of stopping at it. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "bytes.h"
+#include "checksum.h"
+#include "codec.h"
+#include "models.h"
+#include "sirs.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    static sv_snc_model m;
+    static char path[64];
+    if (!*path) {
+        if (sv_model_open(NULL, &m)) abort();
+        snprintf(path, sizeof path, "/tmp/fuzz_sirs_%d.sirs", (int)getpid());
+    }
+    uint8_t *b = malloc(size ? size : 1);
+    if (!b) return 0;
+    if (size) memcpy(b, data, size);
+    if (size >= SV_SIRS_FIXED_LEN && (data[0] & 1)) {
+        uint32_t nf = sv_get_u32(b + 84);
+        size_t head = nf <= SV_SIRS_MAX_FRAMES ? sv_sirs_head_len(nf) : 0;
+        if (head && head <= size) sv_put_u32(b + head - 4, sv_crc32(b, head - 4));
+    }
+    FILE *w = fopen(path, "wb");
+    if (!w) abort();
+    if (size) fwrite(b, 1, size, w);
+    fclose(w);
+    free(b);
+    sv_sirs h;
+    FILE *f;
+    if (sv_sirs_open(path, &h, &f) == 0) {
+        for (uint32_t i = 0; i < h.nframes; i++) {
+            uint8_t *fb;
+            size_t n;
+            if (sv_sirs_read_frame(f, &h, i, "fuzz.sirs", &fb, &n)) continue;
+            sv_sirz fh;
+            sv_sparse y;
+            size_t counts[SV_SIRZ_MAX_STAGES];
+            if (sv_codec_decode_latents(fb, n, "fuzz.sirs", &m, &fh, &y, counts, NULL) == 0) sv_sparse_free(&y);
+            free(fb);
+        }
+        fclose(f);
+        sv_sirs_free(&h);
+    }
+    return 0;
+}
