@@ -94,12 +94,14 @@ add_library(sirvdb_core STATIC
   src/codec/latent_coder.c
   src/codec/sirz.c
   src/codec/sirs.c
+  src/codec/decoder_update.c
   src/codec/rangecoder.c
   src/codec/octree_coder.c
   src/codec/codec.c
   src/train/train_data.c
   src/train/snc_train.c
   src/train/refine.c
+  src/train/fit.c
   vdb/sirvdb_vdb.cpp
 )
 # src/ by layer (HACKING.md); the headers are included by name

@@ -110,6 +110,7 @@ sirvdb_test(test_rangecoder)
 sirvdb_test(test_octree ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 sirvdb_test(test_latent)
 sirvdb_test(test_sirs)
+sirvdb_test(test_update)
 
 # The codec end to end: bit-exact latents, both decoders, hostile files.
 add_executable(test_codec test_codec.c)

@@ -87,6 +87,12 @@ static const char compress_help[] =
     "               the frames' boxes, so they line up in world space; level sets are\n"
     "               resampled onto it), coded one at a time (memory: one frame's), into one\n"
     "               .sirs file from which any frame decodes alone (src/codec/FORMAT_sirs.md)\n"
+    "  --fit-decoder  of a sequence: fine-tune the decoder on its frames (the paper's 4.2:\n"
+    "               the encoder and the latents' coding stay the shipped model's) and send\n"
+    "               the change once, in the .sirs (integer steps of the model's own weight\n"
+    "               grid, entropy coded): each frame decodes closer to its input for the\n"
+    "               same latents. --fit-steps N gradient steps, one frame each (default 2\n"
+    "               per frame, 24..240); each costs about a training step on the frame\n"
     "  --rate R     rate position of a variable-rate model, 0 (smallest file) to its last\n"
     "               row (best quality), fractions interpolate (default: the middle row,\n"
     "               rounded down: 1 of vr2's 0..3; a one-rate model takes only 0). For\n"
@@ -464,6 +470,8 @@ int cmd_compress(int argc, char **argv)
     long effort = 0;
     size_t size = 0, max_memory = 0;
     seq_range frames = {0};
+    int fit_decoder = 0;
+    long fit_steps = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -493,6 +501,11 @@ int cmd_compress(int argc, char **argv)
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
         } else if (!strcmp(a, "--frames")) {
             if (seq_range_parse(cmd, a, i + 1 < argc ? argv[++i] : NULL, &frames)) return 2;
+        } else if (!strcmp(a, "--fit-decoder")) {
+            fit_decoder = 1;
+        } else if (!strcmp(a, "--fit-steps")) {
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1, 100000, &fit_steps)) return 2;
+            fit_decoder = 1;
         } else if (cli_positional(cmd, a, pos, &npos, 2)) {
             return 2;
         }
@@ -505,9 +518,10 @@ int cmd_compress(int argc, char **argv)
             return cli_usage_error(cmd, "--size and --error fit one surface, not a sequence: use --res and --rate");
         if (!strcmp(pos[0], "-")) return cli_usage_error(cmd, "a sequence is read from a pattern or a folder, not stdin");
         seq_compress_opts so = {model, device, (int)res, (int)effort, quiet, quiet ? 0 : progress < 0 ? isatty(2) : progress,
-                                rate, frames};
+                                rate, frames, fit_decoder, (int)fit_steps};
         return seq_compress(pos[0], pos[1], &so);
     }
+    if (fit_decoder) return cli_usage_error(cmd, "--fit-decoder fits a sequence's frames: give a pattern or a folder and OUT.sirs");
     if ((size || target > 0) && res) return cli_usage_error(cmd, "--size and --error choose K themselves: drop --res");
     if (size && target > 0) return cli_usage_error(cmd, "give --size or --error, not both");
     const int to_stdout = !strcmp(pos[1], "-");

@@ -12,7 +12,9 @@
 
 #include "cli.h"
 #include "codec_cli.h"
+#include "decoder_update.h"
 #include "error.h"
+#include "fit.h"
 #include "mesh_io.h"
 #include "models.h"
 #include "path_util.h"
@@ -335,6 +337,37 @@ static int frame_mesh(const char *path, sv_mesh *m, size_t *nverts)
 
 /* ---- compress ---- */
 
+/* Frame i of the list as a SIR on the sequence's grid (the fitter's source of frames). */
+typedef struct frame_source {
+    const frame_list *fl;
+    const sv_sdf_opts *so;
+} frame_source;
+
+static int frame_sir(void *user, uint32_t i, sv_sir *out)
+{
+    const frame_source *fs = user;
+    sv_mesh mesh = {0};
+    size_t nv;
+    int rc = frame_mesh(fs->fl->path[i], &mesh, &nv);
+    if (!rc) rc = sv_mesh_to_sir(&mesh, fs->so, out, NULL);
+    sv_mesh_free(&mesh);
+    return rc;
+}
+
+/* The fitter's progress on stderr, at most twice a second. */
+typedef struct fit_progress {
+    double next;
+} fit_progress;
+
+static void show_fit(void *user, int step, int steps, double loss)
+{
+    fit_progress *p = user;
+    double now = sv_now();
+    if (now < p->next && step < steps) return;
+    fprintf(stderr, "\r  fitting the decoder: step %d/%d, loss %.5f%s", step, steps, loss, step == steps ? "\n" : "");
+    p->next = now + 0.5;
+}
+
 static int write_all(FILE *f, const void *b, size_t n) { return n == 0 || fwrite(b, 1, n, f) == n ? 0 : -1; }
 
 int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
@@ -396,6 +429,34 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     if (!rc && !o->quiet)
         fprintf(info, "%s: %u frames (%u..%u), one grid K=%d over their union box (%.4g x %.4g x %.4g) (%.2f s)\n", in, F,
                 fl.number[0], fl.number[F - 1], so.res, hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], t1 - t0);
+    /* --fit-decoder: the decoder tuned to these frames, its update sent before them; the
+     * frames are then coded with the tuned model (the same encoder and tables: only the
+     * kept-count search, effort >= 1, sees the difference) */
+    uint8_t *update = NULL;
+    size_t update_n = 0;
+    sv_snc_model fitted;
+    int have_fitted = 0;
+    double fit_s = 0;
+    if (!rc && o->fit_decoder) {
+        double ta = sv_now();
+        sv_fit_opts fo;
+        sv_fit_defaults(&fo, F);
+        if (o->fit_steps) fo.steps = o->fit_steps;
+        fit_progress fp = {0};
+        if (o->progress) fo.progress = show_fit, fo.user = &fp;
+        frame_source fs = {&fl, &so};
+        sv_fit_stats fst;
+        rc = sv_backend_add_backward(&b);
+        if (!rc) rc = sv_fit_decoder(&m, &b.be, rate, F, frame_sir, &fs, &fo, &update, &update_n, &fst);
+        if (!rc && !(rc = sv_model_open(o->model, &fitted))) have_fitted = 1;
+        if (!rc) rc = sv_update_apply(update, update_n, "the fitted decoder", &fitted);
+        if (!rc && update_n > SV_SIRS_MAX_UPDATE_BYTES) rc = sv_fail("the decoder update is %zu bytes, over the format's limit", update_n);
+        fit_s = sv_now() - ta;
+        if (!rc && !o->quiet)
+            fprintf(info, "  decoder fitted: %d steps, loss %.5f -> %.5f; update %zu bytes (%zu of %zu weights and biases changed) (%.1f s)\n",
+                    fo.steps, fst.loss_first, fst.loss_last, update_n, fst.changed_weights + fst.changed_biases, fst.values, fit_s);
+    }
+    const sv_snc_model *coder = have_fitted ? &fitted : &m;
     /* pass 2: each frame coded and appended; the head, written last, goes before them */
     sv_sirs h = {0};
     h.nframes = F;
@@ -406,8 +467,9 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     FILE *f = NULL;
     if (!rc && (!h.frames || !hb)) rc = sv_fail("out of memory for the index of %u frames", F);
     if (!rc && !(f = sv_tmp_fopen(out, tmp, sizeof tmp))) rc = -1;
-    if (!rc && write_all(f, hb, head)) rc = sv_fail("%s: write failed (disk full?)", out);
-    uint64_t total = head;
+    if (!rc && (write_all(f, hb, head) || write_all(f, update, update_n))) rc = sv_fail("%s: write failed (disk full?)", out);
+    h.update_len = (uint32_t)update_n;
+    uint64_t total = head + update_n;
     double net_s = 0, sdf_s = 0;
     size_t peak_voxels = 0;
     for (uint32_t i = 0; i < F && !rc; i++) {
@@ -422,7 +484,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         if (!(rc = frame_mesh(fl.path[i], &mesh, &nv))) rc = sv_mesh_to_sir(&mesh, &so, &sir, NULL);
         sv_mesh_free(&mesh);
         double tb = sv_now();
-        if (!rc) rc = codec_encode_at_effort(&sir, &m, &b, rate, o->effort, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
+        if (!rc) rc = codec_encode_at_effort(&sir, coder, &b, rate, o->effort, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
         sv_sirz fh;
         if (!rc && n > SV_SIRS_MAX_FRAME_BYTES) rc = sv_fail("frame %u: %zu bytes, over a frame's limit", fl.number[i], n);
         if (!rc) rc = sv_sirz_parse(buf, n, fl.path[i], &fh);
@@ -456,13 +518,18 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         else rc = sv_commit_tmp(tmp, out);
     }
     if (!rc && !o->quiet) {
-        fprintf(info, "%s -> %s: %u frames, %llu bytes (%.0f per frame; header and index %zu bytes; input %lld bytes, %.1fx smaller)",
-                in, out, F, (unsigned long long)total, (double)(total - head) / F, head, in_bytes,
-                (double)in_bytes / (double)total);
+        fprintf(info, "%s -> %s: %u frames, %llu bytes (%.0f per frame; header and index %zu bytes", in, out, F,
+                (unsigned long long)total, (double)(total - head - update_n) / F, head);
+        if (update_n) fprintf(info, ", decoder update %zu bytes", update_n);
+        fprintf(info, "; input %lld bytes, %.1fx smaller)", in_bytes, (double)in_bytes / (double)total);
         if (in_verts) fprintf(info, ", %.2f bits per input vertex", 8.0 * (double)total / (double)in_verts);
-        fprintf(info, "\n  time: %.2f s per frame (SDF %.2f s, encoder %.2f s, %s), total %.2f s; largest frame %zu voxels\n",
-                (sv_now() - t1) / F, sdf_s / F, net_s / F, b.name, sv_now() - t0, peak_voxels);
+        fprintf(info, "\n  time: %.2f s per frame (SDF %.2f s, encoder %.2f s, %s)", (sv_now() - t1 - fit_s) / F, sdf_s / F,
+                net_s / F, b.name);
+        if (update_n) fprintf(info, ", decoder fitting %.1f s", fit_s);
+        fprintf(info, ", total %.2f s; largest frame %zu voxels\n", sv_now() - t0, peak_voxels);
     }
+    free(update);
+    if (have_fitted) sv_snc_model_free(&fitted);
     free(hb);
     sv_sirs_free(&h);
     frame_list_free(&fl);
@@ -510,6 +577,12 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
     sv_backend b;
     int have_m = 0, have_b = 0;
     if (!rc && !(rc = sv_model_open_for(o->model, h.model_id, &m))) have_m = 1;
+    if (!rc && h.update_len) { /* the decoder fitted to this sequence */
+        uint8_t *u;
+        size_t un;
+        if (!(rc = sv_sirs_read_update(f, &h, in, &u, &un))) rc = sv_update_apply(u, un, in, &m);
+        free(u);
+    }
     if (!rc && !(rc = sv_backend_open(o->device, &b))) have_b = 1;
     if (!rc) codec_model_note(o->model);
     double t1 = sv_now(), dec_s = 0;
@@ -572,13 +645,14 @@ int seq_info(const char *path)
         char hex[65];
         for (int k = 0; k < 32; k++) snprintf(hex + 2 * k, 3, "%02x", h.model_id[k]);
         printf("%s: sirvdb sequence, %u frames (%u..%u), %llu bytes (CRCs ok)\n", path, h.nframes, h.frames[0].number,
-               h.frames[h.nframes - 1].number, (unsigned long long)(sum + sv_sirs_head_len(h.nframes)));
+               h.frames[h.nframes - 1].number, (unsigned long long)(sum + h.update_len + sv_sirs_head_len(h.nframes)));
         printf("  %-20s %d\n", "format version", SV_SIRS_VERSION);
         printf("  %-20s %s\n", "model id", hex);
         printf("  %-20s K=%d, band %g (every frame)\n", "grid", h.res, h.band);
         printf("  %-20s center (%.9g, %.9g, %.9g), scale %.9g\n", "normalisation", h.center[0], h.center[1],
                h.center[2], h.scale);
         printf("  %-20s %zu bytes\n", "header and index", sv_sirs_head_len(h.nframes));
+        if (h.update_len) printf("  %-20s %u bytes (the decoder fitted to the sequence)\n", "decoder update", h.update_len);
         printf("  %-20s %.0f bytes mean, %llu..%llu\n", "frames", (double)sum / h.nframes, (unsigned long long)lo,
                (unsigned long long)hi);
     }

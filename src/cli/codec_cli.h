@@ -41,6 +41,8 @@ typedef struct seq_compress_opts {
     int res, effort, quiet, progress;
     double rate; /* < 0: the model's default */
     seq_range frames;
+    int fit_decoder; /* fit the decoder to the frames and send the update (fit.h) */
+    int fit_steps;   /* its gradient steps; 0: sv_fit_defaults' */
 } seq_compress_opts;
 
 /* compress IN-PATTERN|FOLDER OUT.sirs: every frame on one grid (the union of the frames'

@@ -72,9 +72,8 @@ int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const ch
     if (h->nframes < 1 || h->nframes > SV_SIRS_MAX_FRAMES)
         return sv_fail("%s: %u frames, out of range 1..%u (corrupt header)", what, h->nframes, SV_SIRS_MAX_FRAMES);
     h->update_len = sv_get_u32(buf + 88);
-    if (h->update_len != 0) /* version 1 has no decoder update yet (--fit-decoder) */
-        return sv_fail("%s: a decoder update of %u bytes, which this version does not define (corrupt header)", what,
-                       h->update_len);
+    if (h->update_len > SV_SIRS_MAX_UPDATE_BYTES)
+        return sv_fail("%s: a decoder update of %u bytes (corrupt header)", what, h->update_len);
     size_t head = sv_sirs_head_len(h->nframes);
     if (file_size < head || avail < head)
         return sv_fail("%s: truncated frame index (%llu bytes, the header needs %zu)", what,
@@ -175,6 +174,20 @@ int sv_sirs_open(const char *path, sv_sirs *h, FILE **out)
         return -1;
     }
     *out = f;
+    return 0;
+}
+
+int sv_sirs_read_update(FILE *f, const sv_sirs *h, const char *what, uint8_t **buf, size_t *n)
+{
+    *buf = NULL, *n = 0;
+    if (h->update_len == 0) return 0;
+    uint8_t *b = malloc(h->update_len);
+    if (!b) return sv_fail("out of memory for a decoder update of %u bytes", h->update_len);
+    if (fseeko(f, (off_t)sv_sirs_head_len(h->nframes), SEEK_SET) != 0 || fread(b, 1, h->update_len, f) != h->update_len) {
+        free(b);
+        return sv_fail("%s: cannot read the decoder update (truncated?)", what);
+    }
+    *buf = b, *n = h->update_len;
     return 0;
 }
 

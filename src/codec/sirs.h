@@ -15,6 +15,7 @@
 #define SV_SIRS_FIXED_LEN 92u         /* header bytes before the frame index */
 #define SV_SIRS_MAX_FRAMES 100000u    /* a bound for the index's allocation (4 days at 24 fps) */
 #define SV_SIRS_MAX_FRAME_BYTES (1u << 30)
+#define SV_SIRS_MAX_UPDATE_BYTES (64u << 20) /* a whole decoder changed costs about 0.5 MB */
 
 typedef struct sv_sirs_frame {
     uint32_t number; /* the frame's number (strictly increasing through the index) */
@@ -28,7 +29,7 @@ typedef struct sv_sirs {
     double band;             /* B of every frame */
     double center[3], scale; /* the shared normalisation (the union of the frames' boxes) */
     uint32_t nframes;
-    uint32_t update_len;     /* bytes of the decoder update (0: the model as shipped) */
+    uint32_t update_len;     /* bytes of the decoder update (decoder_update.h; 0: the model as shipped) */
     sv_sirs_frame *frames;   /* nframes entries (malloc'd by sv_sirs_parse) */
 } sv_sirs;
 
@@ -52,6 +53,10 @@ int sv_sirs_check_frame(const sv_sirs *h, uint32_t index, const sv_sirz *fh, con
 /* Opens path and parses its head (reading only the head). *f stays open for
  * sv_sirs_read_frame; the caller closes it and frees h. Returns 0 or -1. */
 int sv_sirs_open(const char *path, sv_sirs *h, FILE **f);
+
+/* Reads the decoder update of an open sequence into a malloc'd *buf (*n bytes; NULL and 0
+ * when it has none). Its content is checked by sv_update_apply. Returns 0 or -1. */
+int sv_sirs_read_update(FILE *f, const sv_sirs *h, const char *what, uint8_t **buf, size_t *n);
 
 /* Reads frame `index` of an open sequence into a malloc'd *buf (*n bytes) and checks it
  * as a .sirz image that belongs to the container. Returns 0 or -1. */

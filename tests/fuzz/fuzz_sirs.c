@@ -1,7 +1,8 @@
 /* libFuzzer target: the .sirs sequence container (src/codec/sirs.c) through the file
  * reader decompress uses (sv_sirs_open, sv_sirs_read_frame on every frame), then each
- * frame's latents with the built-in model. Half the inputs get the head's CRC fixed
- * first, so the fuzzer reaches the index and the frames instead of stopping at it. */
+ * frame's latents with the built-in model, and a decoder update (decoder_update.c) applied
+ * to a fresh copy of it. Half the inputs get the head's CRC fixed first, so the fuzzer
+ * reaches the index and the frames instead of stopping at it. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,6 +11,7 @@
 #include "bytes.h"
 #include "checksum.h"
 #include "codec.h"
+#include "decoder_update.h"
 #include "models.h"
 #include "sirs.h"
 
@@ -37,6 +39,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     sv_sirs h;
     FILE *f;
     if (sv_sirs_open(path, &h, &f) == 0) {
+        uint8_t *u;
+        size_t un;
+        if (h.update_len && sv_sirs_read_update(f, &h, "fuzz.sirs", &u, &un) == 0) { /* on a fresh copy */
+            sv_snc_model fm;
+            if (sv_model_open(NULL, &fm) == 0) {
+                sv_update_apply(u, un, "fuzz.sirs", &fm);
+                sv_snc_model_free(&fm);
+            }
+            free(u);
+        }
         for (uint32_t i = 0; i < h.nframes; i++) {
             uint8_t *fb;
             size_t n;

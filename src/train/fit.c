@@ -1,0 +1,142 @@
+/* Decoder fitting (fit.h) on the trainer (snc_train.h): each step is the trainer's loss and
+ * gradient on one frame, with every gradient outside the decoder zeroed (Adam then leaves
+ * those parameters exactly as they are) and the L1 pull added; the master weights are then
+ * rounded onto the shipped model's own int8 grid, so a weight that moved less than half a
+ * step costs a zero in the update. */
+#include "fit.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "codec.h"
+#include "decoder_update.h"
+#include "error.h"
+#include "snc_train.h"
+
+void sv_fit_defaults(sv_fit_opts *o, uint32_t nframes)
+{
+    long s = 2L * (long)nframes;
+    o->steps = (int)(s < 24 ? 24 : s > 240 ? 240 : s);
+    /* homer bent over 6 frames at K = 128, 24 steps at lr 5e-4: l1 1e-5 changed 288
+     * values (242 bytes, surface Chamfer-L1 -5%), 5e-7 2,481 (2.4 KB, -10%), 0 115,721
+     * (63 KB, -13%); a longer sequence shares the update over more frames, so the pull
+     * weakens with the frame count */
+    o->lr = 5e-4;
+    o->l1 = 3e-6 / (double)(nframes ? nframes : 1);
+    o->seed = 1;
+    o->progress = NULL;
+    o->user = NULL;
+}
+
+/* splitmix64: the frame order's randomness (seeded, the same on every machine) */
+static uint64_t mix(uint64_t *s)
+{
+    uint64_t z = (*s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+int sv_fit_decoder(const sv_snc_model *m, const sv_nn_backend *be, double rate, uint32_t nframes,
+                   sv_fit_frame_fn frame, void *user, const sv_fit_opts *o, uint8_t **out, size_t *out_n,
+                   sv_fit_stats *st)
+{
+    *out = NULL, *out_n = 0;
+    sv_fit_stats local;
+    if (!st) st = &local;
+    memset(st, 0, sizeof *st);
+    if (nframes < 1 || o->steps < 1) return sv_fail("fit: nothing to fit");
+    sv_train_opts to;
+    sv_train_defaults(&to);
+    to.lambda = 0.0; /* the latents are the shipped encoder's: their rate does not move */
+    to.lr = o->lr;
+    to.seed = o->seed;
+    to.rate = m->nrates > 0 ? (int)lround(fmin(fmax(rate, 0.0), m->nrates - 1)) : 0;
+    sv_trainer *t;
+    if (sv_trainer_create(&t, m, &to, be)) return -1;
+    size_t np;
+    float *p = sv_trainer_params(t, &np);
+    /* the decoder's parameters: from its first layer's weights to the entropy parameters */
+    size_t first = sv_update_first_layer(m), lo = 0, hi = 0;
+    for (size_t l = 0; l < m->nlayers; l++) {
+        size_t n = sv_layer_weights(&m->layers[l].desc) + (size_t)m->layers[l].desc.cout;
+        if (l < first) lo += n;
+        hi += n;
+    }
+    float *g = malloc(np * sizeof *g), *p0 = malloc(np * sizeof *p0), *step = malloc(np * sizeof *step);
+    uint32_t *order = malloc(nframes * sizeof *order);
+    int32_t *delta = malloc((hi - lo) * sizeof *delta);
+    int rc = 0;
+    if (!g || !p0 || !step || !order || !delta) rc = sv_fail("out of memory fitting the decoder");
+    if (!rc) {
+        memcpy(p0, p, np * sizeof *p0);
+        /* each parameter's quantum: the layer's weight scale, or the bias step */
+        size_t at = 0;
+        for (size_t l = 0; l < m->nlayers; l++) {
+            size_t nw = sv_layer_weights(&m->layers[l].desc), nb = (size_t)m->layers[l].desc.cout;
+            for (size_t k = 0; k < nw; k++) step[at++] = m->layers[l].scale;
+            for (size_t k = 0; k < nb; k++) step[at++] = ldexpf(1.0f, -SV_UPDATE_BIAS_BITS);
+        }
+        for (size_t i = at; i < np; i++) step[i] = 1.0f;
+    }
+    uint64_t rs = o->seed ^ 0x5EEDF17ull;
+    for (int s = 0; s < o->steps && !rc; s++) {
+        uint32_t pos = (uint32_t)(s % (int)nframes);
+        if (pos == 0) { /* a new pass over the frames, in a new order (Fisher-Yates) */
+            for (uint32_t i = 0; i < nframes; i++) order[i] = i;
+            for (uint32_t i = nframes - 1; i > 0; i--) {
+                uint32_t j = (uint32_t)(mix(&rs) % (i + 1));
+                uint32_t x = order[i];
+                order[i] = order[j], order[j] = x;
+            }
+        }
+        sv_sir sir = {0};
+        sv_sparse crop = {0};
+        sv_train_stats ts;
+        if ((rc = frame(user, order[pos], &sir))) break;
+        rc = sv_codec_input(&sir, &crop);
+        sv_sir_free(&sir);
+        if (!rc) rc = sv_trainer_eval(t, &crop, &ts);
+        sv_sparse_free(&crop);
+        if (rc) break;
+        const float *gr = sv_trainer_grads(t);
+        for (size_t i = 0; i < np; i++) {
+            if (i < lo || i >= hi) {
+                g[i] = 0.0f; /* the encoder, the entropy model and the gains stay as shipped */
+                continue;
+            }
+            float d = p[i] - p0[i];
+            g[i] = gr[i] + (d > 0 ? 1.0f : d < 0 ? -1.0f : 0.0f) * (float)(o->l1 / step[i]);
+        }
+        double decoder_loss = ts.mae + to.bce_weight * ts.bce;
+        if (s == 0) st->loss_first = decoder_loss;
+        st->loss_last = decoder_loss;
+        sv_trainer_apply(t, g, sv_train_grad_norm(g, np));
+        if (o->progress) o->progress(o->user, s + 1, o->steps, decoder_loss);
+    }
+    if (!rc) { /* round onto the shipped grids */
+        size_t at = lo, i = 0;
+        for (size_t l = first; l < m->nlayers; l++) {
+            const sv_snc_layer *L = &m->layers[l];
+            size_t nw = sv_layer_weights(&L->desc), nb = (size_t)L->desc.cout;
+            for (size_t k = 0; k < nw; k++, at++, i++) {
+                long q = lrintf(p[at] / L->scale);
+                q = q < -127 ? -127 : q > 127 ? 127 : q;
+                delta[i] = (int32_t)(q - L->q[k]);
+                st->changed_weights += delta[i] != 0;
+            }
+            for (size_t k = 0; k < nb; k++, at++, i++) {
+                double d = ldexp((double)p[at] - (double)L->b[k], SV_UPDATE_BIAS_BITS);
+                d = fmin(fmax(d, -SV_UPDATE_MAX_BIAS_STEPS), SV_UPDATE_MAX_BIAS_STEPS);
+                delta[i] = (int32_t)lrint(d);
+                st->changed_biases += delta[i] != 0;
+            }
+        }
+        st->values = i;
+        rc = sv_update_pack(m, delta, i, out, out_n);
+    }
+    free(g), free(p0), free(step), free(order), free(delta);
+    sv_trainer_free(t);
+    return rc;
+}

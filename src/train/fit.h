@@ -1,0 +1,47 @@
+/* Fitting the decoder to a sequence (paper 4.2; sirvdb compress --fit-decoder): the
+ * decoder's parameters are fine-tuned on the sequence's frames (the encoder, the entropy
+ * model and the rate gains stay as shipped, so every frame's latents and their coding are
+ * the shipped model's), with an L1 pull towards the shipped weights standing in for the
+ * update's rate; the result is a decoder update (decoder_update.h) sent once for all
+ * frames. Frames come one at a time from a callback, so memory holds one frame. */
+#ifndef SIRVDB_FIT_H
+#define SIRVDB_FIT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "nn_backend.h"
+#include "sir.h"
+#include "snc_model.h"
+
+/* Frame index (0..nframes - 1) as a SIR on the sequence's grid, into *out (the fitter
+ * frees it). Returns 0 or -1. */
+typedef int (*sv_fit_frame_fn)(void *user, uint32_t index, sv_sir *out);
+
+typedef struct sv_fit_opts {
+    int steps;     /* gradient steps, each on one whole frame (frames in a seeded order) */
+    double lr;     /* Adam's learning rate */
+    double l1;     /* weight of the L1 pull towards the shipped decoder, per weight step */
+    uint64_t seed;
+    void (*progress)(void *user, int step, int steps, double loss); /* NULL: quiet */
+    void *user;
+} sv_fit_opts;
+
+/* Defaults for nframes frames: 2 steps a frame within [24, 240], lr 5e-4, l1 3e-6 / nframes,
+ * seed 1. */
+void sv_fit_defaults(sv_fit_opts *o, uint32_t nframes);
+
+typedef struct sv_fit_stats {
+    double loss_first, loss_last; /* the decoder's loss (MAE + BCE term) on the first and the last step */
+    size_t changed_weights, changed_biases; /* non-zero changes in the update */
+    size_t values;                /* all values the update holds */
+} sv_fit_stats;
+
+/* Fits m's decoder at rate position rate (its nearest row) to nframes frames on be (with
+ * backward ops) and codes the result as a malloc'd decoder update *out (*out_n bytes).
+ * st may be NULL. Returns 0 or -1. */
+int sv_fit_decoder(const sv_snc_model *m, const sv_nn_backend *be, double rate, uint32_t nframes,
+                   sv_fit_frame_fn frame, void *user, const sv_fit_opts *o, uint8_t **out, size_t *out_n,
+                   sv_fit_stats *st);
+
+#endif
