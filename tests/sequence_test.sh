@@ -8,25 +8,7 @@ set -u
 sirvdb=$1
 seqgen=$2
 mesh=$3
-dir=$(mktemp -d)
-trap 'rm -rf "$dir"' EXIT
-fails=0
-pass=0
-ok() { pass=$((pass + 1)); }
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
-
-# expect_error NAME EXIT_CODE OUTPUT -- COMMAND...: as in cli_test.sh
-expect_error() {
-  local name=$1 code=$2 out=$3
-  shift 4
-  "$@" >"$dir/stdout" 2>"$dir/stderr"
-  local rc=$?
-  if [ "$rc" != "$code" ]; then bad "$name: exit $rc, expected $code ($(cat "$dir/stderr"))"; return; fi
-  if [ "$(wc -l <"$dir/stderr")" != 1 ] || ! grep -q "error:" "$dir/stderr"; then bad "$name: stderr: $(cat "$dir/stderr")"; return; fi
-  if [ -e "$out" ]; then bad "$name: left $out behind"; return; fi
-  if ls -a "$dir" "$dir/out" 2>/dev/null | grep -q '^\.'"[^.]"; then bad "$name: left a temporary file"; return; fi
-  ok
-}
+source "$(dirname "$0")/cli_lib.sh"
 # surface Chamfer-L1 of TEST against REF
 chamfer() { "$sirvdb" eval "$1" "$2" --samples 4000 --json | sed -n 's/.*"surface_chamfer_l1": *\([0-9.e+-]*\).*/\1/p'; }
 

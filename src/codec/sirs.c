@@ -5,7 +5,6 @@
 #include "sirs.h"
 
 #include <errno.h>
-#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -14,8 +13,6 @@
 #include "checksum.h"
 #include "error.h"
 #include "sir.h"
-
-#define MAX_BAND 16.0
 
 size_t sv_sirs_head_len(uint32_t nframes) { return SV_SIRS_FIXED_LEN + 8u * (size_t)nframes + 4u; }
 
@@ -27,10 +24,7 @@ int sv_sirs_pack_head(const sv_sirs *h, uint8_t *b)
     memcpy(b, "SIRS", 4);
     sv_put_u32(b + 4, SV_SIRS_VERSION);
     memcpy(b + 8, h->model_id, 32);
-    sv_put_u32(b + 40, (uint32_t)h->res);
-    sv_put_f64(b + 44, h->band);
-    for (int d = 0; d < 3; d++) sv_put_f64(b + 52 + 8 * d, h->center[d]);
-    sv_put_f64(b + 76, h->scale);
+    sv_sirz_put_grid(b + 40, h->res, h->band, h->center, h->scale);
     sv_put_u32(b + 84, h->nframes);
     sv_put_u32(b + 88, h->update_len);
     uint8_t *p = b + SV_SIRS_FIXED_LEN;
@@ -57,17 +51,7 @@ int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const ch
         return sv_fail("%s: sequence format version %u, this sirvdb reads version %d", what, version, SV_SIRS_VERSION);
     if (avail < SV_SIRS_FIXED_LEN) return sv_fail("%s: truncated header (%zu bytes)", what, avail);
     memcpy(h->model_id, buf + 8, 32);
-    uint32_t res = sv_get_u32(buf + 40);
-    if (res < SV_RES_MIN || res > SV_RES_MAX) return sv_fail("%s: resolution %u out of range", what, res);
-    h->res = (int)res;
-    h->band = sv_get_f64(buf + 44);
-    if (!(h->band > 0.0 && h->band <= MAX_BAND)) return sv_fail("%s: band %g out of range", what, h->band);
-    for (int d = 0; d < 3; d++) {
-        h->center[d] = sv_get_f64(buf + 52 + 8 * d);
-        if (!(fabs(h->center[d]) < 1e30)) return sv_fail("%s: center not finite", what);
-    }
-    h->scale = sv_get_f64(buf + 76);
-    if (!(h->scale > 0.0 && h->scale < 1e30)) return sv_fail("%s: scale %g out of range", what, h->scale);
+    if (sv_sirz_get_grid(buf + 40, what, &h->res, &h->band, h->center, &h->scale)) return -1;
     h->nframes = sv_get_u32(buf + 84);
     if (h->nframes < 1 || h->nframes > SV_SIRS_MAX_FRAMES)
         return sv_fail("%s: %u frames, out of range 1..%u (corrupt header)", what, h->nframes, SV_SIRS_MAX_FRAMES);

@@ -17,6 +17,30 @@
 #define MAX_BAND 16.0
 #define MAX_STREAM 0xFFFFFFFFu
 
+void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], double scale)
+{
+    sv_put_u32(p, (uint32_t)res);
+    sv_put_f64(p + 4, band);
+    for (int d = 0; d < 3; d++) sv_put_f64(p + 12 + 8 * d, center[d]);
+    sv_put_f64(p + 36, scale);
+}
+
+int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale)
+{
+    uint32_t k = sv_get_u32(p);
+    if (k < SV_RES_MIN || k > SV_RES_MAX) return sv_fail("%s: resolution %u out of range", what, k);
+    *res = (int)k;
+    *band = sv_get_f64(p + 4);
+    if (!(*band > 0.0 && *band <= MAX_BAND)) return sv_fail("%s: band %g out of range", what, *band);
+    for (int d = 0; d < 3; d++) {
+        center[d] = sv_get_f64(p + 12 + 8 * d);
+        if (!(fabs(center[d]) < 1e30)) return sv_fail("%s: center not finite", what);
+    }
+    *scale = sv_get_f64(p + 36);
+    if (!(*scale > 0.0 && *scale < 1e30)) return sv_fail("%s: scale %g out of range", what, *scale);
+    return 0;
+}
+
 size_t sv_sirz_header_len(int stages) { return FIXED_LEN + 8u * (size_t)stages; }
 
 int64_t sv_sirz_latent_side(const sv_sirz *h)
@@ -37,10 +61,7 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     sv_put_u32(b + 4, SV_SIRZ_VERSION);
     sv_put_u32(b + 8, (uint32_t)hl);
     memcpy(b + 12, h->model_id, 32);
-    sv_put_u32(b + 44, (uint32_t)h->res);
-    sv_put_f64(b + 48, h->band);
-    for (int d = 0; d < 3; d++) sv_put_f64(b + 56 + 8 * d, h->center[d]);
-    sv_put_f64(b + 80, h->scale);
+    sv_sirz_put_grid(b + 44, h->res, h->band, h->center, h->scale);
     sv_put_u32(b + 88, (uint32_t)h->stages);
     sv_put_u64(b + 92, h->nlatent);
     for (int s = 0; s < h->stages; s++) sv_put_u64(b + 100 + 8 * s, h->counts[s]);
@@ -70,17 +91,7 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     if (sv_get_u32(buf + 8) != hl) return sv_fail("%s: header length %u, expected %zu", what, sv_get_u32(buf + 8), hl);
     if (n < hl + 4) return sv_fail("%s: truncated header (%zu bytes)", what, n);
     memcpy(h->model_id, buf + 12, 32);
-    uint32_t res = sv_get_u32(buf + 44);
-    if (res < SV_RES_MIN || res > SV_RES_MAX) return sv_fail("%s: resolution %u out of range", what, res);
-    h->res = (int)res;
-    h->band = sv_get_f64(buf + 48);
-    if (!(h->band > 0.0 && h->band <= MAX_BAND)) return sv_fail("%s: band %g out of range", what, h->band);
-    for (int d = 0; d < 3; d++) {
-        h->center[d] = sv_get_f64(buf + 56 + 8 * d);
-        if (!(fabs(h->center[d]) < 1e30)) return sv_fail("%s: center not finite", what);
-    }
-    h->scale = sv_get_f64(buf + 80);
-    if (!(h->scale > 0.0 && h->scale < 1e30)) return sv_fail("%s: scale %g out of range", what, h->scale);
+    if (sv_sirz_get_grid(buf + 44, what, &h->res, &h->band, h->center, &h->scale)) return -1;
     h->nlatent = sv_get_u64(buf + 92);
     int64_t side = sv_sirz_latent_side(h);
     if (h->nlatent < 1 || h->nlatent > (uint64_t)(side * side * side))

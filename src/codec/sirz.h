@@ -29,6 +29,13 @@ typedef struct sv_sirz {
     size_t feats_len;
 } sv_sirz;
 
+/* The grid fields both containers store (.sirz at 44, .sirs at 40): K (u32), band (f64),
+ * center (3 x f64), scale (f64), 44 bytes. get checks each field's range (errors name
+ * what). */
+#define SV_SIRZ_GRID_LEN 44
+void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], double scale);
+int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale);
+
 /* Bytes of the header (the current version) for a given stage count. */
 size_t sv_sirz_header_len(int stages);
 
