@@ -11,3 +11,6 @@ target_link_libraries(bench_coords PRIVATE sirvdb_core ZLIB::ZLIB)
 # BD-rate (Bjontegaard) and the tables of benchmarks/rd.sh (bdrate --self-test is a ctest).
 add_executable(bdrate bdrate.c)
 target_link_libraries(bdrate PRIVATE m)
+# Would a sequence pay for its own entropy model (issue "Sequences")? Its latents' own histogram against the shipped tables.
+add_executable(bench_latent_stats bench_latent_stats.c)
+target_link_libraries(bench_latent_stats PRIVATE sirvdb_core m)

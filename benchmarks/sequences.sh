@@ -14,13 +14,15 @@
 # sequence's compression against one a quarter as long.
 #
 # usage: benchmarks/sequences.sh [--frames N] [--every S] [--res "96 128 176"] [--qp "8 10 12"]
-#          [--samples N] [--seqs "lionbend mantwist humanrigid morph"] [--out FILE.tsv]
+#          [--samples N] [--seqs "lionbend mantwist humanrigid morph"] [--codecs "seq seq-fit frames draco"]
+#          [--out FILE.tsv] [--append]   (--append: add rows to FILE.tsv, e.g. one codec rerun)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 meshes=${SIRVDB_MESHES:-$root/../shared/meshes}
 build=${SIRVDB_BUILD:-$root/build} # SIRVDB_BUILD: a copy of the binaries, to keep building meanwhile
 frames=120 every=5 res="96 128 176" qp="8 10 12" samples=20000 out="$root/benchmarks/out/sequences.tsv"
 seqs="lionbend mantwist humanrigid morph"
+codecs="seq seq-fit frames draco" append=0
 while [ $# -gt 0 ]; do
   case $1 in
     --frames) frames=$2; shift 2 ;;
@@ -30,17 +32,21 @@ while [ $# -gt 0 ]; do
     --samples) samples=$2; shift 2 ;;
     --seqs) seqs=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
+    --codecs) codecs=$2; shift 2 ;;
+    --append) append=1; shift ;;
     -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "sequences.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
 sirvdb=$build/sirvdb seqgen=$build/tests/seqgen bdrate=$build/benchmarks/bdrate
 for x in "$sirvdb" "$seqgen" "$bdrate"; do [ -x "$x" ] || { echo "sequences.sh: $x not built" >&2; exit 1; }; done
-has_draco=1; command -v draco_encoder >/dev/null || { has_draco=0; echo "sequences.sh: no draco_encoder: Draco skipped" >&2; }
+has() { [[ " $codecs " == *" $1 "* ]]; }
+has_draco=0; has draco && has_draco=1
+if [ $has_draco = 1 ] && ! command -v draco_encoder >/dev/null; then has_draco=0; echo "sequences.sh: no draco_encoder: Draco skipped" >&2; fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p "$(dirname "$out")"
-printf 'mesh\tcategory\tfaces\tcodec\tsetting\tbytes\tenc_s\tdec_s\tsurface_chamfer_l1\n' >"$out"
+[ $append = 1 ] && [ -s "$out" ] || printf 'mesh\tcategory\tfaces\tcodec\tsetting\tbytes\tenc_s\tdec_s\tsurface_chamfer_l1\n' >"$out"
 now() { date +%s.%N; }
 # the mean surface Chamfer-L1 of decoded frames $2/NAME against the inputs listed in $1
 mean_error() {
@@ -77,6 +83,7 @@ for s in $seqs; do
   faces=$("$sirvdb" info "$d/mesh/f.0001.ply" | sed -n 's/^ *faces *\([0-9]*\).*/\1/p' | head -1)
   for K in $res; do
     for codec in seq seq-fit; do
+      has $codec || continue
       flag=(); [ $codec = seq-fit ] && flag=(--fit-decoder)
       rm -rf "$d/dec"; mkdir -p "$d/dec"
       t0=$(now); "$sirvdb" compress "$d/in" "$d/s.sirs" --res "$K" "${flag[@]}" --quiet; t1=$(now)
@@ -104,6 +111,7 @@ for s in $seqs; do
       fi
     done
     # every frame alone
+    has frames || continue
     rm -rf "$d/dec"; mkdir -p "$d/dec"; sum=0; te=0; td=0
     while read -r num ref; do
       t0=$(now); "$sirvdb" compress "$d/in/f.$num.$ext" "$d/x.sirz" --res "$K" --quiet; t1=$(now)

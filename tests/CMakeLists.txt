@@ -125,6 +125,13 @@ target_link_libraries(test_refine PRIVATE sirvdb_cl)
 add_test(NAME test_refine COMMAND test_refine ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_refine PROPERTIES TIMEOUT 600 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
+# Decoder fitting for sequences (--fit-decoder): the fitted decoder is closer on its frame,
+# deterministic, and not sent when it cannot pay.
+add_executable(test_fit test_fit.c)
+target_link_libraries(test_fit PRIVATE sirvdb_cl)
+add_test(NAME test_fit COMMAND test_fit ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+set_tests_properties(test_fit PROPERTIES TIMEOUT 600 ENVIRONMENT POCL_KERNEL_CACHE=0)
+
 # The backward references against double-precision central differences (no device needed:
 # the sparse maps and the references are in sirvdb_core).
 add_library(sirvdb_test_twin STATIC twin.c)

@@ -58,25 +58,30 @@ if awk -v e="$e" 'BEGIN {exit !(e > 0 && e < 0.018)}'; then ok; else bad "level-
 e=$(chamfer "$dir/f/mo.0001.vdb" "$dir/m2.ply")
 if awk -v e="$e" 'BEGIN {exit !(e > 0.05)}'; then ok; else bad "level-set frame 2 decodes like frame 1 ($e)"; fi
 
-# --- --fit-decoder: the decoder fitted to the frames, its update in the file ---
+# --- --fit-decoder: the decoder fitted to the frames; sent only when it pays for its bytes
+# (a few hundred bytes of frames here: usually not; test_fit checks the update itself) ---
 if "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/sf.sirs" --res 40 --fit-steps 8 >"$dir/cf.txt" 2>&1 &&
-   grep -q "decoder fitted: 8 steps" "$dir/cf.txt" && "$sirvdb" info "$dir/sf.sirs" | grep -q "decoder update" &&
-   "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/sp.sirs" --res 40 --quiet &&
+   grep -q "decoder fitted: 8 steps" "$dir/cf.txt" && "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/sp.sirs" --res 40 --quiet &&
    "$sirvdb" decompress "$dir/sf.sirs" "$dir/out/fit.%04d.ply" --quiet && "$sirvdb" decompress "$dir/sp.sirs" "$dir/out/plain.%04d.ply" --quiet
 then ok; else bad "--fit-decoder: $(cat "$dir/cf.txt")"; fi
-# the same latents (the encoder is the shipped one), a decoder that is closer on these frames
-fit=0 plain=0
-for i in 1 2 3 4; do
-  fit=$(awk -v a="$fit" -v b="$(chamfer "$dir/f/sq.000$i.ply" "$dir/out/fit.000$i.ply")" 'BEGIN {print a + b}')
-  plain=$(awk -v a="$plain" -v b="$(chamfer "$dir/f/sq.000$i.ply" "$dir/out/plain.000$i.ply")" 'BEGIN {print a + b}')
-done
-if awk -v f="$fit" -v p="$plain" 'BEGIN {exit !(f > 0 && f < p)}'; then ok; else bad "fitted decoder error $fit, shipped $plain (sums of 4 frames)"; fi
-if "$sirvdb" decompress "$dir/sf.sirs" "$dir/fit2.ply" --frame 2 --quiet && cmp -s "$dir/fit2.ply" "$dir/out/fit.0002.ply"; then ok
-else bad "--frame 2 of a fitted sequence differs from the full decode"; fi
+if grep -q "no update pays" "$dir/cf.txt"; then
+  # none sent: the very file the shipped decoder makes
+  if cmp -s "$dir/sf.sirs" "$dir/sp.sirs" && ! "$sirvdb" info "$dir/sf.sirs" | grep -q "decoder update"; then ok
+  else bad "--fit-decoder without an update differs from the plain sequence"; fi
+else
+  # sent: the same latents, a decoder closer on these frames, random access, a damaged update refused
+  fit=0 plain=0
+  for i in 1 2 3 4; do
+    fit=$(awk -v a="$fit" -v b="$(chamfer "$dir/f/sq.000$i.ply" "$dir/out/fit.000$i.ply")" 'BEGIN {print a + b}')
+    plain=$(awk -v a="$plain" -v b="$(chamfer "$dir/f/sq.000$i.ply" "$dir/out/plain.000$i.ply")" 'BEGIN {print a + b}')
+  done
+  if awk -v f="$fit" -v p="$plain" 'BEGIN {exit !(f > 0 && f < p)}'; then ok; else bad "fitted decoder error $fit, shipped $plain"; fi
+  if "$sirvdb" decompress "$dir/sf.sirs" "$dir/fit2.ply" --frame 2 --quiet && cmp -s "$dir/fit2.ply" "$dir/out/fit.0002.ply"; then ok
+  else bad "--frame 2 of a fitted sequence differs from the full decode"; fi
+  cp "$dir/sf.sirs" "$dir/su.sirs" && printf '\x5a' | dd of="$dir/su.sirs" bs=1 seek=140 conv=notrunc 2>/dev/null
+  expect_error "a damaged decoder update" 1 "$dir/x.ply" -- "$sirvdb" decompress "$dir/su.sirs" "$dir/x.ply" --frame 1
+fi
 expect_error "--fit-decoder on one mesh" 2 "$dir/one.sirz" -- "$sirvdb" compress "$mesh" "$dir/one.sirz" --fit-decoder
-# a byte of the update (right after the head: 96 + 8 x 4 frames): the decoder refuses it
-cp "$dir/sf.sirs" "$dir/su.sirs" && printf '\x5a' | dd of="$dir/su.sirs" bs=1 seek=140 conv=notrunc 2>/dev/null
-expect_error "a damaged decoder update" 1 "$dir/x.ply" -- "$sirvdb" decompress "$dir/su.sirs" "$dir/x.ply" --frame 1
 
 # --- bad input ---
 o="$dir/bad.sirs"

@@ -429,47 +429,22 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     if (!rc && !o->quiet)
         fprintf(info, "%s: %u frames (%u..%u), one grid K=%d over their union box (%.4g x %.4g x %.4g) (%.2f s)\n", in, F,
                 fl.number[0], fl.number[F - 1], so.res, hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], t1 - t0);
-    /* --fit-decoder: the decoder tuned to these frames, its update sent before them; the
-     * frames are then coded with the tuned model (the same encoder and tables: only the
-     * kept-count search, effort >= 1, sees the difference) */
-    uint8_t *update = NULL;
-    size_t update_n = 0;
-    sv_snc_model fitted;
-    int have_fitted = 0;
-    double fit_s = 0;
-    if (!rc && o->fit_decoder) {
-        double ta = sv_now();
-        sv_fit_opts fo;
-        sv_fit_defaults(&fo, F);
-        if (o->fit_steps) fo.steps = o->fit_steps;
-        fit_progress fp = {0};
-        if (o->progress) fo.progress = show_fit, fo.user = &fp;
-        frame_source fs = {&fl, &so};
-        sv_fit_stats fst;
-        rc = sv_backend_add_backward(&b);
-        if (!rc) rc = sv_fit_decoder(&m, &b.be, rate, F, frame_sir, &fs, &fo, &update, &update_n, &fst);
-        if (!rc && !(rc = sv_model_open(o->model, &fitted))) have_fitted = 1;
-        if (!rc) rc = sv_update_apply(update, update_n, "the fitted decoder", &fitted);
-        if (!rc && update_n > SV_SIRS_MAX_UPDATE_BYTES) rc = sv_fail("the decoder update is %zu bytes, over the format's limit", update_n);
-        fit_s = sv_now() - ta;
-        if (!rc && !o->quiet)
-            fprintf(info, "  decoder fitted: %d steps, loss %.5f -> %.5f; update %zu bytes (%zu of %zu weights and biases changed) (%.1f s)\n",
-                    fo.steps, fst.loss_first, fst.loss_last, update_n, fst.changed_weights + fst.changed_biases, fst.values, fit_s);
-    }
-    const sv_snc_model *coder = have_fitted ? &fitted : &m;
-    /* pass 2: each frame coded and appended; the head, written last, goes before them */
+    /* pass 2: each frame coded, one at a time, after a placeholder for the head (written
+     * last); with --fit-decoder into a spool file first, since the update, chosen knowing
+     * the frames' bytes, goes between the head and the frames */
     sv_sirs h = {0};
     h.nframes = F;
     h.frames = calloc(F, sizeof *h.frames);
     size_t head = sv_sirs_head_len(F);
     uint8_t *hb = calloc(1, head);
     char tmp[PATH_CAP];
-    FILE *f = NULL;
+    FILE *f = NULL, *spool = NULL, *fw = NULL;
     if (!rc && (!h.frames || !hb)) rc = sv_fail("out of memory for the index of %u frames", F);
     if (!rc && !(f = sv_tmp_fopen(out, tmp, sizeof tmp))) rc = -1;
-    if (!rc && (write_all(f, hb, head) || write_all(f, update, update_n))) rc = sv_fail("%s: write failed (disk full?)", out);
-    h.update_len = (uint32_t)update_n;
-    uint64_t total = head + update_n;
+    if (!rc && write_all(f, hb, head)) rc = sv_fail("%s: write failed (disk full?)", out);
+    if (!rc && o->fit_decoder && !(spool = tmpfile())) rc = sv_fail("cannot create a temporary file for the frames: %s", strerror(errno));
+    fw = spool ? spool : f;
+    uint64_t frame_bytes = 0;
     double net_s = 0, sdf_s = 0;
     size_t peak_voxels = 0;
     for (uint32_t i = 0; i < F && !rc; i++) {
@@ -484,7 +459,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         if (!(rc = frame_mesh(fl.path[i], &mesh, &nv))) rc = sv_mesh_to_sir(&mesh, &so, &sir, NULL);
         sv_mesh_free(&mesh);
         double tb = sv_now();
-        if (!rc) rc = codec_encode_at_effort(&sir, coder, &b, rate, o->effort, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
+        if (!rc) rc = codec_encode_at_effort(&sir, &m, &b, rate, o->effort, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
         sv_sirz fh;
         if (!rc && n > SV_SIRS_MAX_FRAME_BYTES) rc = sv_fail("frame %u: %zu bytes, over a frame's limit", fl.number[i], n);
         if (!rc) rc = sv_sirz_parse(buf, n, fl.path[i], &fh);
@@ -494,11 +469,11 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
             memcpy(h.center, fh.center, sizeof h.center);
         }
         if (!rc) rc = sv_sirs_check_frame(&h, i, &fh, out);
-        if (!rc && write_all(f, buf, n)) rc = sv_fail("%s: write failed (disk full?)", out);
+        if (!rc && write_all(fw, buf, n)) rc = sv_fail("%s: write failed (disk full?)", spool ? "the frames' spool" : out);
         if (!rc) {
             h.frames[i].number = fl.number[i];
             h.frames[i].length = (uint32_t)n;
-            total += n;
+            frame_bytes += n;
             net_s += st.net_s, sdf_s += tb - ta;
             if (sir.n > peak_voxels) peak_voxels = sir.n;
             if (!o->quiet)
@@ -509,6 +484,54 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         free(buf);
         sv_sir_free(&sir);
     }
+    const double code_s = sv_now() - t1;
+    /* --fit-decoder: the decoder tuned to these frames (their latents stay the shipped
+     * encoder's), the update that saves most at equal error sent before them, or none */
+    uint8_t *update = NULL;
+    size_t update_n = 0;
+    double fit_s = 0;
+    if (!rc && o->fit_decoder) {
+        double ta = sv_now();
+        sv_fit_opts fo;
+        sv_fit_defaults(&fo, F);
+        if (o->fit_steps) fo.steps = o->fit_steps;
+        fo.frame_bytes = (double)frame_bytes;
+        fit_progress fp = {0};
+        if (o->progress) fo.progress = show_fit, fo.user = &fp;
+        frame_source fs = {&fl, &so};
+        sv_fit_stats fst;
+        rc = sv_backend_add_backward(&b);
+        if (!rc) rc = sv_fit_decoder(&m, &b.be, rate, F, frame_sir, &fs, &fo, &update, &update_n, &fst);
+        if (!rc && update_n > SV_SIRS_MAX_UPDATE_BYTES) rc = sv_fail("the decoder update is %zu bytes, over the format's limit", update_n);
+        if (!rc && update_n) { /* the decoder must take it back */
+            sv_snc_model fitted;
+            if (!(rc = sv_model_open(o->model, &fitted))) rc = sv_update_apply(update, update_n, "the fitted decoder", &fitted);
+            sv_snc_model_free(&fitted);
+        }
+        fit_s = sv_now() - ta;
+        if (!rc && !o->quiet) {
+            fprintf(info, "  decoder fitted: %d steps, loss %.5f -> %.5f; on %d check frames %.5f -> %.5f", fo.steps,
+                    fst.loss_first, fst.loss_last, fo.check_frames < (int)F ? fo.check_frames : (int)F, fst.loss_shipped,
+                    fst.loss_sent);
+            if (update_n)
+                fprintf(info, "; update %zu bytes (changes of %d+ steps: %zu of %zu weights and biases)", update_n,
+                        fst.threshold, fst.changed_weights + fst.changed_biases, fst.values);
+            else
+                fprintf(info, "; no update pays for its bytes: the shipped decoder it is");
+            fprintf(info, " (%.1f s)\n", fit_s);
+        }
+        h.update_len = (uint32_t)update_n;
+        if (!rc && write_all(f, update, update_n)) rc = sv_fail("%s: write failed (disk full?)", out);
+        /* the spooled frames after the update */
+        if (!rc && fseeko(spool, 0, SEEK_SET) != 0) rc = sv_fail("the frames' spool: %s", strerror(errno));
+        uint8_t chunk[1 << 16];
+        size_t got;
+        while (!rc && (got = fread(chunk, 1, sizeof chunk, spool)) > 0)
+            if (write_all(f, chunk, got)) rc = sv_fail("%s: write failed (disk full?)", out);
+        if (!rc && ferror(spool)) rc = sv_fail("the frames' spool: read error");
+    }
+    if (spool) fclose(spool);
+    uint64_t total = head + update_n + frame_bytes;
     if (!rc && sv_sirs_pack_head(&h, hb)) rc = -1;
     if (!rc && (fseeko(f, 0, SEEK_SET) != 0 || write_all(f, hb, head))) rc = sv_fail("%s: write failed", out);
     if (f) {
@@ -523,13 +546,12 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         if (update_n) fprintf(info, ", decoder update %zu bytes", update_n);
         fprintf(info, "; input %lld bytes, %.1fx smaller)", in_bytes, (double)in_bytes / (double)total);
         if (in_verts) fprintf(info, ", %.2f bits per input vertex", 8.0 * (double)total / (double)in_verts);
-        fprintf(info, "\n  time: %.2f s per frame (SDF %.2f s, encoder %.2f s, %s)", (sv_now() - t1 - fit_s) / F, sdf_s / F,
-                net_s / F, b.name);
-        if (update_n) fprintf(info, ", decoder fitting %.1f s", fit_s);
+        fprintf(info, "\n  time: %.2f s per frame (SDF %.2f s, encoder %.2f s, %s)", code_s / F, sdf_s / F, net_s / F,
+                b.name);
+        if (o->fit_decoder) fprintf(info, ", decoder fitting %.1f s", fit_s);
         fprintf(info, ", total %.2f s; largest frame %zu voxels\n", sv_now() - t0, peak_voxels);
     }
     free(update);
-    if (have_fitted) sv_snc_model_free(&fitted);
     free(hb);
     sv_sirs_free(&h);
     frame_list_free(&fl);

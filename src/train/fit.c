@@ -24,6 +24,8 @@ void sv_fit_defaults(sv_fit_opts *o, uint32_t nframes)
      * weakens with the frame count */
     o->lr = 5e-4;
     o->l1 = 3e-6 / (double)(nframes ? nframes : 1);
+    o->frame_bytes = 0;
+    o->check_frames = 3;
     o->seed = 1;
     o->progress = NULL;
     o->user = NULL;
@@ -36,6 +38,99 @@ static uint64_t mix(uint64_t *s)
     z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
     z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
     return z ^ (z >> 31);
+}
+
+/* dst = delta with the weight changes of fewer than thr steps dropped (biases all kept). */
+static void drop_small(const sv_snc_model *m, const int32_t *delta, int thr, int32_t *dst)
+{
+    size_t i = 0;
+    for (size_t l = sv_update_first_layer(m); l < m->nlayers; l++) {
+        size_t nw = sv_layer_weights(&m->layers[l].desc), nb = (size_t)m->layers[l].desc.cout;
+        for (size_t k = 0; k < nw; k++, i++) dst[i] = abs(delta[i]) >= thr ? delta[i] : 0;
+        for (size_t k = 0; k < nb; k++, i++) dst[i] = delta[i];
+    }
+}
+
+/* Sets the trainer's decoder parameters (from index lo) to m's plus delta (NULL: m's). */
+static void set_decoder(float *p, size_t lo, const sv_snc_model *m, const int32_t *delta)
+{
+    size_t at = lo, i = 0;
+    for (size_t l = sv_update_first_layer(m); l < m->nlayers; l++) {
+        const sv_snc_layer *L = &m->layers[l];
+        size_t nw = sv_layer_weights(&L->desc), nb = (size_t)L->desc.cout;
+        for (size_t k = 0; k < nw; k++, at++, i++) p[at] = (float)(L->q[k] + (delta ? delta[i] : 0)) * L->scale;
+        for (size_t k = 0; k < nb; k++, at++, i++)
+            p[at] = L->b[k] + (delta ? (float)delta[i] * ldexpf(1.0f, -SV_UPDATE_BIAS_BITS) : 0.0f);
+    }
+}
+
+/* The decoder's mean loss over the check frames with the trainer's current parameters. */
+static int check_loss(sv_trainer *t, uint32_t nframes, sv_fit_frame_fn frame, void *user, int ncheck, double bce_w,
+                      double *loss)
+{
+    double sum = 0;
+    for (int c = 0; c < ncheck; c++) {
+        uint32_t i = (uint32_t)(((uint64_t)(2 * c + 1) * nframes) / (2u * (uint64_t)ncheck)); /* evenly spaced */
+        sv_sir sir = {0};
+        sv_sparse crop = {0};
+        sv_train_stats ts;
+        int rc = frame(user, i, &sir);
+        if (!rc) rc = sv_codec_input(&sir, &crop);
+        sv_sir_free(&sir);
+        if (!rc) rc = sv_trainer_eval(t, &crop, &ts);
+        sv_sparse_free(&crop);
+        if (rc) return -1;
+        sum += ts.mae + bce_w * ts.bce;
+    }
+    *loss = sum / ncheck;
+    return 0;
+}
+
+/* The update to send: with frame bytes, the candidate (weight steps of at least 1, 2, 4)
+ * that saves most bytes at equal error, net of its own size, or none; else all of it. */
+static int choose_update(sv_trainer *t, const sv_snc_model *m, size_t lo, int32_t *delta, size_t n, uint32_t nframes,
+                         sv_fit_frame_fn frame, void *user, const sv_fit_opts *o, uint8_t **out, size_t *out_n,
+                         sv_fit_stats *st)
+{
+    float *p = sv_trainer_params(t, NULL);
+    const double bce_w = sv_trainer_opts(t)->bce_weight;
+    static const int thr[] = {1, 2, 4};
+    int best = o->frame_bytes > 0 ? -1 : 0; /* index into thr; -1: no update */
+    int32_t *dc = malloc(n * sizeof *dc);
+    if (!dc) return sv_fail("out of memory");
+    int rc = 0;
+    if (o->frame_bytes > 0) {
+        int ncheck = o->check_frames < 1 ? 1 : o->check_frames > (int)nframes ? (int)nframes : o->check_frames;
+        set_decoder(p, lo, m, NULL);
+        rc = check_loss(t, nframes, frame, user, ncheck, bce_w, &st->loss_shipped);
+        st->loss_sent = st->loss_shipped;
+        double best_gain = 0;
+        for (int c = 0; c < (int)(sizeof thr / sizeof *thr) && !rc; c++) {
+            uint8_t *u;
+            size_t un;
+            double loss;
+            drop_small(m, delta, thr[c], dc);
+            set_decoder(p, lo, m, dc);
+            if ((rc = sv_update_pack(m, dc, n, &u, &un)) || (rc = check_loss(t, nframes, frame, user, ncheck, bce_w, &loss)))
+                break;
+            free(u);
+            double gain = o->frame_bytes * SV_FIT_RD_SLOPE * log(st->loss_shipped / loss) - (double)un;
+            if (gain > best_gain) best_gain = gain, best = c, st->loss_sent = loss;
+        }
+    }
+    if (!rc && best >= 0) {
+        st->threshold = thr[best];
+        drop_small(m, delta, thr[best], dc);
+        size_t i = 0;
+        for (size_t l = sv_update_first_layer(m); l < m->nlayers; l++) {
+            size_t nw = sv_layer_weights(&m->layers[l].desc), nb = (size_t)m->layers[l].desc.cout;
+            for (size_t k = 0; k < nw; k++, i++) st->changed_weights += dc[i] != 0;
+            for (size_t k = 0; k < nb; k++, i++) st->changed_biases += dc[i] != 0;
+        }
+        rc = sv_update_pack(m, dc, n, out, out_n);
+    }
+    free(dc);
+    return rc;
 }
 
 int sv_fit_decoder(const sv_snc_model *m, const sv_nn_backend *be, double rate, uint32_t nframes,
@@ -124,17 +219,15 @@ int sv_fit_decoder(const sv_snc_model *m, const sv_nn_backend *be, double rate, 
                 long q = lrintf(p[at] / L->scale);
                 q = q < -127 ? -127 : q > 127 ? 127 : q;
                 delta[i] = (int32_t)(q - L->q[k]);
-                st->changed_weights += delta[i] != 0;
             }
             for (size_t k = 0; k < nb; k++, at++, i++) {
                 double d = ldexp((double)p[at] - (double)L->b[k], SV_UPDATE_BIAS_BITS);
                 d = fmin(fmax(d, -SV_UPDATE_MAX_BIAS_STEPS), SV_UPDATE_MAX_BIAS_STEPS);
                 delta[i] = (int32_t)lrint(d);
-                st->changed_biases += delta[i] != 0;
             }
         }
         st->values = i;
-        rc = sv_update_pack(m, delta, i, out, out_n);
+        rc = choose_update(t, m, lo, delta, i, nframes, frame, user, o, out, out_n, st);
     }
     free(g), free(p0), free(step), free(order), free(delta);
     sv_trainer_free(t);
