@@ -1,8 +1,11 @@
-/* bench_latent_stats: would a sequence pay for its own entropy model? For a .sirs file, the
- * feature stream's actual bits (the shipped model's tables) against the ideal code length
- * of the sequence's own per-channel symbol histogram (-sum n log2 n/N, the best any static
- * per-channel table fitted to these frames could do, before the cost of sending it).
- *   bench_latent_stats SEQ.sirs [MODEL.snc] */
+/* bench_latent_stats: would a sequence pay for its own entropy model? For each .sirs file,
+ * the feature stream's actual bits (the shipped model's tables) against the ideal code
+ * length of the file's own per-channel symbol histogram (-sum n log2 n/N, the best any
+ * static per-channel table fitted to these frames could do, before the cost of sending
+ * it) and, with several files, the code length under the pooled histogram of all the
+ * others (leave one out, +1 smoothing: what re-exporting the model's tables from coded
+ * latents would give, with no format change).
+ *   bench_latent_stats [--model M] SEQ.sirs... */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,17 +18,24 @@
 
 #define RANGE 512 /* symbols -256..255 counted; others go to the edge bins */
 
-int main(int argc, char **argv)
+typedef struct file_stats {
+    double *hist; /* [width][RANGE] */
+    double feat_bits, nsym;
+} file_stats;
+
+/* The histogram of a .sirs file's symbols, and its feature stream's bits. */
+static int file_hist(const char *path, const char *model, sv_snc_model *m, int *have_m, file_stats *fs)
 {
-    if (argc < 2) return fprintf(stderr, "usage: bench_latent_stats SEQ.sirs [MODEL]\n"), 2;
     sv_sirs h;
     FILE *f;
-    sv_snc_model m;
-    if (sv_sirs_open(argv[1], &h, &f) || sv_model_open_for(argc > 2 ? argv[2] : NULL, h.model_id, &m))
-        return fprintf(stderr, "bench_latent_stats: %s\n", sv_last_error()), 1;
-    int W = m.arch.width;
-    double *hist = calloc((size_t)W * RANGE, sizeof *hist);
-    double feat_bits = 0, nsym = 0;
+    if (sv_sirs_open(path, &h, &f)) return -1;
+    if (!*have_m) {
+        if (sv_model_open_for(model, h.model_id, m)) return -1;
+        *have_m = 1;
+    }
+    int W = m->arch.width;
+    fs->hist = calloc((size_t)W * RANGE, sizeof *fs->hist);
+    fs->feat_bits = fs->nsym = 0;
     for (uint32_t i = 0; i < h.nframes; i++) {
         uint8_t *b;
         size_t n;
@@ -33,34 +43,82 @@ int main(int argc, char **argv)
         sv_sparse y;
         size_t counts[SV_SIRZ_MAX_STAGES];
         float ig[SV_SNC_MAX_WIDTH];
-        if (sv_sirs_read_frame(f, &h, i, argv[1], &b, &n) || sv_codec_decode_latents(b, n, argv[1], &m, &fh, &y, counts, NULL) ||
-            sv_codec_gains(&m, sv_codec_rate_of(fh.rate), NULL, ig))
-            return fprintf(stderr, "bench_latent_stats: %s\n", sv_last_error()), 1;
-        feat_bits += 8.0 * (double)fh.feats_len;
+        if (sv_sirs_read_frame(f, &h, i, path, &b, &n) || sv_codec_decode_latents(b, n, path, m, &fh, &y, counts, NULL) ||
+            sv_codec_gains(m, sv_codec_rate_of(fh.rate), NULL, ig))
+            return -1;
+        fs->feat_bits += 8.0 * (double)fh.feats_len;
         for (size_t v = 0; v < y.n; v++)
             for (int c = 0; c < W; c++) {
                 long s = lrintf(y.feats[v * (size_t)W + c] / ig[c]) + RANGE / 2;
                 s = s < 0 ? 0 : s >= RANGE ? RANGE - 1 : s;
-                hist[(size_t)c * RANGE + (size_t)s] += 1, nsym += 1;
+                fs->hist[(size_t)c * RANGE + (size_t)s] += 1, fs->nsym += 1;
             }
         sv_sparse_free(&y);
         free(b);
     }
-    double ideal = 0;
+    fclose(f);
+    sv_sirs_free(&h);
+    return 0;
+}
+
+/* Bits of the symbols of hist under the per-channel distribution q (counts; +1 smoothing). */
+static double code_bits(const double *hist, const double *q, int W)
+{
+    double bits = 0;
     for (int c = 0; c < W; c++) {
         double tot = 0;
-        for (int s = 0; s < RANGE; s++) tot += hist[(size_t)c * RANGE + s];
+        for (int s = 0; s < RANGE; s++) tot += q[(size_t)c * RANGE + s] + 1;
         for (int s = 0; s < RANGE; s++) {
             double k = hist[(size_t)c * RANGE + s];
-            if (k > 0) ideal -= k * log2(k / tot);
+            if (k > 0) bits -= k * log2((q[(size_t)c * RANGE + s] + 1) / tot);
         }
     }
-    printf("%s: %u frames, %.0f symbols: feature stream %.0f bytes (%.3f bits/symbol) with the shipped tables; "
-           "the sequence's own histogram %.0f bytes (%.3f bits/symbol, %+.1f%%, before sending it)\n",
-           argv[1], h.nframes, nsym, feat_bits / 8, feat_bits / nsym, ideal / 8, ideal / nsym, 100.0 * (ideal / feat_bits - 1));
-    fclose(f);
-    free(hist);
-    sv_sirs_free(&h);
+    return bits;
+}
+
+int main(int argc, char **argv)
+{
+    const char *model = NULL;
+    int first = 1;
+    if (argc > 2 && !strcmp(argv[1], "--model")) model = argv[2], first = 3;
+    if (argc <= first) return fprintf(stderr, "usage: bench_latent_stats [--model M] SEQ.sirs...\n"), 2;
+    int nf = argc - first, have_m = 0;
+    sv_snc_model m;
+    file_stats *fs = calloc((size_t)nf, sizeof *fs);
+    for (int i = 0; i < nf; i++)
+        if (file_hist(argv[first + i], model, &m, &have_m, &fs[i]))
+            return fprintf(stderr, "bench_latent_stats: %s\n", sv_last_error()), 1;
+    int W = m.arch.width;
+    size_t hn = (size_t)W * RANGE;
+    double *pool = calloc(hn, sizeof *pool), *others = malloc(hn * sizeof *others);
+    for (int i = 0; i < nf; i++)
+        for (size_t k = 0; k < hn; k++) pool[k] += fs[i].hist[k];
+    double sum_ship = 0, sum_own = 0, sum_pool = 0;
+    for (int i = 0; i < nf; i++) {
+        double own = 0;
+        for (int c = 0; c < W; c++) {
+            double tot = 0;
+            for (int s = 0; s < RANGE; s++) tot += fs[i].hist[(size_t)c * RANGE + s];
+            for (int s = 0; s < RANGE; s++) {
+                double k = fs[i].hist[(size_t)c * RANGE + s];
+                if (k > 0) own -= k * log2(k / tot);
+            }
+        }
+        for (size_t k = 0; k < hn; k++) others[k] = pool[k] - fs[i].hist[k];
+        double pooled = nf > 1 ? code_bits(fs[i].hist, others, W) : 0;
+        printf("%s: %.0f symbols: feature stream %.0f bytes (%.3f bits/symbol) with the shipped tables; its own histogram "
+               "%.0f bytes (%+.1f%%, before sending it)",
+               argv[first + i], fs[i].nsym, fs[i].feat_bits / 8, fs[i].feat_bits / fs[i].nsym, own / 8,
+               100.0 * (own / fs[i].feat_bits - 1));
+        if (nf > 1) printf("; the other files' pooled histogram %.0f bytes (%+.1f%%)", pooled / 8, 100.0 * (pooled / fs[i].feat_bits - 1));
+        printf("\n");
+        sum_ship += fs[i].feat_bits, sum_own += own, sum_pool += pooled;
+    }
+    if (nf > 1)
+        printf("all %d files: own histograms %+.1f%%, pooled (leave one out) %+.1f%% of the feature bytes\n", nf,
+               100.0 * (sum_own / sum_ship - 1), 100.0 * (sum_pool / sum_ship - 1));
+    for (int i = 0; i < nf; i++) free(fs[i].hist);
+    free(fs), free(pool), free(others);
     sv_snc_model_free(&m);
     return 0;
 }
