@@ -15,8 +15,11 @@
 
 #define HEAD 8u
 
+/* The adaptive models, indexed by kind (0 weight, 1 bias); zero also by whether the
+ * previous value of that kind was zero. */
 typedef struct update_models {
     sv_rc_bitmodel zero[2][2], sign[2], big[2];
+    int prev_zero[2];
 } update_models;
 
 static void models_init(update_models *u)
@@ -25,8 +28,12 @@ static void models_init(update_models *u)
         for (int b = 0; b < 2; b++) sv_rc_bitmodel_init(&u->zero[a][b]);
         sv_rc_bitmodel_init(&u->sign[a]);
         sv_rc_bitmodel_init(&u->big[a]);
+        u->prev_zero[a] = 1;
     }
 }
+
+/* The largest change a value of the kind may make. */
+static uint32_t max_change(int bias) { return bias ? (uint32_t)SV_UPDATE_MAX_BIAS_STEPS : 254u; }
 
 size_t sv_update_first_layer(const sv_snc_model *m)
 {
@@ -76,20 +83,20 @@ int sv_update_pack(const sv_snc_model *m, const int32_t *delta, size_t n, uint8_
     sv_rc_enc_init(&e);
     update_models u;
     models_init(&u);
-    int prev_zero[2] = {1, 1}, bad = 0, bias;
+    int bad = 0, bias;
     value_iter it = iter_start(m);
     sv_snc_layer *L;
     size_t at;
     for (size_t i = 0; iter_next(&it, &L, &at, &bias); i++) {
         int32_t d = delta[i];
-        if ((!bias && (d < -254 || d > 254)) || (bias && (d < -SV_UPDATE_MAX_BIAS_STEPS || d > SV_UPDATE_MAX_BIAS_STEPS))) {
+        uint32_t mag = (uint32_t)(d < 0 ? -(int64_t)d : d);
+        if (mag > max_change(bias)) {
             bad = 1;
             break;
         }
-        sv_rc_encode_bit(&e, &u.zero[bias][prev_zero[bias]], d == 0);
-        prev_zero[bias] = d == 0;
+        sv_rc_encode_bit(&e, &u.zero[bias][u.prev_zero[bias]], d == 0);
+        u.prev_zero[bias] = d == 0;
         if (d == 0) continue;
-        uint32_t mag = (uint32_t)(d < 0 ? -d : d);
         sv_rc_encode_bit(&e, &u.sign[bias], d < 0);
         sv_rc_encode_bit(&e, &u.big[bias], mag > 1);
         if (mag > 1) sv_rc_encode_expgolomb(&e, mag - 2, 0);
@@ -126,23 +133,23 @@ int sv_update_apply(const uint8_t *buf, size_t n, const char *what, sv_snc_model
     if (sv_crc32(buf, n - 4) != sv_get_u32(buf + n - 4)) return sv_fail("%s: decoder update CRC mismatch (corrupt file)", what);
     int32_t *d = malloc(count * sizeof *d);
     if (!d) return sv_fail("out of memory for a decoder update");
-    sv_rc_dec dec;
-    sv_rc_dec_init(&dec, buf + HEAD, n - HEAD - 4);
     update_models u;
     models_init(&u);
-    int prev_zero[2] = {1, 1}, bad = 0, bias;
+    int bad = 0, bias;
     value_iter it = iter_start(m);
     sv_snc_layer *L;
     size_t at;
+    sv_rc_dec dec;
+    sv_rc_dec_init(&dec, buf + HEAD, n - HEAD - 4);
     for (size_t i = 0; iter_next(&it, &L, &at, &bias); i++) {
-        int z = sv_rc_decode_bit(&dec, &u.zero[bias][prev_zero[bias]]);
-        prev_zero[bias] = z;
+        int z = sv_rc_decode_bit(&dec, &u.zero[bias][u.prev_zero[bias]]);
+        u.prev_zero[bias] = z;
         int32_t v = 0;
         if (!z) {
             int neg = sv_rc_decode_bit(&dec, &u.sign[bias]);
             uint32_t mag = 1;
             if (sv_rc_decode_bit(&dec, &u.big[bias])) mag = 2 + sv_rc_decode_expgolomb(&dec, 0);
-            if (mag > (bias ? (uint32_t)SV_UPDATE_MAX_BIAS_STEPS : 254u)) bad = 1, mag = 1;
+            if (mag > max_change(bias)) bad = 1, mag = 1;
             v = neg ? -(int32_t)mag : (int32_t)mag;
         }
         d[i] = v;
