@@ -4,8 +4,9 @@
  * static per-channel table fitted to these frames could do, before the cost of sending
  * it) and, with several files, the code length under the pooled histogram of all the
  * others (leave one out, +1 smoothing: what re-exporting the model's tables from coded
- * latents would give, with no format change).
- *   bench_latent_stats [--model M] SEQ.sirs... */
+ * latents would give, with no format change); with --pool N, the first N files are the
+ * pool (say the training split) and only the others are measured, against it.
+ *   bench_latent_stats [--model M] [--pool N] SEQ.sirs... */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -79,8 +80,12 @@ static double code_bits(const double *hist, const double *q, int W)
 int main(int argc, char **argv)
 {
     const char *model = NULL;
-    int first = 1;
-    if (argc > 2 && !strcmp(argv[1], "--model")) model = argv[2], first = 3;
+    int first = 1, npool = 0;
+    for (;;) {
+        if (argc > first + 1 && !strcmp(argv[first], "--model")) model = argv[first + 1], first += 2;
+        else if (argc > first + 1 && !strcmp(argv[first], "--pool")) npool = atoi(argv[first + 1]), first += 2;
+        else break;
+    }
     if (argc <= first) return fprintf(stderr, "usage: bench_latent_stats [--model M] SEQ.sirs...\n"), 2;
     int nf = argc - first, have_m = 0;
     sv_snc_model m;
@@ -91,10 +96,11 @@ int main(int argc, char **argv)
     int W = m.arch.width;
     size_t hn = (size_t)W * RANGE;
     double *pool = calloc(hn, sizeof *pool), *others = malloc(hn * sizeof *others);
-    for (int i = 0; i < nf; i++)
+    if (npool < 0 || npool >= nf) npool = 0;
+    for (int i = 0; i < (npool ? npool : nf); i++)
         for (size_t k = 0; k < hn; k++) pool[k] += fs[i].hist[k];
     double sum_ship = 0, sum_own = 0, sum_pool = 0;
-    for (int i = 0; i < nf; i++) {
+    for (int i = npool; i < nf; i++) {
         double own = 0;
         for (int c = 0; c < W; c++) {
             double tot = 0;
@@ -104,7 +110,7 @@ int main(int argc, char **argv)
                 if (k > 0) own -= k * log2(k / tot);
             }
         }
-        for (size_t k = 0; k < hn; k++) others[k] = pool[k] - fs[i].hist[k];
+        for (size_t k = 0; k < hn; k++) others[k] = npool ? pool[k] : pool[k] - fs[i].hist[k];
         double pooled = nf > 1 ? code_bits(fs[i].hist, others, W) : 0;
         printf("%s: %.0f symbols: feature stream %.0f bytes (%.3f bits/symbol) with the shipped tables; its own histogram "
                "%.0f bytes (%+.1f%%, before sending it)",
@@ -115,8 +121,8 @@ int main(int argc, char **argv)
         sum_ship += fs[i].feat_bits, sum_own += own, sum_pool += pooled;
     }
     if (nf > 1)
-        printf("all %d files: own histograms %+.1f%%, pooled (leave one out) %+.1f%% of the feature bytes\n", nf,
-               100.0 * (sum_own / sum_ship - 1), 100.0 * (sum_pool / sum_ship - 1));
+        printf("%d files: own histograms %+.1f%%, pooled (%s) %+.1f%% of the feature bytes\n", nf - npool,
+               100.0 * (sum_own / sum_ship - 1), npool ? "the pool's files" : "leave one out", 100.0 * (sum_pool / sum_ship - 1));
     for (int i = 0; i < nf; i++) free(fs[i].hist);
     free(fs), free(pool), free(others);
     sv_snc_model_free(&m);
