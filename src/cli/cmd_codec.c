@@ -45,7 +45,7 @@ void codec_common_help(void)
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
     "                       [--effort N] [--max-memory SIZE] [--device D] [--quiet] [--progress]\n"
-    "       sirvdb compress FRAMES OUT.sirs [--frames A-B] [--res K] [--rate R] [--effort N] ...\n"
+    "       sirvdb compress FRAMES OUT.sirs [--frames A-B] [--fit-decoder [--fit-steps N]] [--res K] ...\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one at its own voxel size, K its extent, and decodes\n"
