@@ -52,6 +52,16 @@ if "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/s4.sirs" --res 48 --frames 2-3 
 if "$sirvdb" compress "$dir/f/mo.%04d.vdb" "$dir/m.sirs" --res 48 --quiet &&
    "$sirvdb" decompress "$dir/m.sirs" "$dir/out/m.%04d.vdb" --quiet && [ -s "$dir/out/m.0003.vdb" ] &&
    "$sirvdb" vdb2mesh "$dir/out/m.0002.vdb" "$dir/m2.ply" >/dev/null; then ok; else bad "level-set frames"; fi
+# without --res, level sets that share a transform keep their voxels: the decoded cache
+# has the input's voxel size (as one foreign .vdb does)
+vs() { "$sirvdb" info "$1" | sed -n 's/^ *voxel size *\([0-9.e+-]*\).*/\1/p' | head -1; }
+if "$sirvdb" compress "$dir/f/mo.%04d.vdb" "$dir/mv.sirs" >"$dir/mv.txt" && grep -q "at their own voxel size" "$dir/mv.txt" &&
+   "$sirvdb" decompress "$dir/mv.sirs" "$dir/out/mv.%04d.vdb" --quiet && [ -n "$(vs "$dir/f/mo.0001.vdb")" ] &&
+   [ "$(vs "$dir/out/mv.0003.vdb")" = "$(vs "$dir/f/mo.0001.vdb")" ]; then ok
+else bad "level sets at their own voxels: $(cat "$dir/mv.txt"), voxel $(vs "$dir/out/mv.0003.vdb") vs $(vs "$dir/f/mo.0001.vdb")"; fi
+"$sirvdb" vdb2mesh "$dir/out/mv.0002.vdb" "$dir/mv2.ply" >/dev/null
+e=$(chamfer "$dir/f/mo.0002.vdb" "$dir/mv2.ply")
+if awk -v e="$e" 'BEGIN {exit !(e > 0 && e < 0.02)}'; then ok; else bad "level-set frame 2 at its own voxels: '$e'"; fi
 # the decoded middle frame against its own input (0.0122 when written) and the first's
 e=$(chamfer "$dir/f/mo.0002.vdb" "$dir/m2.ply")
 if awk -v e="$e" 'BEGIN {exit !(e > 0 && e < 0.018)}'; then ok; else bad "level-set frame 2: surface Chamfer-L1 '$e'"; fi

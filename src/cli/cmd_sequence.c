@@ -337,21 +337,63 @@ static int frame_mesh(const char *path, sv_mesh *m, size_t *nverts)
 
 /* ---- compress ---- */
 
-/* Frame i of the list as a SIR on the sequence's grid (the fitter's source of frames). */
+/* Frame i of the list as a SIR on the sequence's grid: a mesh (or a level set's zero
+ * surface) through the SDF on the union box, or, for level sets that share one transform,
+ * their own voxels on a grid over the union of their bands (no resampling). Pass 2's and
+ * the fitter's source of frames. */
 typedef struct frame_source {
     const frame_list *fl;
     const sv_sdf_opts *so;
+    int own_voxels;        /* level sets taken at their own voxels */
+    int32_t lo[3], hi[3];  /* then: the union of their band's index bounds */
 } frame_source;
 
 static int frame_sir(void *user, uint32_t i, sv_sir *out)
 {
     const frame_source *fs = user;
+    if (fs->own_voxels) {
+        sv_levelset ls;
+        if (sv_vdb_read(fs->fl->path[i], NULL, &ls)) return -1;
+        int rc = sv_foreign_place(&ls, fs->so->band, fs->lo, fs->hi, out);
+        sv_levelset_free(&ls);
+        return rc;
+    }
     sv_mesh mesh = {0};
     size_t nv;
     int rc = frame_mesh(fs->fl->path[i], &mesh, &nv);
     if (!rc) rc = sv_mesh_to_sir(&mesh, fs->so, out, NULL);
     sv_mesh_free(&mesh);
     return rc;
+}
+
+/* Whether every frame is a level set with the same transform whose band fits ours: then
+ * fs gets the union of their bounds and own_voxels, and *voxel the voxel size. Reads every
+ * frame once (one in memory at a time). 0, or -1 on a read error. */
+static int level_sets_share_grid(const frame_list *fl, double band, frame_source *fs, double *voxel)
+{
+    fs->own_voxels = 0;
+    for (size_t i = 0; i < fl->n; i++)
+        if (!sv_path_has_ext(fl->path[i], ".vdb")) return 0;
+    double x0[12];
+    int fits = 1;
+    for (size_t i = 0; i < fl->n && fits; i++) {
+        sv_levelset ls;
+        if (sv_vdb_read(fl->path[i], NULL, &ls)) return -1;
+        int32_t lo[3], hi[3];
+        fits = sv_foreign_bounds(&ls, band, lo, hi) == 0;
+        if (i == 0) memcpy(x0, ls.xform, sizeof x0), *voxel = ls.xform[0];
+        for (int k = 0; k < 12 && fits; k++) fits = fabs(ls.xform[k] - x0[k]) <= 1e-9 * x0[0];
+        for (int r = 0; r < 3 && fits; r++) {
+            fs->lo[r] = i == 0 || lo[r] < fs->lo[r] ? lo[r] : fs->lo[r];
+            fs->hi[r] = i == 0 || hi[r] > fs->hi[r] ? hi[r] : fs->hi[r];
+        }
+        sv_levelset_free(&ls);
+    }
+    int64_t extent = 0;
+    for (int r = 0; r < 3 && fits; r++)
+        if ((int64_t)fs->hi[r] - fs->lo[r] + 1 > extent) extent = (int64_t)fs->hi[r] - fs->lo[r] + 1;
+    fs->own_voxels = fits && extent + 4 <= SV_RES_MAX;
+    return 0;
 }
 
 /* The fitter's progress on stderr, at most twice a second. */
@@ -401,11 +443,19 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     codec_model_note(o->model);
     const uint32_t F = (uint32_t)fl.n;
     int rc = 0;
-    /* pass 1: the union of the frames' boxes, one frame in memory at a time */
+    /* pass 1: the union of the frames' boxes, one frame in memory at a time; level sets
+     * that share a transform keep their voxels (as a single foreign .vdb does) unless
+     * --res asks for another grid */
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
     size_t in_verts = 0;
     long long in_bytes = 0;
-    for (uint32_t i = 0; i < F && !rc; i++) {
+    sv_sdf_opts so;
+    sv_sdf_defaults(&so);
+    frame_source fs = {&fl, &so, 0, {0}, {0}};
+    double voxel = 0;
+    if (!o->res && level_sets_share_grid(&fl, so.band, &fs, &voxel)) rc = -1;
+    for (uint32_t i = 0; i < F && !rc && fs.own_voxels; i++) in_bytes += sv_file_size(fl.path[i]);
+    for (uint32_t i = 0; i < F && !rc && !fs.own_voxels; i++) {
         sv_mesh mesh = {0};
         size_t nv;
         if (o->progress) fprintf(stderr, "\r  reading the frames' boxes: %u/%u", i + 1, F);
@@ -420,15 +470,20 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     }
     if (o->progress) fputc('\n', stderr);
     sv_norm norm = sv_norm_from_bbox(lo, hi);
-    sv_sdf_opts so;
-    sv_sdf_defaults(&so);
     if (o->res) so.res = o->res;
     so.norm = &norm;
     so.progress = o->progress;
     double t1 = sv_now();
-    if (!rc && !o->quiet)
+    if (!rc && !o->quiet && fs.own_voxels) {
+        int64_t extent = 0; /* K of the union of the bands, as sv_foreign_place makes it */
+        for (int r = 0; r < 3; r++)
+            if ((int64_t)fs.hi[r] - fs.lo[r] + 1 > extent) extent = (int64_t)fs.hi[r] - fs.lo[r] + 1;
+        fprintf(info, "%s: %u level sets (%u..%u) on one grid K=%lld at their own voxel size %.6g (%.2f s)\n", in, F,
+                fl.number[0], fl.number[F - 1], (long long)(extent + 4 < SV_RES_MIN ? SV_RES_MIN : extent + 4), voxel, t1 - t0);
+    } else if (!rc && !o->quiet) {
         fprintf(info, "%s: %u frames (%u..%u), one grid K=%d over their union box (%.4g x %.4g x %.4g) (%.2f s)\n", in, F,
                 fl.number[0], fl.number[F - 1], so.res, hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], t1 - t0);
+    }
     /* pass 2: each frame coded, one at a time, after a placeholder for the head (written
      * last); with --fit-decoder into a spool file first, since the update, chosen knowing
      * the frames' bytes, goes between the head and the frames */
@@ -449,15 +504,12 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     size_t peak_voxels = 0;
     for (uint32_t i = 0; i < F && !rc; i++) {
         double ta = sv_now();
-        sv_mesh mesh = {0};
         sv_sir sir = {0};
-        size_t nv;
         uint8_t *buf = NULL;
         size_t n = 0;
         sv_codec_stats st;
         memset(&st, 0, sizeof st);
-        if (!(rc = frame_mesh(fl.path[i], &mesh, &nv))) rc = sv_mesh_to_sir(&mesh, &so, &sir, NULL);
-        sv_mesh_free(&mesh);
+        rc = frame_sir(&fs, i, &sir);
         double tb = sv_now();
         if (!rc) rc = codec_encode_at_effort(&sir, &m, &b, rate, o->effort, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
         sv_sirz fh;
@@ -498,7 +550,6 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         fo.frame_bytes = (double)frame_bytes;
         fit_progress fp = {0};
         if (o->progress) fo.progress = show_fit, fo.user = &fp;
-        frame_source fs = {&fl, &so};
         sv_fit_stats fst;
         rc = sv_backend_add_backward(&b);
         if (!rc) rc = sv_fit_decoder(&m, &b.be, rate, F, frame_sir, &fs, &fo, &update, &update_n, &fst);

@@ -110,9 +110,11 @@ int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out)
     return 0;
 }
 
-int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
+/* A margin of voxels each side of a foreign band: the decoder's candidates around it. */
+enum { FOREIGN_MARGIN = 2 };
+
+int sv_foreign_bounds(const sv_levelset *ls, double band, int32_t lo[3], int32_t hi[3])
 {
-    memset(out, 0, sizeof *out);
     const double *x = ls->xform, v = x[0];
     if (!(v > 0.0) || !isfinite(v)) return 1;
     for (int r = 0; r < 3; r++) { /* a uniform scale and a finite translation, nothing else */
@@ -123,8 +125,8 @@ int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
     /* tau in voxels does not depend on K: B sqrt(3) */
     double tau = band * sqrt(3.0) * v;
     if (!(ls->background >= tau * (1.0 - 1e-6))) return 1; /* its band is thinner than ours */
-    int32_t lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {INT32_MIN, INT32_MIN, INT32_MIN};
     size_t n = 0;
+    for (int r = 0; r < 3; r++) lo[r] = INT32_MAX, hi[r] = INT32_MIN;
     for (size_t i = 0; i < ls->n; i++) {
         if (!(fabs(ls->value[i]) < tau)) continue;
         n++;
@@ -134,16 +136,24 @@ int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
         }
     }
     if (n == 0) return 1;
-    /* a margin of FOREIGN_MARGIN voxels each side: the decoder's candidates around the band */
-    enum { FOREIGN_MARGIN = 2 };
+    int64_t extent = 0;
+    for (int r = 0; r < 3; r++) {
+        if ((int64_t)lo[r] - FOREIGN_MARGIN < INT32_MIN / 2 || (int64_t)hi[r] > INT32_MAX / 2) return 1;
+        if ((int64_t)hi[r] - lo[r] + 1 > extent) extent = (int64_t)hi[r] - lo[r] + 1;
+    }
+    return extent + 2 * FOREIGN_MARGIN > SV_RES_MAX ? 1 : 0;
+}
+
+int sv_foreign_place(const sv_levelset *ls, double band, const int32_t lo[3], const int32_t hi[3], sv_sir *out)
+{
+    memset(out, 0, sizeof *out);
+    const double *x = ls->xform, v = x[0], tau = band * sqrt(3.0) * v;
     int64_t extent = 0;
     for (int r = 0; r < 3; r++)
         if ((int64_t)hi[r] - lo[r] + 1 > extent) extent = (int64_t)hi[r] - lo[r] + 1;
     int64_t K = extent + 2 * FOREIGN_MARGIN;
     if (K < SV_RES_MIN) K = SV_RES_MIN;
-    if (K > SV_RES_MAX) return 1;
-    for (int r = 0; r < 3; r++)
-        if ((int64_t)lo[r] - FOREIGN_MARGIN < INT32_MIN / 2 || (int64_t)hi[r] > INT32_MAX / 2) return 1;
+    if (K > SV_RES_MAX) return sv_fail("a level set %lld voxels across, over K = %d", (long long)extent, SV_RES_MAX);
     sv_sir s = {.res = (int)K, .band = band};
     double unit = v / sv_sir_spacing(s.res); /* h unit = v */
     s.norm.scale = unit * SV_NORM_SPAN;
@@ -152,8 +162,15 @@ int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
         off[r] = lo[r] - FOREIGN_MARGIN;
         s.norm.center[r] = x[4 * r + 3] + (double)off[r] * v + unit;
     }
-    s.ijk = malloc(n * 3 * sizeof *s.ijk);
-    s.dist = malloc(n * sizeof *s.dist);
+    size_t n = 0;
+    for (size_t i = 0; i < ls->n; i++) {
+        if (!(fabs(ls->value[i]) < tau)) continue;
+        for (int r = 0; r < 3; r++)
+            if (ls->ijk[3 * i + r] < lo[r] || ls->ijk[3 * i + r] > hi[r]) return sv_fail("a level set outside the grid's bounds");
+        n++;
+    }
+    s.ijk = malloc((n ? n : 1) * 3 * sizeof *s.ijk);
+    s.dist = malloc((n ? n : 1) * sizeof *s.dist);
     if (!s.ijk || !s.dist) {
         sv_sir_free(&s);
         return sv_fail("out of memory for %zu voxels", n);
@@ -165,6 +182,14 @@ int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
     }
     *out = s;
     return 0;
+}
+
+int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out)
+{
+    memset(out, 0, sizeof *out);
+    int32_t lo[3], hi[3];
+    int r = sv_foreign_bounds(ls, band, lo, hi);
+    return r ? r : sv_foreign_place(ls, band, lo, hi, out);
 }
 
 int sv_vdb_file_to_mesh(const char *path, sv_mesh *out)

@@ -48,6 +48,13 @@ int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out);
  * SV_RES_MAX: resample through its surface instead), or -1 on error. */
 int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out);
 
+/* The two halves of sv_foreign_to_sir, for frames that share one grid: the index bounds
+ * of ls's voxels within our band (0; 1 when it does not fit, as above), and the SIR of
+ * ls on the grid over the bounds lo..hi (a union of frames' bounds, holding ls's band;
+ * the same transform for every frame). Returns 0 or -1. */
+int sv_foreign_bounds(const sv_levelset *ls, double band, int32_t lo[3], int32_t hi[3]);
+int sv_foreign_place(const sv_levelset *ls, double band, const int32_t lo[3], const int32_t hi[3], sv_sir *out);
+
 /* Reads a .vdb level set and extracts its zero surface with sparse marching cubes,
  * in world coordinates. Works for foreign level sets too. */
 int sv_vdb_file_to_mesh(const char *path, sv_mesh *out);
