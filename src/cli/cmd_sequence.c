@@ -389,10 +389,7 @@ static int level_sets_share_grid(const frame_list *fl, double band, frame_source
         }
         sv_levelset_free(&ls);
     }
-    int64_t extent = 0;
-    for (int r = 0; r < 3 && fits; r++)
-        if ((int64_t)fs->hi[r] - fs->lo[r] + 1 > extent) extent = (int64_t)fs->hi[r] - fs->lo[r] + 1;
-    fs->own_voxels = fits && extent + 4 <= SV_RES_MAX;
+    fs->own_voxels = fits && sv_foreign_res(fs->lo, fs->hi) <= SV_RES_MAX;
     return 0;
 }
 
@@ -475,11 +472,8 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     so.progress = o->progress;
     double t1 = sv_now();
     if (!rc && !o->quiet && fs.own_voxels) {
-        int64_t extent = 0; /* K of the union of the bands, as sv_foreign_place makes it */
-        for (int r = 0; r < 3; r++)
-            if ((int64_t)fs.hi[r] - fs.lo[r] + 1 > extent) extent = (int64_t)fs.hi[r] - fs.lo[r] + 1;
         fprintf(info, "%s: %u level sets (%u..%u) on one grid K=%lld at their own voxel size %.6g (%.2f s)\n", in, F,
-                fl.number[0], fl.number[F - 1], (long long)(extent + 4 < SV_RES_MIN ? SV_RES_MIN : extent + 4), voxel, t1 - t0);
+                fl.number[0], fl.number[F - 1], (long long)sv_foreign_res(fs.lo, fs.hi), voxel, t1 - t0);
     } else if (!rc && !o->quiet) {
         fprintf(info, "%s: %u frames (%u..%u), one grid K=%d over their union box (%.4g x %.4g x %.4g) (%.2f s)\n", in, F,
                 fl.number[0], fl.number[F - 1], so.res, hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], t1 - t0);

@@ -113,6 +113,15 @@ int sv_levelset_to_sir(const sv_levelset *ls, sv_sir *out)
 /* A margin of voxels each side of a foreign band: the decoder's candidates around it. */
 enum { FOREIGN_MARGIN = 2 };
 
+int64_t sv_foreign_res(const int32_t lo[3], const int32_t hi[3])
+{
+    int64_t extent = 0;
+    for (int r = 0; r < 3; r++)
+        if ((int64_t)hi[r] - lo[r] + 1 > extent) extent = (int64_t)hi[r] - lo[r] + 1;
+    int64_t K = extent + 2 * FOREIGN_MARGIN;
+    return K < SV_RES_MIN ? SV_RES_MIN : K;
+}
+
 int sv_foreign_bounds(const sv_levelset *ls, double band, int32_t lo[3], int32_t hi[3])
 {
     const double *x = ls->xform, v = x[0];
@@ -136,24 +145,17 @@ int sv_foreign_bounds(const sv_levelset *ls, double band, int32_t lo[3], int32_t
         }
     }
     if (n == 0) return 1;
-    int64_t extent = 0;
-    for (int r = 0; r < 3; r++) {
+    for (int r = 0; r < 3; r++)
         if ((int64_t)lo[r] - FOREIGN_MARGIN < INT32_MIN / 2 || (int64_t)hi[r] > INT32_MAX / 2) return 1;
-        if ((int64_t)hi[r] - lo[r] + 1 > extent) extent = (int64_t)hi[r] - lo[r] + 1;
-    }
-    return extent + 2 * FOREIGN_MARGIN > SV_RES_MAX ? 1 : 0;
+    return sv_foreign_res(lo, hi) > SV_RES_MAX ? 1 : 0;
 }
 
 int sv_foreign_place(const sv_levelset *ls, double band, const int32_t lo[3], const int32_t hi[3], sv_sir *out)
 {
     memset(out, 0, sizeof *out);
     const double *x = ls->xform, v = x[0], tau = band * sqrt(3.0) * v;
-    int64_t extent = 0;
-    for (int r = 0; r < 3; r++)
-        if ((int64_t)hi[r] - lo[r] + 1 > extent) extent = (int64_t)hi[r] - lo[r] + 1;
-    int64_t K = extent + 2 * FOREIGN_MARGIN;
-    if (K < SV_RES_MIN) K = SV_RES_MIN;
-    if (K > SV_RES_MAX) return sv_fail("a level set %lld voxels across, over K = %d", (long long)extent, SV_RES_MAX);
+    int64_t K = sv_foreign_res(lo, hi);
+    if (K > SV_RES_MAX) return sv_fail("a level set's grid of K = %lld, over %d", (long long)K, SV_RES_MAX);
     sv_sir s = {.res = (int)K, .band = band};
     double unit = v / sv_sir_spacing(s.res); /* h unit = v */
     s.norm.scale = unit * SV_NORM_SPAN;

@@ -53,6 +53,9 @@ int sv_foreign_to_sir(const sv_levelset *ls, double band, sv_sir *out);
  * ls on the grid over the bounds lo..hi (a union of frames' bounds, holding ls's band;
  * the same transform for every frame). Returns 0 or -1. */
 int sv_foreign_bounds(const sv_levelset *ls, double band, int32_t lo[3], int32_t hi[3]);
+/* K of the grid sv_foreign_place makes for the bounds lo..hi (their extent plus a margin,
+ * at least SV_RES_MIN; it may exceed SV_RES_MAX, which does not fit). */
+int64_t sv_foreign_res(const int32_t lo[3], const int32_t hi[3]);
 int sv_foreign_place(const sv_levelset *ls, double band, const int32_t lo[3], const int32_t hi[3], sv_sir *out);
 
 /* Reads a .vdb level set and extracts its zero surface with sparse marching cubes,
