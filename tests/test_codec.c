@@ -195,11 +195,32 @@ int main(int argc, char **argv)
     size_t en = 0;
     CHECK(sv_codec_encode(&empty, &m, &cl, 0.0, &e, &en, NULL) != 0, "empty input accepted");
 
-    /* version 1 (no rate field): the same file less the 4 bytes, same latents */
+    /* versions 2 (static feature tables) and 1 (also no rate field): the same latents */
     {
-        size_t at = sv_sirz_header_len(h.stages) - 4, n1 = n - 4;
+        size_t nl = yh.n, n2 = 0, fl = 0;
+        int32_t *s2 = malloc(nl * 16 * sizeof *s2);
+        float ig[SV_SNC_MAX_WIDTH];
+        CHECK(sv_codec_gains(&m, sv_codec_rate_of(h.rate), NULL, ig) == 0, "%s", sv_last_error());
+        for (size_t i = 0; i < nl * 16; i++) s2[i] = sv_codec_symbol(yh.feats[i] / ig[i % 16]);
+        uint8_t *f2 = NULL, *v2 = NULL;
+        sv_sirz h2 = h;
+        h2.version = 2;
+        CHECK(sv_latent_encode(&m, SV_LATENT_STATIC, yh.coords, s2, nl, &f2, &fl) == 0, "%s", sv_last_error());
+        h2.feats = f2, h2.feats_len = fl;
+        CHECK(sv_sirz_pack(&h2, &v2, &n2) == 0, "%s", sv_last_error());
+        sv_sirz hv;
+        sv_sparse yv;
+        CHECK(sv_codec_decode_latents(v2, n2, "v2", &m, &hv, &yv, fcounts, NULL) == 0, "version 2: %s", sv_last_error());
+        if (!check_failures) {
+            CHECK(hv.version == 2 && yv.n == yh.n && !memcmp(yv.feats, yh.feats, yh.n * 16 * sizeof *yh.feats),
+                  "version 2 decodes to the same latents");
+            printf("feature stream: version 2 (static tables) %zu bytes, version 3 (context) %zu bytes\n", fl, h.feats_len);
+            sv_sparse_free(&yv);
+        }
+        size_t at = sv_sirz_header_len(h.stages) - 4, n1 = n2 - 4;
         uint8_t *v1 = malloc(n1);
-        memcpy(v1, file, at), memcpy(v1 + at, file + at + 4, n - at - 4);
+        memcpy(v1, v2, at), memcpy(v1 + at, v2 + at + 4, n2 - at - 4);
+        free(s2), free(f2), free(v2);
         sv_put_u32(v1 + 4, 1), sv_put_u32(v1 + 8, (uint32_t)at);
         sv_put_u32(v1 + n1 - 4, sv_crc32(v1, n1 - 4));
         sv_sirz h1;
@@ -262,7 +283,7 @@ int main(int argc, char **argv)
             c[3 * i] = (int32_t)(i / (side * side)), c[3 * i + 1] = (int32_t)(i / side % side), c[3 * i + 2] = (int32_t)(i % side);
         uint8_t *cs = NULL, *fs = NULL, *bomb = NULL;
         size_t clen = 0, fl = 0, bn = 0;
-        CHECK(sv_octree_encode(c, nl, &cs, &clen) == 0 && sv_latent_encode(&m, sym, nl, &fs, &fl) == 0, "%s", sv_last_error());
+        CHECK(sv_octree_encode(c, nl, &cs, &clen) == 0 && sv_latent_encode(&m, SV_LATENT_CONTEXT, c, sym, nl, &fs, &fl) == 0, "%s", sv_last_error());
         sv_sirz bh = h;
         bh.res = 256, bh.nlatent = nl, bh.counts[1] = 8 * nl, bh.counts[0] = 64 * nl, bh.rate = 0;
         bh.coords = cs, bh.coords_len = clen, bh.feats = fs, bh.feats_len = fl;

@@ -3,10 +3,13 @@
  * - the likelihoods of a channel sum to 1 and the tables follow them (cross entropy of
  *   the tables within 0.5% of the model's entropy);
  * - the exported model passes the .snc validator after a save/load round trip;
- * - random latents drawn from the tables, plus escapes up to +-SV_LATENT_MAX, decode
- *   exactly; the stream is within 0.5% (+ 8 bytes) of the ideal code length;
+ * - both codings (static tables, context-adaptive): random latents drawn from the tables,
+ *   plus escapes up to +-SV_LATENT_MAX, decode exactly; the stream is within 0.5% (static)
+ *   or 3% (adaptive) of the tables' ideal code length; a spatially smooth field decodes
+ *   exactly and the context coding spends at least 20% fewer bytes on it;
  * - every truncation of a stream and a sweep of flipped bytes never crash, and
- *   truncations are rejected; out-of-range values are refused by the encoder. */
+ *   truncations are rejected; out-of-range values are refused by the encoder; no stream
+ *   beats sv_latent_min_bits (the decoder's allocation bound). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,10 +48,11 @@ int main(void)
     uint8_t *buf = NULL;
     size_t len = 0;
     int32_t one[16] = {0};
-    CHECK(sv_latent_encode(&m, one, 1, &buf, &len) != 0, "coding without tables accepted");
+    int32_t origin[3] = {0, 0, 0};
+    CHECK(sv_latent_encode(&m, SV_LATENT_CONTEXT, origin, one, 1, &buf, &len) != 0, "coding without tables accepted");
     CHECK(sv_entropy_export(&m) == 0, "%s", sv_last_error());
     printf("tables: %d symbols from %d, %.2f bits per latent at best\n", m.ncdf, m.cdf_min,
-           sv_latent_min_bits(&m));
+           sv_latent_min_bits(&m, SV_LATENT_STATIC));
     CHECK(m.ncdf > 8 && m.ncdf <= SV_CDF_MAX_SYMBOLS, "ncdf %d", m.ncdf);
 
     /* the model's distribution and the tables' */
@@ -88,43 +92,75 @@ int main(void)
     }
     remove(path);
 
-    /* round trip of random latents */
-    size_t n = 20000;
+    /* random latents drawn from the tables on a random canonical set of latent cells */
+    size_t n = 0, cap = 20000;
+    int32_t *co = malloc(cap * 3 * sizeof *co);
+    for (int32_t xx = 0; xx < 40 && n < cap; xx++)
+        for (int32_t yy = 0; yy < 40 && n < cap; yy++)
+            for (int32_t zz = 0; zz < 40 && n < cap; zz++)
+                if (next() % 3) co[3 * n] = xx, co[3 * n + 1] = yy, co[3 * n + 2] = zz, n++;
     int32_t *sym = malloc(n * 16 * sizeof *sym), *dec = malloc(n * 16 * sizeof *dec);
+    int32_t *smooth = malloc(n * 16 * sizeof *smooth);
     double ideal = 0.0;
     for (size_t i = 0; i < n; i++)
         for (int c = 0; c < 16; c++) {
             sym[i * 16 + c] = draw(&m, c);
             ideal += sv_entropy_table_bits(&m, c, sym[i * 16 + c]);
+            /* a field that varies slowly in space, as a surface's latents do */
+            const int32_t *q = co + 3 * i;
+            smooth[i * 16 + c] = (int32_t)lrint(6.0 * sin(0.15 * q[0] + c) * cos(0.11 * q[1] - 0.3 * c) +
+                                                2.0 * sin(0.07 * q[2]));
         }
     sym[0] = SV_LATENT_MAX, sym[1] = -SV_LATENT_MAX, sym[2] = m.cdf_min - 1, sym[3] = m.cdf_min + m.ncdf;
-    CHECK(sv_latent_encode(&m, sym, n, &buf, &len) == 0, "%s", sv_last_error());
-    CHECK(sv_latent_decode(&m, buf, len, n, dec) == 0, "%s", sv_last_error());
-    CHECK(!memcmp(sym, dec, n * 16 * sizeof *sym), "latents decode exactly");
-    printf("%zu latents: %zu bytes, ideal %.0f bytes (%.3f%% over), %.2f bits per latent\n", n, len,
-           ideal / 8.0, 100.0 * (8.0 * (double)len / ideal - 1.0), 8.0 * (double)len / (double)n);
-    CHECK((double)len <= ideal / 8.0 * 1.005 + 8.0, "stream %zu bytes, ideal %.0f", len, ideal / 8.0);
+    size_t smooth_len[2] = {0, 0};
+    for (int how = SV_LATENT_STATIC; how <= SV_LATENT_CONTEXT; how++) {
+        const char *name = how == SV_LATENT_STATIC ? "static" : "context";
+        CHECK(sv_latent_encode(&m, how, co, sym, n, &buf, &len) == 0, "%s", sv_last_error());
+        CHECK(sv_latent_decode(&m, how, co, buf, len, n, dec) == 0, "%s", sv_last_error());
+        CHECK(!memcmp(sym, dec, n * 16 * sizeof *sym), "%s: latents decode exactly", name);
+        printf("%s: %zu latents drawn from the tables: %zu bytes, ideal %.0f bytes (%.3f%% over), %.2f bits per latent\n",
+               name, n, len, ideal / 8.0, 100.0 * (8.0 * (double)len / ideal - 1.0), 8.0 * (double)len / (double)n);
+        /* the static tables are the ideal code for these; the adaptive models learn them at a small cost */
+        double slack = how == SV_LATENT_STATIC ? 1.005 : 1.03;
+        CHECK((double)len <= ideal / 8.0 * slack + 8.0, "%s: stream %zu bytes, ideal %.0f", name, len, ideal / 8.0);
+        free(buf), buf = NULL;
+        CHECK(sv_latent_encode(&m, how, co, smooth, n, &buf, &smooth_len[how]) == 0 &&
+                  sv_latent_decode(&m, how, co, buf, smooth_len[how], n, dec) == 0 &&
+                  !memcmp(smooth, dec, n * 16 * sizeof *dec),
+              "%s: a smooth field round-trips", name);
+        free(buf), buf = NULL;
 
-    /* hostile streams: every truncation of a short stream fails, flips never crash */
-    uint8_t *small = NULL;
-    size_t slen = 0;
-    CHECK(sv_latent_encode(&m, sym, 200, &small, &slen) == 0, "%s", sv_last_error());
-    int truncs = 1;
-    for (size_t cut = 0; cut + 8 < slen; cut++) truncs &= sv_latent_decode(&m, small, cut, 200, dec) != 0;
-    CHECK(truncs, "every truncation (more than 8 bytes short) rejected");
-    uint8_t *x = malloc(slen);
-    int decoded = 0;
-    for (int t = 0; t < 2000; t++) {
-        memcpy(x, small, slen);
-        x[next() % slen] ^= (uint8_t)(1 + next() % 255);
-        decoded += sv_latent_decode(&m, x, slen, 200, dec) == 0;
+        /* hostile streams: every truncation of a short stream fails, flips never crash */
+        uint8_t *small = NULL;
+        size_t slen = 0;
+        CHECK(sv_latent_encode(&m, how, co, sym, 200, &small, &slen) == 0, "%s", sv_last_error());
+        int truncs = 1;
+        for (size_t cut = 0; cut + 8 < slen; cut++) truncs &= sv_latent_decode(&m, how, co, small, cut, 200, dec) != 0;
+        CHECK(truncs, "%s: every truncation (more than 8 bytes short) rejected", name);
+        uint8_t *x = malloc(slen);
+        int decoded = 0;
+        for (int t = 0; t < 2000; t++) {
+            memcpy(x, small, slen);
+            x[next() % slen] ^= (uint8_t)(1 + next() % 255);
+            decoded += sv_latent_decode(&m, how, co, x, slen, 200, dec) == 0;
+        }
+        printf("%s: flipped bytes: %d of 2000 streams still decode (to other values)\n", name, decoded);
+        int32_t keep = sym[5];
+        sym[5] = SV_LATENT_MAX + 1;
+        uint8_t *bad = NULL;
+        size_t blen;
+        CHECK(sv_latent_encode(&m, how, co, sym, 1, &bad, &blen) != 0, "%s: out-of-range value accepted", name);
+        sym[5] = keep;
+        /* no stream is cheaper per voxel than the bound the decoder's allocation check uses */
+        CHECK(8.0 * (double)smooth_len[how] >= (double)n * sv_latent_min_bits(&m, how) - 64.0,
+              "%s: %zu bytes for %zu voxels beat the %.4f-bit bound", name, smooth_len[how], n,
+              sv_latent_min_bits(&m, how));
+        free(x), free(small), free(bad);
     }
-    printf("flipped bytes: %d of 2000 streams still decode (to other values)\n", decoded);
-    sym[5] = SV_LATENT_MAX + 1;
-    uint8_t *bad = NULL;
-    size_t blen;
-    CHECK(sv_latent_encode(&m, sym, 1, &bad, &blen) != 0, "out-of-range value accepted");
-    free(x), free(small), free(buf), free(bad), free(sym), free(dec);
+    printf("smooth field: static %zu bytes, context %zu bytes (%+.1f%%)\n", smooth_len[0], smooth_len[1],
+           100.0 * ((double)smooth_len[1] / (double)smooth_len[0] - 1.0));
+    CHECK((double)smooth_len[1] < 0.8 * (double)smooth_len[0], "the context coding does not use the spatial correlation");
+    free(sym), free(dec), free(smooth), free(co);
     sv_snc_model_free(&m);
     return check_result("test_latent");
 }

@@ -333,7 +333,8 @@ static int info_sirz(const char *path)
         char hex[65];
         for (int k = 0; k < 32; k++) snprintf(hex + 2 * k, 3, "%02x", h.model_id[k]);
         printf("%s: sirvdb compressed surface, %zu bytes (CRC ok)\n", path, n);
-        printf("  %-20s %d\n", "format version", SV_SIRZ_VERSION);
+        printf("  %-20s %u (features: %s)\n", "format version", h.version,
+               sv_sirz_feature_coding(&h) == SV_LATENT_CONTEXT ? "context-adaptive" : "static tables");
         printf("  %-20s %s\n", "model id", hex);
         printf("  %-20s K=%d, band %g\n", "grid", h.res, h.band);
         printf("  %-20s center (%.9g, %.9g, %.9g), scale %.9g\n", "normalisation", h.center[0], h.center[1],

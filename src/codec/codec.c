@@ -168,7 +168,7 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     double t0 = sv_now();
     if (!sym) { sv_fail("out of memory"); goto done; }
     for (size_t i = 0; i < count; i++) sym[i] = sv_codec_symbol(v->feats[i]);
-    if (sv_octree_encode(v->coords, v->n, &cs, &cl) || sv_latent_encode(m, sym, v->n, &fs, &fl)) goto done;
+    if (sv_octree_encode(v->coords, v->n, &cs, &cl) || sv_latent_encode(m, SV_LATENT_CONTEXT, v->coords, sym, v->n, &fs, &fl)) goto done;
     double t1 = sv_now();
     uint32_t digest = 0;
     if (effort > 0 && m->arch.stages >= 2 && search_counts(sir, m, be, igain, v, sym, effort, counts, &digest))
@@ -266,7 +266,7 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
         return sv_fail("%s: rate position %g outside the model's range (corrupt file)", what,
                        sv_codec_rate_of(h->rate));
     /* the feature stream must be able to hold nlatent voxels before they are allocated */
-    double minbits = sv_latent_min_bits(m);
+    double minbits = sv_latent_min_bits(m, sv_sirz_feature_coding(h));
     if ((double)h->nlatent * minbits > 8.0 * (double)h->feats_len + 64.0)
         return sv_fail("%s: %llu latents cannot fit a %zu-byte feature stream (corrupt file)", what,
                        (unsigned long long)h->nlatent, h->feats_len);
@@ -290,7 +290,7 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
     int w = m->arch.width;
     sym = malloc(nc * (size_t)w * sizeof *sym);
     if (!sym) { sv_fail("out of memory for %zu latents", nc); goto done; }
-    if (sv_latent_decode(m, h->feats, h->feats_len, nc, sym)) {
+    if (sv_latent_decode(m, sv_sirz_feature_coding(h), coords, h->feats, h->feats_len, nc, sym)) {
         sv_fail("%s: %s", what, sv_last_error());
         goto done;
     }

@@ -12,11 +12,10 @@ static int has_tables(const sv_snc_model *m)
     return m->ncdf > 0 && m->cdf ? 0 : sv_fail("the model has no CDF tables (not exported for coding)");
 }
 
-int sv_latent_encode(const sv_snc_model *m, const int32_t *sym, size_t n, uint8_t **out,
-                     size_t *out_n)
+/* ---- the static tables (versions 1, 2) ---- */
+
+static int static_encode(const sv_snc_model *m, const int32_t *sym, size_t n, uint8_t **out, size_t *out_n)
 {
-    *out = NULL, *out_n = 0;
-    if (has_tables(m)) return -1;
     int w = m->arch.width, ns = m->ncdf;
     sv_rc_enc e;
     sv_rc_enc_init(&e);
@@ -39,10 +38,8 @@ int sv_latent_encode(const sv_snc_model *m, const int32_t *sym, size_t n, uint8_
     return sv_rc_enc_finish(&e, out, out_n);
 }
 
-int sv_latent_decode(const sv_snc_model *m, const uint8_t *buf, size_t len, size_t n,
-                     int32_t *sym)
+static int static_decode(const sv_snc_model *m, const uint8_t *buf, size_t len, size_t n, int32_t *sym)
 {
-    if (has_tables(m)) return -1;
     int w = m->arch.width, ns = m->ncdf;
     sv_rc_dec d;
     sv_rc_dec_init(&d, buf, len);
@@ -73,9 +70,8 @@ int sv_latent_decode(const sv_snc_model *m, const uint8_t *buf, size_t len, size
     return 0;
 }
 
-double sv_latent_min_bits(const sv_snc_model *m)
+static double static_min_bits(const sv_snc_model *m)
 {
-    if (m->ncdf <= 0 || !m->cdf) return 0.0;
     double bits = 0.0;
     for (int c = 0; c < m->arch.width; c++) {
         const uint16_t *t = m->cdf + (size_t)c * (size_t)(m->ncdf + 1);
@@ -85,4 +81,214 @@ double sv_latent_min_bits(const sv_snc_model *m)
         bits += SV_CDF_BITS - log2((double)best);
     }
     return bits;
+}
+
+/* ---- the context coding (version 3) ---- */
+
+#define NB 13          /* causal neighbours: the half of the 26-neighbourhood before a voxel */
+#define FACE_WEIGHT 16 /* the face neighbours predict far better than the edge and corner ones */
+#define NNEAR 9        /* classes of the neighbours' mean magnitude; the last: no neighbour */
+#define NSELF 4        /* classes of the mean magnitude of this voxel's channels coded so far */
+#define EXP_BITS 15     /* the remainder's length prefix: SV_LATENT_MAX < 2^15 */
+#define PRIOR_UPDATES 1 /* how much a model's start from the static table counts (see rangecoder.h) */
+
+typedef struct chan_models {
+    sv_rc_bitmodel zero[NSELF][NNEAR], sign[3], gt[NSELF][NNEAR][SV_LATENT_UNARY], exp[EXP_BITS];
+} chan_models;
+
+typedef struct ctx_coder { /* one side: e to encode, d to decode */
+    sv_rc_enc *e;
+    sv_rc_dec *d;
+    chan_models *ch; /* [width] */
+    int bad;         /* the decoder met a magnitude no encoder writes */
+} ctx_coder;
+
+static uint16_t prob_of(uint64_t num, uint64_t den)
+{
+    uint64_t p = den ? (num << 16) / den : 1u << 15;
+    return (uint16_t)(p < 64 ? 64 : p > 65472 ? 65472 : p);
+}
+
+static void model_start(sv_rc_bitmodel *b, uint16_t p)
+{
+    b->fast = b->slow = p, b->n = PRIOR_UPDATES;
+}
+
+/* Every model of channel c starts where the static table puts it (integers only). */
+static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
+{
+    const uint16_t *t = m->cdf + (size_t)c * (size_t)(m->ncdf + 1);
+    uint64_t mass[SV_LATENT_UNARY + 2] = {0}, tot = 0;
+    for (int k = 0; k < m->ncdf; k++) {
+        int a = abs(m->cdf_min + k);
+        mass[a > SV_LATENT_UNARY + 1 ? SV_LATENT_UNARY + 1 : a] += (uint64_t)(t[k + 1] - t[k]);
+        tot += (uint64_t)(t[k + 1] - t[k]);
+    }
+    uint16_t pz = prob_of(tot - mass[0], tot), pg[SV_LATENT_UNARY];
+    uint64_t rem = tot - mass[0];
+    for (int k = 1; k <= SV_LATENT_UNARY; k++) pg[k - 1] = prob_of(rem - mass[k], rem), rem -= mass[k];
+    for (int s = 0; s < NSELF; s++)
+        for (int q = 0; q < NNEAR; q++) {
+            model_start(&cm->zero[s][q], pz);
+            for (int k = 0; k < SV_LATENT_UNARY; k++) model_start(&cm->gt[s][q][k], pg[k]);
+        }
+    for (int k = 0; k < 3; k++) sv_rc_bitmodel_init(&cm->sign[k]);
+    for (int k = 0; k < EXP_BITS; k++) sv_rc_bitmodel_init(&cm->exp[k]);
+}
+
+static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
+{
+    if (cc->e) {
+        sv_rc_encode_bit(cc->e, b, bit);
+        return bit;
+    }
+    return sv_rc_decode_bit(cc->d, b);
+}
+
+/* Codes v (encoder) or returns the decoded value (decoder; v is ignored): one
+ * binarisation for both sides. */
+static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int near, int sgn, int32_t v)
+{
+    int32_t mag = v < 0 ? -v : v;
+    if (!flag(cc, &cm->zero[self][near], mag != 0)) return 0;
+    int neg = flag(cc, &cm->sign[sgn], v < 0);
+    int k = 1;
+    while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][near][k - 1], mag > k)) k++;
+    if (k <= SV_LATENT_UNARY) return neg ? -k : k;
+    /* the rest as an Exp-Golomb code whose length prefix has adaptive models */
+    uint32_t z = cc->e ? (uint32_t)(mag - SV_LATENT_UNARY) : 0; /* >= 1 */
+    int len = 0;
+    while (len < EXP_BITS && flag(cc, &cm->exp[len], (z >> (len + 1)) != 0)) len++;
+    if (cc->e) {
+        sv_rc_encode_bypass(cc->e, z, len); /* the bits below the leading one */
+        return v;
+    }
+    z = (1u << len) | sv_rc_decode_bypass(cc->d, len);
+    if (z > (uint32_t)(SV_LATENT_MAX - SV_LATENT_UNARY)) {
+        cc->bad = 1;
+        return 0;
+    }
+    mag = SV_LATENT_UNARY + (int32_t)z;
+    return neg ? -mag : mag;
+}
+
+static int cmp3(const int32_t *a, const int32_t *b)
+{
+    for (int k = 0; k < 3; k++)
+        if (a[k] != b[k]) return a[k] < b[k] ? -1 : 1;
+    return 0;
+}
+
+/* Voxel i's causal neighbours (index, or -1), found among the voxels before it. */
+static void causal_neighbours(const int32_t *coords, size_t i, long nb[NB], int wt[NB])
+{
+    const int32_t *p = coords + 3 * i;
+    int k = 0;
+    for (int dx = -1; dx <= 0; dx++)
+        for (int dy = -1; dy <= 1; dy++)
+            for (int dz = -1; dz <= 1; dz++) {
+                if (dx == 0 && (dy > 0 || (dy == 0 && dz >= 0))) continue; /* not yet coded */
+                int32_t key[3] = {p[0] + dx, p[1] + dy, p[2] + dz};
+                size_t lo = 0, hi = i;
+                nb[k] = -1;
+                while (lo < hi) {
+                    size_t mid = lo + (hi - lo) / 2;
+                    int c = cmp3(coords + 3 * mid, key);
+                    if (c == 0) {
+                        nb[k] = (long)mid;
+                        break;
+                    }
+                    if (c < 0) lo = mid + 1;
+                    else hi = mid;
+                }
+                wt[k++] = abs(dx) + abs(dy) + abs(dz) == 1 ? FACE_WEIGHT : 1;
+            }
+}
+
+/* The class of a mean magnitude q in 1/16 units: 0, then one class per octave from 1/4. */
+static int near_class(int64_t q)
+{
+    if (q == 0) return 0;
+    int b = 1;
+    while (q >= 4 && b < NNEAR - 2) q >>= 1, b++;
+    return b;
+}
+
+/* Codes sym_in (encoder) or decodes into sym_out (decoder). */
+static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coords, const int32_t *sym_in,
+                        int32_t *sym_out, size_t n)
+{
+    const int32_t *sym = cc->e ? sym_in : sym_out; /* the values coded so far */
+    int w = m->arch.width;
+    cc->ch = malloc((size_t)w * sizeof *cc->ch);
+    if (!cc->ch) return sv_fail("out of memory");
+    for (int c = 0; c < w; c++) channel_start(m, c, &cc->ch[c]);
+    long nb[NB];
+    int wt[NB];
+    for (size_t i = 0; i < n && !cc->bad; i++) {
+        causal_neighbours(coords, i, nb, wt);
+        int64_t coded = 0; /* sum of |v| over this voxel's channels so far */
+        for (int c = 0; c < w; c++) {
+            int64_t asum = 0, wsum = 0, ssum = 0;
+            for (int k = 0; k < NB; k++)
+                if (nb[k] >= 0) {
+                    int32_t v = sym[(size_t)nb[k] * (size_t)w + (size_t)c];
+                    asum += wt[k] * (int64_t)(v < 0 ? -v : v), wsum += wt[k], ssum += wt[k] * (int64_t)v;
+                }
+            int near = wsum ? near_class(16 * asum / wsum) : NNEAR - 1;
+            int64_t qs = c ? 16 * coded / c : 0;
+            int self = qs == 0 ? 0 : qs < 16 ? 1 : qs < 48 ? 2 : 3;
+            int sgn = ssum < 0 ? 0 : ssum > 0 ? 2 : 1;
+            size_t at = i * (size_t)w + (size_t)c;
+            int32_t v = cc->e ? sym_in[at] : 0;
+            if (v < -SV_LATENT_MAX || v > SV_LATENT_MAX) {
+                free(cc->ch);
+                return sv_fail("latent value %d out of range", (int)v);
+            }
+            v = code_symbol(cc, &cc->ch[c], self, near, sgn, v);
+            if (cc->d) sym_out[at] = v;
+            coded += v < 0 ? -(int64_t)v : v;
+        }
+        if (cc->d && sv_rc_dec_failed(cc->d)) break;
+    }
+    free(cc->ch);
+    if (cc->d && (cc->bad || sv_rc_dec_failed(cc->d))) return sv_fail("latent stream truncated or corrupt");
+    return 0;
+}
+
+/* ---- either ---- */
+
+int sv_latent_encode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
+                     const int32_t *sym, size_t n, uint8_t **out, size_t *out_n)
+{
+    *out = NULL, *out_n = 0;
+    if (has_tables(m)) return -1;
+    if (how == SV_LATENT_STATIC) return static_encode(m, sym, n, out, out_n);
+    sv_rc_enc e;
+    sv_rc_enc_init(&e);
+    ctx_coder cc = {.e = &e};
+    if (context_code(m, &cc, coords, sym, NULL, n)) {
+        sv_rc_enc_free(&e);
+        return -1;
+    }
+    return sv_rc_enc_finish(&e, out, out_n);
+}
+
+int sv_latent_decode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
+                     const uint8_t *buf, size_t len, size_t n, int32_t *sym)
+{
+    if (has_tables(m)) return -1;
+    if (how == SV_LATENT_STATIC) return static_decode(m, buf, len, n, sym);
+    sv_rc_dec d;
+    sv_rc_dec_init(&d, buf, len);
+    ctx_coder cc = {.d = &d};
+    return context_code(m, &cc, coords, NULL, sym, n);
+}
+
+double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how)
+{
+    if (m->ncdf <= 0 || !m->cdf) return 0.0;
+    if (how == SV_LATENT_STATIC) return static_min_bits(m);
+    /* every channel codes at least its zero flag, whose probability is at most 1 - 32/65536 */
+    return m->arch.width * -log2(1.0 - 32.0 / SV_RC_PROB_ONE);
 }

@@ -1,8 +1,21 @@
-/* Entropy coding of the rounded latent features y_hat with the model's integer CDF
- * tables (entropy_model.h): voxel by voxel in canonical order, channel c with table c.
- * A symbol outside the table's range, or of frequency 0, is coded as the escape symbol
- * followed by its zigzag value (0, -1, 1, -2, ... -> 0, 1, 2, 3, ...) as an order-0
- * Exp-Golomb code in bypass bits. Integers only: a stream decodes the same everywhere. */
+/* Entropy coding of the rounded latent features y_hat, voxel by voxel in canonical order
+ * (the coordinates' (x, y, z) order), channel by channel. Two codings, both integer-only
+ * (a stream decodes the same everywhere):
+ *
+ * SV_LATENT_STATIC (.sirz versions 1, 2): channel c with the model's static CDF table c
+ * (entropy_model.h). A symbol outside the table's range, or of frequency 0, is coded as
+ * the escape symbol followed by its zigzag value (0, -1, 1, -2, ... -> 0, 1, 2, 3, ...)
+ * as an order-0 Exp-Golomb code in bypass bits.
+ *
+ * SV_LATENT_CONTEXT (.sirz version 3): each symbol binarised (zero flag, sign, unary
+ * "magnitude > k" flags up to SV_LATENT_UNARY, then an order-0 Exp-Golomb remainder in
+ * bypass bits whose length prefix is adaptive too), every flag with an adaptive binary model (rangecoder.h) chosen by the
+ * channel, the magnitude of the same channel in the 13 causal neighbours already coded
+ * (the 3 face neighbours weigh 16, the others 1), the magnitudes of the channels already
+ * coded in this voxel and, for the sign, the neighbours' signed sum. The models start
+ * from the model's static table of the channel. It adapts to the file's own statistics
+ * (the tables are shared by every rate and K) and to the spatial correlation of the
+ * latents: -30% feature bytes at rate 1 (median, 10 train meshes, K = 128 and 256). */
 #ifndef SIRVDB_LATENT_CODER_H
 #define SIRVDB_LATENT_CODER_H
 
@@ -13,20 +26,27 @@
 
 /* Latent values are clamped to [-SV_LATENT_MAX, SV_LATENT_MAX] before coding. */
 #define SV_LATENT_MAX 32767
+/* The context coding's unary flags before the Exp-Golomb remainder. */
+#define SV_LATENT_UNARY 16
+
+typedef enum sv_latent_coding { SV_LATENT_STATIC = 0, SV_LATENT_CONTEXT = 1 } sv_latent_coding;
 
 /* Codes n voxels of m->arch.width symbols each (sym[n][width], every |value| <=
- * SV_LATENT_MAX) into a malloc'd stream. The model must have CDF tables. Returns 0/-1. */
-int sv_latent_encode(const sv_snc_model *m, const int32_t *sym, size_t n, uint8_t **out,
-                     size_t *out_n);
+ * SV_LATENT_MAX; coords[n][3] in canonical order, needed by the context coding) into a
+ * malloc'd stream. The model must have CDF tables. Returns 0/-1. */
+int sv_latent_encode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
+                     const int32_t *sym, size_t n, uint8_t **out, size_t *out_n);
 
-/* Decodes exactly n voxels into sym[n][width]. Fails (-1, error recorded) on a truncated
- * stream, a value beyond SV_LATENT_MAX or any impossible code; never reads outside buf. */
-int sv_latent_decode(const sv_snc_model *m, const uint8_t *buf, size_t len, size_t n,
-                     int32_t *sym);
+/* Decodes exactly n voxels into sym[n][width] (coords as given to the encoder). Fails
+ * (-1, error recorded) on a truncated stream, a value beyond SV_LATENT_MAX or any
+ * impossible code; never reads outside buf. */
+int sv_latent_decode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
+                     const uint8_t *buf, size_t len, size_t n, int32_t *sym);
 
-/* The fewest bits any voxel can cost under m's tables (the sum over channels of the
- * likeliest symbol's code length): a stream of len bytes holds at most about
- * 8 * len / sv_latent_min_bits voxels, which bounds what a decoder allocates. */
-double sv_latent_min_bits(const sv_snc_model *m);
+/* The fewest bits any voxel can cost (static: the sum over channels of the likeliest
+ * symbol's code length; context: width times the cheapest adaptive flag): a stream of
+ * len bytes holds at most about 8 * len / sv_latent_min_bits voxels, which bounds what a
+ * decoder allocates. */
+double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how);
 
 #endif

@@ -13,7 +13,7 @@
 #include "sir.h"
 
 #define FIXED_LEN_V1 108u /* header bytes besides the per-stage counts, version 1 */
-#define FIXED_LEN 112u    /* version 2: + the rate position */
+#define FIXED_LEN 112u    /* versions 2, 3: + the rate position */
 #define MAX_BAND 16.0
 #define MAX_STREAM 0xFFFFFFFFu
 
@@ -54,11 +54,13 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     *out = NULL, *n = 0;
     if (h->stages < 1 || h->stages > SV_SIRZ_MAX_STAGES) return sv_fail("sirz: %d stages", h->stages);
     if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM) return sv_fail("sirz: stream over 4 GiB");
+    uint32_t version = h->version ? h->version : SV_SIRZ_VERSION;
+    if (version < 2 || version > SV_SIRZ_VERSION) return sv_fail("sirz: cannot write version %u", version);
     size_t hl = sv_sirz_header_len(h->stages), total = hl + h->coords_len + h->feats_len + 4;
     uint8_t *b = malloc(total);
     if (!b) return sv_fail("out of memory (%zu bytes)", total);
     memcpy(b, "SIRZ", 4);
-    sv_put_u32(b + 4, SV_SIRZ_VERSION);
+    sv_put_u32(b + 4, version);
     sv_put_u32(b + 8, (uint32_t)hl);
     memcpy(b + 12, h->model_id, 32);
     sv_sirz_put_grid(b + 44, h->res, h->band, h->center, h->scale);
@@ -81,12 +83,13 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     memset(h, 0, sizeof *h);
     if (n < 12 || memcmp(buf, "SIRZ", 4) != 0) return sv_fail("%s: not a sirvdb compressed file (bad magic)", what);
     uint32_t version = sv_get_u32(buf + 4);
-    if (version != 1 && version != SV_SIRZ_VERSION)
+    if (version < 1 || version > SV_SIRZ_VERSION)
         return sv_fail("%s: format version %u, this sirvdb reads versions 1 to %d", what, version, SV_SIRZ_VERSION);
     if (n < 92) return sv_fail("%s: truncated header (%zu bytes)", what, n);
     uint32_t stages = sv_get_u32(buf + 88);
     if (stages < 1 || stages > SV_SIRZ_MAX_STAGES) return sv_fail("%s: %u stages (corrupt header)", what, stages);
     h->stages = (int)stages;
+    h->version = version;
     size_t hl = (version == 1 ? FIXED_LEN_V1 : FIXED_LEN) + 8u * (size_t)h->stages;
     if (sv_get_u32(buf + 8) != hl) return sv_fail("%s: header length %u, expected %zu", what, sv_get_u32(buf + 8), hl);
     if (n < hl + 4) return sv_fail("%s: truncated header (%zu bytes)", what, n);

@@ -8,13 +8,15 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "latent_coder.h"
 #include "snc_model.h"
 
-#define SV_SIRZ_VERSION 2 /* version 1 lacks the rate field; still read */
+#define SV_SIRZ_VERSION 3 /* 2: static feature tables; 1: also no rate field; both still read */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
 
 typedef struct sv_sirz {
+    uint32_t version;     /* as parsed (1..SV_SIRZ_VERSION); to pack: 0 for the current one */
     uint8_t model_id[32]; /* SHA-256 of the model file the decoder must use */
     int res;              /* K */
     double band;          /* B */
@@ -25,7 +27,7 @@ typedef struct sv_sirz {
     uint32_t rate;        /* the model's rate position times SV_SIRZ_RATE_ONE (0 in version 1) */
     const uint8_t *coords; /* the coordinate stream (points into the parsed buffer) */
     size_t coords_len;
-    const uint8_t *feats;  /* the feature stream */
+    const uint8_t *feats;  /* the feature stream (coded as sv_sirz_feature_coding says) */
     size_t feats_len;
 } sv_sirz;
 
@@ -39,14 +41,21 @@ int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band,
 /* Bytes of the header (the current version) for a given stage count. */
 size_t sv_sirz_header_len(int stages);
 
-/* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it).
- * Returns 0 or -1. */
+/* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it)
+ * as version h->version (2 or 3; 0: the current one). Returns 0 or -1. */
 int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
 
 /* Parses and validates an image: magic, version, every field's range, the counts'
  * consistency, the exact size and the CRC. The streams point into buf. Errors name
  * `what`. Returns 0 or -1. */
 int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h);
+
+/* How the feature stream of a parsed file is coded: static tables up to version 2,
+ * context-adaptive from version 3 (latent_coder.h). */
+static inline sv_latent_coding sv_sirz_feature_coding(const sv_sirz *h)
+{
+    return h->version >= 3 ? SV_LATENT_CONTEXT : SV_LATENT_STATIC;
+}
 
 /* The latent grid's side: ceil(K / 2^stages); latent coordinates lie in [0, side). */
 int64_t sv_sirz_latent_side(const sv_sirz *h);

@@ -4,8 +4,9 @@
  * Parameter layout per channel: src/model/FORMAT_snc.md, "Entropy parameters".
  *
  * Coding never evaluates this model: sv_entropy_export turns it once into the integer
- * CDF tables of the model file, and the latent coder (latent_coder.h) uses only those,
- * so encoder and decoder agree bit for bit on every device. */
+ * CDF tables of the model file, and the latent coder (latent_coder.h) uses only those
+ * (version 3 files as the start of its adaptive models), so encoder and decoder agree
+ * bit for bit on every device. */
 #ifndef SIRVDB_ENTROPY_MODEL_H
 #define SIRVDB_ENTROPY_MODEL_H
 
