@@ -85,15 +85,22 @@ static double static_min_bits(const sv_snc_model *m)
 
 /* ---- the context coding (version 3) ---- */
 
-#define NB 13          /* causal neighbours: the half of the 26-neighbourhood before a voxel */
-#define FACE_WEIGHT 16 /* the face neighbours predict far better than the edge and corner ones */
-#define NNEAR 9        /* classes of the neighbours' mean magnitude; the last: no neighbour */
-#define NSELF 4        /* classes of the mean magnitude of this voxel's channels coded so far */
+#define NB 13           /* causal neighbours: the half of the 26-neighbourhood before a voxel */
+#define FACE_WEIGHT 16  /* in the neighbours' mean, the face neighbours weigh more */
+#define NNEAR 4         /* classes of the 13 neighbours' mean magnitude (0, < 1/4, more; none) */
+#define NFACE 5         /* classes of one face neighbour's magnitude: none, 0, 1, 2-3, >= 4 */
+#define NFACES (NFACE * NFACE * NFACE)
+#define NSELF 4         /* classes of the mean magnitude of this voxel's channels coded so far */
+#define NSIGN 27        /* the signs of the 3 face neighbours (none counts as 0) */
 #define EXP_BITS 15     /* the remainder's length prefix: SV_LATENT_MAX < 2^15 */
-#define PRIOR_UPDATES 1 /* how much a model's start from the static table counts (see rangecoder.h) */
+/* Fast adaptation wins by far (one estimate moves halfway to each bit): flat parts of a
+ * surface repeat the same latents exactly, so a context's bits come in long runs. */
+#define FAST_SHIFT 1
+#define SLOW_SHIFT 5
 
 typedef struct chan_models {
-    sv_rc_bitmodel zero[NSELF][NNEAR], sign[3], gt[NSELF][NNEAR][SV_LATENT_UNARY], exp[EXP_BITS];
+    sv_rc_bitmodel zero[NSELF][NFACES][NNEAR], gt[NSELF][NFACES][NNEAR][SV_LATENT_UNARY];
+    sv_rc_bitmodel sign[NSIGN], exp[EXP_BITS];
 } chan_models;
 
 typedef struct ctx_coder { /* one side: e to encode, d to decode */
@@ -111,10 +118,11 @@ static uint16_t prob_of(uint64_t num, uint64_t den)
 
 static void model_start(sv_rc_bitmodel *b, uint16_t p)
 {
-    b->fast = b->slow = p, b->n = PRIOR_UPDATES;
+    b->fast = b->slow = p, b->n = 0;
 }
 
-/* Every model of channel c starts where the static table puts it (integers only). */
+/* The zero and magnitude models of channel c start where the static table puts them
+ * (integers only; with no update counted, the first bit moves them halfway). */
 static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
 {
     const uint16_t *t = m->cdf + (size_t)c * (size_t)(m->ncdf + 1);
@@ -128,32 +136,33 @@ static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
     uint64_t rem = tot - mass[0];
     for (int k = 1; k <= SV_LATENT_UNARY; k++) pg[k - 1] = prob_of(rem - mass[k], rem), rem -= mass[k];
     for (int s = 0; s < NSELF; s++)
-        for (int q = 0; q < NNEAR; q++) {
-            model_start(&cm->zero[s][q], pz);
-            for (int k = 0; k < SV_LATENT_UNARY; k++) model_start(&cm->gt[s][q][k], pg[k]);
-        }
-    for (int k = 0; k < 3; k++) sv_rc_bitmodel_init(&cm->sign[k]);
+        for (int f = 0; f < NFACES; f++)
+            for (int q = 0; q < NNEAR; q++) {
+                model_start(&cm->zero[s][f][q], pz);
+                for (int k = 0; k < SV_LATENT_UNARY; k++) model_start(&cm->gt[s][f][q][k], pg[k]);
+            }
+    for (int k = 0; k < NSIGN; k++) sv_rc_bitmodel_init(&cm->sign[k]);
     for (int k = 0; k < EXP_BITS; k++) sv_rc_bitmodel_init(&cm->exp[k]);
 }
 
 static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
 {
-    if (cc->e) {
-        sv_rc_encode_bit(cc->e, b, bit);
-        return bit;
-    }
-    return sv_rc_decode_bit(cc->d, b);
+    uint32_t p = sv_rc_bitmodel_p(b);
+    if (cc->e) sv_rc_encode_bit_p(cc->e, p, bit);
+    else bit = sv_rc_decode_bit_p(cc->d, p);
+    sv_rc_bitmodel_adapt(b, bit, FAST_SHIFT, SLOW_SHIFT);
+    return bit;
 }
 
 /* Codes v (encoder) or returns the decoded value (decoder; v is ignored): one
  * binarisation for both sides. */
-static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int near, int sgn, int32_t v)
+static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, int near, int sgn, int32_t v)
 {
     int32_t mag = v < 0 ? -v : v;
-    if (!flag(cc, &cm->zero[self][near], mag != 0)) return 0;
+    if (!flag(cc, &cm->zero[self][face][near], mag != 0)) return 0;
     int neg = flag(cc, &cm->sign[sgn], v < 0);
     int k = 1;
-    while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][near][k - 1], mag > k)) k++;
+    while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][face][near][k - 1], mag > k)) k++;
     if (k <= SV_LATENT_UNARY) return neg ? -k : k;
     /* the rest as an Exp-Golomb code whose length prefix has adaptive models */
     uint32_t z = cc->e ? (uint32_t)(mag - SV_LATENT_UNARY) : 0; /* >= 1 */
@@ -179,7 +188,11 @@ static int cmp3(const int32_t *a, const int32_t *b)
     return 0;
 }
 
-/* Voxel i's causal neighbours (index, or -1), found among the voxels before it. */
+/* Voxel i's causal neighbours (index, or -1), found among the voxels before it, in the
+ * order dx, dy, dz = -1..1 each; the face neighbours (-1,0,0), (0,-1,0), (0,0,-1) are 4, 10, 12. */
+#define FACE_X 4
+#define FACE_Y 10
+#define FACE_Z 12
 static void causal_neighbours(const int32_t *coords, size_t i, long nb[NB], int wt[NB])
 {
     const int32_t *p = coords + 3 * i;
@@ -205,13 +218,20 @@ static void causal_neighbours(const int32_t *coords, size_t i, long nb[NB], int 
             }
 }
 
-/* The class of a mean magnitude q in 1/16 units: 0, then one class per octave from 1/4. */
-static int near_class(int64_t q)
+/* The class of one face neighbour's magnitude (k: its index in causal_neighbours). */
+static int face_class(const int32_t *sym, const long nb[NB], int k, int w, int c)
 {
-    if (q == 0) return 0;
-    int b = 1;
-    while (q >= 4 && b < NNEAR - 2) q >>= 1, b++;
-    return b;
+    if (nb[k] < 0) return 0;
+    int32_t v = sym[(size_t)nb[k] * (size_t)w + (size_t)c];
+    int32_t a = v < 0 ? -v : v;
+    return a == 0 ? 1 : a == 1 ? 2 : a < 4 ? 3 : 4;
+}
+
+static int sign_class(const int32_t *sym, const long nb[NB], int k, int w, int c)
+{
+    if (nb[k] < 0) return 1;
+    int32_t v = sym[(size_t)nb[k] * (size_t)w + (size_t)c];
+    return v < 0 ? 0 : v > 0 ? 2 : 1;
 }
 
 /* Codes sym_in (encoder) or decodes into sym_out (decoder). */
@@ -229,23 +249,26 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
         causal_neighbours(coords, i, nb, wt);
         int64_t coded = 0; /* sum of |v| over this voxel's channels so far */
         for (int c = 0; c < w; c++) {
-            int64_t asum = 0, wsum = 0, ssum = 0;
+            int64_t asum = 0, wsum = 0;
             for (int k = 0; k < NB; k++)
                 if (nb[k] >= 0) {
                     int32_t v = sym[(size_t)nb[k] * (size_t)w + (size_t)c];
-                    asum += wt[k] * (int64_t)(v < 0 ? -v : v), wsum += wt[k], ssum += wt[k] * (int64_t)v;
+                    asum += wt[k] * (int64_t)(v < 0 ? -v : v), wsum += wt[k];
                 }
-            int near = wsum ? near_class(16 * asum / wsum) : NNEAR - 1;
-            int64_t qs = c ? 16 * coded / c : 0;
-            int self = qs == 0 ? 0 : qs < 16 ? 1 : qs < 48 ? 2 : 3;
-            int sgn = ssum < 0 ? 0 : ssum > 0 ? 2 : 1;
+            int64_t qn = wsum ? 16 * asum / wsum : 0, qs = c ? 16 * coded / c : 0;
+            int near = !wsum ? NNEAR - 1 : qn == 0 ? 0 : qn < 4 ? 1 : 2;
+            int self = qs == 0 ? 0 : qs < 8 ? 1 : qs < 24 ? 2 : 3;
+            int face = (face_class(sym, nb, FACE_Z, w, c) * NFACE + face_class(sym, nb, FACE_Y, w, c)) * NFACE +
+                       face_class(sym, nb, FACE_X, w, c);
+            int sgn = (sign_class(sym, nb, FACE_X, w, c) * 3 + sign_class(sym, nb, FACE_Y, w, c)) * 3 +
+                      sign_class(sym, nb, FACE_Z, w, c);
             size_t at = i * (size_t)w + (size_t)c;
             int32_t v = cc->e ? sym_in[at] : 0;
             if (v < -SV_LATENT_MAX || v > SV_LATENT_MAX) {
                 free(cc->ch);
                 return sv_fail("latent value %d out of range", (int)v);
             }
-            v = code_symbol(cc, &cc->ch[c], self, near, sgn, v);
+            v = code_symbol(cc, &cc->ch[c], self, face, near, sgn, v);
             if (cc->d) sym_out[at] = v;
             coded += v < 0 ? -(int64_t)v : v;
         }

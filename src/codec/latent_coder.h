@@ -8,14 +8,17 @@
  * as an order-0 Exp-Golomb code in bypass bits.
  *
  * SV_LATENT_CONTEXT (.sirz version 3): each symbol binarised (zero flag, sign, unary
- * "magnitude > k" flags up to SV_LATENT_UNARY, then an order-0 Exp-Golomb remainder in
- * bypass bits whose length prefix is adaptive too), every flag with an adaptive binary model (rangecoder.h) chosen by the
- * channel, the magnitude of the same channel in the 13 causal neighbours already coded
- * (the 3 face neighbours weigh 16, the others 1), the magnitudes of the channels already
- * coded in this voxel and, for the sign, the neighbours' signed sum. The models start
- * from the model's static table of the channel. It adapts to the file's own statistics
- * (the tables are shared by every rate and K) and to the spatial correlation of the
- * latents: -30% feature bytes at rate 1 (median, 10 train meshes, K = 128 and 256). */
+ * "magnitude > k" flags up to SV_LATENT_UNARY, then an Exp-Golomb remainder whose length
+ * prefix is adaptive too), every flag with a fast-moving adaptive binary model
+ * (rangecoder.h) chosen by the channel, the magnitude class of each of the 3 face
+ * neighbours already coded, the mean magnitude of the 13 causal neighbours, the mean
+ * magnitude of the channels already coded in this voxel and, for the sign, the face
+ * neighbours' signs. The models start from the model's static table of the channel. It
+ * adapts to the file's own statistics (the tables are shared by every rate and K) and
+ * to the spatial correlation of the latents (flat parts repeat them exactly): -63%
+ * feature bytes at rate 1 (median, 10 train meshes, K = 128 and 256; organic meshes
+ * -8% to -25%, flat CAD and furniture -50% to -80%). Rules: FORMAT_sirz.md.
+ */
 #ifndef SIRVDB_LATENT_CODER_H
 #define SIRVDB_LATENT_CODER_H
 

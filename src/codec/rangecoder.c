@@ -22,9 +22,14 @@ void sv_rc_bitmodel_init(sv_rc_bitmodel *m)
 
 void sv_rc_bitmodel_update(sv_rc_bitmodel *m, int bit)
 {
+    sv_rc_bitmodel_adapt(m, bit, FAST_SHIFT, SLOW_SHIFT);
+}
+
+void sv_rc_bitmodel_adapt(sv_rc_bitmodel *m, int bit, int fast_shift, int slow_shift)
+{
     /* Shift n + 1 for the n-th update: a running average until the final rate is reached. */
-    int rf = m->n + 1 < FAST_SHIFT ? m->n + 1 : FAST_SHIFT;
-    int rs = m->n + 1 < SLOW_SHIFT ? m->n + 1 : SLOW_SHIFT;
+    int rf = m->n + 1 < fast_shift ? m->n + 1 : fast_shift;
+    int rs = m->n + 1 < slow_shift ? m->n + 1 : slow_shift;
     if (bit) {
         m->fast = (uint16_t)(m->fast + ((65535u - m->fast) >> rf));
         m->slow = (uint16_t)(m->slow + ((65535u - m->slow) >> rs));
@@ -32,7 +37,7 @@ void sv_rc_bitmodel_update(sv_rc_bitmodel *m, int bit)
         m->fast = (uint16_t)(m->fast - (m->fast >> rf));
         m->slow = (uint16_t)(m->slow - (m->slow >> rs));
     }
-    if (m->n < SLOW_SHIFT) m->n++;
+    if (m->n < slow_shift) m->n++;
 }
 
 /* ---- encoder ---- */

@@ -37,6 +37,10 @@ static inline uint32_t sv_rc_bitmodel_p(const sv_rc_bitmodel *m)
 /* Moves the model towards the coded bit. */
 void sv_rc_bitmodel_update(sv_rc_bitmodel *m, int bit);
 
+/* The same with other final shifts (1..15; fast <= slow) for a coder whose statistics
+ * change faster (latent_coder.c); sv_rc_bitmodel_update is shifts 4 and 7. */
+void sv_rc_bitmodel_adapt(sv_rc_bitmodel *m, int bit, int fast_shift, int slow_shift);
+
 typedef struct sv_rc_enc {
     uint8_t *buf;
     size_t n, cap;
