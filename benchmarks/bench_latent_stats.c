@@ -1,5 +1,6 @@
 /* bench_latent_stats: would a sequence pay for its own entropy model? For each .sirs file,
- * the feature stream's actual bits (the shipped model's tables) against the ideal code
+ * the feature stream's actual bits (its frames' coding: the static tables in .sirz version
+ * 2, the context-adaptive coder from version 3) against the ideal code
  * length of the file's own per-channel symbol histogram (-sum n log2 n/N, the best any
  * static per-channel table fitted to these frames could do, before the cost of sending
  * it) and, with several files, the code length under the pooled histogram of all the
