@@ -6,7 +6,8 @@
  * - both codings (static tables, context-adaptive): random latents drawn from the tables,
  *   plus escapes up to +-SV_LATENT_MAX, decode exactly; the stream is within 0.5% (static)
  *   or 15% (adaptive, fast-moving models) of the tables' ideal code length; a spatially smooth field decodes
- *   exactly and the context coding spends at least 20% fewer bytes on it;
+ *   exactly and the context coding spends at least 20% fewer bytes on it; a flat block
+ *   (latents constant along z: copies) costs it under a tenth of the static coding;
  * - every truncation of a stream and a sweep of flipped bytes never crash, and
  *   truncations are rejected; out-of-range values are refused by the encoder; no stream
  *   beats sv_latent_min_bits (the decoder's allocation bound). */
@@ -157,6 +158,28 @@ int main(void)
               "%s: %zu bytes for %zu voxels beat the %.4f-bit bound", name, smooth_len[how], n,
               sv_latent_min_bits(&m, how));
         free(x), free(small), free(bad);
+    }
+    /* a flat part: a dense block whose latents do not change along z, so every voxel above
+     * the first layer is a copy of its Z neighbour, which must cost next to nothing */
+    {
+        size_t nf = 0;
+        for (int32_t xx = 0; xx < 20; xx++)
+            for (int32_t yy = 0; yy < 20; yy++)
+                for (int32_t zz = 0; zz < 20; zz++, nf++) {
+                    co[3 * nf] = xx, co[3 * nf + 1] = yy, co[3 * nf + 2] = zz;
+                    for (int c = 0; c < 16; c++) smooth[nf * 16 + c] = (int32_t)((xx * 7 + yy * 3 + c) % 9) - 4;
+                }
+        size_t flat[2];
+        for (int how = SV_LATENT_STATIC; how <= SV_LATENT_CONTEXT; how++) {
+            CHECK(sv_latent_encode(&m, how, co, smooth, nf, &buf, &flat[how]) == 0 &&
+                      sv_latent_decode(&m, how, co, buf, flat[how], nf, dec) == 0 &&
+                      !memcmp(smooth, dec, nf * 16 * sizeof *dec),
+                  "a flat block round-trips");
+            free(buf), buf = NULL;
+        }
+        printf("flat block: static %zu bytes, context %zu bytes (%.3f bits per voxel)\n", flat[0], flat[1],
+               8.0 * (double)flat[1] / (double)nf);
+        CHECK((double)flat[1] < 0.1 * (double)flat[0], "copies of the Z neighbour are not cheap");
     }
     printf("smooth field: static %zu bytes, context %zu bytes (%+.1f%%)\n", smooth_len[0], smooth_len[1],
            100.0 * ((double)smooth_len[1] / (double)smooth_len[0] - 1.0));

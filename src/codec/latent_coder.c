@@ -2,6 +2,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "entropy_model.h"
 #include "error.h"
@@ -103,10 +104,16 @@ typedef struct chan_models {
     sv_rc_bitmodel sign[NSIGN], exp[EXP_BITS];
 } chan_models;
 
+/* A voxel equal in every channel to a face neighbour is sent as a copy of it: flat parts
+ * of a surface repeat their latents exactly. Context: what the Z and Y neighbours were. */
+#define NCOPYSTATE 5 /* 0: coded, 1-3: copied from Z, Y, X, 4: no such neighbour */
+
 typedef struct ctx_coder { /* one side: e to encode, d to decode */
     sv_rc_enc *e;
     sv_rc_dec *d;
     chan_models *ch; /* [width] */
+    sv_rc_bitmodel copy[3][NCOPYSTATE][NCOPYSTATE]; /* [neighbour Z, Y, X][Z's state][Y's state] */
+    uint8_t *state;  /* [n] each voxel's copy state */
     int bad;         /* the decoder met a magnitude no encoder writes */
 } ctx_coder;
 
@@ -234,6 +241,37 @@ static int sign_class(const int32_t *sym, const long nb[NB], int k, int w, int c
     return v < 0 ? 0 : v > 0 ? 2 : 1;
 }
 
+/* The copy flags of voxel i: for the Z, Y, X face neighbours present (one whose values
+ * equal an earlier one's is not offered again), "voxel i equals it" until one says yes.
+ * Returns 1 when i was a copy (the decoder has filled it in). */
+static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, const long nb[NB], int w, size_t i)
+{
+    const int32_t *sym = cc->e ? sym_in : sym_out;
+    static const int face[3] = {FACE_Z, FACE_Y, FACE_X};
+    size_t row = (size_t)w * sizeof *sym;
+    int sz = nb[FACE_Z] >= 0 ? cc->state[nb[FACE_Z]] : NCOPYSTATE - 1;
+    int sy = nb[FACE_Y] >= 0 ? cc->state[nb[FACE_Y]] : NCOPYSTATE - 1;
+    cc->state[i] = 0;
+    for (int q = 0; q < 3; q++) {
+        long j = nb[face[q]];
+        if (j < 0) continue;
+        int offered = 0;
+        for (int r = 0; r < q; r++)
+            offered |= nb[face[r]] >= 0 && !memcmp(sym + (size_t)nb[face[r]] * (size_t)w, sym + (size_t)j * (size_t)w, row);
+        if (offered) continue;
+        int same = cc->e ? !memcmp(sym + i * (size_t)w, sym + (size_t)j * (size_t)w, row) : 0;
+        sv_rc_bitmodel *b = &cc->copy[q][sz][sy];
+        if (cc->e) sv_rc_encode_bit(cc->e, b, same); /* rare outside flat parts: the usual rates */
+        else same = sv_rc_decode_bit(cc->d, b);
+        if (same) {
+            if (cc->d) memcpy(sym_out + i * (size_t)w, sym_out + (size_t)j * (size_t)w, row);
+            cc->state[i] = (uint8_t)(q + 1);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* Codes sym_in (encoder) or decodes into sym_out (decoder). */
 static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coords, const int32_t *sym_in,
                         int32_t *sym_out, size_t n)
@@ -243,10 +281,19 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
     cc->ch = malloc((size_t)w * sizeof *cc->ch);
     if (!cc->ch) return sv_fail("out of memory");
     for (int c = 0; c < w; c++) channel_start(m, c, &cc->ch[c]);
+    for (int q = 0; q < 3; q++)
+        for (int a = 0; a < NCOPYSTATE; a++)
+            for (int b = 0; b < NCOPYSTATE; b++) sv_rc_bitmodel_init(&cc->copy[q][a][b]);
+    cc->state = malloc(n ? n : 1);
+    if (!cc->state) {
+        free(cc->ch);
+        return sv_fail("out of memory");
+    }
     long nb[NB];
     int wt[NB];
     for (size_t i = 0; i < n && !cc->bad; i++) {
         causal_neighbours(coords, i, nb, wt);
+        if (copy_step(cc, sym_in, sym_out, nb, w, i)) continue;
         int64_t coded = 0; /* sum of |v| over this voxel's channels so far */
         for (int c = 0; c < w; c++) {
             int64_t asum = 0, wsum = 0;
@@ -265,7 +312,7 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
             size_t at = i * (size_t)w + (size_t)c;
             int32_t v = cc->e ? sym_in[at] : 0;
             if (v < -SV_LATENT_MAX || v > SV_LATENT_MAX) {
-                free(cc->ch);
+                free(cc->ch), free(cc->state);
                 return sv_fail("latent value %d out of range", (int)v);
             }
             v = code_symbol(cc, &cc->ch[c], self, face, near, sgn, v);
@@ -274,7 +321,7 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
         }
         if (cc->d && sv_rc_dec_failed(cc->d)) break;
     }
-    free(cc->ch);
+    free(cc->ch), free(cc->state);
     if (cc->d && (cc->bad || sv_rc_dec_failed(cc->d))) return sv_fail("latent stream truncated or corrupt");
     return 0;
 }

@@ -7,7 +7,8 @@
  * the escape symbol followed by its zigzag value (0, -1, 1, -2, ... -> 0, 1, 2, 3, ...)
  * as an order-0 Exp-Golomb code in bypass bits.
  *
- * SV_LATENT_CONTEXT (.sirz version 3): each symbol binarised (zero flag, sign, unary
+ * SV_LATENT_CONTEXT (.sirz version 3): a voxel equal in every channel to a face
+ * neighbour is sent as a copy flag; otherwise each symbol binarised (zero flag, sign, unary
  * "magnitude > k" flags up to SV_LATENT_UNARY, then an Exp-Golomb remainder whose length
  * prefix is adaptive too), every flag with a fast-moving adaptive binary model
  * (rangecoder.h) chosen by the channel, the magnitude class of each of the 3 face
@@ -15,9 +16,9 @@
  * magnitude of the channels already coded in this voxel and, for the sign, the face
  * neighbours' signs. The models start from the model's static table of the channel. It
  * adapts to the file's own statistics (the tables are shared by every rate and K) and
- * to the spatial correlation of the latents (flat parts repeat them exactly): -63%
- * feature bytes at rate 1 (median, 10 train meshes, K = 128 and 256; organic meshes
- * -8% to -25%, flat CAD and furniture -50% to -80%). Rules: FORMAT_sirz.md.
+ * to the spatial correlation of the latents (flat parts repeat them exactly): -55.6%
+ * feature bytes at rate 1 (median, 29 val meshes, K = 128 and 256; organic meshes
+ * -18% to -26% at K = 256, flat CAD and furniture -50% to -89%). Rules: FORMAT_sirz.md.
  */
 #ifndef SIRVDB_LATENT_CODER_H
 #define SIRVDB_LATENT_CODER_H
