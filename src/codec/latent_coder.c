@@ -7,6 +7,7 @@
 #include "entropy_model.h"
 #include "error.h"
 #include "rangecoder.h"
+#include "sparse.h"
 
 static int has_tables(const sv_snc_model *m)
 {
@@ -188,13 +189,6 @@ static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, i
     return neg ? -mag : mag;
 }
 
-static int cmp3(const int32_t *a, const int32_t *b)
-{
-    for (int k = 0; k < 3; k++)
-        if (a[k] != b[k]) return a[k] < b[k] ? -1 : 1;
-    return 0;
-}
-
 /* Voxel i's causal neighbours (index, or -1), found among the voxels before it, in the
  * order dx, dy, dz = -1..1 each; the face neighbours (-1,0,0), (0,-1,0), (0,0,-1) are 4, 10, 12. */
 #define FACE_X 4
@@ -213,7 +207,7 @@ static void causal_neighbours(const int32_t *coords, size_t i, long nb[NB], int 
                 nb[k] = -1;
                 while (lo < hi) {
                     size_t mid = lo + (hi - lo) / 2;
-                    int c = cmp3(coords + 3 * mid, key);
+                    int c = sv_coord_cmp(coords + 3 * mid, key);
                     if (c == 0) {
                         nb[k] = (long)mid;
                         break;
