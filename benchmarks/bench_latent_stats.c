@@ -32,7 +32,7 @@ static int file_hist(const char *path, const char *model, sv_snc_model *m, int *
     FILE *f;
     if (sv_sirs_open(path, &h, &f)) return -1;
     if (!*have_m) {
-        if (sv_model_open_for(model, h.model_id, m)) return -1;
+        if (sv_model_open_for(model, h.model_id, 32, m)) return -1;
         *have_m = 1;
     }
     int W = m->arch.width;

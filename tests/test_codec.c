@@ -161,7 +161,9 @@ int main(int argc, char **argv)
     if (!check_failures) sv_sir_free(&out);
 
     /* hostile files */
-    size_t hl = sv_sirz_header_len(h.stages);
+    size_t hl = h.header_len;
+    CHECK(h.version == SV_SIRZ_VERSION && h.id_len == 8 && hl < 80, "a version 4 header of %zu bytes", hl);
+    memcpy(h.model_id, m.id, 32); /* whole, to pack the older versions below */
     int all = 1;
     for (size_t cut = 0; cut < hl + 8 && cut < n; cut++) all &= rejects(file, cut, &m);
     all &= rejects(file, n - 1, &m);
@@ -176,12 +178,13 @@ int main(int argc, char **argv)
     }
     CHECK(all, "every flipped byte rejected");
     memcpy(x, file, n), x[n] = 0;
-    CHECK(rejects(x, n + 1, &m) && strstr(sv_last_error(), "trailing"), "trailing byte: %s", sv_last_error());
+    /* version 4 lets the feature stream run to the CRC: a trailing byte fails the CRC */
+    CHECK(rejects(x, n + 1, &m), "trailing byte accepted");
     /* behind a valid CRC: corrupt streams and counts must fail or decode, never crash */
     int survived = 0;
     for (int t = 0; t < 300; t++) {
         memcpy(x, file, n);
-        size_t at = t < 40 ? 92 + (size_t)(next() % 16) : hl + next() % (n - 4 - hl);
+        size_t at = t < 40 ? 60 + next() % (hl - 60) : hl + next() % (n - 4 - hl); /* S, counts, lengths */
         x[at] ^= (uint8_t)(1 + next() % 255);
         sv_put_u32(x + n - 4, sv_crc32(x, n - 4));
         survived += !rejects(x, n, &m);
@@ -195,7 +198,27 @@ int main(int argc, char **argv)
     size_t en = 0;
     CHECK(sv_codec_encode(&empty, &m, &cl, 0.0, &e, &en, NULL) != 0, "empty input accepted");
 
-    /* versions 2 (static feature tables) and 1 (also no rate field): the same latents */
+    /* versions 3 (fixed-width header), 2 (also static feature tables) and 1 (also no rate
+     * field): the same latents */
+    {
+        sv_sirz h3 = h;
+        h3.version = 3;
+        uint8_t *v3 = NULL;
+        size_t n3 = 0;
+        CHECK(sv_sirz_pack(&h3, &v3, &n3) == 0, "%s", sv_last_error());
+        sv_sirz hv3;
+        sv_sparse yv3;
+        CHECK(sv_codec_decode_latents(v3, n3, "v3", &m, &hv3, &yv3, fcounts, NULL) == 0, "version 3: %s", sv_last_error());
+        if (!check_failures) {
+            CHECK(hv3.version == 3 && hv3.id_len == 32 && yv3.n == yh.n &&
+                      !memcmp(yv3.feats, yh.feats, yh.n * 16 * sizeof *yh.feats),
+                  "version 3 decodes to the same latents");
+            printf("header: version 3 %zu bytes, version 4 %zu bytes\n", hv3.header_len, hl);
+            CHECK(n3 - n == hv3.header_len - hl, "only the header differs (%zu and %zu bytes)", n3, n);
+            sv_sparse_free(&yv3);
+        }
+        free(v3);
+    }
     {
         size_t nl = yh.n, n2 = 0, fl = 0;
         int32_t *s2 = malloc(nl * 16 * sizeof *s2);
@@ -217,7 +240,7 @@ int main(int argc, char **argv)
             printf("feature stream: version 2 (static tables) %zu bytes, version 3 (context) %zu bytes\n", fl, h.feats_len);
             sv_sparse_free(&yv);
         }
-        size_t at = sv_sirz_header_len(h.stages) - 4, n1 = n2 - 4;
+        size_t at = hv.header_len - 4, n1 = n2 - 4;
         uint8_t *v1 = malloc(n1);
         memcpy(v1, v2, at), memcpy(v1 + at, v2 + at + 4, n2 - at - 4);
         free(s2), free(f2), free(v2);
@@ -263,9 +286,13 @@ int main(int argc, char **argv)
         CHECK(fn > prev, "rate %g: %zu bytes, not more than %zu at the rate below", rates[k], fn, prev);
         prev = fn;
         if (k == 3) { /* a rate past the last row, behind a valid CRC */
-            sv_put_u32(f + sv_sirz_header_len(hv.stages) - 4, 2 * SV_SIRZ_RATE_ONE + 1);
-            sv_put_u32(f + fn - 4, sv_crc32(f, fn - 4));
-            CHECK(rejects(f, fn, &vr) && strstr(sv_last_error(), "rate"), "rate field out of range: %s", sv_last_error());
+            sv_sirz hr = hv;
+            hr.version = 0, hr.rate = 2 * SV_SIRZ_RATE_ONE + 1;
+            uint8_t *fr = NULL;
+            size_t frn = 0;
+            CHECK(sv_sirz_pack(&hr, &fr, &frn) == 0, "%s", sv_last_error());
+            CHECK(rejects(fr, frn, &vr) && strstr(sv_last_error(), "rate"), "rate field out of range: %s", sv_last_error());
+            free(fr);
         }
         sv_sparse_free(&yv), sv_sparse_free(&y0);
         free(f);

@@ -161,7 +161,7 @@ static int decode(const uint8_t *buf, size_t n, const sirvdb_options *opts, sv_s
     sv_sirz h;
     if (sv_sirz_parse(buf, n, "the .sirz data", &h)) return SIRVDB_ERROR_CORRUPT;
     sv_snc_model m;
-    if (sv_model_open_for(o.model, h.model_id, &m)) return SIRVDB_ERROR_ARGUMENT;
+    if (sv_model_open_for(o.model, h.model_id, (size_t)h.id_len, &m)) return SIRVDB_ERROR_ARGUMENT;
     sv_backend b;
     if (sv_backend_open(o.device, &b)) {
         sv_snc_model_free(&m);

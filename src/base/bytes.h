@@ -3,6 +3,7 @@
 #ifndef SIRVDB_BYTES_H
 #define SIRVDB_BYTES_H
 
+#include <stddef.h>
 #include <stdint.h>
 #include <string.h>
 
@@ -53,6 +54,30 @@ static inline double sv_get_f64(const uint8_t *p)
     double f;
     memcpy(&f, &v, 8);
     return f;
+}
+
+/* Unsigned LEB128 varints: 7 bits per byte, low bits first, the top bit set on every byte
+ * but the last. put writes at most 10 bytes and returns how many. */
+static inline size_t sv_put_varint(uint8_t *p, uint64_t v)
+{
+    size_t k = 0;
+    for (; v >= 128; v >>= 7) p[k++] = (uint8_t)(v | 128);
+    p[k++] = (uint8_t)v;
+    return k;
+}
+/* Reads one varint from p[0..n): the bytes it took, or 0 when it runs past n or past 9
+ * bytes (63 bits: no value of ours is larger, and a hostile run of 0x80 stops here). */
+static inline size_t sv_get_varint(const uint8_t *p, size_t n, uint64_t *v)
+{
+    uint64_t x = 0;
+    for (size_t k = 0; k < n && k < 9; k++) {
+        x |= (uint64_t)(p[k] & 127) << (7 * k);
+        if (!(p[k] & 128)) {
+            *v = x;
+            return k + 1;
+        }
+    }
+    return 0;
 }
 
 #endif

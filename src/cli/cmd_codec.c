@@ -706,7 +706,7 @@ int cmd_decompress(int argc, char **argv)
     sv_sirz hdr;
     sv_snc_model m;
     /* without --model, the shipped model the file names */
-    if (sv_sirz_parse(buf, n, pos[0], &hdr) || sv_model_open_for(model, hdr.model_id, &m)) {
+    if (sv_sirz_parse(buf, n, pos[0], &hdr) || sv_model_open_for(model, hdr.model_id, (size_t)hdr.id_len, &m)) {
         free(buf);
         return cli_report(cmd);
     }

@@ -331,7 +331,7 @@ static int info_sirz(const char *path)
     int rc = sv_sirz_parse(buf, n, path, &h);
     if (!rc) {
         char hex[65];
-        for (int k = 0; k < 32; k++) snprintf(hex + 2 * k, 3, "%02x", h.model_id[k]);
+        for (int k = 0; k < h.id_len; k++) snprintf(hex + 2 * k, 3, "%02x", h.model_id[k]);
         printf("%s: sirvdb compressed surface, %zu bytes (CRC ok)\n", path, n);
         printf("  %-20s %u (features: %s)\n", "format version", h.version,
                sv_sirz_feature_coding(&h) == SV_LATENT_CONTEXT ? "context-adaptive" : "static tables");

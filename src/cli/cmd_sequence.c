@@ -510,7 +510,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         if (!rc && n > SV_SIRS_MAX_FRAME_BYTES) rc = sv_fail("frame %u: %zu bytes, over a frame's limit", fl.number[i], n);
         if (!rc) rc = sv_sirz_parse(buf, n, fl.path[i], &fh);
         if (!rc && i == 0) { /* the container repeats what every frame's header says */
-            memcpy(h.model_id, fh.model_id, 32);
+            memcpy(h.model_id, m.id, 32); /* whole: a frame holds its first bytes */
             h.res = fh.res, h.band = fh.band, h.scale = fh.scale;
             memcpy(h.center, fh.center, sizeof h.center);
         }
@@ -643,7 +643,7 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
     sv_snc_model m;
     sv_backend b;
     int have_m = 0, have_b = 0;
-    if (!rc && !(rc = sv_model_open_for(o->model, h.model_id, &m))) have_m = 1;
+    if (!rc && !(rc = sv_model_open_for(o->model, h.model_id, 32, &m))) have_m = 1;
     if (!rc && h.update_len) { /* the decoder fitted to this sequence */
         uint8_t *u;
         size_t un;

@@ -252,7 +252,7 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
 {
     memset(y_hat, 0, sizeof *y_hat);
     if (sv_sirz_parse(buf, n, what, h)) return -1;
-    if (memcmp(h->model_id, m->id, 32) != 0) {
+    if (!sv_sirz_names_model(h, m->id)) {
         char a[17], b[17];
         hex(h->model_id, a), hex(m->id, b);
         return sv_fail("%s: made with model %s..., not with this model (%s...); pass the right one "

@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "bytes.h"
 #include "error.h"
 #include "rangecoder.h"
 #include "sparse.h"
@@ -460,10 +461,7 @@ int sv_octree_encode(const int32_t *coords, size_t n, uint8_t **out, size_t *out
     uint8_t head[11];
     size_t nh = 0;
     head[nh++] = (uint8_t)depth;
-    for (uint64_t v = n;; v >>= 7) {
-        head[nh++] = (uint8_t)((v & 127) | (v >= 128 ? 128 : 0));
-        if (v < 128) break;
-    }
+    nh += sv_put_varint(head + nh, n);
     uint8_t *body = NULL;
     size_t nb = 0;
     if (depth > 0) {
@@ -509,14 +507,8 @@ int sv_octree_decode(const uint8_t *buf, size_t n, size_t max_points, int32_t **
     int depth = buf[0];
     if (depth > 31) return sv_fail("octree: depth %d (at most 31)", depth);
     uint64_t count = 0;
-    size_t pos = 1;
-    for (int s = 0;; s += 7) {
-        if (pos >= n) return sv_fail("octree: truncated header");
-        if (s > 56) return sv_fail("octree: point count too long");
-        uint8_t b = buf[pos++];
-        count |= (uint64_t)(b & 127) << s;
-        if (!(b & 128)) break;
-    }
+    size_t pos = 1 + sv_get_varint(buf + 1, n - 1, &count);
+    if (pos == 1) return sv_fail("octree: truncated or overlong point count");
     if (count > max_points || count > SV_OCTREE_MAX_POINTS)
         return sv_fail("octree: %llu points (at most %zu allowed)", (unsigned long long)count,
                        max_points < SV_OCTREE_MAX_POINTS ? max_points : SV_OCTREE_MAX_POINTS);

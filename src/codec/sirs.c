@@ -67,7 +67,7 @@ int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const ch
     h->frames = malloc(h->nframes * sizeof *h->frames);
     if (!h->frames) return sv_fail("out of memory for %u frames", h->nframes);
     uint64_t at = head + h->update_len;
-    const size_t min_frame = sv_sirz_header_len(1) + 4;
+    const size_t min_frame = SV_SIRZ_MIN_LEN;
     for (uint32_t i = 0; i < h->nframes; i++) {
         const uint8_t *p = buf + SV_SIRS_FIXED_LEN + 8u * i;
         sv_sirs_frame *fr = &h->frames[i];
@@ -98,7 +98,7 @@ bad:
 
 int sv_sirs_check_frame(const sv_sirs *h, uint32_t index, const sv_sirz *fh, const char *what)
 {
-    int same = !memcmp(fh->model_id, h->model_id, 32) && fh->res == h->res && fh->band == h->band &&
+    int same = sv_sirz_names_model(fh, h->model_id) && fh->res == h->res && fh->band == h->band &&
                fh->scale == h->scale;
     for (int d = 0; d < 3; d++) same = same && fh->center[d] == h->center[d];
     if (!same)

@@ -41,26 +41,21 @@ int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band,
     return 0;
 }
 
-size_t sv_sirz_header_len(int stages) { return FIXED_LEN + 8u * (size_t)stages; }
-
 int64_t sv_sirz_latent_side(const sv_sirz *h)
 {
     int64_t s = (int64_t)1 << h->stages;
     return ((int64_t)h->res + s - 1) / s;
 }
 
-int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
+/* Version 4's fields after the grid: S (u8), then varints N, count[0..S-1], the rate
+ * position and Lc. The feature stream's length is what the file leaves. */
+#define V4_ID_LEN 8u /* the model id's first bytes: enough to tell models apart */
+#define V4_GRID_AT (8u + V4_ID_LEN)
+#define V4_VARINTS_AT (V4_GRID_AT + SV_SIRZ_GRID_LEN + 1u)
+
+static size_t pack_fixed(const sv_sirz *h, uint8_t *b)
 {
-    *out = NULL, *n = 0;
-    if (h->stages < 1 || h->stages > SV_SIRZ_MAX_STAGES) return sv_fail("sirz: %d stages", h->stages);
-    if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM) return sv_fail("sirz: stream over 4 GiB");
-    uint32_t version = h->version ? h->version : SV_SIRZ_VERSION;
-    if (version < 2 || version > SV_SIRZ_VERSION) return sv_fail("sirz: cannot write version %u", version);
-    size_t hl = sv_sirz_header_len(h->stages), total = hl + h->coords_len + h->feats_len + 4;
-    uint8_t *b = malloc(total);
-    if (!b) return sv_fail("out of memory (%zu bytes)", total);
-    memcpy(b, "SIRZ", 4);
-    sv_put_u32(b + 4, version);
+    size_t hl = FIXED_LEN + 8u * (size_t)h->stages;
     sv_put_u32(b + 8, (uint32_t)hl);
     memcpy(b + 12, h->model_id, 32);
     sv_sirz_put_grid(b + 44, h->res, h->band, h->center, h->scale);
@@ -71,10 +66,115 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     sv_put_u32(p, (uint32_t)h->coords_len);
     sv_put_u32(p + 4, (uint32_t)h->feats_len);
     sv_put_u32(p + 8, h->rate);
+    return hl;
+}
+
+static size_t pack_v4(const sv_sirz *h, uint8_t *b)
+{
+    memcpy(b + 8, h->model_id, V4_ID_LEN);
+    sv_sirz_put_grid(b + V4_GRID_AT, h->res, h->band, h->center, h->scale);
+    b[V4_VARINTS_AT - 1] = (uint8_t)h->stages;
+    size_t k = V4_VARINTS_AT;
+    k += sv_put_varint(b + k, h->nlatent);
+    for (int s = 0; s < h->stages; s++) k += sv_put_varint(b + k, h->counts[s]);
+    k += sv_put_varint(b + k, h->rate);
+    k += sv_put_varint(b + k, h->coords_len);
+    return k;
+}
+
+int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
+{
+    *out = NULL, *n = 0;
+    if (h->stages < 1 || h->stages > SV_SIRZ_MAX_STAGES) return sv_fail("sirz: %d stages", h->stages);
+    if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM) return sv_fail("sirz: stream over 4 GiB");
+    uint32_t version = h->version ? h->version : SV_SIRZ_VERSION;
+    if (version < 2 || version > SV_SIRZ_VERSION) return sv_fail("sirz: cannot write version %u", version);
+    /* room for either layout: version 4's varints take at most 10 bytes each */
+    size_t hmax = version >= 4 ? V4_VARINTS_AT + 10u * (3 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
+    size_t cap = hmax + h->coords_len + h->feats_len + 4;
+    uint8_t *b = malloc(cap);
+    if (!b) return sv_fail("out of memory (%zu bytes)", cap);
+    memcpy(b, "SIRZ", 4);
+    sv_put_u32(b + 4, version);
+    size_t hl = version >= 4 ? pack_v4(h, b) : pack_fixed(h, b);
+    size_t total = hl + h->coords_len + h->feats_len + 4;
     if (h->coords_len) memcpy(b + hl, h->coords, h->coords_len);
     if (h->feats_len) memcpy(b + hl + h->coords_len, h->feats, h->feats_len);
     sv_put_u32(b + total - 4, sv_crc32(b, total - 4));
     *out = b, *n = total;
+    return 0;
+}
+
+/* The level counts from the latent count down: each level keeps at most the 8 children of
+ * every voxel kept one level coarser. */
+static int check_counts(const sv_sirz *h, const char *what)
+{
+    int64_t side = sv_sirz_latent_side(h);
+    if (h->nlatent < 1 || h->nlatent > (uint64_t)(side * side * side))
+        return sv_fail("%s: %llu latents for a %lld^3 latent grid (corrupt header)", what,
+                       (unsigned long long)h->nlatent, (long long)side);
+    uint64_t above = h->nlatent;
+    for (int s = h->stages - 1; s >= 0; s--) {
+        if (h->counts[s] < 1 || h->counts[s] > 8 * above)
+            return sv_fail("%s: level %d keeps %llu voxels of at most %llu (corrupt header)", what, s,
+                           (unsigned long long)h->counts[s], (unsigned long long)(8 * above));
+        above = h->counts[s];
+    }
+    return 0;
+}
+
+/* Versions 1-3: every field at a fixed offset, both stream lengths stored. */
+static int parse_fixed(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
+{
+    if (n < 92) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+    uint32_t stages = sv_get_u32(buf + 88);
+    if (stages < 1 || stages > SV_SIRZ_MAX_STAGES) return sv_fail("%s: %u stages (corrupt header)", what, stages);
+    h->stages = (int)stages;
+    size_t hl = (h->version == 1 ? FIXED_LEN_V1 : FIXED_LEN) + 8u * (size_t)h->stages;
+    if (sv_get_u32(buf + 8) != hl) return sv_fail("%s: header length %u, expected %zu", what, sv_get_u32(buf + 8), hl);
+    if (n < hl + 4) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+    memcpy(h->model_id, buf + 12, 32);
+    h->id_len = 32;
+    if (sv_sirz_get_grid(buf + 44, what, &h->res, &h->band, h->center, &h->scale)) return -1;
+    h->nlatent = sv_get_u64(buf + 92);
+    for (int s = 0; s < h->stages; s++) h->counts[s] = sv_get_u64(buf + 100 + 8 * s);
+    if (check_counts(h, what)) return -1;
+    const uint8_t *p = buf + 100 + 8 * h->stages;
+    h->coords_len = sv_get_u32(p);
+    h->feats_len = sv_get_u32(p + 4);
+    h->rate = h->version == 1 ? 0 : sv_get_u32(p + 8); /* checked against the model by the codec */
+    h->header_len = hl;
+    return 0;
+}
+
+/* Version 4: the fixed part, then varints; the feature stream takes what is left. */
+static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
+{
+    if (n < V4_VARINTS_AT) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+    memcpy(h->model_id, buf + 8, V4_ID_LEN);
+    h->id_len = V4_ID_LEN;
+    if (sv_sirz_get_grid(buf + V4_GRID_AT, what, &h->res, &h->band, h->center, &h->scale)) return -1;
+    uint8_t stages = buf[V4_VARINTS_AT - 1];
+    if (stages < 1 || stages > SV_SIRZ_MAX_STAGES) return sv_fail("%s: %u stages (corrupt header)", what, stages);
+    h->stages = stages;
+    uint64_t v[3 + SV_SIRZ_MAX_STAGES];
+    size_t k = V4_VARINTS_AT;
+    for (int i = 0; i < 3 + h->stages; i++) {
+        size_t got = sv_get_varint(buf + k, n - k, &v[i]);
+        if (!got) return sv_fail("%s: truncated or corrupt header (%zu bytes)", what, n);
+        k += got;
+    }
+    h->nlatent = v[0];
+    for (int s = 0; s < h->stages; s++) h->counts[s] = v[1 + s];
+    if (check_counts(h, what)) return -1;
+    uint64_t rate = v[1 + h->stages], lc = v[2 + h->stages];
+    if (rate > UINT32_MAX) return sv_fail("%s: rate position %llu (corrupt header)", what, (unsigned long long)rate);
+    h->rate = (uint32_t)rate; /* checked against the model by the codec */
+    if (n < k + 4 || lc > n - k - 4)
+        return sv_fail("%s: truncated (%zu bytes, the header needs %llu)", what, n, (unsigned long long)(k + 4 + lc));
+    h->coords_len = (size_t)lc;
+    h->feats_len = n - k - 4 - h->coords_len;
+    h->header_len = k;
     return 0;
 }
 
@@ -85,40 +185,14 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     uint32_t version = sv_get_u32(buf + 4);
     if (version < 1 || version > SV_SIRZ_VERSION)
         return sv_fail("%s: format version %u, this sirvdb reads versions 1 to %d", what, version, SV_SIRZ_VERSION);
-    if (n < 92) return sv_fail("%s: truncated header (%zu bytes)", what, n);
-    uint32_t stages = sv_get_u32(buf + 88);
-    if (stages < 1 || stages > SV_SIRZ_MAX_STAGES) return sv_fail("%s: %u stages (corrupt header)", what, stages);
-    h->stages = (int)stages;
     h->version = version;
-    size_t hl = (version == 1 ? FIXED_LEN_V1 : FIXED_LEN) + 8u * (size_t)h->stages;
-    if (sv_get_u32(buf + 8) != hl) return sv_fail("%s: header length %u, expected %zu", what, sv_get_u32(buf + 8), hl);
-    if (n < hl + 4) return sv_fail("%s: truncated header (%zu bytes)", what, n);
-    memcpy(h->model_id, buf + 12, 32);
-    if (sv_sirz_get_grid(buf + 44, what, &h->res, &h->band, h->center, &h->scale)) return -1;
-    h->nlatent = sv_get_u64(buf + 92);
-    int64_t side = sv_sirz_latent_side(h);
-    if (h->nlatent < 1 || h->nlatent > (uint64_t)(side * side * side))
-        return sv_fail("%s: %llu latents for a %lld^3 latent grid (corrupt header)", what,
-                       (unsigned long long)h->nlatent, (long long)side);
-    /* each level keeps at most the 8 children of every voxel kept one level coarser */
-    uint64_t above = h->nlatent;
-    for (int s = h->stages - 1; s >= 0; s--) {
-        h->counts[s] = sv_get_u64(buf + 100 + 8 * s);
-        if (h->counts[s] < 1 || h->counts[s] > 8 * above)
-            return sv_fail("%s: level %d keeps %llu voxels of at most %llu (corrupt header)", what, s,
-                           (unsigned long long)h->counts[s], (unsigned long long)(8 * above));
-        above = h->counts[s];
-    }
-    const uint8_t *p = buf + 100 + 8 * h->stages;
-    h->coords_len = sv_get_u32(p);
-    h->feats_len = sv_get_u32(p + 4);
-    h->rate = version == 1 ? 0 : sv_get_u32(p + 8); /* checked against the model by the codec */
-    uint64_t want = (uint64_t)hl + h->coords_len + h->feats_len + 4;
+    if (version >= 4 ? parse_v4(buf, n, what, h) : parse_fixed(buf, n, what, h)) return -1;
+    uint64_t want = (uint64_t)h->header_len + h->coords_len + h->feats_len + 4;
     if (want != n)
         return sv_fail("%s: %s (%zu bytes, the header says %llu)", what, n < want ? "truncated" : "trailing bytes",
                        n, (unsigned long long)want);
     if (sv_crc32(buf, n - 4) != sv_get_u32(buf + n - 4)) return sv_fail("%s: CRC mismatch (corrupt file)", what);
-    h->coords = buf + hl;
-    h->feats = buf + hl + h->coords_len;
+    h->coords = buf + h->header_len;
+    h->feats = buf + h->header_len + h->coords_len;
     return 0;
 }

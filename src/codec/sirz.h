@@ -7,17 +7,21 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 
 #include "latent_coder.h"
 #include "snc_model.h"
 
-#define SV_SIRZ_VERSION 3 /* 2: static feature tables; 1: also no rate field; both still read */
+#define SV_SIRZ_VERSION 4 /* 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
+#define SV_SIRZ_MIN_LEN 69u /* the shortest file any version can be (version 4, one stage, empty streams) */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
 
 typedef struct sv_sirz {
     uint32_t version;     /* as parsed (1..SV_SIRZ_VERSION); to pack: 0 for the current one */
     uint8_t model_id[32]; /* SHA-256 of the model file the decoder must use */
+    int id_len;           /* as parsed: the bytes of model_id the file holds (32; 8 from version 4) */
+    size_t header_len;    /* as parsed: the offset of the coordinate stream */
     int res;              /* K */
     double band;          /* B */
     double center[3], scale; /* the normalisation (DESIGN.md) */
@@ -38,17 +42,20 @@ typedef struct sv_sirz {
 void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], double scale);
 int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale);
 
-/* Bytes of the header (the current version) for a given stage count. */
-size_t sv_sirz_header_len(int stages);
-
 /* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it)
- * as version h->version (2 or 3; 0: the current one). Returns 0 or -1. */
+ * as version h->version (2, 3 or 4; 0: the current one). Returns 0 or -1. */
 int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
 
 /* Parses and validates an image: magic, version, every field's range, the counts'
  * consistency, the exact size and the CRC. The streams point into buf. Errors name
  * `what`. Returns 0 or -1. */
 int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h);
+
+/* Whether a parsed file names the model with this id (the first h->id_len bytes match). */
+static inline int sv_sirz_names_model(const sv_sirz *h, const uint8_t id[32])
+{
+    return !memcmp(h->model_id, id, (size_t)h->id_len);
+}
 
 /* How the feature stream of a parsed file is coded: static tables up to version 2,
  * context-adaptive from version 3 (latent_coder.h). */

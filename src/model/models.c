@@ -79,13 +79,13 @@ int sv_model_open(const char *name, sv_snc_model *m)
     return 0;
 }
 
-int sv_model_open_for(const char *name, const uint8_t id[32], sv_snc_model *m)
+int sv_model_open_for(const char *name, const uint8_t *id, size_t id_len, sv_snc_model *m)
 {
     if (!name)
         for (const sv_embedded *e = sv_models_embedded; e->name; e++) {
             uint8_t h[32]; /* a shipped file has its tables, so its id is its bytes' hash */
             sv_sha256(e->data, e->size, h);
-            if (!memcmp(h, id, 32)) return sv_model_open(e->name, m);
+            if (!memcmp(h, id, id_len)) return sv_model_open(e->name, m);
         }
     return sv_model_open(name, m);
 }

@@ -18,10 +18,11 @@ const char *sv_model_default_name(void);
  * names the exported file). Returns 0 or -1. */
 int sv_model_open(const char *name, sv_snc_model *m);
 
-/* The model a decoder needs for a file naming model id: with name NULL, the shipped model
- * whose id that is (else the default, which the decoder will then refuse with both ids);
+/* The model a decoder needs for a file naming model id (its first id_len bytes): with name
+ * NULL, the shipped model whose id begins so (else the default, which the decoder will then
+ * refuse with both ids);
  * otherwise as sv_model_open(name). Returns 0 or -1. */
-int sv_model_open_for(const char *name, const uint8_t id[32], sv_snc_model *m);
+int sv_model_open_for(const char *name, const uint8_t *id, size_t id_len, sv_snc_model *m);
 
 /* 1 if name (NULL: the default) opens the untrained placeholder. */
 int sv_model_is_placeholder(const char *name);
