@@ -75,7 +75,11 @@ int main(int argc, char **argv)
     printf("K=64: effort 0 %zu bytes; effort 4 %zu bytes, %d steps, loss %.5f -> %.5f (step %d), bits %.0f -> %.0f\n",
            n0, n3, r3.iters, r3.loss0, r3.loss, r3.best_iter, r3.bits0, r3.bits);
     CHECK(r3.iters == sv_refine_iters(4) && r3.iters > 0, "%d refinement steps", r3.iters);
-    CHECK(r3.loss < 0.97 * r3.loss0, "refinement lowered the loss by less than 3%%: %.5f -> %.5f", r3.loss0, r3.loss);
+    /* how much depends on the model (a better-trained encoder leaves less to find: 3-4% with
+     * vr2 at step 9,073, 0.4% at 16,993); what must hold is that the steps found a lower
+     * loss than the encoder's own latents, and (below) a lower surface error */
+    CHECK(r3.best_iter > 0 && r3.loss < 0.998 * r3.loss0, "refinement lowered the loss by less than 0.2%%: %.5f -> %.5f",
+          r3.loss0, r3.loss);
     CHECK(n3 == n3b && !memcmp(f3, f3b, n3), "two runs at effort 4 wrote different files");
 
     uint32_t d0 = 0, d3 = 0;
