@@ -19,15 +19,17 @@
 #   floor         the mesh against itself: the paper protocol's sampling floor (no rate)
 #   sirvdb:best   with several models: all their points together (setting MODEL@K), the
 #                 curve of a user who picks the best model and K for each size
-# Default grid: K 128 192 256 per model, native VDB at K 128 256. K 384 and 512 are there
-# (--res "128 192 256 384 512" --vdb-res "128 256 512") but cost about 4x the run time
+# Default grid: K 64 96 128 192 256 per model (64 and 96: the low-rate end, where Draco's
+# qp 6-7 files of small meshes are; they add about 17% to the run), native VDB at K 128 256.
+# K 384 and 512 are there (--res "64 96 128 192 256 384 512" --vdb-res "128 256 512") but
+# cost about 4x the run time
 # here (the network's work grows with K^2).
 # Encode/decode seconds are the wall time of the commands (mesh file -> compressed file ->
 # mesh file). All decoded meshes of a mesh are evaluated by one `sirvdb eval REF TEST...`
 # (the reference sampled and indexed once; the same figures as one call per row).
 # Then prints the summary and the BD-rate tables (benchmarks/bdrate.c).
 #
-# usage: benchmarks/rd.sh [--dir DIR] [--models "default m.snc ..."] [--res "128 192 256"]
+# usage: benchmarks/rd.sh [--dir DIR] [--models "default m.snc ..."] [--res "64 96 128 192 256"]
 #          [--vdb-res "128 256"] [--qp "6 7 8 9 10 11 12 13 14"] [--codecs "sirvdb draco vdb vdb-half nvdb"]
 #          [--meshes N] [--jobs N] [--samples N] [--nvdb-tol T] [--quick] [--out FILE.tsv]
 #          [--efforts "0 3 9"] [--sirvdb PATH] [--bdrate PATH] [--device D] [MESH...]
@@ -39,7 +41,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 dir="$root/../shared/meshes/test"
 models="default"
 efforts="0"
-res="128 192 256"
+res="64 96 128 192 256"
 vdb_res="128 256"
 qps="6 7 8 9 10 11 12 13 14"
 codecs="sirvdb draco vdb vdb-half nvdb"

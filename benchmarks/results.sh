@@ -176,7 +176,7 @@ bdcell() {
   echo "file to mesh file; for the native VDB rows encode includes \`mesh2vdb\`), with $jobs meshes"
   echo "running at once on a loaded machine: see the speed section for clean ratios."
   echo "K = 384 and 512 are not in the default grid: they would take about 4x the run time"
-  echo "(the network's work grows with K^2); \`rd.sh --res \"128 192 256 384 512\" --vdb-res \"128 256 512\"\`"
+  echo "(the network's work grows with K^2); \`rd.sh --res \"64 96 128 192 256 384 512\" --vdb-res \"128 256 512\"\`"
   echo "runs them, and \`models/validation.md\` has every model at K = 384 on the validation split."
   echo
   echo "### Medians over all meshes per codec and setting"
