@@ -29,11 +29,9 @@
 #include "octree_coder.h"
 #include <time.h>
 #include "mesh_io.h"
-#include "mesh_topology.h"
 #include "models.h"
 #include "nn_backend_cl.h"
 #include "sdf.h"
-#include "surface.h"
 
 static unsigned long long rng = 0x9E3779B97F4A7C15ull;
 static uint32_t next(void)
@@ -112,14 +110,14 @@ int main(int argc, char **argv)
      * accumulation order (compared before the codec clamps to the band, which would
      * hide differences) */
     sv_sparse ta = {0}, tb = {0}, kept[2] = {{0}};
-    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, SV_DECODE_CURRENT, &ta, kept) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, &ta, kept) == 0, "%s", sv_last_error());
     /* the kept sets it reports: level 0 is the output's voxels, each level at least its
      * coded count (the surface completion may add) */
     CHECK(kept[0].n == ta.n && !memcmp(kept[0].coords, ta.coords, ta.n * 3 * sizeof *ta.coords),
           "level-0 kept set = the output's voxels");
     CHECK(kept[1].n >= fcounts[1], "level-1 kept set has at least the coded count (%zu of %zu)", kept[1].n, fcounts[1]);
     sv_sparse_free(&kept[0]), sv_sparse_free(&kept[1]);
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, SV_DECODE_CURRENT, &tb, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
     if (!check_failures) {
         size_t i = 0, j = 0, common = 0;
         double d = 0.0, mag = 0.0;
@@ -147,9 +145,9 @@ int main(int argc, char **argv)
      * on the same rows) */
     sv_sparse kw[2] = {{0}};
     sv_snc_rerun_mode = SV_RERUN_WHOLE;
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, SV_DECODE_CURRENT, &ta, kw) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &ta, kw) == 0, "%s", sv_last_error());
     sv_snc_rerun_mode = SV_RERUN_PARTIAL;
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, SV_DECODE_CURRENT, &tb, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
     sv_snc_rerun_mode = SV_RERUN_AUTO;
     CHECK(kw[1].n > fcounts[1], "the completion kept stride-2 voxels (%zu > %zu): the reruns ran", kw[1].n,
           fcounts[1]);
@@ -200,31 +198,6 @@ int main(int argc, char **argv)
     size_t en = 0;
     CHECK(sv_codec_encode(&empty, &m, &cl, 0.0, &e, &en, NULL) != 0, "empty input accepted");
 
-    /* version 4 (no face rule): the same header and streams; the decoder completes less */
-    {
-        sv_sirz h4 = h;
-        h4.version = 4;
-        uint8_t *v4 = NULL;
-        size_t n4 = 0;
-        CHECK(sv_sirz_pack(&h4, &v4, &n4) == 0 && n4 == n, "%s", sv_last_error());
-        sv_sir d4, d5;
-        sv_mesh m4 = {0}, m5 = {0};
-        sv_topology t4, t5;
-        CHECK(sv_codec_decode(v4, n4, "v4", &m, &cl, 0, &d4, NULL, NULL) == 0 &&
-                  sv_codec_decode(file, n, "v5", &m, &cl, 0, &d5, NULL, NULL) == 0,
-              "%s", sv_last_error());
-        if (!check_failures) {
-            CHECK(sv_sir_mesh(&d4, &m4) == 0 && sv_sir_mesh(&d5, &m5) == 0 && sv_mesh_topology(&m4, &t4) == 0 &&
-                      sv_mesh_topology(&m5, &t5) == 0,
-                  "%s", sv_last_error());
-            printf("decoded boundary edges: version 4 %zu, version 5 (the face rule) %zu; voxels %zu and %zu\n",
-                   t4.boundary_edges, t5.boundary_edges, d4.n, d5.n);
-            CHECK(t5.boundary_edges < t4.boundary_edges && d5.n > d4.n,
-                  "the face rule closed nothing (%zu -> %zu boundary edges)", t4.boundary_edges, t5.boundary_edges);
-            sv_mesh_free(&m4), sv_mesh_free(&m5), sv_sir_free(&d4), sv_sir_free(&d5);
-        }
-        free(v4);
-    }
     /* versions 3 (fixed-width header), 2 (also static feature tables) and 1 (also no rate
      * field): the same latents */
     {

@@ -139,7 +139,7 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
             if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
             sv_sparse th = {0};
             double e = INFINITY;
-            rc = sv_snc_decode(be, m, &yh, tried, SV_DECODE_CURRENT, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
+            rc = sv_snc_decode(be, m, &yh, tried, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
             if (!rc && e < best_e) best_e = e, memcpy(best, tried, sizeof best), *digest = sv_codec_digest(&th);
             sv_sparse_free(&th);
         }
@@ -353,7 +353,7 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                        (double)max_memory / 1048576.0);
     if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
     double t0 = sv_now();
-    int rc = sv_snc_decode(be, m, &y, counts, sv_sirz_decode_rules(&h), &t, kept_levels);
+    int rc = sv_snc_decode(be, m, &y, counts, &t, kept_levels);
     sv_sparse_free(&y);
     if (rc) return -1;
     st->net_s = sv_now() - t0;

@@ -10,11 +10,9 @@
 #include <string.h>
 
 #include "latent_coder.h"
-#include "snc_net.h"
 #include "snc_model.h"
 
-#define SV_SIRZ_VERSION 5 /* 4: no face rule; 3: also a fixed-width header; 2: also static
-                             feature tables; 1: also no rate field */
+#define SV_SIRZ_VERSION 4 /* 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
 #define SV_SIRZ_MIN_LEN 69u /* the shortest file any version can be (version 4, one stage, empty streams) */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
@@ -45,7 +43,7 @@ void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], 
 int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale);
 
 /* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it)
- * as version h->version (2 to 5; 0: the current one). Returns 0 or -1. */
+ * as version h->version (2, 3 or 4; 0: the current one). Returns 0 or -1. */
 int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
 
 /* Parses and validates an image: magic, version, every field's range, the counts'
@@ -64,12 +62,6 @@ static inline int sv_sirz_names_model(const sv_sirz *h, const uint8_t id[32])
 static inline sv_latent_coding sv_sirz_feature_coding(const sv_sirz *h)
 {
     return h->version >= 3 ? SV_LATENT_CONTEXT : SV_LATENT_STATIC;
-}
-
-/* The decoder's rules for a parsed file (snc_net.h): the face rule from version 5. */
-static inline unsigned sv_sirz_decode_rules(const sv_sirz *h)
-{
-    return h->version >= 5 ? SV_DECODE_FACE_RULE : 0u;
 }
 
 /* The latent grid's side: ceil(K / 2^stages); latent coordinates lie in [0, side). */

@@ -69,12 +69,7 @@ done:
  * keep that parent and run the finest stage again. Only cubes with at least
  * COMPLETE_MIN_KEPT kept corners whose values change sign count: no surface is invented
  * where the heads kept little (on the val split, completing cubes with 6 kept corners
- * already adds false sheets: surface Hausdorff of a hex nut 0.005 -> 0.03).
- * With SV_DECODE_FACE_RULE (version 5 files) a complete cube whose values change sign
- * also completes the cube across each of its faces the surface crosses: marching cubes
- * leaves a hole exactly on such a face when the cube behind it lacks a corner. Its
- * missing far corners join like the others (candidates at once, the rest through their
- * parents and a rerun), so the surface is continued only where it already runs. */
+ * already adds false sheets: surface Hausdorff of a hex nut 0.005 -> 0.03). */
 #define COMPLETE_MIN_KEPT 7
 
 typedef struct cand_hash {
@@ -134,20 +129,8 @@ static int32_t hash_find(const cand_hash *h, int32_t x, int32_t y, int32_t z)
  * are no candidate, *nneed their count (with repeats). Returns the corners added, or -1.
  * Every corner of a cube around a voxel is one of its 27 neighbours, so the submanifold
  * kernel map (row-merged, no hashing) names them all. */
-/* Appends p to the missing corners (*nd, n of cap). Returns 0 or -1. */
-static int need_push(int32_t **nd, size_t *n, size_t *cap, const int32_t p[3])
-{
-    if (*n == *cap) {
-        int32_t *g = realloc(*nd, 2 * *cap * 3 * sizeof **nd);
-        if (!g) return sv_fail("out of memory");
-        *nd = g, *cap *= 2;
-    }
-    memcpy(*nd + 3 * (*n)++, p, 3 * sizeof *p);
-    return 0;
-}
-
-static long complete_surface(const int32_t *coords, size_t n, const float *t, unsigned rules, uint8_t *keep,
-                             int32_t **need, size_t *nneed)
+static long complete_surface(const int32_t *coords, size_t n, const float *t, uint8_t *keep, int32_t **need,
+                             size_t *nneed)
 {
     *need = NULL, *nneed = 0;
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", n), -1;
@@ -167,14 +150,8 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, un
     for (size_t i = 0; i < n; i++)
         if (keep[i]) todo[ntodo++] = (int32_t)i;
     long added = 0;
-    int first = 1, fail = 0;
-    const int face_rule = (rules & SV_DECODE_FACE_RULE) != 0;
-    cand_hash ch = {0}; /* the far corners lie outside the 27 neighbours */
-    if (face_rule && hash_build(&ch, coords, n)) {
-        free(map), free(todo), free(next), free(nd);
-        return -1;
-    }
-    while (ntodo && !fail) { /* every cube around a voxel kept in the last round */
+    int first = 1;
+    while (ntodo) { /* every cube around a voxel kept in the last round */
         size_t nnext = 0;
         for (size_t q = 0; q < ntodo; q++) {
             const int32_t *v = coords + 3 * (size_t)todo[q], *nb = map + SV_KMAP_K * (size_t)todo[q];
@@ -194,24 +171,6 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, un
                         absent = 1;
                     }
                 }
-                if (face_rule && have == 8 && neg && pos) {
-                    const int32_t o[3] = {v[0] - (cube & 1), v[1] - (cube >> 1 & 1), v[2] - (cube >> 2 & 1)};
-                    for (int f = 0; f < 6; f++) { /* face f: axis f / 2, the side f & 1 */
-                        int a = f >> 1, side = f & 1, fneg = 0, fpos = 0;
-                        for (int k = 0; k < 8; k++)
-                            if ((k >> a & 1) == side) *(t[corner[k]] < 0.0f ? &fneg : &fpos) = 1;
-                        if (!(fneg && fpos)) continue;
-                        for (int k = 0; k < 8; k++) {
-                            if ((k >> a & 1) != side) continue;
-                            int32_t p[3] = {o[0] + (k & 1), o[1] + (k >> 1 & 1), o[2] + (k >> 2 & 1)};
-                            p[a] += side ? 1 : -1;
-                            if (p[0] < 0 || p[1] < 0 || p[2] < 0) continue;
-                            int32_t r = hash_find(&ch, p[0], p[1], p[2]);
-                            if (r >= 0 && !keep[r]) keep[r] = 1, next[nnext++] = r, added++;
-                            else if (r < 0 && need_push(&nd, &nn, &capneed, p)) fail = 1;
-                        }
-                    }
-                }
                 if (!(neg && pos) || have < COMPLETE_MIN_KEPT) continue;
                 if (missing)
                     for (int k = 0; k < 8; k++)
@@ -227,7 +186,15 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, un
                         int32_t p[3] = {v[0] + (k & 1) - (cube & 1), v[1] + (k >> 1 & 1) - (cube >> 1 & 1),
                                         v[2] + (k >> 2 & 1) - (cube >> 2 & 1)};
                         if (p[0] < 0 || p[1] < 0 || p[2] < 0) continue;
-                        if (need_push(&nd, &nn, &capneed, p)) fail = 1;
+                        if (nn == capneed) {
+                            int32_t *g = realloc(nd, 2 * capneed * 3 * sizeof *nd);
+                            if (!g) {
+                                free(map), free(todo), free(next), free(nd);
+                                return sv_fail("out of memory"), -1;
+                            }
+                            nd = g, capneed *= 2;
+                        }
+                        memcpy(nd + 3 * nn++, p, sizeof p);
                     }
             }
         }
@@ -235,12 +202,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, un
         todo = next, next = sw, ntodo = nnext;
         first = 0;
     }
-    if (face_rule) hash_free(&ch);
     free(map), free(todo), free(next);
-    if (fail) {
-        free(nd);
-        return -1;
-    }
     *need = nd, *nneed = nn;
     return added;
 }
@@ -344,13 +306,13 @@ done:
  * the surface completion; t_hat gets the kept voxels, *need / *nneed the missing corners
  * no candidate holds. Returns 0 or -1. */
 static int finest_select(sv_graph *g, const int32_t *upc, size_t nup, const float *lgv, const float *tv, size_t k0,
-                         unsigned rules, sv_sparse *t_hat, int32_t **need, size_t *nneed)
+                         sv_sparse *t_hat, int32_t **need, size_t *nneed)
 {
     uint8_t *keep0 = NULL;
     int lg = sv_graph_input(g, lgv, nup, 1);
     if (lg < 0 || keep_topk(g, lg, k0 < nup ? k0 : nup, &keep0)) return -1;
     double t0 = sv_graph_prof_begin(g);
-    long added = complete_surface(upc, nup, tv, rules, keep0, need, nneed);
+    long added = complete_surface(upc, nup, tv, keep0, need, nneed);
     sv_graph_prof_end(g, SV_NN_OP_MAPS, t0, 0);
     int rc = -1;
     size_t nk = 0;
@@ -460,7 +422,7 @@ int sv_snc_rerun_mode = SV_RERUN_AUTO;
 #define REFINE_ROUNDS 2
 
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, unsigned rules, sv_sparse *t_hat, sv_sparse *kept_levels)
+                  const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels)
 {
     memset(t_hat, 0, sizeof *t_hat);
     if (check_model(m)) return -1;
@@ -502,7 +464,7 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     size_t layer = g.next, nneed = 0, nup = 0;
     if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
     for (int round = 0;; round++) {
-        if (finest_select(&g, upc, nup, lgv, tv, counts[0], rules, t_hat, &need, &nneed)) goto done;
+        if (finest_select(&g, upc, nup, lgv, tv, counts[0], t_hat, &need, &nneed)) goto done;
         if (round == REFINE_ROUNDS || nneed == 0 || S < 2) break;
         if (!h.key && hash_build(&h, cand, n)) goto done;
         if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }

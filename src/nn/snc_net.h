@@ -34,17 +34,11 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
  * the finest stage runs again (at most twice), so a watertight surface does not come out
  * with pits where the occupancy heads dropped a voxel. t_hat gets the kept voxels at
  * stride 1 in candidate order, 1 channel: min(counts[0], candidates) of them plus the
- * completed corners (rules: below). kept_levels (NULL, or stages tensors): kept_levels[s] gets the
+ * completed corners. kept_levels (NULL, or stages tensors): kept_levels[s] gets the
  * coordinates (0 channels) kept at stride 2^s, for measuring the occupancy heads against
  * the true sets (level 1 with the voxels the completion added). */
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, unsigned rules, sv_sparse *t_hat, sv_sparse *kept_levels);
-
-/* The decoder's rules a file version selects (sv_sirz_decode_rules), passed as `rules`:
- * SV_DECODE_FACE_RULE (version 5 on) also completes the cube across every face of a
- * complete cube that the surface crosses (src/nn/snc_net.c). */
-enum { SV_DECODE_FACE_RULE = 1u };
-#define SV_DECODE_CURRENT SV_DECODE_FACE_RULE
+                  const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels);
 
 /* For tests, how the decoder reruns its finest stage after the completion kept more
  * stride-2 voxels: SV_RERUN_AUTO (the default) only near the added ones unless that is
