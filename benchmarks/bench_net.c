@@ -58,7 +58,7 @@ static int pass(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse 
     if (sv_snc_encode(be, m, in, &y, counts)) return -1;
     double t1 = sv_now();
     sv_snc_round(&y);
-    int rc = sv_snc_decode(be, m, &y, counts, &t, NULL);
+    int rc = sv_snc_decode(be, m, &y, counts, 0, &t, NULL);
     double t2 = sv_now();
     *te = t1 - t0, *td = t2 - t1, *nlat = y.n, *nout = t.n;
     sv_sparse_free(&y);

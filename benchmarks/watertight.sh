@@ -4,16 +4,21 @@
 # boundary edges (`sirvdb info`: 0 means watertight), its surface Chamfer-L1 and
 # Hausdorff against the input (`sirvdb eval`, 100,000 samples). One TSV row per mesh,
 # then the summary issue 12 asks for: meshes decoded watertight (goal: 90%), boundary
-# edges median, surface Hausdorff median (goal <= 0.02).
-# usage: benchmarks/watertight.sh [--split test] [--res 256] [--model M] [--sirvdb PATH] [--out FILE.tsv]
+# edges median, surface Hausdorff median (goal <= 0.02). With --effort 1 or more the encoder
+# may set the face rule (FORMAT_sirz.md, version 5): the face_rule column says whether it
+# did, and such a file is also decoded without it (the same file rewritten as version 4:
+# the *_without columns), so the rule's part is measured on the same bytes.
+# usage: benchmarks/watertight.sh [--split test] [--res 256] [--model M] [--effort E]
+#                                 [--sirvdb PATH] [--out FILE.tsv]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-split=test; res=256; model=default; sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/watertight.tsv"
+split=test; res=256; model=default; effort=0; sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/watertight.tsv"
 while [ $# -gt 0 ]; do
   case $1 in
     --split) split=$2; shift 2 ;;
     --res) res=$2; shift 2 ;;
     --model) model=$2; shift 2 ;;
+    --effort) effort=$2; shift 2 ;;
     --sirvdb) sirvdb=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
@@ -27,21 +32,43 @@ meshes="$root/../shared/meshes"
 mkdir -p "$(dirname "$out")"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 mapfile -t files < <(awk -F'\t' -v s="$split" 'NR > 1 && $1 == s && $9 == "yes" {print $2}' "$meshes/manifest.tsv")
-echo "watertight.sh: ${#files[@]} watertight meshes of $split, K = $res, model $model" >&2
-printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\n' >"$out"
+echo "watertight.sh: ${#files[@]} watertight meshes of $split, K = $res, model $model, effort $effort" >&2
+printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\n' >"$out"
+# measure MESH DECODED.ply: boundary edges, surface Chamfer-L1, surface Hausdorff (tab-separated)
+measure() {
+  local be j
+  be=$("$sirvdb" info "$2" | awk '$1 == "boundary" && $2 == "edges" {print $3}')
+  j=$("$sirvdb" eval "$1" "$2" --json)
+  printf '%s\t%s\t%s' "$be" "$(echo "$j" | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')" \
+    "$(echo "$j" | sed -n 's/.*"surface_hausdorff": \([0-9.e+-]*\).*/\1/p')"
+}
+# a version 5 file without its decoder flags: version 4 (the flags byte at 61 dropped, CRC anew)
+without_flags() {
+  python3 - "$1" "$2" <<'PY'
+import struct, sys, zlib
+b = bytearray(open(sys.argv[1], 'rb').read())
+assert b[:4] == b'SIRZ' and struct.unpack('<I', b[4:8])[0] == 5
+b = b[:4] + struct.pack('<I', 4) + b[8:61] + b[62:-4]
+open(sys.argv[2], 'wb').write(b + struct.pack('<I', zlib.crc32(b) & 0xffffffff))
+PY
+}
 n=0
 for f in "${files[@]}"; do
   n=$((n + 1)); m="$meshes/$f"; name=$(basename "$f" .ply)
   printf '\r[%d/%d] %s          ' "$n" "${#files[@]}" "$name" >&2
-  if "$sirvdb" compress "$m" "$work/c.sirz" --res "$res" --model "$model" --quiet &&
+  if "$sirvdb" compress "$m" "$work/c.sirz" --res "$res" --model "$model" --effort "$effort" --quiet &&
      "$sirvdb" decompress "$work/c.sirz" "$work/d.ply" --quiet; then
-    be=$("$sirvdb" info "$work/d.ply" | awk '$1 == "boundary" && $2 == "edges" {print $3}')
-    j=$("$sirvdb" eval "$m" "$work/d.ply" --json)
-    cd_=$(echo "$j" | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')
-    hd=$(echo "$j" | sed -n 's/.*"surface_hausdorff": \([0-9.e+-]*\).*/\1/p')
-    printf '%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$be" "$cd_" "$hd" >>"$out"
+    row=$(measure "$m" "$work/d.ply")
+    if "$sirvdb" info "$work/c.sirz" | grep -q 'across crossed faces'; then
+      without_flags "$work/c.sirz" "$work/c4.sirz"
+      "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --quiet
+      rest="1	$(measure "$m" "$work/d4.ply")"
+    else
+      rest="0	$row"
+    fi
+    printf '%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" >>"$out"
   else
-    printf '%s\tNA\tNA\tNA\tNA\n' "$name" >>"$out"
+    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\n' "$name" >>"$out"
   fi
 done
 echo >&2
@@ -49,8 +76,16 @@ rows=$(tail -n +2 "$out" | awk -F'\t' '$3 != "NA"' | wc -l)
 tight=$(tail -n +2 "$out" | awk -F'\t' '$3 == "0"' | wc -l)
 echo "| split | K | model | meshes | decoded watertight | boundary edges median | surface Chamfer-L1 median | surface Hausdorff median |"
 echo "|---|---|---|---|---|---|---|---|"
-printf '| %s | %s | %s | %s | %s (%s%%) | %s | %s | %s |\n' "$split" "$res" "$model" "$rows" "$tight" \
+printf '| %s | %s | %s | %s | %s (%s%%) | %s | %s | %s |\n' "$split" "$res" "$model effort $effort" "$rows" "$tight" \
   "$(awk -v a="$tight" -v b="$rows" 'BEGIN{printf "%.0f", b ? 100 * a / b : 0}')" \
   "$(tail -n +2 "$out" | awk -F'\t' '$3 != "NA" {print $3}' | median)" \
   "$(tail -n +2 "$out" | awk -F'\t' '$4 != "NA" {print $4}' | median)" \
   "$(tail -n +2 "$out" | awk -F'\t' '$5 != "NA" {print $5}' | median)"
+if [ "$effort" -gt 0 ]; then
+  printf '| %s | %s | %s effort %s, without the face rule | %s | %s | %s | %s | %s |\n' "$split" "$res" "$model" "$effort" "$rows" \
+    "$(tail -n +2 "$out" | awk -F'\t' '$7 == "0"' | wc -l)" \
+    "$(tail -n +2 "$out" | awk -F'\t' '$7 != "NA" {print $7}' | median)" \
+    "$(tail -n +2 "$out" | awk -F'\t' '$8 != "NA" {print $8}' | median)" \
+    "$(tail -n +2 "$out" | awk -F'\t' '$9 != "NA" {print $9}' | median)"
+  echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files"
+fi

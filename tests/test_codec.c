@@ -110,14 +110,14 @@ int main(int argc, char **argv)
      * accumulation order (compared before the codec clamps to the band, which would
      * hide differences) */
     sv_sparse ta = {0}, tb = {0}, kept[2] = {{0}};
-    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, &ta, kept) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&ref, &m, &yh, fcounts, 0, &ta, kept) == 0, "%s", sv_last_error());
     /* the kept sets it reports: level 0 is the output's voxels, each level at least its
      * coded count (the surface completion may add) */
     CHECK(kept[0].n == ta.n && !memcmp(kept[0].coords, ta.coords, ta.n * 3 * sizeof *ta.coords),
           "level-0 kept set = the output's voxels");
     CHECK(kept[1].n >= fcounts[1], "level-1 kept set has at least the coded count (%zu of %zu)", kept[1].n, fcounts[1]);
     sv_sparse_free(&kept[0]), sv_sparse_free(&kept[1]);
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &tb, NULL) == 0, "%s", sv_last_error());
     if (!check_failures) {
         size_t i = 0, j = 0, common = 0;
         double d = 0.0, mag = 0.0;
@@ -145,9 +145,9 @@ int main(int argc, char **argv)
      * on the same rows) */
     sv_sparse kw[2] = {{0}};
     sv_snc_rerun_mode = SV_RERUN_WHOLE;
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &ta, kw) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &ta, kw) == 0, "%s", sv_last_error());
     sv_snc_rerun_mode = SV_RERUN_PARTIAL;
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, &tb, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &tb, NULL) == 0, "%s", sv_last_error());
     sv_snc_rerun_mode = SV_RERUN_AUTO;
     CHECK(kw[1].n > fcounts[1], "the completion kept stride-2 voxels (%zu > %zu): the reruns ran", kw[1].n,
           fcounts[1]);
@@ -162,7 +162,7 @@ int main(int argc, char **argv)
 
     /* hostile files */
     size_t hl = h.header_len;
-    CHECK(h.version == SV_SIRZ_VERSION && h.id_len == 8 && hl < 80, "a version 4 header of %zu bytes", hl);
+    CHECK(h.version == 4 && h.id_len == 8 && hl < 80, "a version 4 header of %zu bytes", hl);
     memcpy(h.model_id, m.id, 32); /* whole, to pack the older versions below */
     int all = 1;
     for (size_t cut = 0; cut < hl + 8 && cut < n; cut++) all &= rejects(file, cut, &m);
@@ -180,6 +180,39 @@ int main(int argc, char **argv)
     memcpy(x, file, n), x[n] = 0;
     /* version 4 lets the feature stream run to the CRC: a trailing byte fails the CRC */
     CHECK(rejects(x, n + 1, &m), "trailing byte accepted");
+    /* version 5: the same file with the face rule flag, one byte longer; decoded with the
+     * rule (as sv_snc_decode with SV_SNC_FACE_RULE), every truncation and an unknown flag
+     * refused; version 4 cannot carry a flag */
+    {
+        sv_sirz h5 = h;
+        h5.version = 0, h5.flags = SV_SIRZ_FACE_RULE;
+        uint8_t *f5 = NULL, *bad = NULL;
+        size_t n5 = 0, nbad = 0;
+        sv_sirz p5;
+        CHECK(sv_sirz_pack(&h5, &f5, &n5) == 0 && n5 == n + 1 && sv_sirz_parse(f5, n5, "v5", &p5) == 0 &&
+                  p5.version == 5 && p5.flags == SV_SIRZ_FACE_RULE && p5.header_len == hl + 1,
+              "a version 5 file: %s", sv_last_error());
+        sv_sparse tf = {0};
+        sv_sir o5;
+        sv_codec_stats s5;
+        CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, SV_SNC_FACE_RULE, &tf, NULL) == 0 &&
+                  sv_codec_decode(f5, n5, "v5", &m, &cl, 0, &o5, &s5, NULL) == 0,
+              "%s", sv_last_error());
+        CHECK(s5.decoded_digest == sv_codec_digest(&tf), "a version 5 file decodes with the face rule");
+        if (!check_failures) sv_sir_free(&o5);
+        sv_sparse_free(&tf);
+        int cuts = 1;
+        for (size_t cut = 0; f5 && cut < hl + 9; cut++) cuts &= rejects(f5, cut, &m);
+        CHECK(cuts, "every truncation of a version 5 file rejected");
+        if (f5) {
+            f5[61] = 2;
+            sv_put_u32(f5 + n5 - 4, sv_crc32(f5, n5 - 4));
+            CHECK(rejects(f5, n5, &m) && strstr(sv_last_error(), "decoder flags"), "unknown flag: %s", sv_last_error());
+        }
+        h5.version = 4;
+        CHECK(sv_sirz_pack(&h5, &bad, &nbad) != 0 && !bad, "a flag packed into version 4");
+        free(f5);
+    }
     /* behind a valid CRC: corrupt streams and counts must fail or decode, never crash */
     int survived = 0;
     for (int t = 0; t < 300; t++) {

@@ -110,7 +110,7 @@ static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
     sv_snc_round(&y[0]);
     for (int b = 0; b < 2; b++) {
         double t0 = sv_now();
-        CHECK(sv_snc_decode(bes[b], model, &y[0], counts[0], &t[b], NULL) == 0, "%s decode: %s",
+        CHECK(sv_snc_decode(bes[b], model, &y[0], counts[0], 0, &t[b], NULL) == 0, "%s decode: %s",
               bes[b]->name, sv_last_error());
         tdec[b] = sv_now() - t0;
     }

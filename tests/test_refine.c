@@ -1,7 +1,8 @@
 /* Encoder effort with latent refinement (src/train/refine.c) on a real mesh with the
  * shipped default model: refinement lowers its loss and the decoded surface's error, two
  * runs write the same bytes, and the file decodes with the unchanged decoder to exactly
- * the output the encoder measured. */
+ * the output the encoder measured; on a box, effort 1 turns on the face rule, which
+ * closes most of the holes the same latents decode with otherwise. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,6 +13,7 @@
 #include "error.h"
 #include "mesh_io.h"
 #include "metrics.h"
+#include "mesh_topology.h"
 #include "models.h"
 #include "refine.h"
 #include "sdf.h"
@@ -112,6 +114,63 @@ int main(int argc, char **argv)
     }
     sv_sir_free(&small);
     printf("efforts 1..%d at K=32: the same bytes twice, decoded as measured\n", SV_REFINE_MAX_EFFORT);
+
+    /* the face rule (.sirz version 5): on an axis-aligned box, whose flat faces the heads
+     * leave with holes, effort 1 sets it, and the same latents decoded without it (the file
+     * rewritten as version 4) have more than twice the boundary edges */
+    {
+        sv_mesh box;
+        CHECK(sv_mesh_alloc(&box, 8, 12) == 0, "%s", sv_last_error());
+        static const uint32_t tri[36] = {0, 1, 3, 0, 3, 2, 4, 6, 7, 4, 7, 5, 0, 4, 5, 0, 5, 1,
+                                         2, 3, 7, 2, 7, 6, 0, 2, 6, 0, 6, 4, 1, 5, 7, 1, 7, 3};
+        for (int v = 0; v < 8; v++) /* half sides 1, 0.3, 0.5; vertex v = 4x + 2y + z */
+            box.verts[3 * v] = v & 4 ? 1.0f : -1.0f, box.verts[3 * v + 1] = v & 2 ? 0.3f : -0.3f,
+            box.verts[3 * v + 2] = v & 1 ? 0.5f : -0.5f;
+        memcpy(box.faces, tri, sizeof tri);
+        sv_sir bs;
+        o.res = 128;
+        CHECK(sv_mesh_to_sir(&box, &o, &bs, NULL) == 0, "%s", sv_last_error());
+        uint8_t *ff = NULL, *f4 = NULL;
+        size_t nf = 0, n4 = 0;
+        sv_codec_stats sf;
+        CHECK(sv_codec_encode_effort(&bs, &m, &b.be, 1.0, 1, &ff, &nf, &sf) == 0, "%s", sv_last_error());
+        sv_sirz h;
+        CHECK(ff && sv_sirz_parse(ff, nf, "box", &h) == 0, "%s", sv_last_error());
+        if (!check_failures) {
+            CHECK(h.version == 5 && h.flags == SV_SIRZ_FACE_RULE,
+                  "effort 1 on a box at K=128: version %u, flags %u (the face rule not chosen)", h.version, h.flags);
+            h.version = 0, h.flags = 0;
+            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == nf, "version 4 without the flags: %zu of %zu bytes", n4, nf);
+        }
+        size_t edges[2] = {0, 0};
+        double err[2] = {0, 0};
+        sv_eval_ref *bref = sv_eval_ref_new(&box, &eo);
+        for (int k = 0; k < 2 && !check_failures; k++) {
+            sv_sir out;
+            sv_codec_stats st;
+            sv_mesh dm = {0};
+            sv_topology tp;
+            sv_metrics met;
+            CHECK(sv_codec_decode(k ? f4 : ff, k ? n4 : nf, "box", &m, &b.be, 0, &out, &st, NULL) == 0 &&
+                      sv_sir_mesh(&out, &dm) == 0 && sv_mesh_topology(&dm, &tp) == 0 &&
+                      sv_eval_test(bref, &dm, &met) == 0,
+                  "%s", sv_last_error());
+            edges[k] = tp.boundary_edges, err[k] = met.surface_chamfer_l1;
+            if (k == 0)
+                CHECK(st.decoded_digest == sf.decoded_digest, "the face-rule file decodes to %08x, the encoder measured %08x",
+                      (unsigned)st.decoded_digest, (unsigned)sf.decoded_digest);
+            sv_mesh_free(&dm);
+            sv_sir_free(&out);
+        }
+        printf("box at K=128, effort 1: boundary edges %zu with the face rule, %zu without; surface Chamfer-L1 %.5g, %.5g\n",
+               edges[0], edges[1], err[0], err[1]);
+        CHECK(2 * edges[0] < edges[1], "the face rule left %zu boundary edges of %zu", edges[0], edges[1]);
+        CHECK(err[0] < 1.02 * err[1], "the face rule's surface is further: %.5g vs %.5g", err[0], err[1]);
+        sv_eval_ref_free(bref);
+        free(ff), free(f4);
+        sv_sir_free(&bs);
+        sv_mesh_free(&box);
+    }
 
     /* out of range: refused with the range */
     uint8_t *fx = NULL;

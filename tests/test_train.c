@@ -130,7 +130,7 @@ static void export_and_checkpoint(sv_trainer *a, sv_trainer *b, const sv_nn_back
     sv_snc_round(&y);
     CHECK(y.n > 0, "no latents");
     CHECK(y.n == st.latents, "encode gave %zu latents, the trainer %zu", y.n, st.latents);
-    CHECK(sv_snc_decode(be, &l, &y, counts, &th, NULL) == 0, "%s", sv_last_error());
+    CHECK(sv_snc_decode(be, &l, &y, counts, 0, &th, NULL) == 0, "%s", sv_last_error());
     /* the top-k keeps the true count; the surface completion may add corners */
     CHECK(th.n >= crop->n, "decode gave %zu voxels of %zu", th.n, crop->n);
     sv_sparse_free(&y), sv_sparse_free(&th);

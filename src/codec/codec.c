@@ -108,10 +108,15 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     return 0;
 }
 
+_Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE, "a file's decoder flags are the decoder's");
+
 /* Effort's search for the counts the decoder keeps: candidates around the true counts,
- * each decoded from the symbols and measured against sir's surface; the closest wins. */
+ * each decoded from the symbols and measured against sir's surface; the closest wins.
+ * Then the face rule on the winner's counts: it closes the flat faces of CAD parts and
+ * continues open and thin surfaces too far (benchmarks/PITS.md), so the decode decides. */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
-                         const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint32_t *digest)
+                         const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint8_t *flags,
+                         uint32_t *digest)
 {
     size_t count = v->n * (size_t)v->c;
     sv_sparse yh = {0};
@@ -139,10 +144,18 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
             if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
             sv_sparse th = {0};
             double e = INFINITY;
-            rc = sv_snc_decode(be, m, &yh, tried, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
+            rc = sv_snc_decode(be, m, &yh, tried, 0, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
             if (!rc && e < best_e) best_e = e, memcpy(best, tried, sizeof best), *digest = sv_codec_digest(&th);
             sv_sparse_free(&th);
         }
+    *flags = 0;
+    if (!rc) {
+        sv_sparse th = {0};
+        double e = INFINITY;
+        rc = sv_snc_decode(be, m, &yh, best, SV_SNC_FACE_RULE, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
+        if (!rc && e < best_e) best_e = e, *flags = SV_SIRZ_FACE_RULE, *digest = sv_codec_digest(&th);
+        sv_sparse_free(&th);
+    }
     sv_sparse_free(&yh);
     sv_eval_ref_free(truth);
     if (!rc) memcpy(counts, best, sizeof best);
@@ -171,7 +184,9 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     if (sv_octree_encode(v->coords, v->n, &cs, &cl) || sv_latent_encode(m, SV_LATENT_CONTEXT, v->coords, sym, v->n, &fs, &fl)) goto done;
     double t1 = sv_now();
     uint32_t digest = 0;
-    if (effort > 0 && m->arch.stages >= 2 && search_counts(sir, m, be, igain, v, sym, effort, counts, &digest))
+    uint8_t flags = 0;
+    if (effort > 0 && m->arch.stages >= 2 &&
+        search_counts(sir, m, be, igain, v, sym, effort, counts, &flags, &digest))
         goto done;
     sv_sirz h = {0};
     memcpy(h.model_id, m->id, 32);
@@ -179,6 +194,7 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     memcpy(h.center, sir->norm.center, sizeof h.center);
     h.nlatent = v->n;
     h.rate = field;
+    h.flags = flags;
     for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
     h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl;
     if (sv_sirz_pack(&h, out, out_n)) goto done;
@@ -353,7 +369,7 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                        (double)max_memory / 1048576.0);
     if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
     double t0 = sv_now();
-    int rc = sv_snc_decode(be, m, &y, counts, &t, kept_levels);
+    int rc = sv_snc_decode(be, m, &y, counts, h.flags, &t, kept_levels);
     sv_sparse_free(&y);
     if (rc) return -1;
     st->net_s = sv_now() - t0;

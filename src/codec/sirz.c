@@ -69,12 +69,14 @@ static size_t pack_fixed(const sv_sirz *h, uint8_t *b)
     return hl;
 }
 
-static size_t pack_v4(const sv_sirz *h, uint8_t *b)
+/* Versions 4 and 5 (5: a decoder flags byte after S). */
+static size_t pack_v4(const sv_sirz *h, uint32_t version, uint8_t *b)
 {
     memcpy(b + 8, h->model_id, V4_ID_LEN);
     sv_sirz_put_grid(b + V4_GRID_AT, h->res, h->band, h->center, h->scale);
     b[V4_VARINTS_AT - 1] = (uint8_t)h->stages;
     size_t k = V4_VARINTS_AT;
+    if (version >= 5) b[k++] = h->flags;
     k += sv_put_varint(b + k, h->nlatent);
     for (int s = 0; s < h->stages; s++) k += sv_put_varint(b + k, h->counts[s]);
     k += sv_put_varint(b + k, h->rate);
@@ -87,16 +89,19 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     *out = NULL, *n = 0;
     if (h->stages < 1 || h->stages > SV_SIRZ_MAX_STAGES) return sv_fail("sirz: %d stages", h->stages);
     if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM) return sv_fail("sirz: stream over 4 GiB");
-    uint32_t version = h->version ? h->version : SV_SIRZ_VERSION;
+    /* files without decoder flags stay version 4, readable by every decoder since 0.4 */
+    uint32_t version = h->version ? h->version : h->flags ? 5 : 4;
     if (version < 2 || version > SV_SIRZ_VERSION) return sv_fail("sirz: cannot write version %u", version);
+    if (h->flags & ~SV_SIRZ_FLAGS_KNOWN) return sv_fail("sirz: unknown decoder flags 0x%02x", h->flags);
+    if (h->flags && version < 5) return sv_fail("sirz: decoder flags need version 5, not %u", version);
     /* room for either layout: version 4's varints take at most 10 bytes each */
-    size_t hmax = version >= 4 ? V4_VARINTS_AT + 10u * (3 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
+    size_t hmax = version >= 4 ? V4_VARINTS_AT + 1u + 10u * (3 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
     size_t cap = hmax + h->coords_len + h->feats_len + 4;
     uint8_t *b = malloc(cap);
     if (!b) return sv_fail("out of memory (%zu bytes)", cap);
     memcpy(b, "SIRZ", 4);
     sv_put_u32(b + 4, version);
-    size_t hl = version >= 4 ? pack_v4(h, b) : pack_fixed(h, b);
+    size_t hl = version >= 4 ? pack_v4(h, version, b) : pack_fixed(h, b);
     size_t total = hl + h->coords_len + h->feats_len + 4;
     if (h->coords_len) memcpy(b + hl, h->coords, h->coords_len);
     if (h->feats_len) memcpy(b + hl + h->coords_len, h->feats, h->feats_len);
@@ -147,7 +152,8 @@ static int parse_fixed(const uint8_t *buf, size_t n, const char *what, sv_sirz *
     return 0;
 }
 
-/* Version 4: the fixed part, then varints; the feature stream takes what is left. */
+/* Versions 4 and 5: the fixed part, (5:) the decoder flags, then varints; the feature
+ * stream takes what is left. */
 static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
 {
     if (n < V4_VARINTS_AT) return sv_fail("%s: truncated header (%zu bytes)", what, n);
@@ -157,8 +163,14 @@ static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     uint8_t stages = buf[V4_VARINTS_AT - 1];
     if (stages < 1 || stages > SV_SIRZ_MAX_STAGES) return sv_fail("%s: %u stages (corrupt header)", what, stages);
     h->stages = stages;
-    uint64_t v[3 + SV_SIRZ_MAX_STAGES];
     size_t k = V4_VARINTS_AT;
+    if (h->version >= 5) {
+        if (n < k + 1) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+        h->flags = buf[k++];
+        if (h->flags & ~SV_SIRZ_FLAGS_KNOWN)
+            return sv_fail("%s: unknown decoder flags 0x%02x (corrupt file, or made by a newer sirvdb)", what, h->flags);
+    }
+    uint64_t v[3 + SV_SIRZ_MAX_STAGES];
     for (int i = 0; i < 3 + h->stages; i++) {
         size_t got = sv_get_varint(buf + k, n - k, &v[i]);
         if (!got) return sv_fail("%s: truncated or corrupt header (%zu bytes)", what, n);

@@ -12,13 +12,15 @@
 #include "latent_coder.h"
 #include "snc_model.h"
 
-#define SV_SIRZ_VERSION 4 /* 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
+#define SV_SIRZ_VERSION 5 /* 4: no decoder flags; 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
+#define SV_SIRZ_FACE_RULE 1u /* decoder flag: the completion's face rule (snc_net.h SV_SNC_FACE_RULE) */
+#define SV_SIRZ_FLAGS_KNOWN SV_SIRZ_FACE_RULE
 #define SV_SIRZ_MIN_LEN 69u /* the shortest file any version can be (version 4, one stage, empty streams) */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
 
 typedef struct sv_sirz {
-    uint32_t version;     /* as parsed (1..SV_SIRZ_VERSION); to pack: 0 for the current one */
+    uint32_t version;     /* as parsed (1..SV_SIRZ_VERSION); to pack: 0 for 5 with flags, else 4 */
     uint8_t model_id[32]; /* SHA-256 of the model file the decoder must use */
     int id_len;           /* as parsed: the bytes of model_id the file holds (32; 8 from version 4) */
     size_t header_len;    /* as parsed: the offset of the coordinate stream */
@@ -29,6 +31,7 @@ typedef struct sv_sirz {
     uint64_t nlatent;     /* latent voxels (stride 2^stages) */
     uint64_t counts[SV_SIRZ_MAX_STAGES]; /* voxels to keep per decoder level, finest first */
     uint32_t rate;        /* the model's rate position times SV_SIRZ_RATE_ONE (0 in version 1) */
+    uint8_t flags;        /* decoder flags (SV_SIRZ_FACE_RULE; version 5, 0 before) */
     const uint8_t *coords; /* the coordinate stream (points into the parsed buffer) */
     size_t coords_len;
     const uint8_t *feats;  /* the feature stream (coded as sv_sirz_feature_coding says) */
@@ -43,7 +46,8 @@ void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], 
 int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale);
 
 /* Writes h and its two streams as one file image (malloc'd, *out; the caller frees it)
- * as version h->version (2, 3 or 4; 0: the current one). Returns 0 or -1. */
+ * as version h->version (2..5; 0: version 5 if h->flags has a flag, else 4, so files
+ * without flags keep version 4's bytes). Returns 0 or -1. */
 int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
 
 /* Parses and validates an image: magic, version, every field's range, the counts'

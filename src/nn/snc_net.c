@@ -129,8 +129,56 @@ static int32_t hash_find(const cand_hash *h, int32_t x, int32_t y, int32_t z)
  * are no candidate, *nneed their count (with repeats). Returns the corners added, or -1.
  * Every corner of a cube around a voxel is one of its 27 neighbours, so the submanifold
  * kernel map (row-merged, no hashing) names them all. */
-static long complete_surface(const int32_t *coords, size_t n, const float *t, uint8_t *keep, int32_t **need,
-                             size_t *nneed)
+static int add_need(int32_t **nd, size_t *nn, size_t *cap, const int32_t p[3])
+{
+    if (*nn == *cap) {
+        int32_t *g = realloc(*nd, 2 * *cap * 3 * sizeof **nd);
+        if (!g) return sv_fail("out of memory");
+        *nd = g, *cap *= 2;
+    }
+    memcpy(*nd + 3 * (*nn)++, p, 3 * sizeof *p);
+    return 0;
+}
+
+/* The face rule (SV_SNC_FACE_RULE): a complete cube whose surface crosses one of its faces
+ * (the face's 4 corners change sign) continues into the cube across that face, so that
+ * cube's 4 far corners are kept too: candidates join at once, a far corner no candidate
+ * holds is a need (its stride-2 parent is kept for the rerun). The far corner of face
+ * corner c lies one step from c along the face normal, so c's own map row names it.
+ * Returns the corners added, or -1. */
+static long face_rule(const int32_t *coords, const int32_t *map, const float *t, const int32_t corner[8],
+                      uint8_t *keep, int32_t *next, size_t *nnext, int32_t **nd, size_t *nn, size_t *cap)
+{
+    long added = 0;
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 2; b++) {
+            int neg = 0, pos = 0;
+            for (int k = 0; k < 8; k++)
+                if ((k >> a & 1) == b) {
+                    if (t[corner[k]] < 0.0f) neg = 1;
+                    else pos = 1;
+                }
+            if (!(neg && pos)) continue;
+            int d[3] = {0, 0, 0};
+            d[a] = b ? 1 : -1;
+            const int off = (d[0] + 1) * 9 + (d[1] + 1) * 3 + d[2] + 1;
+            for (int k = 0; k < 8; k++) {
+                if ((k >> a & 1) != b) continue;
+                int32_t far = map[SV_KMAP_K * (size_t)corner[k] + off];
+                if (far >= 0) {
+                    if (!keep[far]) keep[far] = 1, next[(*nnext)++] = far, added++;
+                    continue;
+                }
+                const int32_t *c = coords + 3 * (size_t)corner[k];
+                int32_t p[3] = {c[0] + d[0], c[1] + d[1], c[2] + d[2]};
+                if (p[0] >= 0 && p[1] >= 0 && p[2] >= 0 && add_need(nd, nn, cap, p)) return -1;
+            }
+        }
+    return added;
+}
+
+static long complete_surface(const int32_t *coords, size_t n, const float *t, uint8_t *keep, unsigned flags,
+                             int32_t **need, size_t *nneed)
 {
     *need = NULL, *nneed = 0;
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", n), -1;
@@ -179,6 +227,14 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                             next[nnext++] = corner[k];
                             added++;
                         }
+                if ((flags & SV_SNC_FACE_RULE) && !absent) {
+                    long f = face_rule(coords, map, t, corner, keep, next, &nnext, &nd, &nn, &capneed);
+                    if (f < 0) {
+                        free(map), free(todo), free(next), free(nd);
+                        return -1;
+                    }
+                    added += f;
+                }
                 /* the first round sees every cube of the kept set; later ones add only */
                 if (absent && first)
                     for (int k = 0; k < 8; k++) {
@@ -186,15 +242,10 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                         int32_t p[3] = {v[0] + (k & 1) - (cube & 1), v[1] + (k >> 1 & 1) - (cube >> 1 & 1),
                                         v[2] + (k >> 2 & 1) - (cube >> 2 & 1)};
                         if (p[0] < 0 || p[1] < 0 || p[2] < 0) continue;
-                        if (nn == capneed) {
-                            int32_t *g = realloc(nd, 2 * capneed * 3 * sizeof *nd);
-                            if (!g) {
-                                free(map), free(todo), free(next), free(nd);
-                                return sv_fail("out of memory"), -1;
-                            }
-                            nd = g, capneed *= 2;
+                        if (add_need(&nd, &nn, &capneed, p)) {
+                            free(map), free(todo), free(next), free(nd);
+                            return -1;
                         }
-                        memcpy(nd + 3 * nn++, p, sizeof p);
                     }
             }
         }
@@ -306,13 +357,13 @@ done:
  * the surface completion; t_hat gets the kept voxels, *need / *nneed the missing corners
  * no candidate holds. Returns 0 or -1. */
 static int finest_select(sv_graph *g, const int32_t *upc, size_t nup, const float *lgv, const float *tv, size_t k0,
-                         sv_sparse *t_hat, int32_t **need, size_t *nneed)
+                         unsigned flags, sv_sparse *t_hat, int32_t **need, size_t *nneed)
 {
     uint8_t *keep0 = NULL;
     int lg = sv_graph_input(g, lgv, nup, 1);
     if (lg < 0 || keep_topk(g, lg, k0 < nup ? k0 : nup, &keep0)) return -1;
     double t0 = sv_graph_prof_begin(g);
-    long added = complete_surface(upc, nup, tv, keep0, need, nneed);
+    long added = complete_surface(upc, nup, tv, keep0, flags, need, nneed);
     sv_graph_prof_end(g, SV_NN_OP_MAPS, t0, 0);
     int rc = -1;
     size_t nk = 0;
@@ -422,7 +473,7 @@ int sv_snc_rerun_mode = SV_RERUN_AUTO;
 #define REFINE_ROUNDS 2
 
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels)
+                  const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels)
 {
     memset(t_hat, 0, sizeof *t_hat);
     if (check_model(m)) return -1;
@@ -464,7 +515,7 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     size_t layer = g.next, nneed = 0, nup = 0;
     if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
     for (int round = 0;; round++) {
-        if (finest_select(&g, upc, nup, lgv, tv, counts[0], t_hat, &need, &nneed)) goto done;
+        if (finest_select(&g, upc, nup, lgv, tv, counts[0], flags, t_hat, &need, &nneed)) goto done;
         if (round == REFINE_ROUNDS || nneed == 0 || S < 2) break;
         if (!h.key && hash_build(&h, cand, n)) goto done;
         if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }

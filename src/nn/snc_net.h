@@ -36,9 +36,13 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
  * stride 1 in candidate order, 1 channel: min(counts[0], candidates) of them plus the
  * completed corners. kept_levels (NULL, or stages tensors): kept_levels[s] gets the
  * coordinates (0 channels) kept at stride 2^s, for measuring the occupancy heads against
- * the true sets (level 1 with the voxels the completion added). */
+ * the true sets (level 1 with the voxels the completion added). flags: 0, or
+ * SV_SNC_FACE_RULE (a file's choice, FORMAT_sirz.md): complete cubes whose surface
+ * crosses a face also keep the 4 far corners of the cube across it (closes the flat
+ * faces of CAD parts; continues thin and open surfaces too far, so the encoder decides). */
+#define SV_SNC_FACE_RULE 1u
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, sv_sparse *t_hat, sv_sparse *kept_levels);
+                  const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels);
 
 /* For tests, how the decoder reruns its finest stage after the completion kept more
  * stride-2 voxels: SV_RERUN_AUTO (the default) only near the added ones unless that is
