@@ -9,6 +9,7 @@
 #include "clock.h"
 #include "error.h"
 #include "latent_coder.h"
+#include "mesh_topology.h"
 #include "metrics.h"
 #include "octree_coder.h"
 #include "surface.h"
@@ -34,7 +35,8 @@ double sv_codec_rate_of(uint32_t field) { return (double)field / (double)SV_SIRZ
  * worse: homer +0.8% / +2.6% surface Chamfer-L1 at efforts 1 / 2.) */
 #define EFFORT_SAMPLES 20000
 
-static int decode_error(const sv_eval_ref *truth, const sv_sparse *dec, const sv_sir *like, double *err)
+static int decode_error(const sv_eval_ref *truth, const sv_sparse *dec, const sv_sir *like, double *err,
+                        size_t *holes)
 {
     sv_sir s = {0};
     s.res = like->res, s.band = like->band, s.norm = like->norm;
@@ -56,11 +58,14 @@ static int decode_error(const sv_eval_ref *truth, const sv_sparse *dec, const sv
     sv_metrics met;
     int rc = sv_sir_mesh(&s, &m);
     sv_sir_free(&s);
+    *holes = SIZE_MAX;
     if (!rc && m.nfaces == 0) {
         *err = INFINITY;
     } else if (!rc) {
-        rc = sv_eval_test(truth, &m, &met);
+        sv_topology tp;
+        rc = sv_eval_test(truth, &m, &met) || sv_mesh_topology(&m, &tp);
         *err = met.surface_chamfer_l1;
+        if (!rc) *holes = tp.boundary_edges;
     }
     sv_mesh_free(&m);
     return rc;
@@ -110,10 +115,25 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
 
 _Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE, "a file's decoder flags are the decoder's");
 
+/* How much further a surface with fewer holes may be and still win: a watertight input
+ * should decode watertight (a level set with holes leaks when a tool fills it). */
+#define CLOSED_TOLERANCE 1.02
+
+/* Whether a decode with surface error e and `holes` boundary edges beats the best so far.
+ * Holes the input does not have (more than truth_holes, the input band's own boundary
+ * edges) are worth CLOSED_TOLERANCE of error: fewer of them win within it, more of them
+ * must be closer by more than it; otherwise the closer surface wins. */
+static int closer(double e, size_t holes, double best_e, size_t best_holes, size_t truth_holes)
+{
+    if (holes < best_holes && best_holes > truth_holes) return e <= CLOSED_TOLERANCE * best_e;
+    if (holes > best_holes && holes > truth_holes) return CLOSED_TOLERANCE * e < best_e;
+    return e < best_e;
+}
+
 /* Effort's search for the counts the decoder keeps: candidates around the true counts,
- * each decoded from the symbols and measured against sir's surface; the closest wins.
- * Then the face rule on the winner's counts: it closes the flat faces of CAD parts and
- * continues open and thin surfaces too far (benchmarks/PITS.md), so the decode decides. */
+ * each decoded from the symbols with and without the face rule (it closes the flat faces
+ * of CAD parts and continues open and thin surfaces too far, benchmarks/PITS.md) and
+ * measured against sir's surface; the closest wins (closer, counting holes). */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
                          const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint8_t *flags,
                          uint32_t *digest)
@@ -130,8 +150,11 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     sv_eval_opts eo = sv_eval_defaults();
     eo.samples = EFFORT_SAMPLES;
     sv_eval_ref *truth = NULL;
-    int rc = sv_sir_mesh(sir, &tm) || !(truth = sv_eval_ref_new(&tm, &eo)) ? -1 : 0;
+    sv_topology ttp = {0};
+    int rc = sv_sir_mesh(sir, &tm) || sv_mesh_topology(&tm, &ttp) || !(truth = sv_eval_ref_new(&tm, &eo)) ? -1 : 0;
+    size_t best_holes = SIZE_MAX;
     sv_mesh_free(&tm);
+    *flags = 0;
     for (int a = 0; !rc && a < 4 && effort_coarse[effort][a] > 0; a++)
         for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++) {
             memcpy(tried, counts, sizeof tried);
@@ -142,20 +165,18 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
                 if (tried[s] > cap) tried[s] = cap;
             }
             if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
-            sv_sparse th = {0};
-            double e = INFINITY;
-            rc = sv_snc_decode(be, m, &yh, tried, 0, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
-            if (!rc && e < best_e) best_e = e, memcpy(best, tried, sizeof best), *digest = sv_codec_digest(&th);
-            sv_sparse_free(&th);
+            for (unsigned f = 0; !rc && f <= SV_SNC_FACE_RULE; f += SV_SNC_FACE_RULE) {
+                sv_sparse th = {0};
+                double e = INFINITY;
+                size_t holes = SIZE_MAX;
+                rc = sv_snc_decode(be, m, &yh, tried, f, &th, NULL) || decode_error(truth, &th, sir, &e, &holes) ? -1 : 0;
+                if (!rc && closer(e, holes, best_e, best_holes, ttp.boundary_edges)) {
+                    best_e = e, best_holes = holes, *flags = (uint8_t)f;
+                    memcpy(best, tried, sizeof best), *digest = sv_codec_digest(&th);
+                }
+                sv_sparse_free(&th);
+            }
         }
-    *flags = 0;
-    if (!rc) {
-        sv_sparse th = {0};
-        double e = INFINITY;
-        rc = sv_snc_decode(be, m, &yh, best, SV_SNC_FACE_RULE, &th, NULL) || decode_error(truth, &th, sir, &e) ? -1 : 0;
-        if (!rc && e < best_e) best_e = e, *flags = SV_SIRZ_FACE_RULE, *digest = sv_codec_digest(&th);
-        sv_sparse_free(&th);
-    }
     sv_sparse_free(&yh);
     sv_eval_ref_free(truth);
     if (!rc) memcpy(counts, best, sizeof best);
