@@ -59,10 +59,13 @@ for f in "${files[@]}"; do
   if "$sirvdb" compress "$m" "$work/c.sirz" --res "$res" --model "$model" --effort "$effort" --quiet &&
      "$sirvdb" decompress "$work/c.sirz" "$work/d.ply" --quiet; then
     row=$(measure "$m" "$work/d.ply")
-    if "$sirvdb" info "$work/c.sirz" | grep -q 'across crossed faces'; then
-      without_flags "$work/c.sirz" "$work/c4.sirz"
-      "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --quiet
-      rest="1	$(measure "$m" "$work/d4.ply")"
+    "$sirvdb" info "$work/c.sirz" >"$work/info.txt"
+    if grep -q 'across crossed faces' "$work/info.txt"; then
+      if without_flags "$work/c.sirz" "$work/c4.sirz" && "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --quiet; then
+        rest="1	$(measure "$m" "$work/d4.ply")"
+      else
+        rest="1	NA	NA	NA"
+      fi
     else
       rest="0	$row"
     fi

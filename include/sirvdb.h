@@ -59,8 +59,8 @@ typedef struct sirvdb_options {
                            plain C reference; NULL: SIRVDB_DEVICE, else the first GPU, else
                            the CPU */
     int effort;         /* encoder effort 0..9; 0: one feed-forward pass; 1, 2: the kept voxel
-                           counts chosen by decoding candidates, and the decoder's face rule
-                           when it decodes closer (same size, slower encode);
+                           counts chosen by decoding candidates, each with and without the
+                           decoder's face rule (same size, slower encode);
                            3..9: the latents refined by gradient descent for this surface
                            (4..32 steps; the same decoder reads the file) */
     size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's

@@ -143,18 +143,20 @@ int main(int argc, char **argv)
     /* the finest stage rerun only near the stride-2 voxels the completion added gives
      * what a rerun over all of them gives, value for value (one device, the same kernels
      * on the same rows) */
-    sv_sparse kw[2] = {{0}};
-    sv_snc_rerun_mode = SV_RERUN_WHOLE;
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &ta, kw) == 0, "%s", sv_last_error());
-    sv_snc_rerun_mode = SV_RERUN_PARTIAL;
-    CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &tb, NULL) == 0, "%s", sv_last_error());
-    sv_snc_rerun_mode = SV_RERUN_AUTO;
-    CHECK(kw[1].n > fcounts[1], "the completion kept stride-2 voxels (%zu > %zu): the reruns ran", kw[1].n,
-          fcounts[1]);
-    CHECK(ta.n == tb.n && !memcmp(ta.coords, tb.coords, ta.n * 3 * sizeof *ta.coords) &&
-              !memcmp(ta.feats, tb.feats, ta.n * sizeof *ta.feats),
-          "partial reruns = whole reruns (%zu and %zu voxels)", ta.n, tb.n);
-    sv_sparse_free(&ta), sv_sparse_free(&tb), sv_sparse_free(&kw[0]), sv_sparse_free(&kw[1]);
+    for (unsigned f = 0; f <= SV_SNC_FACE_RULE; f += SV_SNC_FACE_RULE) { /* with and without the face rule */
+        sv_sparse kw[2] = {{0}};
+        sv_snc_rerun_mode = SV_RERUN_WHOLE;
+        CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, f, &ta, kw) == 0, "%s", sv_last_error());
+        sv_snc_rerun_mode = SV_RERUN_PARTIAL;
+        CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, f, &tb, NULL) == 0, "%s", sv_last_error());
+        sv_snc_rerun_mode = SV_RERUN_AUTO;
+        CHECK(kw[1].n > fcounts[1], "flags %u: the completion kept stride-2 voxels (%zu > %zu): the reruns ran", f,
+              kw[1].n, fcounts[1]);
+        CHECK(ta.n == tb.n && !memcmp(ta.coords, tb.coords, ta.n * 3 * sizeof *ta.coords) &&
+                  !memcmp(ta.feats, tb.feats, ta.n * sizeof *ta.feats),
+              "flags %u: partial reruns = whole reruns (%zu and %zu voxels)", f, ta.n, tb.n);
+        sv_sparse_free(&ta), sv_sparse_free(&tb), sv_sparse_free(&kw[0]), sv_sparse_free(&kw[1]);
+    }
     sv_sir out;
     CHECK(sv_codec_decode(file, n, "file", &m, &cl, 0, &out, NULL, NULL) == 0 && out.n > 0 && out.res == 64,
           "%s", sv_last_error());
@@ -199,8 +201,25 @@ int main(int argc, char **argv)
                   sv_codec_decode(f5, n5, "v5", &m, &cl, 0, &o5, &s5, NULL) == 0,
               "%s", sv_last_error());
         CHECK(s5.decoded_digest == sv_codec_digest(&tf), "a version 5 file decodes with the face rule");
+        sv_sparse tp = {0};
+        CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &tp, NULL) == 0 && sv_codec_digest(&tp) != sv_codec_digest(&tf),
+              "the face rule changes nothing here, so the check above proves nothing");
+        sv_sparse_free(&tp);
         if (!check_failures) sv_sir_free(&o5);
         sv_sparse_free(&tf);
+        /* the rule on hostile counts (behind a valid CRC): the whole decode fails or
+         * succeeds, never crashes (the 300-file loop below stops at the latents) */
+        int decoded = 0;
+        for (int t = 0; f5 && t < 24; t++) {
+            uint8_t *y5 = malloc(n5);
+            memcpy(y5, f5, n5);
+            y5[62 + next() % (p5.header_len - 62)] ^= (uint8_t)(1 + next() % 255);
+            sv_put_u32(y5 + n5 - 4, sv_crc32(y5, n5 - 4));
+            sv_sir oy;
+            if (sv_codec_decode(y5, n5, "v5", &m, &cl, (size_t)1 << 30, &oy, NULL, NULL) == 0) decoded++, sv_sir_free(&oy);
+            free(y5);
+        }
+        printf("version 5 with corrupt counts behind a valid CRC: %d of 24 decoded\n", decoded);
         int cuts = 1;
         for (size_t cut = 0; f5 && cut < hl + 9; cut++) cuts &= rejects(f5, cut, &m);
         CHECK(cuts, "every truncation of a version 5 file rejected");

@@ -115,25 +115,42 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
 
 _Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE, "a file's decoder flags are the decoder's");
 
-/* How much further a surface with fewer holes may be and still win: a watertight input
- * should decode watertight (a level set with holes leaks when a tool fills it). */
+/* How much further than the closest a decode with fewer holes may be and still win: a
+ * watertight input should decode watertight (a level set with holes leaks when a tool
+ * fills it). */
 #define CLOSED_TOLERANCE 1.02
 
-/* Whether a decode with surface error e and `holes` boundary edges beats the best so far.
- * Holes the input does not have (more than truth_holes, the input band's own boundary
- * edges) are worth CLOSED_TOLERANCE of error: fewer of them win within it, more of them
- * must be closer by more than it; otherwise the closer surface wins. */
-static int closer(double e, size_t holes, double best_e, size_t best_holes, size_t truth_holes)
+typedef struct count_try {
+    double e;      /* surface Chamfer-L1 against the input band's surface */
+    size_t holes;  /* boundary edges of the decoded surface */
+    size_t counts[SV_SIRZ_MAX_STAGES];
+    uint8_t flags; /* SV_SIRZ_FACE_RULE or 0 */
+    uint32_t digest;
+} count_try;
+
+/* The winner of n tries: among those within CLOSED_TOLERANCE of the closest, the fewest
+ * holes the input does not have (boundary edges beyond truth_holes, the input band's
+ * own), then the closest; the first of equals. Independent of the order of the tries
+ * but for exact ties. */
+static const count_try *pick_try(const count_try *t, int n, size_t truth_holes)
 {
-    if (holes < best_holes && best_holes > truth_holes) return e <= CLOSED_TOLERANCE * best_e;
-    if (holes > best_holes && holes > truth_holes) return CLOSED_TOLERANCE * e < best_e;
-    return e < best_e;
+    double e_min = INFINITY;
+    for (int i = 0; i < n; i++)
+        if (t[i].e < e_min) e_min = t[i].e;
+    const count_try *w = NULL;
+    for (int i = 0; i < n; i++) {
+        if (!(t[i].e <= CLOSED_TOLERANCE * e_min)) continue;
+        size_t h = t[i].holes > truth_holes ? t[i].holes : truth_holes;
+        size_t hw = w ? (w->holes > truth_holes ? w->holes : truth_holes) : SIZE_MAX;
+        if (!w || h < hw || (h == hw && t[i].e < w->e)) w = &t[i];
+    }
+    return w;
 }
 
 /* Effort's search for the counts the decoder keeps: candidates around the true counts,
  * each decoded from the symbols with and without the face rule (it closes the flat faces
  * of CAD parts and continues open and thin surfaces too far, benchmarks/PITS.md) and
- * measured against sir's surface; the closest wins (closer, counting holes). */
+ * measured against sir's surface; pick_try chooses. */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
                          const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint8_t *flags,
                          uint32_t *digest)
@@ -143,43 +160,39 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     if (sv_sparse_alloc(&yh, v->n, v->c)) return -1;
     memcpy(yh.coords, v->coords, v->n * 3 * sizeof *v->coords);
     for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)v->c];
-    size_t best[SV_SIRZ_MAX_STAGES], tried[SV_SIRZ_MAX_STAGES];
-    memcpy(best, counts, sizeof best);
-    double best_e = INFINITY;
+    count_try tries[4 * 3 * 2];
+    int nt = 0;
     sv_mesh tm = {0};
     sv_eval_opts eo = sv_eval_defaults();
     eo.samples = EFFORT_SAMPLES;
     sv_eval_ref *truth = NULL;
     sv_topology ttp = {0};
     int rc = sv_sir_mesh(sir, &tm) || sv_mesh_topology(&tm, &ttp) || !(truth = sv_eval_ref_new(&tm, &eo)) ? -1 : 0;
-    size_t best_holes = SIZE_MAX;
     sv_mesh_free(&tm);
-    *flags = 0;
     for (int a = 0; !rc && a < 4 && effort_coarse[effort][a] > 0; a++)
-        for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++) {
-            memcpy(tried, counts, sizeof tried);
-            tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
-            for (int s = 1; s < m->arch.stages; s++) {
-                tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
-                size_t cap = 8 * (s + 1 < m->arch.stages ? tried[s + 1] : v->n);
-                if (tried[s] > cap) tried[s] = cap;
-            }
-            if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
+        for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++)
             for (unsigned f = 0; !rc && f <= SV_SNC_FACE_RULE; f += SV_SNC_FACE_RULE) {
-                sv_sparse th = {0};
-                double e = INFINITY;
-                size_t holes = SIZE_MAX;
-                rc = sv_snc_decode(be, m, &yh, tried, f, &th, NULL) || decode_error(truth, &th, sir, &e, &holes) ? -1 : 0;
-                if (!rc && closer(e, holes, best_e, best_holes, ttp.boundary_edges)) {
-                    best_e = e, best_holes = holes, *flags = (uint8_t)f;
-                    memcpy(best, tried, sizeof best), *digest = sv_codec_digest(&th);
+                count_try *t = &tries[nt++];
+                memcpy(t->counts, counts, sizeof t->counts);
+                t->counts[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
+                for (int s = 1; s < m->arch.stages; s++) {
+                    t->counts[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
+                    size_t cap = 8 * (s + 1 < m->arch.stages ? t->counts[s + 1] : v->n);
+                    if (t->counts[s] > cap) t->counts[s] = cap;
                 }
+                if (t->counts[0] > 8 * t->counts[1]) t->counts[0] = 8 * t->counts[1];
+                t->flags = (uint8_t)f, t->e = INFINITY, t->holes = SIZE_MAX;
+                sv_sparse th = {0};
+                rc = sv_snc_decode(be, m, &yh, t->counts, f, &th, NULL) || decode_error(truth, &th, sir, &t->e, &t->holes)
+                         ? -1 : 0;
+                t->digest = sv_codec_digest(&th);
                 sv_sparse_free(&th);
             }
-        }
     sv_sparse_free(&yh);
     sv_eval_ref_free(truth);
-    if (!rc) memcpy(counts, best, sizeof best);
+    const count_try *w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
+    if (w) memcpy(counts, w->counts, sizeof w->counts), *flags = w->flags, *digest = w->digest;
+    else *flags = 0; /* every decode empty: the true counts */
     return rc;
 }
 

@@ -23,8 +23,9 @@ static const int effort_iters[SV_REFINE_MAX_EFFORT + 1] = {0, 0, 0, 4, 6, 8, 12,
 #define DEFAULT_LR 0.1    /* symbol units per step */
 #define FINAL_LR_SHARE 0.1 /* the step decays (cosine) to this share of lr */
 #define NOISE_SEED 0x51C0DEull
-/* The kept-count search after refinement: effort 1's 3 candidates (homer K = 128, effort 9:
- * surface Chamfer-L1 1.26e-3 without, 1.080e-3 at 1, 1.088e-3 at 2's 12 candidates). */
+/* The kept-count search after refinement: effort 1's 3 candidates, each with and without
+ * the face rule (homer K = 128, effort 9, before the face rule: surface Chamfer-L1 1.26e-3
+ * without the search, 1.080e-3 at 1, 1.088e-3 at 2's 12 candidates). */
 #define REFINE_COUNT_EFFORT 1
 
 /* measured: (1.36 GB - 0.19 GB of the effort-0 process) / 212,830 voxels = 5.5 KB, with room */
