@@ -471,6 +471,10 @@ int sv_snc_rerun_mode = SV_RERUN_AUTO;
  * val meshes at K = 256 one run removes 86-97% of the boundary edges, a second one about
  * half of the rest; each reruns only the neighbourhood of the voxels it adds). */
 #define REFINE_ROUNDS 2
+/* With the face rule the surface spreads further, so a file that asks for it gets more
+ * (example002 at K = 256: 345 boundary edges after 2 reruns, 0 after 4, Hausdorff 0.014 ->
+ * 0.0078, 1.2x the decode time; 8 close nothing more on the cable clip or the towel). */
+#define FACE_RULE_ROUNDS 4
 
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels)
@@ -516,7 +520,7 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
     for (int round = 0;; round++) {
         if (finest_select(&g, upc, nup, lgv, tv, counts[0], flags, t_hat, &need, &nneed)) goto done;
-        if (round == REFINE_ROUNDS || nneed == 0 || S < 2) break;
+        if (round == ((flags & SV_SNC_FACE_RULE) ? FACE_RULE_ROUNDS : REFINE_ROUNDS) || nneed == 0 || S < 2) break;
         if (!h.key && hash_build(&h, cand, n)) goto done;
         if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }
         size_t more = 0;

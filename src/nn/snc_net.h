@@ -38,8 +38,9 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
  * coordinates (0 channels) kept at stride 2^s, for measuring the occupancy heads against
  * the true sets (level 1 with the voxels the completion added). flags: 0, or
  * SV_SNC_FACE_RULE (a file's choice, FORMAT_sirz.md): complete cubes whose surface
- * crosses a face also keep the 4 far corners of the cube across it (closes the flat
- * faces of CAD parts; continues thin and open surfaces too far, so the encoder decides). */
+ * crosses a face also keep the 4 far corners of the cube across it, with up to 4 reruns
+ * (closes the flat faces of CAD parts; continues thin and open surfaces too far, so the
+ * encoder decides). */
 #define SV_SNC_FACE_RULE 1u
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels);
