@@ -124,11 +124,7 @@ static int32_t hash_find(const cand_hash *h, int32_t x, int32_t y, int32_t z)
     }
 }
 
-/* keep[i] (0/1) over the n candidates at coords (canonical order) with values t: adds
- * corners in place. *need gets the (malloc'd) coordinates of the missing corners that
- * are no candidate, *nneed their count (with repeats). Returns the corners added, or -1.
- * Every corner of a cube around a voxel is one of its 27 neighbours, so the submanifold
- * kernel map (row-merged, no hashing) names them all. */
+/* Appends p to the list of missing corners *nd (*nn of them, room for *cap). 0 or -1. */
 static int add_need(int32_t **nd, size_t *nn, size_t *cap, const int32_t p[3])
 {
     if (*nn == *cap) {
@@ -145,7 +141,10 @@ static int add_need(int32_t **nd, size_t *nn, size_t *cap, const int32_t p[3])
  * cube's 4 far corners are kept too: candidates join at once, a far corner no candidate
  * holds is a need (its stride-2 parent is kept for the rerun). The far corner of face
  * corner c lies one step from c along the face normal, so c's own map row names it.
+ * Only complete cubes reach it, so every corner[k] is a candidate's row (a cube with a
+ * corner past the grid's low faces has 4 such corners, and at most 4 kept).
  * Returns the corners added, or -1. */
+_Static_assert(COMPLETE_MIN_KEPT > 4, "face_rule reads t[corner[k]] for all 8 corners");
 static long face_rule(const int32_t *coords, const int32_t *map, const float *t, const int32_t corner[8],
                       uint8_t *keep, int32_t *next, size_t *nnext, int32_t **nd, size_t *nn, size_t *cap)
 {
@@ -177,6 +176,11 @@ static long face_rule(const int32_t *coords, const int32_t *map, const float *t,
     return added;
 }
 
+/* keep[i] (0/1) over the n candidates at coords (canonical order) with values t: adds
+ * corners in place. *need gets the (malloc'd) coordinates of the missing corners that
+ * are no candidate, *nneed their count (with repeats). Returns the corners added, or -1.
+ * Every corner of a cube around a voxel is one of its 27 neighbours, so the submanifold
+ * kernel map (row-merged, no hashing) names them all. */
 static long complete_surface(const int32_t *coords, size_t n, const float *t, uint8_t *keep, unsigned flags,
                              int32_t **need, size_t *nneed)
 {
