@@ -201,10 +201,15 @@ int main(int argc, char **argv)
                   sv_codec_decode(f5, n5, "v5", &m, &cl, 0, &o5, &s5, NULL) == 0,
               "%s", sv_last_error());
         CHECK(s5.decoded_digest == sv_codec_digest(&tf), "a version 5 file decodes with the face rule");
-        sv_sparse tp = {0};
+        sv_sparse tp = {0}, tv[2] = {{0}};
         CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &tp, NULL) == 0 && sv_codec_digest(&tp) != sv_codec_digest(&tf),
               "the face rule changes nothing here, so the check above proves nothing");
-        sv_sparse_free(&tp);
+        /* both at once (the encoder's search), sharing the network: each as on its own */
+        const unsigned both[2] = {0, SV_SNC_FACE_RULE};
+        CHECK(sv_snc_decode_variants(&cl, &m, &yh, fcounts, 2, both, tv, NULL) == 0 &&
+                  sv_codec_digest(&tv[0]) == sv_codec_digest(&tp) && sv_codec_digest(&tv[1]) == sv_codec_digest(&tf),
+              "decoding both variants at once differs from decoding each: %s", sv_last_error());
+        sv_sparse_free(&tp), sv_sparse_free(&tv[0]), sv_sparse_free(&tv[1]);
         if (!check_failures) sv_sir_free(&o5);
         sv_sparse_free(&tf);
         /* the rule on hostile counts (behind a valid CRC): the whole decode fails or

@@ -169,25 +169,30 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     sv_topology ttp = {0};
     int rc = sv_sir_mesh(sir, &tm) || sv_mesh_topology(&tm, &ttp) || !(truth = sv_eval_ref_new(&tm, &eo)) ? -1 : 0;
     sv_mesh_free(&tm);
+    static const unsigned variants[2] = {0, SV_SNC_FACE_RULE};
     for (int a = 0; !rc && a < 4 && effort_coarse[effort][a] > 0; a++)
-        for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++)
-            for (unsigned f = 0; !rc && f <= SV_SNC_FACE_RULE; f += SV_SNC_FACE_RULE) {
-                count_try *t = &tries[nt++];
-                memcpy(t->counts, counts, sizeof t->counts);
-                t->counts[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
-                for (int s = 1; s < m->arch.stages; s++) {
-                    t->counts[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
-                    size_t cap = 8 * (s + 1 < m->arch.stages ? t->counts[s + 1] : v->n);
-                    if (t->counts[s] > cap) t->counts[s] = cap;
-                }
-                if (t->counts[0] > 8 * t->counts[1]) t->counts[0] = 8 * t->counts[1];
-                t->flags = (uint8_t)f, t->e = INFINITY, t->holes = SIZE_MAX;
-                sv_sparse th = {0};
-                rc = sv_snc_decode(be, m, &yh, t->counts, f, &th, NULL) || decode_error(truth, &th, sir, &t->e, &t->holes)
-                         ? -1 : 0;
-                t->digest = sv_codec_digest(&th);
-                sv_sparse_free(&th);
+        for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++) {
+            size_t tried[SV_SIRZ_MAX_STAGES];
+            memcpy(tried, counts, sizeof tried);
+            tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
+            for (int s = 1; s < m->arch.stages; s++) {
+                tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
+                size_t cap = 8 * (s + 1 < m->arch.stages ? tried[s + 1] : v->n);
+                if (tried[s] > cap) tried[s] = cap;
             }
+            if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
+            /* both decodes share the network up to the completion */
+            sv_sparse th[2] = {{0}};
+            rc = sv_snc_decode_variants(be, m, &yh, tried, 2, variants, th, NULL);
+            for (int f = 0; f < 2; f++) {
+                count_try *t = &tries[nt++];
+                memcpy(t->counts, tried, sizeof t->counts);
+                t->flags = (uint8_t)variants[f], t->e = INFINITY, t->holes = SIZE_MAX;
+                if (!rc) rc = decode_error(truth, &th[f], sir, &t->e, &t->holes);
+                t->digest = sv_codec_digest(&th[f]);
+                sv_sparse_free(&th[f]);
+            }
+        }
     sv_sparse_free(&yh);
     sv_eval_ref_free(truth);
     const count_try *w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);

@@ -480,12 +480,61 @@ int sv_snc_rerun_mode = SV_RERUN_AUTO;
  * 0.0078, 1.2x the decode time; 8 close nothing more on the cable clip or the towel). */
 #define FACE_RULE_ROUNDS 4
 
-int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
-                  const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels)
+/* The finest stage's selection and its reruns, from the values of its first run (*upc,
+ * *nup, *lgv, *tv; replaced by the last rerun's): while the surface needs stride-2 voxels
+ * the head dropped, they join keep and the stage runs again near them. h: the stride-2
+ * candidates' hash, built on first use. t_hat gets the output. Returns 0 or -1. */
+static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, uint8_t *keep,
+                         cand_hash *h, size_t k0, unsigned flags, int S, int32_t **upc, size_t *nup, float **lgv,
+                         float **tv, sv_sparse *t_hat)
 {
-    memset(t_hat, 0, sizeof *t_hat);
+    int32_t *need = NULL, *added = NULL;
+    size_t nneed = 0;
+    int rc = -1;
+    const int rounds = (flags & SV_SNC_FACE_RULE) ? FACE_RULE_ROUNDS : REFINE_ROUNDS;
+    for (int round = 0;; round++) {
+        if (finest_select(g, *upc, *nup, *lgv, *tv, k0, flags, t_hat, &need, &nneed)) goto done;
+        if (round == rounds || nneed == 0 || S < 2) break;
+        if (!h->key && hash_build(h, cand, n)) goto done;
+        if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }
+        size_t more = 0;
+        for (size_t i = 0; i < nneed; i++) {
+            const int32_t *p = need + 3 * i;
+            int32_t r = hash_find(h, p[0] >> 1, p[1] >> 1, p[2] >> 1);
+            if (r >= 0 && !keep[r]) keep[r] = 1, added[more++] = r;
+        }
+        free(need), need = NULL;
+        if (!more) break;
+        sv_sparse_free(t_hat);
+        if (sv_snc_rerun_mode == SV_RERUN_WHOLE) {
+            free(*upc), free(*lgv), free(*tv), *upc = NULL, *lgv = *tv = NULL;
+            if (finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv)) goto done;
+        } else if (finest_rerun(g, layer, x, cand, n, keep, h, added, more, upc, nup, lgv, tv)) {
+            goto done;
+        }
+    }
+    rc = 0;
+done:
+    free(need), free(added);
+    if (rc) sv_sparse_free(t_hat);
+    return rc;
+}
+
+static void *dup_bytes(const void *p, size_t n)
+{
+    void *q = malloc(n ? n : 1);
+    if (q && n) memcpy(q, p, n);
+    return q;
+}
+
+int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
+                           const size_t *counts, int nvar, const unsigned *flags, sv_sparse *t_hat,
+                           sv_sparse *kept_levels)
+{
+    for (int v = 0; v < nvar; v++) memset(&t_hat[v], 0, sizeof *t_hat);
     if (check_model(m)) return -1;
     const int S = m->arch.stages;
+    if (nvar < 1 || (kept_levels && nvar != 1)) return sv_fail("decode: %d variants", nvar);
     if (kept_levels)
         for (int s = 0; s < S; s++) memset(&kept_levels[s], 0, sizeof *kept_levels);
     if (!y_hat || y_hat->n == 0 || y_hat->c != m->arch.width)
@@ -494,7 +543,7 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     int rc = -1;
     size_t n = y_hat->n;
     /* the current level: n candidates at cand with features x, keep[i] for the kept */
-    int32_t *cand = NULL, *need = NULL, *upc = NULL, *added = NULL;
+    int32_t *cand = NULL, *upc = NULL;
     float *lgv = NULL, *tv = NULL;
     uint8_t *keep = NULL;
     int x = -1;
@@ -519,29 +568,22 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
         if (keep_topk(&g, lg, counts[s] < n ? counts[s] : n, &keep)) goto done;
         if (kept_levels && s >= 2 && kept_coords(cand, n, keep, &kept_levels[s])) goto done;
     }
-    /* the finest stage; again while the surface needs stride-2 voxels the head dropped */
-    size_t layer = g.next, nneed = 0, nup = 0;
+    /* the finest stage once; each variant selects and reruns from its values on its own
+     * copies (the last on the originals), so they share everything before the completion */
+    size_t layer = g.next, nup = 0;
     if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
-    for (int round = 0;; round++) {
-        if (finest_select(&g, upc, nup, lgv, tv, counts[0], flags, t_hat, &need, &nneed)) goto done;
-        if (round == ((flags & SV_SNC_FACE_RULE) ? FACE_RULE_ROUNDS : REFINE_ROUNDS) || nneed == 0 || S < 2) break;
-        if (!h.key && hash_build(&h, cand, n)) goto done;
-        if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }
-        size_t more = 0;
-        for (size_t i = 0; i < nneed; i++) {
-            const int32_t *p = need + 3 * i;
-            int32_t r = hash_find(&h, p[0] >> 1, p[1] >> 1, p[2] >> 1);
-            if (r >= 0 && !keep[r]) keep[r] = 1, added[more++] = r;
-        }
-        free(need), need = NULL;
-        if (!more) break;
-        sv_sparse_free(t_hat);
-        if (sv_snc_rerun_mode == SV_RERUN_WHOLE) {
-            free(upc), free(lgv), free(tv), upc = NULL, lgv = tv = NULL;
-            if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
-        } else if (finest_rerun(&g, layer, x, cand, n, keep, &h, added, more, &upc, &nup, &lgv, &tv)) {
-            goto done;
-        }
+    for (int v = 0; v < nvar; v++) {
+        const int last = v == nvar - 1;
+        uint8_t *kv = last ? keep : dup_bytes(keep, n);
+        int32_t *uv = last ? upc : dup_bytes(upc, nup * 3 * sizeof *upc);
+        float *lv = last ? lgv : dup_bytes(lgv, nup * sizeof *lgv), *tvv = last ? tv : dup_bytes(tv, nup * sizeof *tv);
+        size_t nv = nup;
+        int r = kv && uv && lv && tvv ? finest_rounds(&g, layer, x, cand, n, kv, &h, counts[0], flags[v], S, &uv, &nv,
+                                                      &lv, &tvv, &t_hat[v])
+                                      : sv_fail("out of memory");
+        if (last) keep = kv, upc = uv, lgv = lv, tv = tvv;
+        else free(kv), free(uv), free(lv), free(tvv);
+        if (r) goto done;
     }
     if (kept_levels) {
         if (sv_sparse_alloc(&kept_levels[0], t_hat->n, 0)) goto done;
@@ -551,14 +593,20 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
     rc = 0;
 done:
     hash_free(&h);
-    free(need), free(cand), free(keep), free(upc), free(lgv), free(tv), free(added);
+    free(cand), free(keep), free(upc), free(lgv), free(tv);
     sv_graph_free(&g);
     if (rc) {
-        sv_sparse_free(t_hat);
+        for (int v = 0; v < nvar; v++) sv_sparse_free(&t_hat[v]);
         if (kept_levels)
             for (int s = 0; s < S; s++) sv_sparse_free(&kept_levels[s]);
     }
     return rc;
+}
+
+int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
+                  const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels)
+{
+    return sv_snc_decode_variants(be, m, y_hat, counts, 1, &flags, t_hat, kept_levels);
 }
 
 void sv_snc_round(sv_sparse *y)

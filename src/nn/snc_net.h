@@ -45,6 +45,13 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels);
 
+/* sv_snc_decode of the same latents and counts for nvar decoder flags at once (t_hat[v]
+ * for flags[v], each the same as its own sv_snc_decode): the network runs once up to the
+ * completion, which each variant does on its own copies. kept_levels only with nvar 1. */
+int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
+                           const size_t *counts, int nvar, const unsigned *flags, sv_sparse *t_hat,
+                           sv_sparse *kept_levels);
+
 /* For tests, how the decoder reruns its finest stage after the completion kept more
  * stride-2 voxels: SV_RERUN_AUTO (the default) only near the added ones unless that is
  * most of them, SV_RERUN_WHOLE over every kept one, SV_RERUN_PARTIAL always only near
