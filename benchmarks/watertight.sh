@@ -4,10 +4,12 @@
 # boundary edges (`sirvdb info`: 0 means watertight), its surface Chamfer-L1 and
 # Hausdorff against the input (`sirvdb eval`, 100,000 samples). One TSV row per mesh,
 # then the summary issue 12 asks for: meshes decoded watertight (goal: 90%), boundary
-# edges median, surface Hausdorff median (goal <= 0.02). With --effort 1 or more the encoder
-# may set the face rule (FORMAT_sirz.md, version 5): the face_rule column says whether it
-# did, and such a file is also decoded without it (the same file rewritten as version 4:
-# the *_without columns), so the rule's part is measured on the same bytes.
+# edges median, surface Hausdorff median (goal <= 0.02). Every file asks for the decoder's
+# closing, and from --effort 1 on the encoder may set the face rule and the completion of
+# 6-corner cubes too (decoder flags, FORMAT_sirz.md, version 5): the face_rule and six
+# columns say whether it did, and each file with
+# flags is also decoded without them (the same file rewritten as version 4: the *_without
+# columns), so the flags' part is measured on the same bytes.
 # usage: benchmarks/watertight.sh [--split test] [--res 256] [--model M] [--effort E]
 #                                 [--sirvdb PATH] [--out FILE.tsv]
 set -euo pipefail
@@ -33,7 +35,7 @@ mkdir -p "$(dirname "$out")"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 mapfile -t files < <(awk -F'\t' -v s="$split" 'NR > 1 && $1 == s && $9 == "yes" {print $2}' "$meshes/manifest.tsv")
 echo "watertight.sh: ${#files[@]} watertight meshes of $split, K = $res, model $model, effort $effort" >&2
-printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\n' >"$out"
+printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\tsix\n' >"$out"
 # measure MESH DECODED.ply: boundary edges, surface Chamfer-L1, surface Hausdorff (tab-separated)
 measure() {
   local be j
@@ -60,18 +62,21 @@ for f in "${files[@]}"; do
      "$sirvdb" decompress "$work/c.sirz" "$work/d.ply" --quiet; then
     row=$(measure "$m" "$work/d.ply")
     "$sirvdb" info "$work/c.sirz" >"$work/info.txt"
-    if grep -q 'across crossed faces' "$work/info.txt"; then
+    face=0 six=0
+    if grep -q 'across crossed faces' "$work/info.txt"; then face=1; fi
+    if grep -q 'completion *6 of 8' "$work/info.txt"; then six=1; fi
+    if grep -q 'format version *5' "$work/info.txt"; then
       if without_flags "$work/c.sirz" "$work/c4.sirz" && "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --quiet; then
-        rest="1	$(measure "$m" "$work/d4.ply")"
+        rest="$face	$(measure "$m" "$work/d4.ply")"
       else
-        rest="1	NA	NA	NA"
+        rest="$face	NA	NA	NA"
       fi
     else
-      rest="0	$row"
+      rest="$face	$row"
     fi
-    printf '%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" >>"$out"
+    printf '%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" "$six" >>"$out"
   else
-    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\n' "$name" >>"$out"
+    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\n' "$name" >>"$out"
   fi
 done
 echo >&2
@@ -84,11 +89,11 @@ printf '| %s | %s | %s | %s | %s (%s%%) | %s | %s | %s |\n' "$split" "$res" "$mo
   "$(tail -n +2 "$out" | awk -F'\t' '$3 != "NA" {print $3}' | median)" \
   "$(tail -n +2 "$out" | awk -F'\t' '$4 != "NA" {print $4}' | median)" \
   "$(tail -n +2 "$out" | awk -F'\t' '$5 != "NA" {print $5}' | median)"
-if [ "$effort" -gt 0 ]; then
-  printf '| %s | %s | %s effort %s, without the face rule | %s | %s | %s | %s | %s |\n' "$split" "$res" "$model" "$effort" "$rows" \
+printf '| %s | %s | %s effort %s, the same files without decoder flags | %s | %s | %s | %s | %s |\n' "$split" "$res" "$model" "$effort" "$rows" \
     "$(tail -n +2 "$out" | awk -F'\t' '$7 == "0"' | wc -l)" \
     "$(tail -n +2 "$out" | awk -F'\t' '$7 != "NA" {print $7}' | median)" \
     "$(tail -n +2 "$out" | awk -F'\t' '$8 != "NA" {print $8}' | median)" \
     "$(tail -n +2 "$out" | awk -F'\t' '$9 != "NA" {print $9}' | median)"
-  echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files"
+if [ "$effort" -gt 0 ]; then
+  echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files, 6-corner completion on $(tail -n +2 "$out" | awk -F'\t' '$10 == "1"' | wc -l)"
 fi

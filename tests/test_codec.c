@@ -52,12 +52,56 @@ static int rejects(const uint8_t *b, size_t n, const sv_snc_model *m)
     return 1;
 }
 
+/* The closing (sv_snc_close) on a 4^3 block of a linear distance whose sign is that of
+ * x - 1.5: a voxel taken out next to the surface comes back with its value (the
+ * extrapolation is exact for a linear field) and the block is whole again; one whose
+ * cubes all keep one sign, or two corners of one cube, stay out. */
+static void check_close(void)
+{
+    for (int c = 0; c < 3; c++) {
+        /* the voxels taken out ({-1, 0, 0}: none) */
+        static const int32_t out[3][2][3] = {{{1, 2, 1}, {-1, 0, 0}}, {{0, 2, 1}, {-1, 0, 0}},
+                                             {{1, 1, 1}, {2, 1, 1}}};
+        sv_sparse t = {0};
+        CHECK(sv_sparse_alloc(&t, 64, 1) == 0, "%s", sv_last_error());
+        size_t n = 0;
+        for (int32_t x = 0; x < 4; x++)
+            for (int32_t y = 0; y < 4; y++)
+                for (int32_t z = 0; z < 4; z++) {
+                    int gone = 0;
+                    for (int k = 0; k < 2; k++) gone |= out[c][k][0] == x && out[c][k][1] == y && out[c][k][2] == z;
+                    if (gone) continue;
+                    t.coords[3 * n] = x, t.coords[3 * n + 1] = y, t.coords[3 * n + 2] = z;
+                    t.feats[n++] = (float)x - 1.5f + 0.1f * (float)y - 0.05f * (float)z;
+                }
+        t.n = n;
+        long added = sv_snc_close(&t);
+        const int32_t *p = out[c][0];
+        const float want = (float)p[0] - 1.5f + 0.1f * (float)p[1] - 0.05f * (float)p[2];
+        if (c == 0) {
+            size_t at = (size_t)(p[0] * 16 + p[1] * 4 + p[2]);
+            CHECK(added == 1 && t.n == 64 && !memcmp(t.coords + 3 * at, p, 3 * sizeof *p) &&
+                      fabsf(t.feats[at] - want) < 1e-5f,
+                  "closing a voxel next to the surface: %ld added, %zu voxels, value %g for %g", added, t.n,
+                  t.n == 64 ? (double)t.feats[at] : 0.0, (double)want);
+            int ordered = 1; /* the whole block in canonical order: voxel i at (i / 16, i / 4 % 4, i % 4) */
+            for (size_t i = 0; i < t.n; i++)
+                ordered &= t.coords[3 * i] * 16 + t.coords[3 * i + 1] * 4 + t.coords[3 * i + 2] == (int32_t)i;
+            CHECK(ordered, "the closed block is in canonical order");
+        } else {
+            CHECK(added == 0 && t.n == n, "case %d: the closing added %ld corners", c, added);
+        }
+        sv_sparse_free(&t);
+    }
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
         fprintf(stderr, "usage: test_codec EXAMPLE_MESH\n");
         return 2;
     }
+    check_close();
     sv_mesh mesh;
     if (sv_mesh_read(argv[1], &mesh)) {
         printf("FAIL %s\n", sv_last_error());
@@ -143,7 +187,9 @@ int main(int argc, char **argv)
     /* the finest stage rerun only near the stride-2 voxels the completion added gives
      * what a rerun over all of them gives, value for value (one device, the same kernels
      * on the same rows) */
-    for (unsigned f = 0; f <= SV_SNC_FACE_RULE; f += SV_SNC_FACE_RULE) { /* with and without the face rule */
+    static const unsigned rerun_flags[3] = {0, SV_SNC_CLOSE | SV_SNC_SIX, SV_SNC_CLOSE | SV_SNC_FACE_RULE};
+    for (int fi = 0; fi < 3; fi++) {
+        const unsigned f = rerun_flags[fi];
         sv_sparse kw[2] = {{0}};
         sv_snc_rerun_mode = SV_RERUN_WHOLE;
         CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, f, &ta, kw) == 0, "%s", sv_last_error());
@@ -164,7 +210,8 @@ int main(int argc, char **argv)
 
     /* hostile files */
     size_t hl = h.header_len;
-    CHECK(h.version == 4 && h.id_len == 8 && hl < 80, "a version 4 header of %zu bytes", hl);
+    CHECK(h.version == 5 && h.flags == SV_SIRZ_CLOSE && h.id_len == 8 && hl < 80,
+          "a version 5 header of %zu bytes asking for the closing (version %u, flags %u)", hl, h.version, h.flags);
     memcpy(h.model_id, m.id, 32); /* whole, to pack the older versions below */
     int all = 1;
     for (size_t cut = 0; cut < hl + 8 && cut < n; cut++) all &= rejects(file, cut, &m);
@@ -180,45 +227,57 @@ int main(int argc, char **argv)
     }
     CHECK(all, "every flipped byte rejected");
     memcpy(x, file, n), x[n] = 0;
-    /* version 4 lets the feature stream run to the CRC: a trailing byte fails the CRC */
+    /* the feature stream runs to the CRC: a trailing byte fails the CRC */
     CHECK(rejects(x, n + 1, &m), "trailing byte accepted");
-    /* version 5: the same file with the face rule flag, one byte longer; decoded with the
-     * rule (as sv_snc_decode with SV_SNC_FACE_RULE), every truncation and an unknown flag
-     * refused; version 4 cannot carry a flag */
+    /* the decoder flags: the file above (the closing), the same without flags (version 4,
+     * one byte shorter), with the face rule, the 6-corner completion or both too decode
+     * each as sv_snc_decode with its flags, and differently (else these checks prove
+     * nothing); every truncation and an unknown flag are refused; version 4 cannot carry
+     * a flag */
     {
-        sv_sirz h5 = h;
-        h5.version = 0, h5.flags = SV_SIRZ_FACE_RULE;
-        uint8_t *f5 = NULL, *bad = NULL;
-        size_t n5 = 0, nbad = 0;
-        sv_sirz p5;
-        CHECK(sv_sirz_pack(&h5, &f5, &n5) == 0 && n5 == n + 1 && sv_sirz_parse(f5, n5, "v5", &p5) == 0 &&
-                  p5.version == 5 && p5.flags == SV_SIRZ_FACE_RULE && p5.header_len == hl + 1,
-              "a version 5 file: %s", sv_last_error());
-        sv_sparse tf = {0};
-        sv_sir o5;
-        sv_codec_stats s5;
-        CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, SV_SNC_FACE_RULE, &tf, NULL) == 0 &&
-                  sv_codec_decode(f5, n5, "v5", &m, &cl, 0, &o5, &s5, NULL) == 0,
-              "%s", sv_last_error());
-        CHECK(s5.decoded_digest == sv_codec_digest(&tf), "a version 5 file decodes with the face rule");
-        sv_sparse tp = {0}, tv[2] = {{0}};
-        CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, 0, &tp, NULL) == 0 && sv_codec_digest(&tp) != sv_codec_digest(&tf),
-              "the face rule changes nothing here, so the check above proves nothing");
-        /* both at once (the encoder's search), sharing the network: each as on its own */
-        const unsigned both[2] = {0, SV_SNC_FACE_RULE};
-        CHECK(sv_snc_decode_variants(&cl, &m, &yh, fcounts, 2, both, tv, NULL) == 0 &&
-                  sv_codec_digest(&tv[0]) == sv_codec_digest(&tp) && sv_codec_digest(&tv[1]) == sv_codec_digest(&tf),
-              "decoding both variants at once differs from decoding each: %s", sv_last_error());
-        sv_sparse_free(&tp), sv_sparse_free(&tv[0]), sv_sparse_free(&tv[1]);
-        if (!check_failures) sv_sir_free(&o5);
-        sv_sparse_free(&tf);
-        /* the rule on hostile counts (behind a valid CRC): the whole decode fails or
+        enum { NF = 5 };
+        static const unsigned fl[NF] = {0, SV_SNC_CLOSE, SV_SNC_CLOSE | SV_SNC_FACE_RULE, SV_SNC_CLOSE | SV_SNC_SIX,
+                                        SV_SNC_CLOSE | SV_SNC_FACE_RULE | SV_SNC_SIX};
+        uint8_t *fv[NF] = {NULL}, *bad = NULL;
+        size_t nv[NF] = {0}, nbad = 0;
+        uint32_t dg[NF] = {0};
+        sv_sparse tv[NF] = {{0}};
+        for (int k = 0; k < NF; k++) {
+            sv_sirz hk = h, pk;
+            hk.version = 0, hk.flags = (uint8_t)fl[k];
+            sv_sparse tk = {0};
+            sv_sir ok;
+            sv_codec_stats sk;
+            CHECK(sv_sirz_pack(&hk, &fv[k], &nv[k]) == 0 && nv[k] == n - (k == 0) &&
+                      sv_sirz_parse(fv[k], nv[k], "v", &pk) == 0 && pk.version == (k ? 5u : 4u) && pk.flags == fl[k] &&
+                      pk.header_len == hl - (k == 0),
+                  "flags %u: %s", fl[k], sv_last_error());
+            CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, fl[k], &tk, NULL) == 0 &&
+                      sv_codec_decode(fv[k], nv[k], "v", &m, &cl, 0, &ok, &sk, NULL) == 0,
+                  "%s", sv_last_error());
+            dg[k] = sv_codec_digest(&tk);
+            CHECK(sk.decoded_digest == dg[k], "a file with flags %u decodes as sv_snc_decode with them", fl[k]);
+            if (!check_failures) sv_sir_free(&ok);
+            sv_sparse_free(&tk);
+        }
+        for (int k = 1; k < NF; k++)
+            CHECK(dg[k] != dg[k - 1] && dg[k] != dg[0], "flags %u change nothing here, so the checks above prove nothing",
+                  fl[k]);
+        CHECK(dg[3] != dg[2], "the face rule and the 6-corner completion decode alike");
+        CHECK(nv[1] == n && !memcmp(fv[1], file, n), "the file packed again is the same bytes");
+        /* all at once (the encoder's search), sharing the network: each as on its own */
+        int same = sv_snc_decode_variants(&cl, &m, &yh, fcounts, NF, fl, tv, NULL) == 0;
+        for (int k = 0; k < NF; k++) same &= sv_codec_digest(&tv[k]) == dg[k], sv_sparse_free(&tv[k]);
+        CHECK(same, "decoding the variants at once differs from decoding each: %s", sv_last_error());
+        uint8_t *f5 = fv[NF - 1];
+        size_t n5 = nv[NF - 1];
+        /* every rule on hostile counts (behind a valid CRC): the whole decode fails or
          * succeeds, never crashes (the 300-file loop below stops at the latents) */
         int decoded = 0;
         for (int t = 0; f5 && t < 24; t++) {
             uint8_t *y5 = malloc(n5);
             memcpy(y5, f5, n5);
-            y5[62 + next() % (p5.header_len - 62)] ^= (uint8_t)(1 + next() % 255);
+            y5[62 + next() % (hl - 62)] ^= (uint8_t)(1 + next() % 255);
             sv_put_u32(y5 + n5 - 4, sv_crc32(y5, n5 - 4));
             sv_sir oy;
             if (sv_codec_decode(y5, n5, "v5", &m, &cl, (size_t)1 << 30, &oy, NULL, NULL) == 0) decoded++, sv_sir_free(&oy);
@@ -226,16 +285,17 @@ int main(int argc, char **argv)
         }
         printf("version 5 with corrupt counts behind a valid CRC: %d of 24 decoded\n", decoded);
         int cuts = 1;
-        for (size_t cut = 0; f5 && cut < hl + 9; cut++) cuts &= rejects(f5, cut, &m);
+        for (size_t cut = 0; f5 && cut < hl + 8; cut++) cuts &= rejects(f5, cut, &m);
         CHECK(cuts, "every truncation of a version 5 file rejected");
         if (f5) {
-            f5[61] = 2;
+            f5[61] |= (uint8_t)(SV_SIRZ_FLAGS_KNOWN + 1); /* the first bit past the known ones */
             sv_put_u32(f5 + n5 - 4, sv_crc32(f5, n5 - 4));
             CHECK(rejects(f5, n5, &m) && strstr(sv_last_error(), "decoder flags"), "unknown flag: %s", sv_last_error());
         }
-        h5.version = 4;
-        CHECK(sv_sirz_pack(&h5, &bad, &nbad) != 0 && !bad, "a flag packed into version 4");
-        free(f5);
+        sv_sirz h4 = h;
+        h4.version = 4;
+        CHECK(sv_sirz_pack(&h4, &bad, &nbad) != 0 && !bad, "a flag packed into version 4");
+        for (int k = 0; k < NF; k++) free(fv[k]);
     }
     /* behind a valid CRC: corrupt streams and counts must fail or decode, never crash */
     int survived = 0;
@@ -259,7 +319,7 @@ int main(int argc, char **argv)
      * field): the same latents */
     {
         sv_sirz h3 = h;
-        h3.version = 3;
+        h3.version = 3, h3.flags = 0; /* decoder flags came with version 5 */
         uint8_t *v3 = NULL;
         size_t n3 = 0;
         CHECK(sv_sirz_pack(&h3, &v3, &n3) == 0, "%s", sv_last_error());
@@ -270,7 +330,7 @@ int main(int argc, char **argv)
             CHECK(hv3.version == 3 && hv3.id_len == 32 && yv3.n == yh.n &&
                       !memcmp(yv3.feats, yh.feats, yh.n * 16 * sizeof *yh.feats),
                   "version 3 decodes to the same latents");
-            printf("header: version 3 %zu bytes, version 4 %zu bytes\n", hv3.header_len, hl);
+            printf("header: version 3 %zu bytes, version 5 %zu bytes\n", hv3.header_len, hl);
             CHECK(n3 - n == hv3.header_len - hl, "only the header differs (%zu and %zu bytes)", n3, n);
             sv_sparse_free(&yv3);
         }
@@ -284,7 +344,7 @@ int main(int argc, char **argv)
         for (size_t i = 0; i < nl * 16; i++) s2[i] = sv_codec_symbol(yh.feats[i] / ig[i % 16]);
         uint8_t *f2 = NULL, *v2 = NULL;
         sv_sirz h2 = h;
-        h2.version = 2;
+        h2.version = 2, h2.flags = 0;
         CHECK(sv_latent_encode(&m, SV_LATENT_STATIC, yh.coords, s2, nl, &f2, &fl) == 0, "%s", sv_last_error());
         h2.feats = f2, h2.feats_len = fl;
         CHECK(sv_sirz_pack(&h2, &v2, &n2) == 0, "%s", sv_last_error());

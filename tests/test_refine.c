@@ -19,24 +19,41 @@
 #include "sdf.h"
 #include "surface.h"
 
-/* Surface Chamfer-L1 of a .sirz's decode against ref (NULL: 0), the decode's digest into *digest. */
+/* Surface Chamfer-L1 of a .sirz's decode against ref (NULL: 0), the decode's digest into
+ * *digest and, with edges, its mesh's boundary edges into *edges. */
 static double decoded_error(const uint8_t *f, size_t n, const sv_snc_model *m, const sv_nn_backend *be,
-                            const sv_eval_ref *ref, uint32_t *digest)
+                            const sv_eval_ref *ref, uint32_t *digest, size_t *edges)
 {
     sv_sir out;
     sv_codec_stats st;
     sv_mesh dm = {0};
     sv_metrics met;
+    sv_topology tp;
     double e = -1.0;
     if (sv_codec_decode(f, n, "file", m, be, 0, &out, &st, NULL) == 0) {
         *digest = st.decoded_digest;
         if (!ref) e = 0.0; /* the digest alone */
-        else if (sv_sir_mesh(&out, &dm) == 0 && sv_eval_test(ref, &dm, &met) == 0) e = met.surface_chamfer_l1;
+        else if (sv_sir_mesh(&out, &dm) == 0 && sv_eval_test(ref, &dm, &met) == 0 &&
+                 (!edges || sv_mesh_topology(&dm, &tp) == 0))
+            e = met.surface_chamfer_l1, edges ? *edges = tp.boundary_edges : 0;
         sv_mesh_free(&dm);
         sv_sir_free(&out);
     }
     CHECK(e >= 0.0, "decode: %s", sv_last_error());
     return e;
+}
+
+/* mesh at K = res compressed at effort (rate), the file into *f / *n, its header into *h;
+ * 0 or -1. */
+static int encode_parsed(const sv_mesh *mesh, sv_sdf_opts o, int res, const sv_snc_model *m, const sv_nn_backend *be,
+                         double rate, int effort, uint8_t **f, size_t *n, sv_sirz *h, sv_codec_stats *st)
+{
+    sv_sir sir;
+    o.res = res;
+    if (sv_mesh_to_sir(mesh, &o, &sir, NULL)) return -1;
+    int rc = sv_codec_encode_effort(&sir, m, be, rate, effort, f, n, st) || sv_sirz_parse(*f, *n, "file", h) ? -1 : 0;
+    sv_sir_free(&sir);
+    return rc;
 }
 
 int main(int argc, char **argv)
@@ -85,7 +102,7 @@ int main(int argc, char **argv)
     CHECK(n3 == n3b && !memcmp(f3, f3b, n3), "two runs at effort 4 wrote different files");
 
     uint32_t d0 = 0, d3 = 0;
-    double e0 = decoded_error(f0, n0, &m, &b.be, ref, &d0), e3 = decoded_error(f3, n3, &m, &b.be, ref, &d3);
+    double e0 = decoded_error(f0, n0, &m, &b.be, ref, &d0, NULL), e3 = decoded_error(f3, n3, &m, &b.be, ref, &d3, NULL);
     printf("surface Chamfer-L1: effort 0 %.5g, effort 4 %.5g\n", e0, e3);
     CHECK(s0.decoded_digest == 0, "effort 0 decodes nothing, yet reports a digest");
     CHECK(d3 == s3.decoded_digest && d3 != 0, "the file does not decode to what the encoder measured (%08x vs %08x)",
@@ -107,7 +124,7 @@ int main(int argc, char **argv)
               "effort %d: %s", e, sv_last_error());
         CHECK(na == nb && a && b2 && !memcmp(a, b2, na), "effort %d: two runs wrote different files", e);
         uint32_t d = 0;
-        if (a) decoded_error(a, na, &m, &b.be, NULL, &d);
+        if (a) decoded_error(a, na, &m, &b.be, NULL, &d, NULL);
         CHECK(d == sa.decoded_digest && d != 0, "effort %d: the file decodes to %08x, the encoder measured %08x", e,
               (unsigned)d, (unsigned)sa.decoded_digest);
         free(a), free(b2);
@@ -115,9 +132,9 @@ int main(int argc, char **argv)
     sv_sir_free(&small);
     printf("efforts 1..%d at K=32: the same bytes twice, decoded as measured\n", SV_REFINE_MAX_EFFORT);
 
-    /* the face rule (.sirz version 5): on an axis-aligned box, whose flat faces the heads
-     * leave with holes, effort 1 sets it, and the same latents decoded without it (the file
-     * rewritten as version 4) have more than twice the boundary edges */
+    /* the face rule (a .sirz decoder flag): on an axis-aligned box, whose flat faces the
+     * heads leave with holes, effort 1 sets it, and the same latents decoded without it
+     * (the file rewritten with the closing alone) have more than twice the boundary edges */
     {
         sv_mesh box;
         CHECK(sv_mesh_alloc(&box, 8, 12) == 0, "%s", sv_last_error());
@@ -127,49 +144,57 @@ int main(int argc, char **argv)
             box.verts[3 * v] = v & 4 ? 1.0f : -1.0f, box.verts[3 * v + 1] = v & 2 ? 0.3f : -0.3f,
             box.verts[3 * v + 2] = v & 1 ? 0.5f : -0.5f;
         memcpy(box.faces, tri, sizeof tri);
-        sv_sir bs;
-        o.res = 128;
-        CHECK(sv_mesh_to_sir(&box, &o, &bs, NULL) == 0, "%s", sv_last_error());
         uint8_t *ff = NULL, *f4 = NULL;
         size_t nf = 0, n4 = 0;
         sv_codec_stats sf;
-        CHECK(sv_codec_encode_effort(&bs, &m, &b.be, 1.0, 1, &ff, &nf, &sf) == 0, "%s", sv_last_error());
         sv_sirz h;
-        CHECK(ff && sv_sirz_parse(ff, nf, "box", &h) == 0, "%s", sv_last_error());
+        CHECK(encode_parsed(&box, o, 128, &m, &b.be, 1.0, 1, &ff, &nf, &h, &sf) == 0, "%s", sv_last_error());
         if (!check_failures) {
-            CHECK(h.version == 5 && h.flags == SV_SIRZ_FACE_RULE,
+            CHECK(h.version == 5 && h.flags == (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE),
                   "effort 1 on a box at K=128: version %u, flags %u (the face rule not chosen)", h.version, h.flags);
-            h.version = 0, h.flags = 0;
-            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == nf, "version 4 without the flags: %zu of %zu bytes", n4, nf);
+            h.version = 0, h.flags = SV_SIRZ_CLOSE;
+            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 == nf, "without the face rule: %zu of %zu bytes", n4, nf);
         }
         size_t edges[2] = {0, 0};
         double err[2] = {0, 0};
+        uint32_t dg[2] = {0, 0};
         sv_eval_ref *bref = sv_eval_ref_new(&box, &eo);
-        for (int k = 0; k < 2 && !check_failures; k++) {
-            sv_sir out;
-            sv_codec_stats st;
-            sv_mesh dm = {0};
-            sv_topology tp;
-            sv_metrics met;
-            CHECK(sv_codec_decode(k ? f4 : ff, k ? n4 : nf, "box", &m, &b.be, 0, &out, &st, NULL) == 0 &&
-                      sv_sir_mesh(&out, &dm) == 0 && sv_mesh_topology(&dm, &tp) == 0 &&
-                      sv_eval_test(bref, &dm, &met) == 0,
-                  "%s", sv_last_error());
-            edges[k] = tp.boundary_edges, err[k] = met.surface_chamfer_l1;
-            if (k == 0)
-                CHECK(st.decoded_digest == sf.decoded_digest, "the face-rule file decodes to %08x, the encoder measured %08x",
-                      (unsigned)st.decoded_digest, (unsigned)sf.decoded_digest);
-            sv_mesh_free(&dm);
-            sv_sir_free(&out);
-        }
+        for (int k = 0; k < 2 && !check_failures; k++)
+            err[k] = decoded_error(k ? f4 : ff, k ? n4 : nf, &m, &b.be, bref, &dg[k], &edges[k]);
+        CHECK(dg[0] == sf.decoded_digest, "the face-rule file decodes to %08x, the encoder measured %08x", (unsigned)dg[0],
+              (unsigned)sf.decoded_digest);
         printf("box at K=128, effort 1: boundary edges %zu with the face rule, %zu without; surface Chamfer-L1 %.5g, %.5g\n",
                edges[0], edges[1], err[0], err[1]);
         CHECK(2 * edges[0] < edges[1], "the face rule left %zu boundary edges of %zu", edges[0], edges[1]);
         CHECK(err[0] < 1.02 * err[1], "the face rule's surface is further: %.5g vs %.5g", err[0], err[1]);
         sv_eval_ref_free(bref);
         free(ff), free(f4);
-        sv_sir_free(&bs);
         sv_mesh_free(&box);
+    }
+
+    /* the closing (every file's decoder flag): homer at K = 128 decodes with fewer boundary
+     * edges than the same latents without it (the file rewritten as version 4, which has
+     * no flags), at the same surface error */
+    {
+        uint8_t *fc = NULL, *f4 = NULL;
+        size_t nc = 0, n4 = 0;
+        sv_sirz h;
+        CHECK(encode_parsed(&mesh, o, 128, &m, &b.be, 0.0, 0, &fc, &nc, &h, NULL) == 0, "%s", sv_last_error());
+        if (!check_failures) {
+            CHECK(h.version == 5 && h.flags == SV_SIRZ_CLOSE, "effort 0: version %u, flags %u", h.version, h.flags);
+            h.version = 0, h.flags = 0;
+            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == nc, "version 4: %zu of %zu bytes", n4, nc);
+        }
+        size_t edges[2] = {0, 0};
+        double err[2] = {0, 0};
+        uint32_t dg;
+        for (int k = 0; k < 2 && !check_failures; k++)
+            err[k] = decoded_error(k ? f4 : fc, k ? n4 : nc, &m, &b.be, ref, &dg, &edges[k]);
+        printf("homer at K=128: boundary edges %zu with the closing, %zu without; surface Chamfer-L1 %.5g, %.5g\n",
+               edges[0], edges[1], err[0], err[1]);
+        CHECK(edges[0] < edges[1], "the closing left %zu boundary edges of %zu", edges[0], edges[1]);
+        CHECK(err[0] < 1.005 * err[1], "the closing's surface is further: %.5g vs %.5g", err[0], err[1]);
+        free(fc), free(f4);
     }
 
     /* out of range: refused with the range */

@@ -343,8 +343,9 @@ static int info_sirz(const char *path)
         for (int s = h.stages - 1; s >= 0; s--)
             printf("  %-20s %llu voxels at stride %d\n", s == h.stages - 1 ? "decoder keeps" : "", 
                    (unsigned long long)h.counts[s], 1 << s);
-        printf("  %-20s %s\n", "surface completion", h.flags & SV_SIRZ_FACE_RULE ? "7 of 8 corners, and across crossed faces"
-                                                                        : "7 of 8 corners");
+        printf("  %-20s %s of 8 corners%s%s\n", "surface completion", h.flags & SV_SIRZ_SIX ? "6" : "7",
+               h.flags & SV_SIRZ_FACE_RULE ? ", and across crossed faces" : "",
+               h.flags & SV_SIRZ_CLOSE ? "; closing of cubes that lack one corner" : "");
         printf("  %-20s %zu bytes (%.2f bits per latent)\n", "coordinate stream", h.coords_len,
                8.0 * (double)h.coords_len / (double)h.nlatent);
         printf("  %-20s %zu bytes (%.2f bits per latent)\n", "feature stream", h.feats_len,

@@ -113,7 +113,12 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     return 0;
 }
 
-_Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE, "a file's decoder flags are the decoder's");
+_Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE && SV_SIRZ_CLOSE == SV_SNC_CLOSE && SV_SIRZ_SIX == SV_SNC_SIX,
+               "a file's decoder flags are the decoder's");
+
+/* Every file asks for the closing: it fills only the last corner of cubes the surface
+ * crosses (27 watertight test meshes at K = 256, effort 0: ... ) */
+#define DEFAULT_FLAGS SV_SIRZ_CLOSE
 
 /* How much further than the closest a decode with fewer holes may be and still win: a
  * watertight input should decode watertight (a level set with holes leaks when a tool
@@ -124,7 +129,7 @@ typedef struct count_try {
     double e;      /* surface Chamfer-L1 against the input band's surface */
     size_t holes;  /* boundary edges of the decoded surface */
     size_t counts[SV_SIRZ_MAX_STAGES];
-    uint8_t flags; /* SV_SIRZ_FACE_RULE or 0 */
+    uint8_t flags; /* DEFAULT_FLAGS, with or without SV_SIRZ_FACE_RULE and SV_SIRZ_SIX */
     uint32_t digest;
 } count_try;
 
@@ -147,10 +152,10 @@ static const count_try *pick_try(const count_try *t, int n, size_t truth_holes)
     return w;
 }
 
-/* Effort's search for the counts the decoder keeps: candidates around the true counts,
- * each decoded from the symbols with and without the face rule (it closes the flat faces
- * of CAD parts and continues open and thin surfaces too far, benchmarks/PITS.md) and
- * measured against sir's surface; pick_try chooses. */
+/* Effort's search for the counts the decoder keeps and its flags: candidates around the
+ * true counts, each decoded from the symbols with and without the face rule and the
+ * completion of 6-corner cubes (both close CAD parts and continue open and thin surfaces
+ * too far, benchmarks/PITS.md) and measured against sir's surface; pick_try chooses. */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
                          const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint8_t *flags,
                          uint32_t *digest)
@@ -160,7 +165,11 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     if (sv_sparse_alloc(&yh, v->n, v->c)) return -1;
     memcpy(yh.coords, v->coords, v->n * 3 * sizeof *v->coords);
     for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)v->c];
-    count_try tries[4 * 3 * 2];
+    /* the decoder's choices the encoder makes: every candidate decoded each way */
+    static const unsigned variants[4] = {DEFAULT_FLAGS, DEFAULT_FLAGS | SV_SNC_FACE_RULE, DEFAULT_FLAGS | SV_SNC_SIX,
+                                         DEFAULT_FLAGS | SV_SNC_FACE_RULE | SV_SNC_SIX};
+    enum { NVAR = sizeof variants / sizeof *variants };
+    count_try tries[4 * 3 * NVAR];
     int nt = 0;
     sv_mesh tm = {0};
     sv_eval_opts eo = sv_eval_defaults();
@@ -169,7 +178,6 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     sv_topology ttp = {0};
     int rc = sv_sir_mesh(sir, &tm) || sv_mesh_topology(&tm, &ttp) || !(truth = sv_eval_ref_new(&tm, &eo)) ? -1 : 0;
     sv_mesh_free(&tm);
-    static const unsigned variants[2] = {0, SV_SNC_FACE_RULE};
     for (int a = 0; !rc && a < 4 && effort_coarse[effort][a] > 0; a++)
         for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++) {
             size_t tried[SV_SIRZ_MAX_STAGES];
@@ -181,10 +189,10 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
                 if (tried[s] > cap) tried[s] = cap;
             }
             if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
-            /* both decodes share the network up to the completion */
-            sv_sparse th[2] = {{0}};
-            rc = sv_snc_decode_variants(be, m, &yh, tried, 2, variants, th, NULL);
-            for (int f = 0; f < 2; f++) {
+            /* the decodes share the network up to the completion */
+            sv_sparse th[NVAR] = {{0}};
+            rc = sv_snc_decode_variants(be, m, &yh, tried, NVAR, variants, th, NULL);
+            for (int f = 0; f < NVAR; f++) {
                 count_try *t = &tries[nt++];
                 memcpy(t->counts, tried, sizeof t->counts);
                 t->flags = (uint8_t)variants[f], t->e = INFINITY, t->holes = SIZE_MAX;
@@ -197,7 +205,7 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     sv_eval_ref_free(truth);
     const count_try *w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
     if (w) memcpy(counts, w->counts, sizeof w->counts), *flags = w->flags, *digest = w->digest;
-    else *flags = 0; /* every decode empty: the true counts */
+    else *flags = DEFAULT_FLAGS; /* every decode empty: the true counts */
     return rc;
 }
 
@@ -223,7 +231,7 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     if (sv_octree_encode(v->coords, v->n, &cs, &cl) || sv_latent_encode(m, SV_LATENT_CONTEXT, v->coords, sym, v->n, &fs, &fl)) goto done;
     double t1 = sv_now();
     uint32_t digest = 0;
-    uint8_t flags = 0;
+    uint8_t flags = DEFAULT_FLAGS;
     if (effort > 0 && m->arch.stages >= 2 &&
         search_counts(sir, m, be, igain, v, sym, effort, counts, &flags, &digest))
         goto done;

@@ -14,7 +14,9 @@
 
 #define SV_SIRZ_VERSION 5 /* 4: no decoder flags; 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
 #define SV_SIRZ_FACE_RULE 1u /* decoder flag: the completion's face rule (snc_net.h SV_SNC_FACE_RULE) */
-#define SV_SIRZ_FLAGS_KNOWN SV_SIRZ_FACE_RULE
+#define SV_SIRZ_CLOSE 2u /* decoder flag: the closing of cubes that lack one corner (snc_net.h SV_SNC_CLOSE) */
+#define SV_SIRZ_SIX 4u /* decoder flag: the completion takes cubes with 6 of 8 corners kept (snc_net.h SV_SNC_SIX) */
+#define SV_SIRZ_FLAGS_KNOWN (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE | SV_SIRZ_SIX)
 #define SV_SIRZ_MIN_LEN 69u /* the shortest file any version can be (version 4, one stage, empty streams) */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
@@ -31,7 +33,7 @@ typedef struct sv_sirz {
     uint64_t nlatent;     /* latent voxels (stride 2^stages) */
     uint64_t counts[SV_SIRZ_MAX_STAGES]; /* voxels to keep per decoder level, finest first */
     uint32_t rate;        /* the model's rate position times SV_SIRZ_RATE_ONE (0 in version 1) */
-    uint8_t flags;        /* decoder flags (SV_SIRZ_FACE_RULE; version 5, 0 before) */
+    uint8_t flags;        /* decoder flags (SV_SIRZ_FACE_RULE, SV_SIRZ_CLOSE, SV_SIRZ_SIX; version 5, 0 before) */
     const uint8_t *coords; /* the coordinate stream (points into the parsed buffer) */
     size_t coords_len;
     const uint8_t *feats;  /* the feature stream (coded as sv_sirz_feature_coding says) */

@@ -71,6 +71,11 @@ done:
  * where the heads kept little (on the val split, completing cubes with 6 kept corners
  * already adds false sheets: surface Hausdorff of a hex nut 0.005 -> 0.03). */
 #define COMPLETE_MIN_KEPT 7
+/* ... unless a file asks for more (SV_SNC_SIX): on thin CAD parts cubes with 6 kept
+ * corners are where the holes are (the threaded cap v1 at K = 256: 1,689 -> 66 boundary
+ * edges, surface Chamfer-L1 -5%), on thin objects it bridges (the towel rack: +13%), so the
+ * encoder decides. */
+#define SIX_MIN_KEPT 6
 
 typedef struct cand_hash {
     int64_t *key;
@@ -144,7 +149,7 @@ static int add_need(int32_t **nd, size_t *nn, size_t *cap, const int32_t p[3])
  * Only complete cubes reach it, so every corner[k] is a candidate's row (a cube with a
  * corner past the grid's low faces has 4 such corners, and at most 4 kept).
  * Returns the corners added, or -1. */
-_Static_assert(COMPLETE_MIN_KEPT > 4, "face_rule reads t[corner[k]] for all 8 corners");
+_Static_assert(COMPLETE_MIN_KEPT > 4 && SIX_MIN_KEPT > 4, "face_rule reads t[corner[k]] for all 8 corners");
 static long face_rule(const int32_t *coords, const int32_t *map, const float *t, const int32_t corner[8],
                       uint8_t *keep, int32_t *next, size_t *nnext, int32_t **nd, size_t *nn, size_t *cap)
 {
@@ -201,6 +206,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
     size_t ntodo = 0, nn = 0;
     for (size_t i = 0; i < n; i++)
         if (keep[i]) todo[ntodo++] = (int32_t)i;
+    const int min_kept = (flags & SV_SNC_SIX) ? SIX_MIN_KEPT : COMPLETE_MIN_KEPT;
     long added = 0;
     int first = 1;
     while (ntodo) { /* every cube around a voxel kept in the last round */
@@ -223,7 +229,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                         absent = 1;
                     }
                 }
-                if (!(neg && pos) || have < COMPLETE_MIN_KEPT) continue;
+                if (!(neg && pos) || have < min_kept) continue;
                 if (missing)
                     for (int k = 0; k < 8; k++)
                         if (corner[k] >= 0 && !keep[corner[k]]) {
@@ -479,6 +485,100 @@ int sv_snc_rerun_mode = SV_RERUN_AUTO;
  * (example002 at K = 256: 345 boundary edges after 2 reruns, 0 after 4, Hausdorff 0.014 ->
  * 0.0078, 1.2x the decode time; 8 close nothing more on the cable clip or the towel). */
 #define FACE_RULE_ROUNDS 4
+/* A file that asks for the closing gets as many (effort-0 files of the turbine, the cable
+ * clip v1 and example002 at K = 256: 224, 577, 4,425 boundary edges after 2, 198, 513,
+ * 4,292 after 4). */
+#define CLOSE_ROUNDS 4
+
+/* (x, y, z, i) rows in canonical order, then by i */
+static int fill_cmp(const void *a, const void *b)
+{
+    const int32_t *p = a, *q = b;
+    for (int k = 0; k < 4; k++)
+        if (p[k] != q[k]) return p[k] < q[k] ? -1 : 1;
+    return 0;
+}
+
+/* The closing (SV_SNC_CLOSE), after the last rerun: a cube whose kept corners change
+ * sign and lack one corner no rerun gave (mostly one whose stride-2 parent is no
+ * candidate: the coarser level dropped it) gets that corner's value from the other 7, as
+ * a trilinear field without its xyz term has it (+v at 1 or 3 steps from the corner, -v
+ * at 2; exact where the distance is linear), clamped to the largest of their magnitudes.
+ * One pass over t (canonical order, 1 channel); a corner two cubes need takes the first
+ * one's value (FORMAT_sirz.md gives the order). Returns the corners added, or -1. */
+long sv_snc_close(sv_sparse *t)
+{
+    cand_hash h = {0};
+    if (hash_build(&h, t->coords, t->n)) return -1;
+    size_t cap = 64, nf = 0;
+    int32_t *fc = malloc(cap * 4 * sizeof *fc); /* x, y, z, index into fv */
+    float *fv = malloc(cap * sizeof *fv);
+    sv_sparse o = {0};
+    long rc = -1;
+    if (!fc || !fv) {
+        sv_fail("out of memory");
+        goto done;
+    }
+    for (size_t i = 0; i < t->n; i++) {
+        const int32_t *v = t->coords + 3 * i;
+        for (int cube = 0; cube < 8; cube++) { /* the 8 cubes with v as a corner */
+            const int32_t c0[3] = {v[0] - (cube & 1), v[1] - (cube >> 1 & 1), v[2] - (cube >> 2 & 1)};
+            if (c0[0] < 0 || c0[1] < 0 || c0[2] < 0) continue;
+            int32_t r[8];
+            int have = 0, neg = 0, pos = 0, miss = -1, first = -1;
+            for (int k = 0; k < 8; k++) {
+                r[k] = hash_find(&h, c0[0] + (k & 1), c0[1] + (k >> 1 & 1), c0[2] + (k >> 2 & 1));
+                if (r[k] < 0) {
+                    miss = k;
+                    continue;
+                }
+                if (first < 0) first = k;
+                have++;
+                if (t->feats[r[k]] < 0.0f) neg = 1;
+                else pos = 1;
+            }
+            if (have != 7 || !(neg && pos) || r[first] != (int32_t)i) continue; /* each cube once */
+            float f = 0.0f, mag = 0.0f;
+            for (int k = 0; k < 8; k++) {
+                if (k == miss) continue;
+                const int d = k ^ miss, steps = (d & 1) + (d >> 1 & 1) + (d >> 2 & 1);
+                const float x = t->feats[r[k]];
+                f += steps == 2 ? -x : x;
+                mag = fabsf(x) > mag ? fabsf(x) : mag;
+            }
+            if (nf == cap) {
+                int32_t *c2 = realloc(fc, 2 * cap * 4 * sizeof *fc);
+                if (c2) fc = c2;
+                float *v2 = c2 ? realloc(fv, 2 * cap * sizeof *fv) : NULL;
+                if (!v2) {
+                    sv_fail("out of memory");
+                    goto done;
+                }
+                fv = v2, cap *= 2;
+            }
+            int32_t *e = fc + 4 * nf;
+            e[0] = c0[0] + (miss & 1), e[1] = c0[1] + (miss >> 1 & 1), e[2] = c0[2] + (miss >> 2 & 1);
+            e[3] = (int32_t)nf;
+            fv[nf++] = f > mag ? mag : f < -mag ? -mag : f;
+        }
+    }
+    qsort(fc, nf, 4 * sizeof *fc, fill_cmp);
+    size_t u = 0;
+    for (size_t q = 0; q < nf; q++)
+        if (!u || memcmp(fc + 4 * (u - 1), fc + 4 * q, 3 * sizeof *fc)) memmove(fc + 4 * u++, fc + 4 * q, 4 * sizeof *fc);
+    if (u && sv_sparse_alloc(&o, t->n + u, 1)) goto done;
+    for (size_t a = 0, b = 0, j = 0; u && (a < t->n || b < u); j++) {
+        const int own = b == u || (a < t->n && canon_less(t->coords + 3 * a, fc + 4 * b));
+        memcpy(o.coords + 3 * j, own ? t->coords + 3 * a : fc + 4 * b, 3 * sizeof *fc);
+        o.feats[j] = own ? t->feats[a++] : fv[fc[4 * b++ + 3]];
+    }
+    if (u) sv_sparse_free(t), *t = o;
+    rc = (long)u;
+done:
+    hash_free(&h);
+    free(fc), free(fv);
+    return rc;
+}
 
 /* The finest stage's selection and its reruns, from the values of its first run (*upc,
  * *nup, *lgv, *tv; replaced by the last rerun's): while the surface needs stride-2 voxels
@@ -491,7 +591,9 @@ static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, 
     int32_t *need = NULL, *added = NULL;
     size_t nneed = 0;
     int rc = -1;
-    const int rounds = (flags & SV_SNC_FACE_RULE) ? FACE_RULE_ROUNDS : REFINE_ROUNDS;
+    const int rounds = (flags & SV_SNC_FACE_RULE)            ? FACE_RULE_ROUNDS
+                       : (flags & (SV_SNC_CLOSE | SV_SNC_SIX)) ? CLOSE_ROUNDS
+                                                               : REFINE_ROUNDS;
     for (int round = 0;; round++) {
         if (finest_select(g, *upc, *nup, *lgv, *tv, k0, flags, t_hat, &need, &nneed)) goto done;
         if (round == rounds || nneed == 0 || S < 2) break;
@@ -513,6 +615,7 @@ static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, 
             goto done;
         }
     }
+    if ((flags & SV_SNC_CLOSE) && sv_snc_close(t_hat) < 0) goto done;
     rc = 0;
 done:
     free(need), free(added);

@@ -40,8 +40,14 @@ int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
  * SV_SNC_FACE_RULE (a file's choice, FORMAT_sirz.md): complete cubes whose surface
  * crosses a face also keep the 4 far corners of the cube across it, with up to 4 reruns
  * (closes the flat faces of CAD parts; continues thin and open surfaces too far, so the
- * encoder decides). */
+ * encoder decides); SV_SNC_CLOSE: up to 4 reruns, then a cube whose kept corners change
+ * sign and lack only one gets that corner, extrapolated from the other 7 (the holes no
+ * rerun can close: the coarser level dropped the corner's parent); SV_SNC_SIX: the
+ * completion takes cubes with 6 of 8 corners kept too, with up to 4 reruns (closes thin
+ * CAD parts, bridges thin gaps elsewhere: the encoder decides). */
 #define SV_SNC_FACE_RULE 1u
+#define SV_SNC_CLOSE 2u
+#define SV_SNC_SIX 4u
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels);
 
@@ -51,6 +57,11 @@ int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_spars
 int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                            const size_t *counts, int nvar, const unsigned *flags, sv_sparse *t_hat,
                            sv_sparse *kept_levels);
+
+/* The closing step of SV_SNC_CLOSE on a decoded t (canonical order, 1 channel): every
+ * cube whose present corners change sign and lack exactly one gets it (extrapolated from
+ * the 7, snc_net.c), merged in order. Returns the corners added, or -1. */
+long sv_snc_close(sv_sparse *t);
 
 /* For tests, how the decoder reruns its finest stage after the completion kept more
  * stride-2 voxels: SV_RERUN_AUTO (the default) only near the added ones unless that is
