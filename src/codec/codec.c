@@ -117,7 +117,9 @@ _Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE && SV_SIRZ_CLOSE == SV_SNC_
                "a file's decoder flags are the decoder's");
 
 /* Every file asks for the closing: it fills only the last corner of cubes the surface
- * crosses (27 watertight test meshes at K = 256, effort 0: ... ) */
+ * crosses (27 watertight test meshes at K = 256, effort 0: 3 -> 6 decode watertight,
+ * boundary edges fewer on 21, more on none, median 132 -> 125; surface Chamfer-L1 lower
+ * on 19, higher on 2 by at most 0.06%) */
 #define DEFAULT_FLAGS SV_SIRZ_CLOSE
 
 /* How much further than the closest a decode with fewer holes may be and still win: a
