@@ -60,7 +60,8 @@ typedef struct sirvdb_options {
                            the CPU */
     int effort;         /* encoder effort 0..9; 0: one feed-forward pass; 1, 2: the kept voxel
                            counts chosen by decoding candidates, each with and without the
-                           decoder's face rule (same size, slower encode);
+                           decoder's face rule and 6-corner completion (same size, slower
+                           encode);
                            3..9: the latents refined by gradient descent for this surface
                            (4..32 steps; the same decoder reads the file) */
     size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's

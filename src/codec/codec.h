@@ -40,12 +40,12 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
 
 /* sv_codec_encode with encoder effort (0..SV_CODEC_MAX_EFFORT): from 1 on, the counts the
  * decoder keeps per level (sent in the header) are searched around the true counts, each
- * with and without the face rule (a header flag), for the decode closest to sir (the
- * encoder knows the truth; within 2% of the closest, the fewest holes the input does not
- * have win), effort 2 searching wider. The file keeps its size (+1 byte with the flag,
- * which makes it version 5); the decoder is the same one, the flag one of its inputs. Deterministic for a given
- * input, model, effort and device. (Latent refinement, efforts above this, is
- * sv_refine_encode of the trainer's layer.) */
+ * with and without the face rule and the 6-corner completion (header flags), for the
+ * decode closest to sir (the encoder knows the truth; within 2% of the closest, the fewest
+ * holes the input does not have win), effort 2 searching wider. The file keeps its size;
+ * the decoder is the same one, the flags among its inputs. Every effort sets the closing
+ * flag (version 5). Deterministic for a given input, model, effort and device. (Latent
+ * refinement, efforts above this, is sv_refine_encode of the trainer's layer.) */
 #define SV_CODEC_MAX_EFFORT 2
 int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                            int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st);
