@@ -242,17 +242,21 @@ int main(int argc, char **argv)
         size_t nv[NF] = {0}, nbad = 0;
         uint32_t dg[NF] = {0};
         sv_sparse tv[NF] = {{0}};
+        size_t hl5 = 0;
+        /* 4/5 of the counts, so that every rule has holes to work on whatever the device's
+         * rounding (at the true counts this small grid may have none the closing can fill) */
+        const size_t lc[2] = {fcounts[0] * 4 / 5, fcounts[1] * 4 / 5};
         for (int k = 0; k < NF; k++) {
             sv_sirz hk = h, pk;
-            hk.version = 0, hk.flags = (uint8_t)fl[k];
+            hk.version = 0, hk.flags = (uint8_t)fl[k], hk.counts[0] = lc[0], hk.counts[1] = lc[1];
             sv_sparse tk = {0};
             sv_sir ok;
             sv_codec_stats sk;
-            CHECK(sv_sirz_pack(&hk, &fv[k], &nv[k]) == 0 && nv[k] == n - (k == 0) &&
-                      sv_sirz_parse(fv[k], nv[k], "v", &pk) == 0 && pk.version == (k ? 5u : 4u) && pk.flags == fl[k] &&
-                      pk.header_len == hl - (k == 0),
+            CHECK(sv_sirz_pack(&hk, &fv[k], &nv[k]) == 0 && nv[k] == nv[0] + (k > 0) &&
+                      sv_sirz_parse(fv[k], nv[k], "v", &pk) == 0 && pk.version == (k ? 5u : 4u) && pk.flags == fl[k],
                   "flags %u: %s", fl[k], sv_last_error());
-            CHECK(sv_snc_decode(&cl, &m, &yh, fcounts, fl[k], &tk, NULL) == 0 &&
+            if (k == NF - 1) hl5 = pk.header_len;
+            CHECK(sv_snc_decode(&cl, &m, &yh, lc, fl[k], &tk, NULL) == 0 &&
                       sv_codec_decode(fv[k], nv[k], "v", &m, &cl, 0, &ok, &sk, NULL) == 0,
                   "%s", sv_last_error());
             dg[k] = sv_codec_digest(&tk);
@@ -264,9 +268,15 @@ int main(int argc, char **argv)
             CHECK(dg[k] != dg[k - 1] && dg[k] != dg[0], "flags %u change nothing here, so the checks above prove nothing",
                   fl[k]);
         CHECK(dg[3] != dg[2], "the face rule and the 6-corner completion decode alike");
-        CHECK(nv[1] == n && !memcmp(fv[1], file, n), "the file packed again is the same bytes");
+        uint8_t *again = NULL;
+        size_t nagain = 0;
+        sv_sirz ha = h;
+        ha.version = 0;
+        CHECK(sv_sirz_pack(&ha, &again, &nagain) == 0 && nagain == n && !memcmp(again, file, n),
+              "the file packed again is not the same bytes");
+        free(again);
         /* all at once (the encoder's search), sharing the network: each as on its own */
-        int same = sv_snc_decode_variants(&cl, &m, &yh, fcounts, NF, fl, tv, NULL) == 0;
+        int same = sv_snc_decode_variants(&cl, &m, &yh, lc, NF, fl, tv, NULL) == 0;
         for (int k = 0; k < NF; k++) same &= sv_codec_digest(&tv[k]) == dg[k], sv_sparse_free(&tv[k]);
         CHECK(same, "decoding the variants at once differs from decoding each: %s", sv_last_error());
         uint8_t *f5 = fv[NF - 1];
@@ -277,7 +287,7 @@ int main(int argc, char **argv)
         for (int t = 0; f5 && t < 24; t++) {
             uint8_t *y5 = malloc(n5);
             memcpy(y5, f5, n5);
-            y5[62 + next() % (hl - 62)] ^= (uint8_t)(1 + next() % 255);
+            y5[62 + next() % (hl5 - 62)] ^= (uint8_t)(1 + next() % 255);
             sv_put_u32(y5 + n5 - 4, sv_crc32(y5, n5 - 4));
             sv_sir oy;
             if (sv_codec_decode(y5, n5, "v5", &m, &cl, (size_t)1 << 30, &oy, NULL, NULL) == 0) decoded++, sv_sir_free(&oy);
@@ -285,7 +295,7 @@ int main(int argc, char **argv)
         }
         printf("version 5 with corrupt counts behind a valid CRC: %d of 24 decoded\n", decoded);
         int cuts = 1;
-        for (size_t cut = 0; f5 && cut < hl + 8; cut++) cuts &= rejects(f5, cut, &m);
+        for (size_t cut = 0; f5 && cut < hl5 + 8; cut++) cuts &= rejects(f5, cut, &m);
         CHECK(cuts, "every truncation of a version 5 file rejected");
         if (f5) {
             f5[61] |= (uint8_t)(SV_SIRZ_FLAGS_KNOWN + 1); /* the first bit past the known ones */
