@@ -154,10 +154,35 @@ static const count_try *pick_try(const count_try *t, int n, size_t truth_holes)
     return w;
 }
 
+/* Decodes the latents yh with counts for each of nvar flag sets at once (the network is
+ * shared up to the completion), measures each against truth and appends it to tries
+ * (*nt of them). 0 or -1. */
+static int try_counts(const sv_snc_model *m, const sv_nn_backend *be, const sv_sparse *yh, const size_t *counts,
+                      int nvar, const unsigned *variants, const sv_eval_ref *truth, const sv_sir *sir,
+                      count_try *tries, int *nt)
+{
+    sv_sparse th[4] = {{0}};
+    if (nvar > 4) return sv_fail("internal: %d decoder variants", nvar);
+    int rc = sv_snc_decode_variants(be, m, yh, counts, nvar, variants, th, NULL);
+    for (int f = 0; f < nvar; f++) {
+        count_try *t = &tries[(*nt)++];
+        memcpy(t->counts, counts, sizeof t->counts);
+        t->flags = (uint8_t)variants[f], t->e = INFINITY, t->holes = SIZE_MAX;
+        if (!rc) rc = decode_error(truth, &th[f], sir, &t->e, &t->holes);
+        t->digest = sv_codec_digest(&th[f]);
+        sv_sparse_free(&th[f]);
+    }
+    return rc;
+}
+
 /* Effort's search for the counts the decoder keeps and its flags: candidates around the
- * true counts, each decoded from the symbols with and without the face rule and the
- * completion of 6-corner cubes (both close CAD parts and continue open and thin surfaces
- * too far, benchmarks/PITS.md) and measured against sir's surface; pick_try chooses. */
+ * true counts, each decoded from the symbols with and without the face rule, measured
+ * against sir's surface; pick_try chooses. Where the winner still has holes the input
+ * does not, its counts are decoded with the 6-corner completion too (with and without
+ * the face rule) and pick_try chooses again: both rules close CAD parts and continue open
+ * and thin surfaces too far (benchmarks/PITS.md), and the second one is needed less often
+ * (homer at K = 256, watertight after the first: 25.9 s instead of 36.7 s for decoding
+ * every candidate 4 ways, on the loaded 2-core machine). */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
                          const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint8_t *flags,
                          uint32_t *digest)
@@ -167,11 +192,9 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     if (sv_sparse_alloc(&yh, v->n, v->c)) return -1;
     memcpy(yh.coords, v->coords, v->n * 3 * sizeof *v->coords);
     for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)v->c];
-    /* the decoder's choices the encoder makes: every candidate decoded each way */
-    static const unsigned variants[4] = {DEFAULT_FLAGS, DEFAULT_FLAGS | SV_SNC_FACE_RULE, DEFAULT_FLAGS | SV_SNC_SIX,
-                                         DEFAULT_FLAGS | SV_SNC_FACE_RULE | SV_SNC_SIX};
-    enum { NVAR = sizeof variants / sizeof *variants };
-    count_try tries[4 * 3 * NVAR];
+    static const unsigned first[2] = {DEFAULT_FLAGS, DEFAULT_FLAGS | SV_SNC_FACE_RULE};
+    static const unsigned six[2] = {DEFAULT_FLAGS | SV_SNC_SIX, DEFAULT_FLAGS | SV_SNC_FACE_RULE | SV_SNC_SIX};
+    count_try tries[4 * 3 * 2 + 2];
     int nt = 0;
     sv_mesh tm = {0};
     sv_eval_opts eo = sv_eval_defaults();
@@ -191,21 +214,17 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
                 if (tried[s] > cap) tried[s] = cap;
             }
             if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
-            /* the decodes share the network up to the completion */
-            sv_sparse th[NVAR] = {{0}};
-            rc = sv_snc_decode_variants(be, m, &yh, tried, NVAR, variants, th, NULL);
-            for (int f = 0; f < NVAR; f++) {
-                count_try *t = &tries[nt++];
-                memcpy(t->counts, tried, sizeof t->counts);
-                t->flags = (uint8_t)variants[f], t->e = INFINITY, t->holes = SIZE_MAX;
-                if (!rc) rc = decode_error(truth, &th[f], sir, &t->e, &t->holes);
-                t->digest = sv_codec_digest(&th[f]);
-                sv_sparse_free(&th[f]);
-            }
+            rc = try_counts(m, be, &yh, tried, 2, first, truth, sir, tries, &nt);
         }
+    const count_try *w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
+    if (w && w->holes > ttp.boundary_edges) {
+        size_t best[SV_SIRZ_MAX_STAGES];
+        memcpy(best, w->counts, sizeof best);
+        rc = try_counts(m, be, &yh, best, 2, six, truth, sir, tries, &nt);
+        w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
+    }
     sv_sparse_free(&yh);
     sv_eval_ref_free(truth);
-    const count_try *w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
     if (w) memcpy(counts, w->counts, sizeof w->counts), *flags = w->flags, *digest = w->digest;
     else *flags = DEFAULT_FLAGS; /* every decode empty: the true counts */
     return rc;
