@@ -508,6 +508,7 @@ static int fill_cmp(const void *a, const void *b)
  * one's value (FORMAT_sirz.md gives the order). Returns the corners added, or -1. */
 long sv_snc_close(sv_sparse *t)
 {
+    if (t->n > (size_t)INT32_MAX / 8) return sv_fail("too many voxels to close (%zu)", t->n); /* fills index int32 */
     cand_hash h = {0};
     if (hash_build(&h, t->coords, t->n)) return -1;
     size_t cap = 64, nf = 0;
