@@ -23,7 +23,10 @@ for t in ${FUZZ_TARGETS:-fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz
   cp tests/fuzz/corpus/$t/* "$work/$t/corpus/" 2>/dev/null || true
   extra=()
   [ $t = fuzz_snc ] && extra=(models)
-  (cd "$work/$t" && "$exe" -max_total_time="$secs" -timeout=25 -rss_limit_mb=2048 -print_final_stats=1 \
+  # a unit slower than libFuzzer's default 10 s is not a finding unless it reaches the
+  # timeout: fuzz_roundtrip runs the whole codec on the instrumented C reference, and a
+  # random model's decode with its surface reruns takes 5-18 s on a loaded 2-core machine
+  (cd "$work/$t" && "$exe" -max_total_time="$secs" -timeout=25 -report_slow_units=25 -rss_limit_mb=2048 -print_final_stats=1 \
       -artifact_prefix="$work/$t/art/" corpus "${extra[@]/#/$OLDPWD/}" >log 2>&1)
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$work/$t/log" | grep -o '[0-9]*$')
