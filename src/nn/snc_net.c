@@ -485,18 +485,23 @@ int sv_snc_rerun_mode = SV_RERUN_AUTO;
  * (example002 at K = 256: 345 boundary edges after 2 reruns, 0 after 4, Hausdorff 0.014 ->
  * 0.0078, 1.2x the decode time; 8 close nothing more on the cable clip or the towel). */
 #define FACE_RULE_ROUNDS 4
-/* A file that asks for the closing gets as many (effort-0 files of the turbine, the cable
- * clip v1 and example002 at K = 256: 224, 577, 4,425 boundary edges after 2, 198, 513,
- * 4,292 after 4). */
-#define CLOSE_ROUNDS 4
+/* A file that asks for the closing or the 6-corner completion gets as many (effort-0 files
+ * of the turbine, the cable clip v1 and example002 at K = 256: 224, 577, 4,425 boundary
+ * edges after 2, 198, 513, 4,292 after 4), so every decoder flag means FACE_RULE_ROUNDS. */
 
-/* (x, y, z, i) rows in canonical order, then by i */
+/* A corner the closing fills: where, its value, and the order it was found in. */
+typedef struct fill {
+    int32_t c[3], order;
+    float v;
+} fill;
+
+/* canonical order, then the order found */
 static int fill_cmp(const void *a, const void *b)
 {
-    const int32_t *p = a, *q = b;
-    for (int k = 0; k < 4; k++)
-        if (p[k] != q[k]) return p[k] < q[k] ? -1 : 1;
-    return 0;
+    const fill *p = a, *q = b;
+    for (int k = 0; k < 3; k++)
+        if (p->c[k] != q->c[k]) return p->c[k] < q->c[k] ? -1 : 1;
+    return (p->order > q->order) - (p->order < q->order);
 }
 
 /* The closing (SV_SNC_CLOSE), after the last rerun: a cube whose kept corners change
@@ -512,11 +517,10 @@ long sv_snc_close(sv_sparse *t)
     cand_hash h = {0};
     if (hash_build(&h, t->coords, t->n)) return -1;
     size_t cap = 64, nf = 0;
-    int32_t *fc = malloc(cap * 4 * sizeof *fc); /* x, y, z, index into fv */
-    float *fv = malloc(cap * sizeof *fv);
+    fill *fs = malloc(cap * sizeof *fs);
     sv_sparse o = {0};
     long rc = -1;
-    if (!fc || !fv) {
+    if (!fs) {
         sv_fail("out of memory");
         goto done;
     }
@@ -548,36 +552,34 @@ long sv_snc_close(sv_sparse *t)
                 mag = fabsf(x) > mag ? fabsf(x) : mag;
             }
             if (nf == cap) {
-                int32_t *c2 = realloc(fc, 2 * cap * 4 * sizeof *fc);
-                if (c2) fc = c2;
-                float *v2 = c2 ? realloc(fv, 2 * cap * sizeof *fv) : NULL;
-                if (!v2) {
+                fill *f2 = realloc(fs, 2 * cap * sizeof *fs);
+                if (!f2) {
                     sv_fail("out of memory");
                     goto done;
                 }
-                fv = v2, cap *= 2;
+                fs = f2, cap *= 2;
             }
-            int32_t *e = fc + 4 * nf;
-            e[0] = c0[0] + (miss & 1), e[1] = c0[1] + (miss >> 1 & 1), e[2] = c0[2] + (miss >> 2 & 1);
-            e[3] = (int32_t)nf;
-            fv[nf++] = f > mag ? mag : f < -mag ? -mag : f;
+            fs[nf] = (fill){{c0[0] + (miss & 1), c0[1] + (miss >> 1 & 1), c0[2] + (miss >> 2 & 1)},
+                            (int32_t)nf,
+                            f > mag ? mag : f < -mag ? -mag : f};
+            nf++;
         }
     }
-    qsort(fc, nf, 4 * sizeof *fc, fill_cmp);
+    qsort(fs, nf, sizeof *fs, fill_cmp);
     size_t u = 0;
     for (size_t q = 0; q < nf; q++)
-        if (!u || memcmp(fc + 4 * (u - 1), fc + 4 * q, 3 * sizeof *fc)) memmove(fc + 4 * u++, fc + 4 * q, 4 * sizeof *fc);
+        if (!u || memcmp(fs[u - 1].c, fs[q].c, sizeof fs[q].c)) fs[u++] = fs[q];
     if (u && sv_sparse_alloc(&o, t->n + u, 1)) goto done;
     for (size_t a = 0, b = 0, j = 0; u && (a < t->n || b < u); j++) {
-        const int own = b == u || (a < t->n && canon_less(t->coords + 3 * a, fc + 4 * b));
-        memcpy(o.coords + 3 * j, own ? t->coords + 3 * a : fc + 4 * b, 3 * sizeof *fc);
-        o.feats[j] = own ? t->feats[a++] : fv[fc[4 * b++ + 3]];
+        const int own = b == u || (a < t->n && canon_less(t->coords + 3 * a, fs[b].c));
+        memcpy(o.coords + 3 * j, own ? t->coords + 3 * a : fs[b].c, 3 * sizeof *o.coords);
+        o.feats[j] = own ? t->feats[a++] : fs[b++].v;
     }
     if (u) sv_sparse_free(t), *t = o;
     rc = (long)u;
 done:
     hash_free(&h);
-    free(fc), free(fv);
+    free(fs);
     return rc;
 }
 
@@ -592,9 +594,7 @@ static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, 
     int32_t *need = NULL, *added = NULL;
     size_t nneed = 0;
     int rc = -1;
-    const int rounds = (flags & SV_SNC_FACE_RULE)            ? FACE_RULE_ROUNDS
-                       : (flags & (SV_SNC_CLOSE | SV_SNC_SIX)) ? CLOSE_ROUNDS
-                                                               : REFINE_ROUNDS;
+    const int rounds = flags ? FACE_RULE_ROUNDS : REFINE_ROUNDS;
     for (int round = 0;; round++) {
         if (finest_select(g, *upc, *nup, *lgv, *tv, k0, flags, t_hat, &need, &nneed)) goto done;
         if (round == rounds || nneed == 0 || S < 2) break;
