@@ -25,6 +25,10 @@ option(SIRVDB_FUZZ "build the libFuzzer targets, the libraries instrumented (cla
 if(SIRVDB_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  # The reference kernels' inner loops compare indices and floats only: tracing those
+  # compares guides nothing and took 79% of fuzz_roundtrip's time (perf), so they keep
+  # edge coverage and ASan but drop libFuzzer's compare tracing.
+  set_source_files_properties(src/nn/nn_ref.c src/nn/nn_ref_bwd.c PROPERTIES COMPILE_OPTIONS -fno-sanitize-coverage=trace-cmp)
 elseif(SIRVDB_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
