@@ -9,7 +9,10 @@
 # 6-corner cubes too (decoder flags, FORMAT_sirz.md, version 5): the face_rule and six
 # columns say whether it did, and each file with
 # flags is also decoded without them (the same file rewritten as version 4: the *_without
-# columns), so the flags' part is measured on the same bytes.
+# columns), so the flags' part is measured on the same bytes. band_edges: the boundary
+# edges of the input's own band at K, uncompressed (mesh2vdb, vdb2mesh): parts thinner
+# than a voxel open there already, so the goal is counted over the meshes whose band
+# is watertight.
 # usage: benchmarks/watertight.sh [--split test] [--res 256] [--model M] [--effort E]
 #                                 [--sirvdb PATH] [--out FILE.tsv]
 set -euo pipefail
@@ -35,7 +38,7 @@ mkdir -p "$(dirname "$out")"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 mapfile -t files < <(awk -F'\t' -v s="$split" 'NR > 1 && $1 == s && $9 == "yes" {print $2}' "$meshes/manifest.tsv")
 echo "watertight.sh: ${#files[@]} watertight meshes of $split, K = $res, model $model, effort $effort" >&2
-printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\tsix\n' >"$out"
+printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\tsix\tband_edges\n' >"$out"
 # measure MESH DECODED.ply: boundary edges, surface Chamfer-L1, surface Hausdorff (tab-separated)
 measure() {
   local be j
@@ -58,6 +61,10 @@ n=0
 for f in "${files[@]}"; do
   n=$((n + 1)); m="$meshes/$f"; name=$(basename "$f" .ply)
   printf '\r[%d/%d] %s          ' "$n" "${#files[@]}" "$name" >&2
+  band=NA
+  if "$sirvdb" mesh2vdb "$m" "$work/b.vdb" --res "$res" --quiet && "$sirvdb" vdb2mesh "$work/b.vdb" "$work/b.ply" --quiet; then
+    band=$("$sirvdb" info "$work/b.ply" | awk '$1 == "boundary" && $2 == "edges" {print $3}')
+  fi
   if "$sirvdb" compress "$m" "$work/c.sirz" --res "$res" --model "$model" --effort "$effort" --quiet &&
      "$sirvdb" decompress "$work/c.sirz" "$work/d.ply" --quiet; then
     row=$(measure "$m" "$work/d.ply")
@@ -74,9 +81,9 @@ for f in "${files[@]}"; do
     else
       rest="$face	$row"
     fi
-    printf '%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" "$six" >>"$out"
+    printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" "$six" "$band" >>"$out"
   else
-    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\n' "$name" >>"$out"
+    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\t%s\n' "$name" "$band" >>"$out"
   fi
 done
 echo >&2
@@ -97,3 +104,5 @@ printf '| %s | %s | %s effort %s, the same files without decoder flags | %s | %s
 if [ "$effort" -gt 0 ]; then
   echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files, 6-corner completion on $(tail -n +2 "$out" | awk -F'\t' '$10 == "1"' | wc -l)"
 fi
+bandtight=$(tail -n +2 "$out" | awk -F'\t' '$3 != "NA" && $11 == "0"' | wc -l)
+echo "of the $bandtight meshes whose own band is watertight at K = $res: $(tail -n +2 "$out" | awk -F'\t' '$3 == "0" && $11 == "0"' | wc -l) decoded watertight ($(tail -n +2 "$out" | awk -F'\t' '$3 == "0" && $11 != "0"' | wc -l) more decoded watertight whose band is not)"
