@@ -95,6 +95,7 @@ add_library(sirvdb_core STATIC
   src/nn/nn_backend_ref.c
   src/nn/snc_graph.c
   src/nn/snc_net.c
+  src/nn/snc_tiles.c
   src/codec/latent_coder.c
   src/codec/sirz.c
   src/codec/sirs.c

@@ -4,7 +4,8 @@
  * decoder output count = k0 exactly, canonical order) and that the two backends agree
  * up to float32 accumulation-order differences: latents and t_hat within REL_TOL of the
  * tensor's max magnitude, and the kept voxel sets after top-k agreeing on >= 99.9% (logits
- * that tie within rounding may swap).
+ * that tie within rounding may swap). The tiled encoder (sv_snc_encode_tiled) must give
+ * each backend's one-pass latents and counts exactly.
  *
  *   test_net MESH        (ctest: the shipped examples/homer.ply)
  *
@@ -62,6 +63,32 @@ static double rel_err(const float *a, const float *b, size_t count)
     return mag > 0.0 ? d / mag : d;
 }
 
+/* The tiled encoder gives the one-pass latents and counts bit for bit (same backend). */
+static void check_tiled(const sv_nn_backend *be, const sv_snc_model *model, const sv_sparse *in, const sv_sparse *y,
+                        const size_t *counts, long tile)
+{
+    sv_sparse yt = {0};
+    size_t ct[2] = {0};
+    int tiles = 0;
+    CHECK(sv_snc_encode_tiled(be, model, in, tile, &yt, ct, &tiles) == 0, "%s tiled encode: %s", be->name,
+          sv_last_error());
+    if (check_failures) return;
+    CHECK(tiles > 1, "%s: %d tile(s) of %ld", be->name, tiles, tile);
+    CHECK(ct[0] == counts[0] && ct[1] == counts[1], "%s tiles of %ld: counts %zu %zu (one pass %zu %zu)", be->name,
+          tile, ct[0], ct[1], counts[0], counts[1]);
+    CHECK(yt.n == y->n && yt.c == y->c, "%s tiles of %ld: %zu latents (one pass %zu)", be->name, tile, yt.n, y->n);
+    if (!check_failures) {
+        CHECK(memcmp(yt.coords, y->coords, y->n * 3 * sizeof *y->coords) == 0, "%s tiles of %ld: latent coords differ",
+              be->name, tile);
+        CHECK(memcmp(yt.feats, y->feats, y->n * (size_t)y->c * sizeof *y->feats) == 0,
+              "%s tiles of %ld: latents differ from one pass (rel err %.3g)", be->name, tile,
+              rel_err(y->feats, yt.feats, y->n * (size_t)y->c));
+    }
+    printf("  %s: %d tiles of %ld voxels (reach %d): the same latents and counts\n", be->name, tiles, tile,
+           sv_snc_encoder_reach(&model->arch));
+    sv_sparse_free(&yt);
+}
+
 static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
                     const sv_nn_backend *ref, const sv_nn_backend *cl)
 {
@@ -102,6 +129,17 @@ static void run_res(const sv_mesh *mesh, int res, const sv_snc_model *model,
         CHECK(canonical(&y[b]), "%s: latents not in canonical order", bes[b]->name);
     }
     if (check_failures) goto out;
+    /* the tile chooser: one pass when the band fits, else a tile whose estimate fits, or
+     * a refusal when even the smallest does not */
+    size_t est = 0;
+    CHECK(sv_snc_encode_tile(&in, &model->arch, in.n, &est) == 0 && est == in.n, "a band that fits is tiled");
+    long tile = sv_snc_encode_tile(&in, &model->arch, in.n - 1, &est);
+    CHECK(tile == -1 || (tile >= SV_SNC_MIN_TILE && tile < res && est <= in.n - 1), "tile %ld for %zu of %zu voxels",
+          tile, est, in.n - 1);
+    CHECK(sv_snc_encode_tile(&in, &model->arch, 10, &est) == -1 && est > 10, "10 voxels' room accepted (%zu)", est);
+    /* tiles of half the grid: 8 or more, each with its halo over most of the band */
+    check_tiled(cl, model, &in, &y[1], counts[1], res / 2);
+    if (res <= 64) check_tiled(ref, model, &in, &y[0], counts[0], res / 2);
     CHECK(memcmp(y[0].coords, y[1].coords, y[0].n * 3 * sizeof(int32_t)) == 0, "latent coords differ");
     double ey = rel_err(y[0].feats, y[1].feats, y[0].n * 16);
     CHECK(ey <= REL_TOL, "latents: rel err %.3g", ey);

@@ -71,8 +71,11 @@ static const char compress_help[] =
     "               prints each try and the choice)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
-    "  --max-memory SIZE  with --size or --error: a K whose file would need more to decode\n"
-    "               (decompress's limit; K, M, G suffixes; default half the RAM) is out of reach\n"
+    "  --max-memory SIZE  most memory the encoder network may use (K, M, G suffixes;\n"
+    "               default half the RAM): a band that needs more is encoded in cubic tiles\n"
+    "               with a halo of the network's reach (72 voxels), to the same file; with\n"
+    "               --size or --error also a K whose file would need more to decode\n"
+    "               (decompress's limit) is out of reach\n"
     "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
     "               same decoder reads every file. 1, 2: the voxel counts the decoder keeps\n"
     "               (in the header) chosen by decoding 3 or 12 candidates against the\n"
@@ -186,9 +189,10 @@ int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate)
 }
 
 int codec_encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate, int effort,
-                            int progress, FILE *info, uint8_t **buf, size_t *n, sv_codec_stats *st)
+                           size_t max_memory, int progress, FILE *info, uint8_t **buf, size_t *n, sv_codec_stats *st)
 {
-    if (effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, &b->be, rate, effort, buf, n, st);
+    if (effort <= SV_CODEC_MAX_EFFORT)
+        return sv_codec_encode_with(sir, m, &b->be, rate, effort, max_memory, NULL, NULL, buf, n, st);
     /* the tape of the whole band: said when over half the machine, refused beyond all of it */
     double need = sv_refine_memory(sir->n), half = (double)sv_codec_default_max_memory();
     if (need > 2.0 * half)
@@ -247,7 +251,7 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
     *buf = NULL, *n = 0;
     int rc = given ? 0 : input_sir(f->path, K, 0, &own, nverts);
     const sv_sir *sir = given ? given : &own;
-    if (!rc) rc = codec_encode_at_effort(sir, f->m, f->b, rate, f->effort, 0, NULL, buf, n, NULL);
+    if (!rc) rc = codec_encode_at_effort(sir, f->m, f->b, rate, f->effort, f->max_memory, 0, NULL, buf, n, NULL);
     sv_sirz h;
     if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
         sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
@@ -615,7 +619,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         if (!rc) {
             if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
             fflush(info);
-            rc = codec_encode_at_effort(&sir, &m, &b, rate, effort, progress, quiet ? NULL : info, &buf, &n, &st);
+            rc = codec_encode_at_effort(&sir, &m, &b, rate, effort, max_memory, progress, quiet ? NULL : info, &buf, &n, &st);
         }
     }
     if (!rc) rc = info == stdout ? sv_write_file(pos[1], buf, n) : sv_write_stdout(buf, n, "a .sirz");
@@ -632,8 +636,19 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
             fprintf(info, "  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
                    sv_now() - t0);
         else
+        {
+            if (st.enc_tiles > 1)
+                fprintf(info, "  encoder in %d tiles of %ld voxels a side (the band's network would not fit --max-memory)\n",
+                        st.enc_tiles, st.enc_tile);
+            sv_sirz h; /* a file this machine's decoder would refuse by default is worth a word */
+            if (!sv_sirz_parse(buf, n, names[1], &h) &&
+                sv_codec_decode_memory(&h) > (double)sv_codec_default_max_memory())
+                fprintf(stderr, "  note: decoding this file needs about %.1f GiB, more than decompress allows by default "
+                                "(half of this machine's memory): decompress --max-memory, or a lower --res\n",
+                        sv_codec_decode_memory(&h) / 1073741824.0);
             fprintf(info, "  time: model and device %.2f s, SDF %.2f s, encoder %.2f s (%s), entropy coding %.3f s, total %.2f s\n",
                    t1 - t0, t2 - t1, st.net_s, b.name, st.coding_s, sv_now() - t0);
+        }
     }
     free(buf);
     sv_sir_free(&sir);

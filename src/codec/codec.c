@@ -92,8 +92,16 @@ static int rate_position(const sv_snc_model *m, double rate, uint32_t *field, fl
     return sv_snc_rate_gains(m, sv_codec_rate_of(*field), gain, igain);
 }
 
-int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate, sv_sparse *v,
-                     size_t counts[SV_SIRZ_MAX_STAGES], double *net_s)
+/* The encoder network's bytes per voxel of a pass, measured on the helical gear (hires)
+ * at K = 512 and 1024, OpenCL on PoCL (benchmarks/SCALE.md), with room; what every voxel
+ * of the band costs besides, tiled or not (the SIR, the network's input, the tiles' sort
+ * keys); the base as the decoder's. */
+#define ENCODE_BYTES_PER_VOXEL 320.0
+#define ENCODE_FIXED_BYTES_PER_VOXEL 48.0
+#define ENCODE_BASE_BYTES (128.0 * 1048576.0)
+
+int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                     size_t max_memory, sv_sparse *v, size_t counts[SV_SIRZ_MAX_STAGES], sv_codec_stats *st)
 {
     memset(v, 0, sizeof *v);
     for (int s = 0; s < SV_SIRZ_MAX_STAGES; s++) counts[s] = 0;
@@ -105,11 +113,24 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     if (rate_position(m, rate, &field, gain, NULL)) return -1;
     sv_sparse in = {0};
     double t0 = sv_now();
-    int rc = sv_codec_input(sir, &in) || sv_snc_encode(be, m, &in, v, counts) ? -1 : 0;
+    if (!max_memory) max_memory = sv_codec_default_max_memory();
+    double room = (double)max_memory - ENCODE_BASE_BYTES - ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n;
+    size_t max_voxels = room > 0.0 ? (size_t)(room / ENCODE_BYTES_PER_VOXEL) : 0;
+    long tile = 0;
+    int tiles = 1;
+    size_t densest = 0;
+    int rc = sv_codec_input(sir, &in);
+    if (!rc && (tile = sv_snc_encode_tile(&in, &m->arch, max_voxels, &densest)) < 0)
+        rc = sv_fail("the encoder needs about %.0f MiB for this band even in tiles of %d voxels, more than the %.0f MiB "
+                     "allowed (--max-memory)",
+                     (ENCODE_BASE_BYTES + ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n +
+                      ENCODE_BYTES_PER_VOXEL * (double)densest) / 1048576.0,
+                     SV_SNC_MIN_TILE, (double)max_memory / 1048576.0);
+    if (!rc) rc = sv_snc_encode_tiled(be, m, &in, tile, v, counts, &tiles);
     sv_sparse_free(&in);
     if (rc) return -1;
     for (size_t i = 0; i < v->n * (size_t)v->c; i++) v->feats[i] *= gain[i % (size_t)v->c];
-    if (net_s) *net_s = sv_now() - t0;
+    if (st) st->net_s = sv_now() - t0, st->enc_tiles = tiles, st->enc_tile = tile;
     return 0;
 }
 
@@ -297,8 +318,8 @@ int32_t sv_codec_symbol(float v)
 }
 
 int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                         int effort, sv_codec_latents_fn change, void *user, uint8_t **out, size_t *out_n,
-                         sv_codec_stats *st)
+                         int effort, size_t max_memory, sv_codec_latents_fn change, void *user, uint8_t **out,
+                         size_t *out_n, sv_codec_stats *st)
 {
     *out = NULL, *out_n = 0;
     if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
@@ -307,11 +328,11 @@ int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     memset(st, 0, sizeof *st);
     sv_sparse v = {0};
     size_t counts[SV_SIRZ_MAX_STAGES];
-    double net_s = 0.0;
-    if (sv_codec_analyse(sir, m, be, rate, &v, counts, &net_s)) return -1;
+    sv_codec_stats an = {0};
+    if (sv_codec_analyse(sir, m, be, rate, max_memory, &v, counts, &an)) return -1;
     double t0 = sv_now();
     int rc = (change && change(user, &v)) || sv_codec_pack(sir, m, be, rate, &v, counts, effort, out, out_n, st) ? -1 : 0;
-    st->net_s = net_s;
+    st->net_s = an.net_s, st->enc_tiles = an.enc_tiles, st->enc_tile = an.enc_tile;
     st->search_s = sv_now() - t0 - st->coding_s;
     sv_sparse_free(&v);
     return rc;
@@ -320,7 +341,7 @@ int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
 int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                            int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
-    return sv_codec_encode_with(sir, m, be, rate, effort, NULL, NULL, out, out_n, st);
+    return sv_codec_encode_with(sir, m, be, rate, effort, 0, NULL, NULL, out, out_n, st);
 }
 
 static void hex(const uint8_t id[32], char out[17]) /* the first 8 bytes suffice to tell */

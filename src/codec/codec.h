@@ -24,6 +24,8 @@ typedef struct sv_codec_stats {
     double net_s;        /* encoder or decoder network */
     double coding_s;     /* entropy coding (both streams) */
     double search_s;     /* encoder effort: the kept-count search (and latent refinement) */
+    int enc_tiles;       /* encode: tiles the encoder network ran in (1: one pass) */
+    long enc_tile;       /* their size in finest voxels (0: one pass) */
     uint32_t decoded_digest; /* sv_codec_digest of the decoder network's output: the decode
                                 that sv_codec_decode made, or the one the encoder measured and
                                 chose (effort >= 1; 0 at effort 0, which decodes nothing) */
@@ -53,9 +55,11 @@ int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn
 /* The two halves of sv_codec_encode_effort, for an encoder that changes the latents in
  * between. Analyse: the encoder network on sir; v gets the latents times the rate
  * position's gains (the values rounded into symbols; canonical order), counts the true
- * voxel count of every decoder level, *net_s (may be NULL) the network's seconds. */
-int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate, sv_sparse *v,
-                     size_t counts[SV_SIRZ_MAX_STAGES], double *net_s);
+ * voxel count of every decoder level. A band whose network would need more than
+ * max_memory bytes (0: sv_codec_default_max_memory) runs in tiles (sv_snc_encode_tiled:
+ * the same latents); st (may be NULL) gets net_s and the tiles. */
+int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
+                     size_t max_memory, sv_sparse *v, size_t counts[SV_SIRZ_MAX_STAGES], sv_codec_stats *st);
 /* Pack: v rounded (sv_codec_symbol), the kept counts searched from counts (effort 0..2 as
  * above), both streams coded, the .sirz image malloc'd into *out. st may be NULL. */
 int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
@@ -70,12 +74,13 @@ uint32_t sv_codec_digest(const sv_sparse *t);
  * it (the header's fixed-point field). Returns 0 or -1. */
 int sv_codec_gains(const sv_snc_model *m, double rate, float *gain, float *igain);
 
-/* sv_codec_analyse, then change(user, v) (may change the latents in place; 0 or -1), then
- * sv_codec_pack at effort: how a higher layer (latent refinement) works on the latents. */
+/* sv_codec_analyse (max_memory as there), then change(user, v) (may be NULL; may change
+ * the latents in place; 0 or -1), then sv_codec_pack at effort: how a higher layer
+ * (latent refinement) works on the latents. */
 typedef int (*sv_codec_latents_fn)(void *user, sv_sparse *v);
 int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                         int effort, sv_codec_latents_fn change, void *user, uint8_t **out, size_t *out_n,
-                         sv_codec_stats *st);
+                         int effort, size_t max_memory, sv_codec_latents_fn change, void *user, uint8_t **out,
+                         size_t *out_n, sv_codec_stats *st);
 
 /* The symbol a scaled latent value is coded as: rounded (ties to even) and clamped. */
 int32_t sv_codec_symbol(float v);

@@ -26,6 +26,25 @@
 int sv_snc_encode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *input,
                   sv_sparse *y, size_t *counts);
 
+/* How far (finest voxels, per axis, a multiple of the latent stride) an input voxel can
+ * be from a latent's cell and still change it: the encoder's receptive field (72 for the
+ * default model). */
+int sv_snc_encoder_reach(const sv_snc_arch *a);
+
+/* sv_snc_encode over cubic tiles of tile finest voxels a side (a multiple of the latent
+ * stride; tile <= 0: one pass), each encoded from the input within sv_snc_encoder_reach
+ * of it: the same latents and counts, bit for bit, with the network's memory bounded by
+ * one tile and its halo. ntiles (may be NULL) gets the tiles encoded. */
+int sv_snc_encode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *input, long tile,
+                        sv_sparse *y, size_t *counts, int *ntiles);
+
+/* The tile sv_snc_encode_tiled needs so that no tile with its halo holds more than about
+ * max_voxels input voxels: 0 when the whole input fits in one pass, else the largest
+ * power of two >= SV_SNC_MIN_TILE that does; -1 (error recorded) when none does.
+ * densest (may be NULL) gets the estimate for the tile returned. */
+#define SV_SNC_MIN_TILE 64
+long sv_snc_encode_tile(const sv_sparse *input, const sv_snc_arch *a, size_t max_voxels, size_t *densest);
+
 /* Decoder: MLP(w,w,w), Block, (Up, Block, Occ keep top-k) x stages, MLP(w,w,1).
  * y_hat: the rounded latents in canonical order. counts as written by sv_snc_encode
  * (counts[stages - s] is kept after the s-th Up). Then the surface completion: every

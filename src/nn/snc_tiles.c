@@ -1,0 +1,250 @@
+/* The encoder over spatial tiles (snc_net.h, sv_snc_encode_tiled): each tile of the
+ * latent grid is encoded from the input voxels within the encoder's reach of it, so the
+ * latents are those of one pass over the whole band, bit for bit (every layer computes
+ * an output voxel from its neighbours in kernel-offset order and its children in
+ * child-offset order, whatever else is present), while the network's working set is one
+ * tile's. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "error.h"
+#include "snc_net.h"
+
+int sv_snc_encoder_reach(const sv_snc_arch *a)
+{
+    /* a Block at stride 2^l is 2 x res_units SConv3 taps of 2^l finest voxels each way;
+     * Down adds nothing in finest voxels (a cell's children lie inside it); the latent
+     * cell's own extent is the tile's alignment */
+    int r = 0, stride = 1 << a->stages;
+    for (int l = 0; l <= a->stages; l++) r += 2 * a->res_units * (1 << l);
+    return (r + stride - 1) / stride * stride;
+}
+
+static int32_t floor_div(int32_t x, int32_t t) { return x >= 0 ? x / t : -((-x + t - 1) / t); }
+
+/* Tile coordinates of 21 bits each (the grid is at most 2^21 tiles a side) in one key. */
+static int64_t tile_key(int32_t tx, int32_t ty, int32_t tz)
+{
+    return ((int64_t)(tx + (1 << 20)) << 42) | ((int64_t)(ty + (1 << 20)) << 21) | (int64_t)(tz + (1 << 20));
+}
+
+typedef struct keyed {
+    int64_t key;
+    size_t idx;
+} keyed;
+
+static int keyed_cmp(const void *a, const void *b)
+{
+    const keyed *x = a, *y = b;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    return x->idx < y->idx ? -1 : x->idx > y->idx;
+}
+
+/* The voxels sorted by the key of their tile (ties in input order). NULL on failure. */
+static keyed *sort_by_tile(const sv_sparse *in, int32_t t)
+{
+    keyed *k = malloc((in->n ? in->n : 1) * sizeof *k);
+    if (!k) return sv_fail("out of memory for %zu voxels", in->n), NULL;
+    for (size_t i = 0; i < in->n; i++) {
+        const int32_t *c = in->coords + 3 * i;
+        k[i].key = tile_key(floor_div(c[0], t), floor_div(c[1], t), floor_div(c[2], t)), k[i].idx = i;
+    }
+    qsort(k, in->n, sizeof *k, keyed_cmp);
+    return k;
+}
+
+/* The first entry of k[0..n) whose key is >= key. */
+static size_t lower_bound(const keyed *k, size_t n, int64_t key)
+{
+    size_t lo = 0, hi = n;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (k[mid].key < key) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
+}
+
+static int check_tile(const sv_snc_arch *a, long tile)
+{
+    long stride = 1L << a->stages;
+    if (tile < stride || tile % stride || tile > (1L << 24))
+        return sv_fail("encoder tile %ld: not a multiple of the latent stride %ld in %ld..%ld", tile, stride, stride,
+                       1L << 24);
+    return 0;
+}
+
+long sv_snc_encode_tile(const sv_sparse *in, const sv_snc_arch *a, size_t max_voxels, size_t *densest)
+{
+    if (densest) *densest = in->n;
+    if (in->n <= max_voxels) return 0;
+    int32_t lo[3], hi[3];
+    for (int d = 0; d < 3; d++) lo[d] = hi[d] = in->n ? in->coords[d] : 0;
+    for (size_t i = 0; i < in->n; i++)
+        for (int d = 0; d < 3; d++) {
+            int32_t v = in->coords[3 * i + d];
+            if (v < lo[d]) lo[d] = v;
+            if (v > hi[d]) hi[d] = v;
+        }
+    long extent = 1;
+    for (int d = 0; d < 3; d++)
+        if ((long)hi[d] - lo[d] + 1 > extent) extent = (long)hi[d] - lo[d] + 1;
+    long reach = sv_snc_encoder_reach(a), tile = SV_SNC_MIN_TILE;
+    size_t est = in->n;
+    while (tile < extent) tile *= 2;
+    /* halving the tile from the whole grid down: the densest tile's voxels (counted
+     * exactly) times the share its halo adds to a surface ((t + 2 reach)^2 / t^2) */
+    for (tile /= 2; tile >= SV_SNC_MIN_TILE; tile /= 2) {
+        keyed *k = sort_by_tile(in, (int32_t)tile);
+        if (!k) return -1;
+        size_t best = 0;
+        for (size_t i = 0, j; i < in->n; i = j) {
+            for (j = i; j < in->n && k[j].key == k[i].key; j++) {}
+            if (j - i > best) best = j - i;
+        }
+        free(k);
+        double grow = (double)(tile + 2 * reach) / (double)tile;
+        est = (size_t)((double)best * grow * grow);
+        if (densest) *densest = est;
+        if (est <= max_voxels) return tile;
+    }
+    return sv_fail("the encoder needs room for about %zu voxels even in tiles of %d (their halo included), %zu allowed",
+                   est, SV_SNC_MIN_TILE, max_voxels);
+}
+
+/* Appends the voxels keep[0..n) of t (coordinates and features) to out (capacity *cap). */
+static int append(sv_sparse *out, size_t *cap, const sv_sparse *t, const size_t *keep, size_t n)
+{
+    if (out->n + n > *cap) {
+        size_t nc = *cap ? *cap : 1024;
+        while (nc < out->n + n) nc *= 2;
+        int32_t *c = realloc(out->coords, nc * 3 * sizeof *c);
+        if (c) out->coords = c;
+        float *f = c ? realloc(out->feats, nc * (size_t)t->c * sizeof *f) : NULL;
+        if (f) out->feats = f;
+        if (!c || !f) return sv_fail("out of memory for %zu latents", nc);
+        *cap = nc;
+    }
+    for (size_t i = 0; i < n; i++) {
+        memcpy(out->coords + 3 * (out->n + i), t->coords + 3 * keep[i], 3 * sizeof *t->coords);
+        memcpy(out->feats + (size_t)t->c * (out->n + i), t->feats + (size_t)t->c * keep[i], (size_t)t->c * sizeof *t->feats);
+    }
+    out->n += n;
+    return 0;
+}
+
+/* Doubles the capacity *cap (elements of size bytes) of the array at *p. 0 or -1. */
+static int grow(void **p, size_t *cap, size_t size)
+{
+    size_t nc = *cap ? 2 * *cap : 4096;
+    void *q = realloc(*p, nc * size);
+    if (!q) return sv_fail("out of memory for %zu voxels", nc);
+    *p = q, *cap = nc;
+    return 0;
+}
+
+static int size_cmp(const void *a, const void *b)
+{
+    size_t x = *(const size_t *)a, y = *(const size_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* Adds to counts[1..stages-1] the voxels of every finer level over the n coordinates c
+ * (one tile's own: their cells at every stride up to the tile's alignment are its own). */
+static int add_level_counts(const int32_t *c, size_t n, int stages, size_t *counts)
+{
+    int32_t *cur = (int32_t *)c, *next = NULL, *map = NULL;
+    size_t cn = n;
+    int rc = 0;
+    for (int s = 1; s < stages && !rc; s++) {
+        size_t nn = 0;
+        rc = sv_down_map(cur, cn, &next, &nn, &map);
+        free(map), map = NULL;
+        if (cur != c) free(cur);
+        cur = next, cn = nn, next = NULL;
+        if (!rc) counts[s] += nn;
+    }
+    if (cur != c) free(cur);
+    return rc;
+}
+
+int sv_snc_encode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *input, long tile,
+                        sv_sparse *y, size_t *counts, int *ntiles)
+{
+    memset(y, 0, sizeof *y);
+    if (ntiles) *ntiles = 1;
+    if (tile <= 0) return sv_snc_encode(be, m, input, y, counts);
+    if (!m || !input || input->n == 0 || input->c != 1)
+        return sv_fail("encode: the input needs at least one voxel of 1 channel");
+    if (check_tile(&m->arch, tile)) return -1;
+    const int S = m->arch.stages;
+    const int32_t t = (int32_t)tile, reach = sv_snc_encoder_reach(&m->arch);
+    const int32_t span = (reach + t - 1) / t; /* neighbour tiles the halo reaches into */
+    keyed *k = sort_by_tile(input, t);
+    size_t *rows = NULL, *keep = NULL; /* one tile's (grown as needed: memory is the point) */
+    int32_t *own = NULL;
+    sv_sparse sub = {0}, ty = {0};
+    size_t cap = 0, kcap = 0, rcap = 0, ocap = 0;
+    int rc = -1, tiles = 0;
+    if (!k) goto done;
+    for (int s = 0; s < S; s++) counts[s] = 0;
+    counts[0] = input->n;
+    for (size_t i = 0, j; i < input->n; i = j) {
+        for (j = i; j < input->n && k[j].key == k[i].key; j++) {}
+        const int32_t *c0 = input->coords + 3 * k[i].idx;
+        int32_t tc[3] = {floor_div(c0[0], t), floor_div(c0[1], t), floor_div(c0[2], t)};
+        int64_t lo[3], hi[3]; /* the tile's box with its halo, half-open */
+        for (int d = 0; d < 3; d++) lo[d] = (int64_t)tc[d] * t - reach, hi[d] = ((int64_t)tc[d] + 1) * t + reach;
+        size_t nr = 0;
+        for (int32_t dx = -span; dx <= span; dx++)
+            for (int32_t dy = -span; dy <= span; dy++)
+                for (int32_t dz = -span; dz <= span; dz++) {
+                    int64_t key = tile_key(tc[0] + dx, tc[1] + dy, tc[2] + dz);
+                    for (size_t q = lower_bound(k, input->n, key); q < input->n && k[q].key == key; q++) {
+                        const int32_t *c = input->coords + 3 * k[q].idx;
+                        if (!(c[0] >= lo[0] && c[0] < hi[0] && c[1] >= lo[1] && c[1] < hi[1] && c[2] >= lo[2] &&
+                              c[2] < hi[2]))
+                            continue;
+                        if (nr == rcap && grow((void **)&rows, &rcap, sizeof *rows)) goto done;
+                        rows[nr++] = k[q].idx;
+                    }
+                }
+        qsort(rows, nr, sizeof *rows, size_cmp); /* the input's own order */
+        if (sv_sparse_alloc(&sub, nr, 1)) goto done;
+        for (size_t r = 0; r < nr; r++) {
+            memcpy(sub.coords + 3 * r, input->coords + 3 * rows[r], 3 * sizeof *sub.coords);
+            sub.feats[r] = input->feats[rows[r]];
+        }
+        size_t tcounts[SV_SNC_MAX_STAGES + 1];
+        if (sv_snc_encode(be, m, &sub, &ty, tcounts)) goto done;
+        sv_sparse_free(&sub);
+        if (ty.n > kcap) {
+            size_t *nk = realloc(keep, ty.n * sizeof *nk);
+            if (!nk) { sv_fail("out of memory for %zu latents", ty.n); goto done; }
+            keep = nk, kcap = ty.n;
+        }
+        size_t nk = 0;
+        for (size_t q = 0; q < ty.n; q++) {
+            const int32_t *c = ty.coords + 3 * q;
+            int in_tile = 1;
+            for (int d = 0; d < 3; d++) in_tile &= floor_div(c[d] * (1 << S), t) == tc[d];
+            if (in_tile) keep[nk++] = q;
+        }
+        if (append(y, &cap, &ty, keep, nk)) goto done;
+        y->c = ty.c;
+        sv_sparse_free(&ty);
+        while (ocap < j - i)
+            if (grow((void **)&own, &ocap, 3 * sizeof *own)) goto done;
+        for (size_t q = i; q < j; q++) memcpy(own + 3 * (q - i), input->coords + 3 * k[q].idx, 3 * sizeof *own);
+        if (add_level_counts(own, j - i, S, counts)) goto done;
+        tiles++;
+    }
+    if (sv_sparse_sort(y)) goto done;
+    if (ntiles) *ntiles = tiles;
+    rc = 0;
+done:
+    free(k), free(rows), free(own), free(keep);
+    sv_sparse_free(&sub), sv_sparse_free(&ty);
+    if (rc) sv_sparse_free(y);
+    return rc;
+}
