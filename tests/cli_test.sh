@@ -253,6 +253,11 @@ expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" co
 expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compress "$ref" "$dir/mm.sirz" --error 0.0002 --max-memory 300M
 if grep -q "no setting whose decode fits --max-memory .* the best reached is" "$dir/stderr"; then ok; else bad "--max-memory message: $(cat "$dir/stderr")"; fi
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
+# a decode over --max-memory: refused up front with the numbers, nothing written
+if "$sirvdb" compress "$ref" "$dir/dm.sirz" --quiet; then
+  expect_error "decompress over --max-memory" 1 "$dir/dm.ply" -- "$sirvdb" decompress "$dir/dm.sirz" "$dir/dm.ply" --max-memory 150M
+  if grep -q "decoding needs about [0-9]* MiB .* more than the 150 MiB allowed" "$dir/stderr"; then ok; else bad "decode memory message: $(cat "$dir/stderr")"; fi
+else bad "compress for the decode memory check"; fi
 # an encoder budget no tile fits: refused with the memory it needs, no file written
 expect_error "--max-memory below the encoder's need" 1 "$dir/em.sirz" -- "$sirvdb" compress "$ref" "$dir/em.sirz" --max-memory 129M
 if grep -q "the encoder needs about [0-9]* MiB for this band even in tiles" "$dir/stderr"; then ok; else bad "encoder memory message: $(cat "$dir/stderr")"; fi

@@ -412,9 +412,11 @@ done:
     return rc;
 }
 
-/* Measured on homer at K = 256 (OpenCL on PoCL: 257 MB peak for 59.5k stride-2 and 302k
- * finest candidates), with room: bytes per candidate voxel, and the process's base. */
-#define DECODE_BYTES_PER_CANDIDATE 640.0
+/* Bytes per candidate voxel (as sv_codec_decode_memory counts them) and the process's
+ * base: peak RSS 218 MiB for homer at K = 256 and 5.66 GiB for the helical gear (hires) at
+ * K = 1024 (OpenCL on PoCL, version 5 files) fit 117 MiB + 230 bytes each; with room. The
+ * 640 used before, from homer alone, put that gear's decode at 15.6 GiB and refused it. */
+#define DECODE_BYTES_PER_CANDIDATE 320.0
 #define DECODE_BASE_BYTES (128.0 * 1048576.0)
 #define DECODE_COMPLETION_SLACK 1.25 /* the surface completion's extra finest candidates */
 
