@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.18)
-project(sirvdb VERSION 0.6.0 LANGUAGES C CXX)
+project(sirvdb VERSION 0.6.1 LANGUAGES C CXX)
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)

@@ -65,7 +65,9 @@ typedef struct sirvdb_options {
                            3..9: the latents refined by gradient descent for this surface
                            (4..32 steps; the same decoder reads the file) */
     size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's
-                           counts); 0: half of the machine's memory */
+                           counts), and the encoder network of a compression (a band that
+                           needs more is encoded in tiles, to the same file); 0: half of
+                           the machine's memory */
 } sirvdb_options;
 
 /* Fills o with the defaults. */

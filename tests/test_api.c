@@ -80,6 +80,12 @@ int main(int argc, char **argv)
     rc = sirvdb_compress_file_to_memory(argv[1], &old, &x, &nx, NULL);
     CHECK(rc == SIRVDB_ERROR_ARGUMENT && strstr(sirvdb_last_error(), "size"), "old options: %d %s", rc,
           sirvdb_last_error());
+    /* the encoder's memory budget: one too small for any tile is refused, in one line */
+    sirvdb_options tight = o;
+    tight.max_memory = (size_t)100 << 20;
+    rc = sirvdb_compress_file_to_memory(argv[1], &tight, &x, &nx, NULL);
+    CHECK(rc != SIRVDB_OK && strstr(sirvdb_last_error(), "--max-memory") && x == NULL,
+          "100 MiB for the encoder: %d %s", rc, sirvdb_last_error());
     o.res = 5;
     rc = sirvdb_compress_file_to_memory(argv[1], &o, &x, &nx, NULL);
     CHECK(rc == SIRVDB_ERROR_ARGUMENT, "resolution 5: %d %s", rc, sirvdb_last_error());

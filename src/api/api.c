@@ -92,7 +92,7 @@ static int encode(const sv_sir *sir, const sirvdb_options *o, uint8_t **out, siz
         return SIRVDB_ERROR_DEVICE;
     }
     sv_codec_stats cs;
-    sv_refine_opts ro = {.effort = o->effort};
+    sv_refine_opts ro = {.effort = o->effort, .max_memory = o->max_memory};
     int rc = sv_refine_encode(sir, &m, &b.be, rate, &ro, out, out_size, &cs, NULL) ? fail_code(SIRVDB_ERROR_ARGUMENT) : 0;
     if (!rc) put_stats(st, &cs, sir->res);
     sv_backend_close(&b);

@@ -206,7 +206,7 @@ int codec_encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend 
                 need / 1073741824.0, 2.0 * half / 1073741824.0);
     if (sv_backend_add_backward(b)) return -1;
     refine_progress rp = {0};
-    sv_refine_opts o = {.effort = effort, .progress = progress ? show_refine : NULL, .user = &rp};
+    sv_refine_opts o = {.effort = effort, .max_memory = max_memory, .progress = progress ? show_refine : NULL, .user = &rp};
     sv_refine_stats rs;
     sv_codec_stats local;
     if (!st) st = &local;

@@ -151,7 +151,8 @@ int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     *out = NULL, *out_n = 0;
     if (o->effort < 0 || o->effort > SV_REFINE_MAX_EFFORT)
         return sv_fail("effort %d outside 0..%d", o->effort, SV_REFINE_MAX_EFFORT);
-    if (o->effort <= SV_CODEC_MAX_EFFORT) return sv_codec_encode_effort(sir, m, be, rate, o->effort, out, out_n, st);
+    if (o->effort <= SV_CODEC_MAX_EFFORT)
+        return sv_codec_encode_with(sir, m, be, rate, o->effort, o->max_memory, NULL, NULL, out, out_n, st);
     refine_job j = {sir, m, be, rate, o, rs};
-    return sv_codec_encode_with(sir, m, be, rate, REFINE_COUNT_EFFORT, 0, refine_step, &j, out, out_n, st);
+    return sv_codec_encode_with(sir, m, be, rate, REFINE_COUNT_EFFORT, o->max_memory, refine_step, &j, out, out_n, st);
 }
