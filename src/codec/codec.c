@@ -114,7 +114,7 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     sv_sparse in = {0};
     double t0 = sv_now();
     if (!max_memory) max_memory = sv_codec_default_max_memory();
-    double room = (double)max_memory - ENCODE_BASE_BYTES - ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n;
+    const double fixed = ENCODE_BASE_BYTES + ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n, room = (double)max_memory - fixed;
     size_t max_voxels = room > 0.0 ? (size_t)(room / ENCODE_BYTES_PER_VOXEL) : 0;
     long tile = 0;
     int tiles = 1;
@@ -123,8 +123,7 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     if (!rc && (tile = sv_snc_encode_tile(&in, &m->arch, max_voxels, &densest)) < 0)
         rc = sv_fail("the encoder needs about %.0f MiB for this band even in tiles of %d voxels, more than the %.0f MiB "
                      "allowed (--max-memory)",
-                     (ENCODE_BASE_BYTES + ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n +
-                      ENCODE_BYTES_PER_VOXEL * (double)densest) / 1048576.0,
+                     (fixed + ENCODE_BYTES_PER_VOXEL * (double)densest) / 1048576.0,
                      SV_SNC_MIN_TILE, (double)max_memory / 1048576.0);
     if (!rc) rc = sv_snc_encode_tiled(be, m, &in, tile, v, counts, &tiles);
     sv_sparse_free(&in);

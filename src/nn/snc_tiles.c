@@ -112,34 +112,34 @@ long sv_snc_encode_tile(const sv_sparse *in, const sv_snc_arch *a, size_t max_vo
                    est, SV_SNC_MIN_TILE, max_voxels);
 }
 
+/* The array p of *cap elements of size bytes grown (doubling) to hold at least need: the
+ * new pointer, or NULL with an error recorded (p then stays valid and unchanged). */
+static void *reserve(void *p, size_t *cap, size_t need, size_t size)
+{
+    if (need <= *cap) return p;
+    size_t nc = *cap ? *cap : 1024;
+    while (nc < need) nc *= 2;
+    void *q = realloc(p, nc * size);
+    if (!q) return sv_fail("out of memory for %zu voxels", nc), NULL;
+    *cap = nc;
+    return q;
+}
+
 /* Appends the voxels keep[0..n) of t (coordinates and features) to out (capacity *cap). */
 static int append(sv_sparse *out, size_t *cap, const sv_sparse *t, const size_t *keep, size_t n)
 {
-    if (out->n + n > *cap) {
-        size_t nc = *cap ? *cap : 1024;
-        while (nc < out->n + n) nc *= 2;
-        int32_t *c = realloc(out->coords, nc * 3 * sizeof *c);
-        if (c) out->coords = c;
-        float *f = c ? realloc(out->feats, nc * (size_t)t->c * sizeof *f) : NULL;
-        if (f) out->feats = f;
-        if (!c || !f) return sv_fail("out of memory for %zu latents", nc);
-        *cap = nc;
-    }
+    size_t ccap = *cap, fcap = *cap;
+    int32_t *c = reserve(out->coords, &ccap, out->n + n, 3 * sizeof *c);
+    if (!c) return -1;
+    out->coords = c;
+    float *f = reserve(out->feats, &fcap, out->n + n, (size_t)t->c * sizeof *f);
+    if (!f) return -1;
+    out->feats = f, *cap = fcap;
     for (size_t i = 0; i < n; i++) {
         memcpy(out->coords + 3 * (out->n + i), t->coords + 3 * keep[i], 3 * sizeof *t->coords);
         memcpy(out->feats + (size_t)t->c * (out->n + i), t->feats + (size_t)t->c * keep[i], (size_t)t->c * sizeof *t->feats);
     }
     out->n += n;
-    return 0;
-}
-
-/* Doubles the capacity *cap (elements of size bytes) of the array at *p. 0 or -1. */
-static int grow(void **p, size_t *cap, size_t size)
-{
-    size_t nc = *cap ? 2 * *cap : 4096;
-    void *q = realloc(*p, nc * size);
-    if (!q) return sv_fail("out of memory for %zu voxels", nc);
-    *p = q, *cap = nc;
     return 0;
 }
 
@@ -205,8 +205,9 @@ int sv_snc_encode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv
                         if (!(c[0] >= lo[0] && c[0] < hi[0] && c[1] >= lo[1] && c[1] < hi[1] && c[2] >= lo[2] &&
                               c[2] < hi[2]))
                             continue;
-                        if (nr == rcap && grow((void **)&rows, &rcap, sizeof *rows)) goto done;
-                        rows[nr++] = k[q].idx;
+                        size_t *r2 = reserve(rows, &rcap, nr + 1, sizeof *rows);
+                        if (!r2) goto done;
+                        rows = r2, rows[nr++] = k[q].idx;
                     }
                 }
         qsort(rows, nr, sizeof *rows, size_cmp); /* the input's own order */
@@ -218,11 +219,9 @@ int sv_snc_encode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv
         size_t tcounts[SV_SNC_MAX_STAGES + 1];
         if (sv_snc_encode(be, m, &sub, &ty, tcounts)) goto done;
         sv_sparse_free(&sub);
-        if (ty.n > kcap) {
-            size_t *nk = realloc(keep, ty.n * sizeof *nk);
-            if (!nk) { sv_fail("out of memory for %zu latents", ty.n); goto done; }
-            keep = nk, kcap = ty.n;
-        }
+        size_t *k2 = reserve(keep, &kcap, ty.n, sizeof *keep);
+        if (!k2) goto done;
+        keep = k2;
         size_t nk = 0;
         for (size_t q = 0; q < ty.n; q++) {
             const int32_t *c = ty.coords + 3 * q;
@@ -233,8 +232,9 @@ int sv_snc_encode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv
         if (append(y, &cap, &ty, keep, nk)) goto done;
         y->c = ty.c;
         sv_sparse_free(&ty);
-        while (ocap < j - i)
-            if (grow((void **)&own, &ocap, 3 * sizeof *own)) goto done;
+        int32_t *o2 = reserve(own, &ocap, j - i, 3 * sizeof *own);
+        if (!o2) goto done;
+        own = o2;
         for (size_t q = i; q < j; q++) memcpy(own + 3 * (q - i), input->coords + 3 * k[q].idx, 3 * sizeof *own);
         if (add_level_counts(own, j - i, S, counts)) goto done;
         tiles++;
