@@ -272,10 +272,12 @@ else bad "--size with a variable-rate model: $(stat -c %s "$dir/fitk.sirz" "$dir
 # encoder effort: deterministic (two runs, the same bytes), decoded by the unchanged decoder
 if "$sirvdb" compress "$ref" "$dir/e1.sirz" --res 64 --effort 2 --quiet && "$sirvdb" compress "$ref" "$dir/e2.sirz" --res 64 --effort 2 --quiet &&
    cmp -s "$dir/e1.sirz" "$dir/e2.sirz" && "$sirvdb" decompress "$dir/e1.sirz" "$dir/e1.ply" --quiet; then ok; else bad "--effort 2"; fi
-# effort 3 (latent refinement): the same bytes twice, says what it did, decodes
+# effort 3 (latent refinement): the same bytes twice, says what it did (and the price of
+# a bit along K: effort 0 at K = 48 and 64), decodes
 if "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 48 --effort 3 >"$dir/stdout" 2>&1 &&
    "$sirvdb" compress "$ref" "$dir/r2.sirz" --res 48 --effort 3 --quiet && cmp -s "$dir/r1.sirz" "$dir/r2.sirz" &&
-   grep -q "effort 3: 4 refinement steps" "$dir/stdout" && "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
+   grep -q "effort 3: 4 refinement steps" "$dir/stdout" && grep -q "effort 3 priced by K: K=48 .* K=64 " "$dir/stdout" &&
+   "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
 else bad "--effort 3: $(cat "$dir/stdout")"; fi
 # rate control at an effort, to stdout: the tries go to stderr, the stream stays clean
 if "$sirvdb" compress "$ref" - --size 1500 --effort 3 >"$dir/fit_e.sirz" 2>"$dir/stderr" &&

@@ -1,7 +1,8 @@
 /* test_api: the public API (include/sirvdb.h) through the shared library only:
  * - a file compressed to memory and to a file gives the same bytes, and decodes to a
  *   watertight-sized mesh through both decoders (arrays, file);
- * - a mesh given as arrays compresses to the same bytes as the same mesh from a file;
+ * - a mesh given as arrays compresses to the same bytes as the same mesh from a file, at
+ *   effort 0 and at effort 3 (refinement, priced with the input at a second K);
  * - every failure is a negative code of the right kind with a one-line message: a missing
  *   input, a truncated and a bit-flipped .sirz, an old options struct, a bad resolution.
  *   test_api EXAMPLE_MESH TMPDIR */
@@ -61,6 +62,14 @@ int main(int argc, char **argv)
     CHECK(sirvdb_compress_mesh(xyz, nv, tri, nf, &o, &a, &na, NULL) == SIRVDB_OK, "%s", sirvdb_last_error());
     CHECK(sirvdb_compress_file_to_memory(obj, &o, &b, &nb, NULL) == SIRVDB_OK, "%s", sirvdb_last_error());
     CHECK(na == nb && a && b && !memcmp(a, b, na), "arrays and file give different bytes (%zu vs %zu)", na, nb);
+    sirvdb_free(a), sirvdb_free(b);
+    /* the same at effort 3, whose refinement is priced by the input's curve along K (the
+     * input at a second K and its surface: from the arrays, or read from the file) */
+    sirvdb_options o3 = o;
+    o3.res = 40, o3.effort = 3;
+    CHECK(sirvdb_compress_mesh(xyz, nv, tri, nf, &o3, &a, &na, NULL) == SIRVDB_OK, "%s", sirvdb_last_error());
+    CHECK(sirvdb_compress_file_to_memory(obj, &o3, &b, &nb, NULL) == SIRVDB_OK, "%s", sirvdb_last_error());
+    CHECK(na == nb && a && b && !memcmp(a, b, na), "effort 3: arrays and file give different bytes (%zu vs %zu)", na, nb);
     sirvdb_free(a), sirvdb_free(b), sirvdb_free(xyz), sirvdb_free(tri);
 
     /* failures */

@@ -10,7 +10,11 @@
  *   (latents constant along z: copies) costs it under a tenth of the static coding;
  * - every truncation of a stream and a sweep of flipped bytes never crash, and
  *   truncations are rejected; out-of-range values are refused by the encoder; no stream
- *   beats sv_latent_min_bits (the decoder's allocation bound). */
+ *   beats sv_latent_min_bits (the decoder's allocation bound);
+ * - the context coding's measurer (sv_latent_costs): its bits are the stream's within a
+ *   few bytes, and the marginal cost of the last symbol one up or down is what measuring
+ *   the changed latents says (exactly for a coded voxel, within the flags it leaves out
+ *   for a copied one, which must cost at least a voxel coded in full). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -30,6 +34,35 @@ static uint32_t next(void)
 }
 
 /* A symbol of channel c drawn from its table (escape mass: a value far outside). */
+/* sv_latent_costs' total for sym, and its marginals of element at (up, down). */
+static double measured(const sv_snc_model *m, const int32_t *co, const int32_t *sym, size_t n, size_t at, float *up,
+                       float *down)
+{
+    double bits = -1.0;
+    float *u = malloc(n * 16 * sizeof *u), *d = malloc(n * 16 * sizeof *d);
+    CHECK(u && d && sv_latent_costs(m, co, sym, n, &bits, u, d) == 0, "%s", sv_last_error());
+    if (up) *up = u[at], *down = d[at];
+    free(u), free(d);
+    return bits;
+}
+
+/* Checks the measurer's marginals of sym's last element against measuring the change. */
+static void check_marginals(const sv_snc_model *m, const int32_t *co, int32_t *sym, size_t n, const char *what,
+                            double tol)
+{
+    size_t at = n * 16 - 1;
+    float up, down;
+    double base = measured(m, co, sym, n, at, &up, &down);
+    sym[at]++;
+    double plus = measured(m, co, sym, n, at, NULL, NULL) - base;
+    sym[at] -= 2;
+    double minus = measured(m, co, sym, n, at, NULL, NULL) - base;
+    sym[at]++;
+    printf("%s: last symbol one up %+.3f bits (measured %+.3f), one down %+.3f (%+.3f)\n", what, up, plus, down, minus);
+    CHECK(fabs(up - plus) <= tol && fabs(down - minus) <= tol, "%s: marginals %g %g against %g %g", what, up, down,
+          plus, minus);
+}
+
 static int32_t draw(const sv_snc_model *m, int c)
 {
     const uint16_t *t = m->cdf + (size_t)c * (size_t)(m->ncdf + 1);
@@ -180,6 +213,24 @@ int main(void)
         printf("flat block: static %zu bytes, context %zu bytes (%.3f bits per voxel)\n", flat[0], flat[1],
                8.0 * (double)flat[1] / (double)nf);
         CHECK((double)flat[1] < 0.1 * (double)flat[0], "copies of the Z neighbour are not cheap");
+        /* its last voxel is a copy: moving it costs the whole voxel (the later flags aside) */
+        check_marginals(&m, co, smooth, nf, "flat block", 3.0);
+        float up, down;
+        measured(&m, co, smooth, nf, nf * 16 - 1, &up, &down);
+        CHECK(up > 16.0 && down > 16.0, "breaking a copy costs %g / %g bits, less than a voxel", up, down);
+    }
+    /* the measurer against the coder, on the drawn latents (no copies among them) */
+    {
+        CHECK(sv_latent_encode(&m, SV_LATENT_CONTEXT, co, sym, n, &buf, &len) == 0, "%s", sv_last_error());
+        double bits = measured(&m, co, sym, n, 0, NULL, NULL);
+        printf("measured: %.1f bits, stream %zu bytes\n", bits, len);
+        CHECK(fabs(8.0 * (double)len - bits) <= 64.0 + 0.002 * bits, "measured %.0f bits, coded %zu bytes", bits, len);
+        free(buf), buf = NULL;
+        sym[n * 16 - 1] = 1; /* within the unary flags, where a step changes the cost */
+        check_marginals(&m, co, sym, n, "drawn latents", 1e-3);
+        float up, down;
+        measured(&m, co, sym, n, n * 16 - 1, &up, &down);
+        CHECK(up != 0.0f && down != 0.0f, "the marginals of a coded symbol are 0");
     }
     printf("smooth field: static %zu bytes, context %zu bytes (%+.1f%%)\n", smooth_len[0], smooth_len[1],
            100.0 * ((double)smooth_len[1] / (double)smooth_len[0] - 1.0));

@@ -75,8 +75,25 @@ static void put_stats(sirvdb_stats *st, const sv_codec_stats *cs, int res)
     st->voxels = cs->voxels, st->latents = cs->latents, st->bytes = cs->file_bytes, st->res = res;
 }
 
-/* Encodes sir with the options' model, rate and device. */
-static int encode(const sv_sir *sir, const sirvdb_options *o, uint8_t **out, size_t *out_size, sirvdb_stats *st)
+/* The input of a compression: a file or the caller's mesh, for refinement's price (the
+ * SIR at another K and the surface an error is measured against; refine.h). */
+typedef struct api_input {
+    const char *path;
+    const sv_mesh *mesh;
+} api_input;
+
+static int input_sir_at(void *user, int res, sv_sir *out)
+{
+    const api_input *in = user;
+    sv_sdf_opts so;
+    sv_sdf_defaults(&so);
+    so.res = res;
+    return in->path ? sv_surface_to_sir(in->path, &so, out, NULL) : sv_mesh_to_sir(in->mesh, &so, out, NULL);
+}
+
+/* Encodes sir (made from in) with the options' model, rate, device and effort. */
+static int encode(const sv_sir *sir, const api_input *in, const sirvdb_options *o, uint8_t **out, size_t *out_size,
+                  sirvdb_stats *st)
 {
     sv_snc_model m;
     if (sv_model_open(o->model, &m)) return SIRVDB_ERROR_ARGUMENT;
@@ -93,7 +110,17 @@ static int encode(const sv_sir *sir, const sirvdb_options *o, uint8_t **out, siz
     }
     sv_codec_stats cs;
     sv_refine_opts ro = {.effort = o->effort, .max_memory = o->max_memory};
-    int rc = sv_refine_encode(sir, &m, &b.be, rate, &ro, out, out_size, &cs, NULL) ? fail_code(SIRVDB_ERROR_ARGUMENT) : 0;
+    sv_mesh read = {0};
+    const sv_mesh *surface = in->mesh;
+    int rc = 0;
+    if (o->effort > SV_CODEC_MAX_EFFORT && !surface) { /* priced refinement measures against it */
+        rc = sv_surface_read(in->path, &read) ? fail_code(SIRVDB_ERROR_INPUT) : 0;
+        surface = &read;
+    }
+    if (!rc && sv_refine_encode_priced(sir, input_sir_at, (void *)(uintptr_t)in, surface, &m, &b.be, rate, &ro, out,
+                                       out_size, &cs, NULL, NULL))
+        rc = fail_code(SIRVDB_ERROR_ARGUMENT);
+    sv_mesh_free(&read);
     if (!rc) put_stats(st, &cs, sir->res);
     sv_backend_close(&b);
     sv_snc_model_free(&m);
@@ -112,7 +139,8 @@ int sirvdb_compress_file_to_memory(const char *in_path, const sirvdb_options *op
     so.res = o.res;
     sv_sir sir = {0};
     if (sv_surface_to_sir(in_path, &so, &sir, NULL)) return fail_code(SIRVDB_ERROR_INPUT);
-    int rc = encode(&sir, &o, out, out_size, st);
+    api_input in = {in_path, NULL};
+    int rc = encode(&sir, &in, &o, out, out_size, st);
     sv_sir_free(&sir);
     return rc;
 }
@@ -134,7 +162,8 @@ int sirvdb_compress_mesh(const float *xyz, size_t nverts, const uint32_t *tri, s
     if (o.res) so.res = o.res;
     sv_sir sir = {0};
     if (!rc && sv_mesh_to_sir(&m, &so, &sir, NULL)) rc = fail_code(SIRVDB_ERROR_INPUT);
-    if (!rc) rc = encode(&sir, &o, out, out_size, st);
+    api_input in = {NULL, &m};
+    if (!rc) rc = encode(&sir, &in, &o, out, out_size, st);
     sv_sir_free(&sir);
     return rc;
 }

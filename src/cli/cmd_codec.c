@@ -190,8 +190,12 @@ int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate)
     return cli_usage_error(cmd, "--rate %g: this model's rates are 0 to %d", rate, m->nrates - 1);
 }
 
-int codec_encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate, int effort,
-                           size_t max_memory, int progress, FILE *info, uint8_t **buf, size_t *n, sv_codec_stats *st)
+/* The input's SIR at another resolution: the second point of priced refinement. */
+static int sir_of_path(void *user, int res, sv_sir *out) { return input_sir(user, res, 0, out, NULL); }
+
+int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate,
+                           int effort, size_t max_memory, int progress, FILE *info, uint8_t **buf, size_t *n,
+                           sv_codec_stats *st)
 {
     if (effort <= SV_CODEC_MAX_EFFORT)
         return sv_codec_encode_with(sir, m, &b->be, rate, effort, max_memory, NULL, NULL, buf, n, st);
@@ -210,7 +214,23 @@ int codec_encode_at_effort(const sv_sir *sir, const sv_snc_model *m, sv_backend 
     sv_refine_stats rs;
     sv_codec_stats local;
     if (!st) st = &local;
-    if (sv_refine_encode(sir, m, &b->be, rate, &o, buf, n, st, &rs)) return -1;
+    sv_refine_price ps;
+    if (path) {
+        sv_mesh surface = {0};
+        int rc = sv_surface_read(path, &surface);
+        if (!rc) rc = sv_refine_encode_priced(sir, sir_of_path, (void *)(uintptr_t)path, &surface, m, &b->be, rate, &o, buf,
+                                              n, st, &rs, &ps);
+        sv_mesh_free(&surface);
+        if (rc) return -1;
+        if (info)
+            fprintf(info, "  effort %d priced by K: K=%d %zu bytes at %.3g, K=%d %zu bytes at %.3g (slope %.2f); refined %zu "
+                          "bytes at %.3g: %s\n",
+                    effort, sir->res, ps.bytes0, ps.err0, ps.res2, ps.bytes2, ps.err2, ps.slope, ps.bytes, ps.err,
+                    ps.kept ? "kept" : "above the curve, so");
+        if (info && !ps.kept) fprintf(info, "  effort %d: effort %d's file instead\n", effort, SV_REFINE_FALLBACK_EFFORT);
+    } else if (sv_refine_encode(sir, m, &b->be, rate, &o, buf, n, st, &rs)) {
+        return -1;
+    }
     if (info)
         fprintf(info, "  effort %d: %d refinement steps and the count search (%.2f s), loss %.5f -> %.5f (kept step %d), latent rate "
                       "%.0f -> %.0f bits\n",
@@ -253,7 +273,7 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
     *buf = NULL, *n = 0;
     int rc = given ? 0 : input_sir(f->path, K, 0, &own, nverts);
     const sv_sir *sir = given ? given : &own;
-    if (!rc) rc = codec_encode_at_effort(sir, f->m, f->b, rate, f->effort, f->max_memory, 0, NULL, buf, n, NULL);
+    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, f->effort, f->max_memory, 0, NULL, buf, n, NULL);
     sv_sirz h;
     if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
         sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
@@ -263,16 +283,7 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
         free(*buf), *buf = NULL;
         return 1;
     }
-    if (!rc && err) {
-        sv_sir dec = {0};
-        sv_mesh test = {0};
-        sv_metrics met;
-        rc = sv_codec_decode(*buf, *n, f->path, f->m, &f->b->be, 0, &dec, NULL, NULL);
-        if (!rc) rc = sv_sir_mesh(&dec, &test);
-        if (!rc) rc = sv_eval_test(f->er, &test, &met);
-        *err = rc ? INFINITY : met.surface_chamfer_l1;
-        sv_sir_free(&dec), sv_mesh_free(&test);
-    }
+    if (!rc && err) rc = sv_codec_file_error(*buf, *n, f->path, f->m, &f->b->be, f->er, err);
     if (f->info && !rc) {
         fprintf(f->info, "  rate control: K=%d", K);
         if (f->m->nrates >= 2) fprintf(f->info, " rate %.3f", rate);
@@ -594,10 +605,9 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
         fit_ctx f = {pos[0], &m, &b, rate, size && !rate_given && m.nrates >= 2, effort,
                      max_memory ? max_memory : sv_codec_default_max_memory(), quiet ? NULL : info, {0}, 0, NULL};
-        if (target > 0) {
-            /* the input's own surface as the reference: the mesh, or a level set's zero surface */
-            rc = sv_path_has_ext(pos[0], ".vdb") ? sv_vdb_file_to_mesh(pos[0], &f.ref) : sv_mesh_read(pos[0], &f.ref);
+        if (target > 0) { /* the input's own surface as the reference */
             sv_eval_opts eo = sv_eval_defaults();
+            rc = sv_surface_read(pos[0], &f.ref);
             if (!rc && !(f.er = sv_eval_ref_new(&f.ref, &eo))) rc = -1;
         }
         int K = 0;
@@ -621,7 +631,8 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         if (!rc) {
             if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
             fflush(info);
-            rc = codec_encode_at_effort(&sir, &m, &b, rate, effort, max_memory, progress, quiet ? NULL : info, &buf, &n, &st);
+            rc = codec_encode_at_effort(pos[0], &sir, &m, &b, rate, effort, max_memory, progress, quiet ? NULL : info, &buf,
+                                        &n, &st);
         }
     }
     if (!rc) rc = info == stdout ? sv_write_file(pos[1], buf, n) : sv_write_stdout(buf, n, "a .sirz");

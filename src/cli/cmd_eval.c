@@ -64,18 +64,6 @@ static const char info_help[] =
     "  .sirz: the compressed file's header (model id, grid, normalisation, latent and\n"
     "    per-level voxel counts, stream sizes) after checking its CRC.\n";
 
-/* Reads a mesh, or the zero surface of a .vdb level set, and checks it is usable. */
-static int load_surface(const char *path, sv_mesh *m)
-{
-    int rc = sv_path_has_ext(path, ".vdb") ? sv_vdb_file_to_mesh(path, m) : sv_mesh_read(path, m);
-    if (rc) return -1;
-    if (sv_mesh_validate(m, path)) {
-        sv_mesh_free(m);
-        return -1;
-    }
-    return 0;
-}
-
 /* Writes s as a JSON string. */
 static void json_string(const char *s)
 {
@@ -201,7 +189,7 @@ int cmd_eval(int argc, char **argv)
 
     sv_mesh ref = {0};
     sv_eval_ref *prepared = NULL;
-    if (load_surface(paths[0], &ref) || !(prepared = sv_eval_ref_new(&ref, &o))) {
+    if (sv_surface_read(paths[0], &ref) || !(prepared = sv_eval_ref_new(&ref, &o))) {
         int rc = cli_report(cmd);
         sv_mesh_free(&ref);
         free(paths);
@@ -212,7 +200,7 @@ int cmd_eval(int argc, char **argv)
     for (int k = 1; k <= ntests; k++) {
         sv_mesh test = {0};
         sv_metrics r;
-        int ok = !load_surface(paths[k], &test) && !sv_eval_test(prepared, &test, &r);
+        int ok = !sv_surface_read(paths[k], &test) && !sv_eval_test(prepared, &test, &r);
         if (!ok) {
             failed++;
             /* in an array, the failed TEST keeps its place */

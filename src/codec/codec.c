@@ -488,3 +488,17 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
     sv_sparse_free(&t);
     return 0;
 }
+
+int sv_codec_file_error(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                        const sv_nn_backend *be, const sv_eval_ref *ref, double *err)
+{
+    sv_sir dec = {0};
+    sv_mesh test = {0};
+    sv_metrics met;
+    int rc = sv_codec_decode(buf, n, what, m, be, 0, &dec, NULL, NULL);
+    if (!rc) rc = sv_sir_mesh(&dec, &test);
+    if (!rc) rc = sv_eval_test(ref, &test, &met);
+    *err = rc ? INFINITY : met.surface_chamfer_l1;
+    sv_sir_free(&dec), sv_mesh_free(&test);
+    return rc;
+}

@@ -113,4 +113,11 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                     const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
                     sv_sparse *kept_levels);
 
+struct sv_eval_ref;
+/* The surface Chamfer-L1 of a .sirz image's decode (as decompress makes it, by default
+ * memory) against ref (sv_eval_ref_new of the input's surface): what rate control and
+ * priced refinement measure a file by. Returns 0 or -1 (*err INFINITY). */
+int sv_codec_file_error(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                        const sv_nn_backend *be, const struct sv_eval_ref *ref, double *err);
+
 #endif

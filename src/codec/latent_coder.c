@@ -109,14 +109,28 @@ typedef struct chan_models {
  * of a surface repeat their latents exactly. Context: what the Z and Y neighbours were. */
 #define NCOPYSTATE 5 /* 0: coded, 1-3: copied from Z, Y, X, 4: no such neighbour */
 
-typedef struct ctx_coder { /* one side: e to encode, d to decode */
+typedef struct ctx_coder { /* one side: e to encode, d to decode, neither to measure */
     sv_rc_enc *e;
     sv_rc_dec *d;
     chan_models *ch; /* [width] */
     sv_rc_bitmodel copy[3][NCOPYSTATE][NCOPYSTATE]; /* [neighbour Z, Y, X][Z's state][Y's state] */
     uint8_t *state;  /* [n] each voxel's copy state */
     int bad;         /* the decoder met a magnitude no encoder writes */
+    /* measuring (sv_latent_costs): the bits the flags cost so far; while probing, the
+     * models are read and not moved (what another value would have cost) */
+    const float *cost1; /* [SV_RC_PROB_ONE >> COST_SHIFT] -log2 P(1) */
+    double bits;
+    int probing;
+    float *up, *down;   /* [n][width] the measured marginal costs, or NULL */
 } ctx_coder;
+
+#define COST_SHIFT 4 /* the cost table's resolution: 4096 steps of probability */
+
+/* -log2 of the probability the model gives to bit, p1 = P(1) in 16-bit units. */
+static double bit_cost(const ctx_coder *cc, uint32_t p1, int bit)
+{
+    return cc->cost1[(bit ? p1 : SV_RC_PROB_ONE - p1) >> COST_SHIFT];
+}
 
 static uint16_t prob_of(uint64_t num, uint64_t den)
 {
@@ -157,13 +171,17 @@ static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
 {
     uint32_t p = sv_rc_bitmodel_p(b);
     if (cc->e) sv_rc_encode_bit_p(cc->e, p, bit);
-    else bit = sv_rc_decode_bit_p(cc->d, p);
+    else if (cc->d) bit = sv_rc_decode_bit_p(cc->d, p);
+    else {
+        cc->bits += bit_cost(cc, p, bit);
+        if (cc->probing) return bit;
+    }
     sv_rc_bitmodel_adapt(b, bit, FAST_SHIFT, SLOW_SHIFT);
     return bit;
 }
 
-/* Codes v (encoder) or returns the decoded value (decoder; v is ignored): one
- * binarisation for both sides. */
+/* Codes or measures v (encoder, measurer) or returns the decoded value (decoder; v is
+ * ignored): one binarisation for every side. */
 static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, int near, int sgn, int32_t v)
 {
     int32_t mag = v < 0 ? -v : v;
@@ -173,11 +191,12 @@ static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, i
     while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][face][near][k - 1], mag > k)) k++;
     if (k <= SV_LATENT_UNARY) return neg ? -k : k;
     /* the rest as an Exp-Golomb code whose length prefix has adaptive models */
-    uint32_t z = cc->e ? (uint32_t)(mag - SV_LATENT_UNARY) : 0; /* >= 1 */
+    uint32_t z = cc->d ? 0 : (uint32_t)(mag - SV_LATENT_UNARY); /* >= 1 */
     int len = 0;
     while (len < EXP_BITS && flag(cc, &cm->exp[len], (z >> (len + 1)) != 0)) len++;
-    if (cc->e) {
-        sv_rc_encode_bypass(cc->e, z, len); /* the bits below the leading one */
+    if (!cc->d) { /* the bits below the leading one */
+        if (cc->e) sv_rc_encode_bypass(cc->e, z, len);
+        else cc->bits += len;
         return v;
     }
     z = (1u << len) | sv_rc_decode_bypass(cc->d, len);
@@ -237,10 +256,12 @@ static int sign_class(const int32_t *sym, const long nb[NB], int k, int w, int c
 
 /* The copy flags of voxel i: for the Z, Y, X face neighbours present (one whose values
  * equal an earlier one's is not offered again), "voxel i equals it" until one says yes.
- * Returns 1 when i was a copy (the decoder has filled it in). */
-static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, const long nb[NB], int w, size_t i)
+ * Returns 1 when i was a copy (the decoder has filled it in; a measurer gets in *broken
+ * what answering no to that flag would have cost more). */
+static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, const long nb[NB], int w, size_t i,
+                     double *broken)
 {
-    const int32_t *sym = cc->e ? sym_in : sym_out;
+    const int32_t *sym = cc->d ? sym_out : sym_in;
     static const int face[3] = {FACE_Z, FACE_Y, FACE_X};
     size_t row = (size_t)w * sizeof *sym;
     int sz = nb[FACE_Z] >= 0 ? cc->state[nb[FACE_Z]] : NCOPYSTATE - 1;
@@ -253,10 +274,16 @@ static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, con
         for (int r = 0; r < q; r++)
             offered |= nb[face[r]] >= 0 && !memcmp(sym + (size_t)nb[face[r]] * (size_t)w, sym + (size_t)j * (size_t)w, row);
         if (offered) continue;
-        int same = cc->e ? !memcmp(sym + i * (size_t)w, sym + (size_t)j * (size_t)w, row) : 0;
+        int same = cc->d ? 0 : !memcmp(sym + i * (size_t)w, sym + (size_t)j * (size_t)w, row);
         sv_rc_bitmodel *b = &cc->copy[q][sz][sy];
         if (cc->e) sv_rc_encode_bit(cc->e, b, same); /* rare outside flat parts: the usual rates */
-        else same = sv_rc_decode_bit(cc->d, b);
+        else if (cc->d) same = sv_rc_decode_bit(cc->d, b);
+        else {
+            uint32_t p = sv_rc_bitmodel_p(b);
+            cc->bits += bit_cost(cc, p, same);
+            if (same) *broken = bit_cost(cc, p, 0) - bit_cost(cc, p, 1);
+            sv_rc_bitmodel_update(b, same);
+        }
         if (same) {
             if (cc->d) memcpy(sym_out + i * (size_t)w, sym_out + (size_t)j * (size_t)w, row);
             cc->state[i] = (uint8_t)(q + 1);
@@ -266,11 +293,77 @@ static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, con
     return 0;
 }
 
-/* Codes sym_in (encoder) or decodes into sym_out (decoder). */
+/* The contexts of channel c of a voxel (coded: the sum of |v| over its channels before c). */
+typedef struct sym_ctx {
+    int self, face, near, sgn;
+} sym_ctx;
+
+static sym_ctx channel_context(const int32_t *sym, const long nb[NB], const int wt[NB], int w, int c, int64_t coded)
+{
+    int64_t asum = 0, wsum = 0;
+    for (int k = 0; k < NB; k++)
+        if (nb[k] >= 0) {
+            int32_t v = sym[(size_t)nb[k] * (size_t)w + (size_t)c];
+            asum += wt[k] * (int64_t)(v < 0 ? -v : v), wsum += wt[k];
+        }
+    int64_t qn = wsum ? 16 * asum / wsum : 0, qs = c ? 16 * coded / c : 0;
+    sym_ctx x;
+    x.near = !wsum ? NNEAR - 1 : qn == 0 ? 0 : qn < 4 ? 1 : 2;
+    x.self = qs == 0 ? 0 : qs < 8 ? 1 : qs < 24 ? 2 : 3;
+    x.face = (face_class(sym, nb, FACE_Z, w, c) * NFACE + face_class(sym, nb, FACE_Y, w, c)) * NFACE +
+             face_class(sym, nb, FACE_X, w, c);
+    x.sgn = (sign_class(sym, nb, FACE_X, w, c) * 3 + sign_class(sym, nb, FACE_Y, w, c)) * 3 +
+            sign_class(sym, nb, FACE_Z, w, c);
+    return x;
+}
+
+/* What v would cost in channel model cm and context x, the models left as they are. */
+static double probe(ctx_coder *cc, chan_models *cm, sym_ctx x, int32_t v)
+{
+    double before = cc->bits;
+    cc->probing = 1;
+    code_symbol(cc, cm, x.self, x.face, x.near, x.sgn, v);
+    cc->probing = 0;
+    double bits = cc->bits - before;
+    cc->bits = before;
+    return bits;
+}
+
+#define COST_OUT_OF_RANGE 64.0f /* a marginal cost where the value cannot move */
+
+/* The measurer's marginal costs of symbol at (value v, costing base) one up and one down. */
+static void probe_marginals(ctx_coder *cc, chan_models *cm, sym_ctx x, int32_t v, double base, size_t at)
+{
+    cc->up[at] = v < SV_LATENT_MAX ? (float)(probe(cc, cm, x, v + 1) - base) : COST_OUT_OF_RANGE;
+    cc->down[at] = v > -SV_LATENT_MAX ? (float)(probe(cc, cm, x, v - 1) - base) : COST_OUT_OF_RANGE;
+}
+
+/* A measurer's voxel i sent as a copy: moving any channel would send it in full (what
+ * that costs, its channels probed in their contexts) and answer no to its copy flag. */
+static void measure_copied(ctx_coder *cc, const int32_t *sym, const long nb[NB], const int wt[NB], int w, size_t i,
+                           double broken)
+{
+    double full = 0.0;
+    int64_t coded = 0;
+    for (int c = 0; c < w; c++) {
+        size_t at = i * (size_t)w + (size_t)c;
+        int32_t v = sym[at];
+        sym_ctx x = channel_context(sym, nb, wt, w, c, coded);
+        double base = probe(cc, &cc->ch[c], x, v);
+        probe_marginals(cc, &cc->ch[c], x, v, base, at);
+        full += base, coded += v < 0 ? -(int64_t)v : v;
+    }
+    for (int c = 0; c < w; c++) {
+        size_t at = i * (size_t)w + (size_t)c;
+        cc->up[at] += (float)(full + broken), cc->down[at] += (float)(full + broken);
+    }
+}
+
+/* Codes sym_in (encoder), measures it (neither e nor d) or decodes into sym_out (decoder). */
 static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coords, const int32_t *sym_in,
                         int32_t *sym_out, size_t n)
 {
-    const int32_t *sym = cc->e ? sym_in : sym_out; /* the values coded so far */
+    const int32_t *sym = cc->d ? sym_out : sym_in; /* the values coded so far */
     int w = m->arch.width;
     cc->ch = malloc((size_t)w * sizeof *cc->ch);
     if (!cc->ch) return sv_fail("out of memory");
@@ -287,29 +380,22 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
     int wt[NB];
     for (size_t i = 0; i < n && !cc->bad; i++) {
         causal_neighbours(coords, i, nb, wt);
-        if (copy_step(cc, sym_in, sym_out, nb, w, i)) continue;
+        double broken = 0.0;
+        if (copy_step(cc, sym_in, sym_out, nb, w, i, &broken)) {
+            if (cc->up) measure_copied(cc, sym, nb, wt, w, i, broken);
+            continue;
+        }
         int64_t coded = 0; /* sum of |v| over this voxel's channels so far */
         for (int c = 0; c < w; c++) {
-            int64_t asum = 0, wsum = 0;
-            for (int k = 0; k < NB; k++)
-                if (nb[k] >= 0) {
-                    int32_t v = sym[(size_t)nb[k] * (size_t)w + (size_t)c];
-                    asum += wt[k] * (int64_t)(v < 0 ? -v : v), wsum += wt[k];
-                }
-            int64_t qn = wsum ? 16 * asum / wsum : 0, qs = c ? 16 * coded / c : 0;
-            int near = !wsum ? NNEAR - 1 : qn == 0 ? 0 : qn < 4 ? 1 : 2;
-            int self = qs == 0 ? 0 : qs < 8 ? 1 : qs < 24 ? 2 : 3;
-            int face = (face_class(sym, nb, FACE_Z, w, c) * NFACE + face_class(sym, nb, FACE_Y, w, c)) * NFACE +
-                       face_class(sym, nb, FACE_X, w, c);
-            int sgn = (sign_class(sym, nb, FACE_X, w, c) * 3 + sign_class(sym, nb, FACE_Y, w, c)) * 3 +
-                      sign_class(sym, nb, FACE_Z, w, c);
+            sym_ctx x = channel_context(sym, nb, wt, w, c, coded);
             size_t at = i * (size_t)w + (size_t)c;
-            int32_t v = cc->e ? sym_in[at] : 0;
+            int32_t v = cc->d ? 0 : sym_in[at];
             if (v < -SV_LATENT_MAX || v > SV_LATENT_MAX) {
                 free(cc->ch), free(cc->state);
                 return sv_fail("latent value %d out of range", (int)v);
             }
-            v = code_symbol(cc, &cc->ch[c], self, face, near, sgn, v);
+            if (cc->up) probe_marginals(cc, &cc->ch[c], x, v, probe(cc, &cc->ch[c], x, v), at);
+            v = code_symbol(cc, &cc->ch[c], x.self, x.face, x.near, x.sgn, v);
             if (cc->d) sym_out[at] = v;
             coded += v < 0 ? -(int64_t)v : v;
         }
@@ -347,6 +433,23 @@ int sv_latent_decode(const sv_snc_model *m, sv_latent_coding how, const int32_t 
     sv_rc_dec_init(&d, buf, len);
     ctx_coder cc = {.d = &d};
     return context_code(m, &cc, coords, NULL, sym, n);
+}
+
+int sv_latent_costs(const sv_snc_model *m, const int32_t *coords, const int32_t *sym, size_t n, double *bits,
+                    float *up, float *down)
+{
+    *bits = 0.0;
+    if (has_tables(m)) return -1;
+    float *cost1 = malloc((SV_RC_PROB_ONE >> COST_SHIFT) * sizeof *cost1);
+    if (!cost1) return sv_fail("out of memory");
+    /* each entry the cost of the middle of its probability step */
+    for (uint32_t k = 0; k < SV_RC_PROB_ONE >> COST_SHIFT; k++)
+        cost1[k] = (float)-log2(((double)(k << COST_SHIFT) + (1u << (COST_SHIFT - 1))) / SV_RC_PROB_ONE);
+    ctx_coder cc = {.cost1 = cost1, .up = up && down ? up : NULL, .down = up && down ? down : NULL};
+    int rc = context_code(m, &cc, coords, sym, NULL, n);
+    free(cost1);
+    *bits = cc.bits;
+    return rc;
 }
 
 double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how)

@@ -47,6 +47,15 @@ int sv_latent_encode(const sv_snc_model *m, sv_latent_coding how, const int32_t 
 int sv_latent_decode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
                      const uint8_t *buf, size_t len, size_t n, int32_t *sym);
 
+/* Measures the context coding of sym as sv_latent_encode would code it: *bits gets its
+ * length from the models' probabilities (the stream is within a few bytes of it). With
+ * up and down ([n][width], or both NULL), each symbol's cost change were it one larger or
+ * one smaller, in the contexts and model states the coding met (how later symbols' contexts
+ * would change is not counted; moving a voxel sent as a copy costs sending it in full).
+ * For an encoder that searches the latents (refine.h). Returns 0/-1. */
+int sv_latent_costs(const sv_snc_model *m, const int32_t *coords, const int32_t *sym, size_t n, double *bits,
+                    float *up, float *down);
+
 /* The fewest bits any voxel can cost (static: the sum over channels of the likeliest
  * symbol's code length; context: width times the cheapest adaptive flag): a stream of
  * len bytes holds at most about 8 * len / sv_latent_min_bits voxels, which bounds what a

@@ -8,6 +8,17 @@
 #include "sirvdb_vdb.h"
 #include "smc.h"
 
+int sv_surface_read(const char *path, sv_mesh *m)
+{
+    int rc = sv_path_has_ext(path, ".vdb") ? sv_vdb_file_to_mesh(path, m) : sv_mesh_read(path, m);
+    if (rc) return -1;
+    if (sv_mesh_validate(m, path)) {
+        sv_mesh_free(m);
+        return -1;
+    }
+    return 0;
+}
+
 int sv_surface_to_sir(const char *path, const sv_sdf_opts *o, sv_sir *sir, size_t *nverts)
 {
     sv_sdf_opts so;

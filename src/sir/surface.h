@@ -16,6 +16,10 @@
  * *nverts gets the mesh's vertex count (0 for a .vdb; may be NULL). Returns 0 or -1. */
 int sv_surface_to_sir(const char *path, const sv_sdf_opts *o, sv_sir *sir, size_t *nverts);
 
+/* The surface of a mesh file, or the zero surface of a .vdb level set, checked usable
+ * (what an error is measured against). Returns 0 or -1. */
+int sv_surface_read(const char *path, sv_mesh *m);
+
 /* The mesh of a SIR by sparse marching cubes, in the input's coordinates. */
 int sv_sir_mesh(const sv_sir *s, sv_mesh *m);
 

@@ -12,6 +12,7 @@
 #include <stdint.h>
 
 #include "codec.h"
+#include "mesh.h"
 #include "nn_backend.h"
 #include "sir.h"
 #include "snc_model.h"
@@ -26,7 +27,11 @@
 
 typedef struct sv_refine_opts {
     int effort;     /* 0..SV_REFINE_MAX_EFFORT: 0..2 the codec's, 3..9 with refinement */
-    double lambda;  /* rate weight per input voxel; <= 0: SV_REFINE_LAMBDA */
+    double lambda;  /* rate weight per input voxel; <= 0: SV_REFINE_LAMBDA (unless slope is given) */
+    /* The price of a bit from the effort-0 curve along K here: slope = -d ln bytes / d ln
+     * error there, file_bits its file's size. Given both (> 0), the rate weight is the one
+     * at which refinement trades bits for error as a larger K would, instead of lambda. */
+    double slope, file_bits;
     double lr;      /* Adam's step on the latents (symbol units); <= 0: the default */
     int iters;      /* gradient steps; 0: the effort's own */
     size_t max_memory; /* the encoder network's budget (sv_codec_analyse; 0: half the RAM) */
@@ -63,5 +68,34 @@ int sv_refine_latents(const sv_sir *sir, const sv_snc_model *m, const sv_nn_back
 int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                      const sv_refine_opts *o, uint8_t **out, size_t *out_n, sv_codec_stats *st,
                      sv_refine_stats *rs);
+
+/* Priced refinement: effort 0's files at K and at K' = 1.25 K (to a multiple of 8; at the
+ * largest K, K / 1.25) give the
+ * slope of the curve along K there (-d ln bytes / d ln error, the errors the surface
+ * Chamfer-L1 of their decodes against the input's surface): what a bit buys by raising K
+ * (text_on_cube at K = 96: 0.12, the error falls 2.8x for 13% more bytes; at K = 128:
+ * 1.6). Refinement trades bits for error at that price, and its file is kept only when it
+ * lies below the curve's tangent (fewer bytes than a larger K needs for its error), else
+ * effort SV_REFINE_FALLBACK_EFFORT's file at K is written: a higher effort does not lose
+ * to a larger K where a larger K is cheap. What was measured and chosen: */
+#define SV_REFINE_FALLBACK_EFFORT 1
+typedef struct sv_refine_price {
+    int res2;                        /* K' */
+    size_t bytes0, bytes2, bytes;    /* effort 0 at K, at K', the refined file */
+    double err0, err2, err;          /* their surface Chamfer-L1 */
+    double slope;                    /* -d ln bytes / d ln error, within [0.05, 20] */
+    int kept;                        /* 1: the refined file, 0: the fallback's */
+} sv_refine_price;
+
+/* Makes the input's SIR at resolution res (the curve's second point). 0 or -1. */
+typedef int (*sv_refine_sir_fn)(void *user, int res, sv_sir *out);
+
+/* sv_refine_encode at o->effort >= 3, priced as above: sir at K, sir_at(user, K') for the
+ * second point, surface the input's surface. o->slope and o->file_bits are set here. Below
+ * effort 3 as sv_refine_encode. ps may be NULL. Deterministic as sv_refine_latents. */
+int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *user, const sv_mesh *surface,
+                            const sv_snc_model *m, const sv_nn_backend *be, double rate, const sv_refine_opts *o,
+                            uint8_t **out, size_t *out_n, sv_codec_stats *st, sv_refine_stats *rs,
+                            sv_refine_price *ps);
 
 #endif
