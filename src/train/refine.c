@@ -46,13 +46,16 @@ int sv_refine_iters(int effort)
     return effort >= 0 && effort <= SV_REFINE_MAX_EFFORT ? effort_iters[effort] : 0;
 }
 
-/* The gradient of distortion + scale x coded bits at latent i, the bits piecewise linear
+/* The gradient of distortion + scale x coded bits at latent x, the bits piecewise linear
  * between whole values (one up costs up, one down costs down, measured by the coder at
- * the rounded point r). Noise phase: the slope on q's side of r. Rounded (q = r): the
- * least steep of the subgradient, 0 when neither move pays (a copy, a zero among zeros). */
-static double coded_grad(double gd, double q, double r, double up, double down, double scale, int hard)
+ * the rounded point r). Noise phase: the slope of the bits' mean over the noise, the well
+ * of curvature up + down around r (not the slope at the noisy point, whose sign flips
+ * with the noise: apple_pc at K = 128, effort 9: 2,058 bytes instead of 2,217 at the same
+ * error; effort 3 on it and text_on_cube 1% fewer bytes). Rounded (x at r): the least
+ * steep of the subgradient, 0 when neither move pays (a copy, a zero among zeros). */
+static double coded_grad(double gd, double x, double r, double up, double down, double scale, int hard)
 {
-    if (!hard) return gd + scale * (q >= r ? up : -down);
+    if (!hard) return gd + scale * (up * (0.5 + (x - r)) - down * (0.5 - (x - r)));
     double g_up = gd + scale * up, g_down = -gd + scale * down; /* the loss's change per unit move */
     if (g_up < 0 && g_up <= g_down) return g_up;
     if (g_down < 0) return -g_down;
@@ -110,7 +113,7 @@ int sv_refine_latents(const sv_sir *sir, const sv_snc_model *m, const sv_nn_back
         if (it == 0 && o->slope > 0 && o->file_bits > 0) /* the curve's price of a bit, in this loss */
             rscale = LOSS_PER_ERROR * st.loss / (o->slope * o->file_bits);
         for (size_t i = 0; i < count; i++)
-            dq[i] = (float)coded_grad((double)dz[i] * igain[i % (size_t)w], q[i], sym[i], up[i], down[i], rscale, hard);
+            dq[i] = (float)coded_grad((double)dz[i] * igain[i % (size_t)w], x[i], sym[i], up[i], down[i], rscale, hard);
         double loss = st.loss + rscale * bits;
         if (it == 0) rs->loss0 = loss, rs->bits0 = bits;
         if (hard && loss < best_loss) {

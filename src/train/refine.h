@@ -1,10 +1,13 @@
 /* Encoder effort 3..9: latent refinement (issue "encoder effort"). With the model fixed,
  * the latents of the mesh at hand are optimised by gradient descent on the training loss
- * (snc_train.h: MAE + bce_weight x BCE through the decoder, + lambda x the rate of the
- * entropy model), first with the rounding relaxed to uniform noise, then through the
+ * (snc_train.h: MAE + bce_weight x BCE through the decoder) + a rate weight x the bits the
+ * context coder spends on them (sv_latent_costs: the coded size and each symbol's cost one
+ * up or down), first with the rounding relaxed to uniform noise, then through the
  * rounding itself (straight-through); the rounded latents of lowest loss are kept, so the
  * result is never worse on that loss than the feed-forward encoder's. Then the codec's
- * kept-count search (effort 1's) and coding: the file is read by the unchanged decoder. */
+ * kept-count search (effort 1's) and coding: the file is read by the unchanged decoder.
+ * sv_refine_encode_priced (what compress and the library use) sets the rate weight from
+ * the curve along K and keeps the result only where it beats a larger K. */
 #ifndef SIRVDB_REFINE_H
 #define SIRVDB_REFINE_H
 
@@ -45,7 +48,7 @@ typedef struct sv_refine_stats {
     int iters;            /* gradient steps taken */
     int best_iter;        /* the step whose rounded latents were kept (0: the encoder's) */
     double loss0, loss;   /* the loss of the encoder's rounded latents, of the kept ones */
-    double bits0, bits;   /* their rate (bits, from the entropy model) */
+    double bits0, bits;   /* their rate (bits, as the context coder measures them) */
 } sv_refine_stats;
 
 /* Refinement's peak memory for a band of voxels, an upper estimate in bytes (the decoder's
