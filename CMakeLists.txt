@@ -1,5 +1,10 @@
 cmake_minimum_required(VERSION 3.18)
-project(sirvdb VERSION 0.6.1 LANGUAGES C CXX)
+# The version has one home, the public header's macros (what a program compiles against).
+file(STRINGS "${CMAKE_CURRENT_SOURCE_DIR}/include/sirvdb.h" _sirvdb_version REGEX "^#define SIRVDB_VERSION_(MAJOR|MINOR|PATCH) ")
+foreach(_part MAJOR MINOR PATCH)
+  string(REGEX REPLACE ".*#define SIRVDB_VERSION_${_part} ([0-9]+).*" "\\1" _sirvdb_${_part} "${_sirvdb_version}")
+endforeach()
+project(sirvdb VERSION ${_sirvdb_MAJOR}.${_sirvdb_MINOR}.${_sirvdb_PATCH} LANGUAGES C CXX)
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)

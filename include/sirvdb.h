@@ -24,8 +24,8 @@ extern "C" {
 #endif
 
 #define SIRVDB_VERSION_MAJOR 0
-#define SIRVDB_VERSION_MINOR 4
-#define SIRVDB_VERSION_PATCH 0
+#define SIRVDB_VERSION_MINOR 6
+#define SIRVDB_VERSION_PATCH 2
 #define SIRVDB_VERSION_NUMBER (SIRVDB_VERSION_MAJOR * 10000 + SIRVDB_VERSION_MINOR * 100 + SIRVDB_VERSION_PATCH)
 
 /* The library's version, as SIRVDB_VERSION_NUMBER (compare with the header's). */
@@ -63,7 +63,10 @@ typedef struct sirvdb_options {
                            decoder's face rule and 6-corner completion (same size, slower
                            encode);
                            3..9: the latents refined by gradient descent for this surface
-                           (4..32 steps; the same decoder reads the file) */
+                           (4..32 steps; the same decoder reads the file), bits priced by
+                           the input's curve along K (it is also encoded at 1.25 K), the
+                           result kept only where a larger K would cost more, else
+                           effort 1's file */
     size_t max_memory;  /* bytes a decode may use (refused up front beyond, from the file's
                            counts), and the encoder network of a compression (a band that
                            needs more is encoded in tiles, to the same file); 0: half of
