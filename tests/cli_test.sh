@@ -276,7 +276,7 @@ if "$sirvdb" compress "$ref" "$dir/e1.sirz" --res 64 --effort 2 --quiet && "$sir
 # a bit along K: effort 0 at K = 48 and 64), decodes
 if "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 48 --effort 3 >"$dir/stdout" 2>&1 &&
    "$sirvdb" compress "$ref" "$dir/r2.sirz" --res 48 --effort 3 --quiet && cmp -s "$dir/r1.sirz" "$dir/r2.sirz" &&
-   grep -q "effort 3: 4 refinement steps" "$dir/stdout" && grep -q "effort 3 priced by K: K=48 .* K=64 " "$dir/stdout" &&
+   grep -q "effort 3: 4 refinement steps" "$dir/stdout" && grep -q "effort 3 priced by K (.* s): K=48 .* K=64 " "$dir/stdout" &&
    "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
 else bad "--effort 3: $(cat "$dir/stdout")"; fi
 # rate control at an effort, to stdout: the tries go to stderr, the stream stays clean

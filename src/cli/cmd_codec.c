@@ -224,10 +224,10 @@ int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_mod
         sv_mesh_free(&surface);
         if (rc) return -1;
         if (info)
-            fprintf(info, "  effort %d priced by K: K=%d %zu bytes at %.3g, K=%d %zu bytes at %.3g (slope %.2f); refined %zu "
-                          "bytes at %.3g: %s\n",
-                    effort, sir->res, ps.bytes0, ps.err0, ps.res2, ps.bytes2, ps.err2, ps.slope, ps.bytes, ps.err,
-                    ps.kept ? "kept" : "above the curve, so");
+            fprintf(info, "  effort %d priced by K (%.2f s): K=%d %zu bytes at %.3g, K=%d %zu bytes at %.3g (slope %.2f); "
+                          "refined %zu bytes at %.3g (%.2f s to measure): %s\n",
+                    effort, ps.price_s, sir->res, ps.bytes0, ps.err0, ps.res2, ps.bytes2, ps.err2, ps.slope, ps.bytes,
+                    ps.err, ps.check_s, ps.kept ? "kept" : "above the curve, so");
         if (info && !ps.kept) fprintf(info, "  effort %d: effort %d's file instead\n", effort, SV_REFINE_FALLBACK_EFFORT);
     } else if (sv_refine_encode(sir, m, &b->be, rate, &o, buf, n, st, &rs)) {
         return -1;

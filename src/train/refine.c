@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "clock.h"
 #include "error.h"
 #include "latent_coder.h"
 #include "metrics.h"
@@ -196,6 +197,7 @@ int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *us
     if (ps->res2 > SV_RES_MAX) ps->res2 = (int)(sir->res / (1.0 + PRICE_STEP)) / 8 * 8; /* the point below */
     ps->err0 = ps->err2 = ps->err = INFINITY;
     int rc = ref ? 0 : -1;
+    double t0 = sv_now();
     if (!rc) rc = sv_codec_encode_with(sir, m, be, rate, 0, o->max_memory, NULL, NULL, &b0, &ps->bytes0, NULL);
     if (!rc) rc = sv_codec_file_error(b0, ps->bytes0, "effort 0 at K", m, be, ref, &ps->err0);
     if (!rc) rc = sir_at(user, ps->res2, &sir2);
@@ -207,8 +209,11 @@ int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *us
     ps->slope = slope < SLOPE_MIN ? SLOPE_MIN : slope > SLOPE_MAX ? SLOPE_MAX : slope;
     sv_refine_opts po = *o;
     po.slope = ps->slope, po.file_bits = 8.0 * (double)ps->bytes0;
+    ps->price_s = sv_now() - t0;
     if (!rc) rc = sv_refine_encode(sir, m, be, rate, &po, &br, &ps->bytes, st, rs);
+    double t1 = sv_now();
     if (!rc) rc = sv_codec_file_error(br, ps->bytes, "the refined file", m, be, ref, &ps->err);
+    ps->check_s = sv_now() - t1;
     /* below the tangent: ln(bytes / bytes0) < slope x ln(err0 / err) */
     ps->kept = !rc && log((double)ps->bytes / (double)ps->bytes0) < ps->slope * log(ps->err0 / ps->err);
     if (!rc && ps->kept) *out = br, *out_n = ps->bytes, br = NULL;

@@ -88,6 +88,7 @@ typedef struct sv_refine_price {
     double err0, err2, err;          /* their surface Chamfer-L1 */
     double slope;                    /* -d ln bytes / d ln error, within [0.05, 20] */
     int kept;                        /* 1: the refined file, 0: the fallback's */
+    double price_s, check_s;         /* seconds: the curve's two points, the refined file's decode */
 } sv_refine_price;
 
 /* Makes the input's SIR at resolution res (the curve's second point). 0 or -1. */
