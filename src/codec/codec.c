@@ -497,8 +497,9 @@ int sv_codec_file_error(const uint8_t *buf, size_t n, const char *what, const sv
     sv_metrics met;
     int rc = sv_codec_decode(buf, n, what, m, be, 0, &dec, NULL, NULL);
     if (!rc) rc = sv_sir_mesh(&dec, &test);
-    if (!rc) rc = sv_eval_test(ref, &test, &met);
-    *err = rc ? INFINITY : met.surface_chamfer_l1;
+    *err = INFINITY;
+    if (!rc && test.nfaces > 0) rc = sv_eval_test(ref, &test, &met); /* an empty surface is infinitely far */
+    if (!rc && test.nfaces > 0) *err = met.surface_chamfer_l1;
     sv_sir_free(&dec), sv_mesh_free(&test);
     return rc;
 }

@@ -116,7 +116,8 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
 struct sv_eval_ref;
 /* The surface Chamfer-L1 of a .sirz image's decode (as decompress makes it, by default
  * memory) against ref (sv_eval_ref_new of the input's surface): what rate control and
- * priced refinement measure a file by. Returns 0 or -1 (*err INFINITY). */
+ * priced refinement measure a file by; an empty decode is INFINITY away. Returns 0 or -1
+ * (*err INFINITY). */
 int sv_codec_file_error(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
                         const sv_nn_backend *be, const struct sv_eval_ref *ref, double *err);
 
