@@ -331,11 +331,22 @@ static double probe(ctx_coder *cc, chan_models *cm, sym_ctx x, int32_t v)
 
 #define COST_OUT_OF_RANGE 64.0f /* a marginal cost where the value cannot move */
 
-/* The measurer's marginal costs of symbol at (value v, costing base) one up and one down. */
-static void probe_marginals(ctx_coder *cc, chan_models *cm, sym_ctx x, int32_t v, double base, size_t at)
+/* What v + 1 and v - 1 would cost there (-1: beyond the range), before v is coded. */
+typedef struct moves {
+    double up, down;
+} moves;
+
+static moves probe_moves(ctx_coder *cc, chan_models *cm, sym_ctx x, int32_t v)
 {
-    cc->up[at] = v < SV_LATENT_MAX ? (float)(probe(cc, cm, x, v + 1) - base) : COST_OUT_OF_RANGE;
-    cc->down[at] = v > -SV_LATENT_MAX ? (float)(probe(cc, cm, x, v - 1) - base) : COST_OUT_OF_RANGE;
+    moves mv = {v < SV_LATENT_MAX ? probe(cc, cm, x, v + 1) : -1.0, v > -SV_LATENT_MAX ? probe(cc, cm, x, v - 1) : -1.0};
+    return mv;
+}
+
+/* The measurer's marginal costs of symbol at, whose value costs base. */
+static void set_marginals(ctx_coder *cc, size_t at, moves mv, double base)
+{
+    cc->up[at] = mv.up < 0 ? COST_OUT_OF_RANGE : (float)(mv.up - base);
+    cc->down[at] = mv.down < 0 ? COST_OUT_OF_RANGE : (float)(mv.down - base);
 }
 
 /* A measurer's voxel i sent as a copy: moving any channel would send it in full (what
@@ -350,7 +361,7 @@ static void measure_copied(ctx_coder *cc, const int32_t *sym, const long nb[NB],
         int32_t v = sym[at];
         sym_ctx x = channel_context(sym, nb, wt, w, c, coded);
         double base = probe(cc, &cc->ch[c], x, v);
-        probe_marginals(cc, &cc->ch[c], x, v, base, at);
+        set_marginals(cc, at, probe_moves(cc, &cc->ch[c], x, v), base);
         full += base, coded += v < 0 ? -(int64_t)v : v;
     }
     for (int c = 0; c < w; c++) {
@@ -394,8 +405,10 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
                 free(cc->ch), free(cc->state);
                 return sv_fail("latent value %d out of range", (int)v);
             }
-            if (cc->up) probe_marginals(cc, &cc->ch[c], x, v, probe(cc, &cc->ch[c], x, v), at);
+            moves mv = cc->up ? probe_moves(cc, &cc->ch[c], x, v) : (moves){0, 0};
+            double before = cc->bits; /* the value's own cost is what coding it adds */
             v = code_symbol(cc, &cc->ch[c], x.self, x.face, x.near, x.sgn, v);
+            if (cc->up) set_marginals(cc, at, mv, cc->bits - before);
             if (cc->d) sym_out[at] = v;
             coded += v < 0 ? -(int64_t)v : v;
         }
