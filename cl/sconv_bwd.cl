@@ -4,8 +4,8 @@
  * w[26 - k][c][o]. One work-item per voxel, fixed order, no atomics. The weight and bias
  * gradients are in wgrad_bwd.cl. */
 
-/* cin = cout = 16: the forward's loop on wt[27][16][16] = the flipped, transposed
- * weights (bwd_transpose), eight accumulators to hide the FMA latency. */
+/* cin = cout = 16: the forward's gather (gather27_16, cl/gather16.cl) on wt[27][16][16] =
+ * the flipped, transposed weights (bwd_transpose). */
 __kernel void sconv3_bwd_data_16_16(const uint n, __global const int *restrict kmap,
                                     __global const float *restrict dout,
                                     __global const float16 *restrict wt,
@@ -13,32 +13,7 @@ __kernel void sconv3_bwd_data_16_16(const uint n, __global const int *restrict k
 {
     uint j = get_global_id(0);
     if (j >= n) return;
-    __global const int *m = kmap + (size_t)j * 27;
-    float16 a0 = (float16)(0.0f), a1 = (float16)(0.0f), a2 = (float16)(0.0f), a3 = (float16)(0.0f);
-    float16 a4 = (float16)(0.0f), a5 = (float16)(0.0f), a6 = (float16)(0.0f), a7 = (float16)(0.0f);
-    for (int k = 0; k < 27; k++) {
-        int i = m[k];
-        if (i < 0) continue;
-        __global const float *g = dout + (size_t)i * 16;
-        __global const float16 *r = wt + k * 16;
-        a0 = mad((float16)(g[0]), r[0], a0);
-        a1 = mad((float16)(g[1]), r[1], a1);
-        a2 = mad((float16)(g[2]), r[2], a2);
-        a3 = mad((float16)(g[3]), r[3], a3);
-        a4 = mad((float16)(g[4]), r[4], a4);
-        a5 = mad((float16)(g[5]), r[5], a5);
-        a6 = mad((float16)(g[6]), r[6], a6);
-        a7 = mad((float16)(g[7]), r[7], a7);
-        a0 = mad((float16)(g[8]), r[8], a0);
-        a1 = mad((float16)(g[9]), r[9], a1);
-        a2 = mad((float16)(g[10]), r[10], a2);
-        a3 = mad((float16)(g[11]), r[11], a3);
-        a4 = mad((float16)(g[12]), r[12], a4);
-        a5 = mad((float16)(g[13]), r[13], a5);
-        a6 = mad((float16)(g[14]), r[14], a6);
-        a7 = mad((float16)(g[15]), r[15], a7);
-    }
-    din[j] = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));
+    din[j] = gather27_16(kmap + (size_t)j * 27, dout, wt, (float16)(0.0f));
 }
 
 /* cin = 16, cout = 1 (the SDF head): w[27][16][1] is one float16 row per tap, so a

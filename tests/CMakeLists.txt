@@ -71,12 +71,14 @@ if(SIRVDB_FUZZ)
 endif()
 
 # The kernels compile warning-free as OpenCL C 1.2 (the library builds them with -w, see
-# src/opencl/cl_device.c, so warnings would otherwise go unseen).
+# src/opencl/cl_device.c, so warnings would otherwise go unseen), each after cl/gather16.cl
+# as the programs are built, for both accumulator widths (SV_NATIVE_FLOAT).
 find_program(SIRVDB_CLANG clang)
 if(SIRVDB_CLANG)
   file(GLOB SIRVDB_CL_SOURCES ${CMAKE_SOURCE_DIR}/cl/*.cl)
+  set(SIRVDB_CL_PRELUDE ${CMAKE_SOURCE_DIR}/cl/gather16.cl)
   add_test(NAME cl_warnings COMMAND ${CMAKE_COMMAND} -E env sh -c
-           "for f in \"$@\"; do ${SIRVDB_CLANG} -x cl -cl-std=CL1.2 -Xclang -finclude-default-header -fsyntax-only -Wall -Wextra -Werror \"$f\" || exit 1; done" sh ${SIRVDB_CL_SOURCES})
+           "for f in \"$@\"; do for w in 8 16; do p=${SIRVDB_CL_PRELUDE}; [ \"$f\" = \"$p\" ] && p=/dev/null; cat \"$p\" \"$f\" | ${SIRVDB_CLANG} -x cl -cl-std=CL1.2 -Xclang -finclude-default-header -fsyntax-only -Wall -Wextra -Werror -DSV_NATIVE_FLOAT=$w - || { echo \"cl_warnings: $f (SV_NATIVE_FLOAT=$w)\"; exit 1; }; done; done" sh ${SIRVDB_CL_SOURCES})
 endif()
 
 # The OpenCL kernels against their C references, one file per part (`checkkernels --test

@@ -75,13 +75,15 @@ int sv_cl_list(sv_cl_device_info *out, int max)
             clGetPlatformInfo(plats[p], CL_PLATFORM_NAME, sizeof o->platform - 1, o->platform, NULL);
             clGetDeviceInfo(devs[d], CL_DEVICE_NAME, sizeof o->name - 1, o->name, NULL);
             cl_device_type t = 0;
-            cl_uint cu = 0;
+            cl_uint cu = 0, width = 0;
             cl_ulong mem = 0;
             clGetDeviceInfo(devs[d], CL_DEVICE_TYPE, sizeof t, &t, NULL);
             clGetDeviceInfo(devs[d], CL_DEVICE_MAX_COMPUTE_UNITS, sizeof cu, &cu, NULL);
             clGetDeviceInfo(devs[d], CL_DEVICE_GLOBAL_MEM_SIZE, sizeof mem, &mem, NULL);
+            clGetDeviceInfo(devs[d], CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT, sizeof width, &width, NULL);
             o->type = type_name(t);
             o->compute_units = cu;
+            o->wide = width >= 16;
             o->global_mem = mem;
         }
     }
@@ -209,8 +211,11 @@ int sv_cl_build_kernels(const sv_cl *cl, const char *const *names, int nsrc,
             return sv_fail("kernel source cl/%s.cl is not embedded in this build", names[i]);
     /* -w: PoCL on CPUs without AVX-512 warns that every float16 argument "changes the ABI"
      * (74 lines on stderr at each first build); the kernels are checked warning-free with
-     * clang -Wall -Wextra by the cl_warnings test instead. */
-    if (sv_cl_build(cl, srcs, nsrc, "-cl-std=CL1.2 -w", prog)) return -1;
+     * clang -Wall -Wextra by the cl_warnings test instead. SV_NATIVE_FLOAT: the native
+     * float vector width, by which the kernels size their accumulators (cl/gather16.cl). */
+    char options[64];
+    snprintf(options, sizeof options, "-cl-std=CL1.2 -w -DSV_NATIVE_FLOAT=%d", cl->info.wide ? 16 : 8);
+    if (sv_cl_build(cl, srcs, nsrc, options, prog)) return -1;
     for (int i = 0; i < nk; i++) {
         cl_int err;
         k[i] = clCreateKernel(*prog, kernel_names[i], &err);

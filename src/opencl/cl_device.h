@@ -17,6 +17,7 @@ typedef struct sv_cl_device_info {
     char platform[128];
     const char *type;       /* "gpu", "cpu", "accelerator" or "other" */
     unsigned compute_units;
+    unsigned wide;          /* 1: a float16 fits one register (native float width >= 16) */
     uint64_t global_mem;    /* bytes */
     cl_platform_id platform_id;
     cl_device_id device_id;

@@ -18,7 +18,7 @@ int sv_cl_nn_init(sv_cl_nn *nn, const sv_cl *cl)
 {
     memset(nn, 0, sizeof *nn);
     nn->cl = cl;
-    static const char *const names[] = {"sconv", "lin", "eltwise", "resample", "topk"};
+    static const char *const names[] = {"gather16", "sconv", "lin", "eltwise", "resample", "topk"};
     if (sv_cl_build_kernels(cl, names, sizeof names / sizeof *names, kernel_names, SV_CLK_COUNT, &nn->prog,
                             nn->k)) {
         sv_cl_nn_free(nn);

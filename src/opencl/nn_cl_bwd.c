@@ -27,7 +27,7 @@ int sv_cl_nn_bwd_init(sv_cl_nn_bwd *b, const sv_cl *cl)
 {
     memset(b, 0, sizeof *b);
     b->cl = cl;
-    static const char *const names[] = {"sconv_bwd", "lin_bwd", "eltwise_bwd", "resample_bwd", "wgrad_bwd"};
+    static const char *const names[] = {"gather16", "sconv_bwd", "lin_bwd", "eltwise_bwd", "resample_bwd", "wgrad_bwd"};
     if (sv_cl_build_kernels(cl, names, sizeof names / sizeof *names, kernel_names, SV_CLB_COUNT, &b->prog,
                             b->k)) {
         sv_cl_nn_bwd_free(b);

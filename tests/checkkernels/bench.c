@@ -77,7 +77,10 @@ static double measure_peak(void)
 {
     const char *src = sv_cl_source("peak");
     cl_program prog;
-    if (!src || sv_cl_build(&dev, &src, 1, NULL, &prog)) {
+    unsigned w = dev.info.wide ? 16 : 8; /* the native float vector: 8 lanes on AVX2, 16 on AVX-512 */
+    char opts[32];
+    snprintf(opts, sizeof opts, "-DPEAK_W=%u", w);
+    if (!src || sv_cl_build(&dev, &src, 1, opts, &prog)) {
         printf("peak: %s\n", src ? sv_last_error() : "cl/peak.cl not embedded");
         return 0.0;
     }
@@ -93,7 +96,7 @@ static double measure_peak(void)
     clReleaseMemObject(out);
     clReleaseKernel(c.k);
     clReleaseProgram(prog);
-    return 2.0 * 16 * 24 * (double)iters * (double)c.global / t * 1e-9;
+    return 2.0 * w * 12 * (double)iters * (double)c.global / t * 1e-9;
 }
 
 /* --bench for the backward kernels on the bench set: c's maps and features, the Down

@@ -1,0 +1,67 @@
+/* The 16 -> 16 gather shared by the SConv3 forward and input-gradient kernels.
+ * SV_NATIVE_FLOAT is the device's native float vector width, set by the host at build:
+ * 16 where a float16 fills one of 32 registers (AVX-512), 8 where it takes two of 16
+ * (AVX2). The multiply-adds are spread over independent accumulators so the FMA latency
+ * does not bound the loop: eight float16 fit AVX-512's registers; on AVX2 eight would be
+ * all 16 registers and spill, four keep the weights' and inputs' registers free (SConv3
+ * 16->16 forward 54% -> 71% of the measured peak, benchmarks/NET.md). */
+#ifndef SV_NATIVE_FLOAT
+#define SV_NATIVE_FLOAT 16
+#endif
+
+/* init + sum over the 27 taps k with m[k] >= 0 of sum_c x[m[k]][c] * w[k * 16 + c], the
+ * rows of x being 16 floats; per accumulator in tap then channel order. */
+inline float16 gather27_16(__global const int *restrict m, __global const float *restrict x,
+                           __global const float16 *restrict w, float16 init)
+{
+    float16 a0 = init, a1 = (float16)(0.0f), a2 = (float16)(0.0f), a3 = (float16)(0.0f);
+#if SV_NATIVE_FLOAT >= 16
+    float16 a4 = (float16)(0.0f), a5 = (float16)(0.0f), a6 = (float16)(0.0f), a7 = (float16)(0.0f);
+#endif
+    for (int k = 0; k < 27; k++) {
+        int j = m[k];
+        if (j < 0) continue;
+        __global const float *v = x + (size_t)j * 16;
+        __global const float16 *r = w + k * 16;
+#if SV_NATIVE_FLOAT >= 16
+        a0 = mad((float16)(v[0]), r[0], a0);
+        a1 = mad((float16)(v[1]), r[1], a1);
+        a2 = mad((float16)(v[2]), r[2], a2);
+        a3 = mad((float16)(v[3]), r[3], a3);
+        a4 = mad((float16)(v[4]), r[4], a4);
+        a5 = mad((float16)(v[5]), r[5], a5);
+        a6 = mad((float16)(v[6]), r[6], a6);
+        a7 = mad((float16)(v[7]), r[7], a7);
+        a0 = mad((float16)(v[8]), r[8], a0);
+        a1 = mad((float16)(v[9]), r[9], a1);
+        a2 = mad((float16)(v[10]), r[10], a2);
+        a3 = mad((float16)(v[11]), r[11], a3);
+        a4 = mad((float16)(v[12]), r[12], a4);
+        a5 = mad((float16)(v[13]), r[13], a5);
+        a6 = mad((float16)(v[14]), r[14], a6);
+        a7 = mad((float16)(v[15]), r[15], a7);
+#else
+        a0 = mad((float16)(v[0]), r[0], a0);
+        a1 = mad((float16)(v[1]), r[1], a1);
+        a2 = mad((float16)(v[2]), r[2], a2);
+        a3 = mad((float16)(v[3]), r[3], a3);
+        a0 = mad((float16)(v[4]), r[4], a0);
+        a1 = mad((float16)(v[5]), r[5], a1);
+        a2 = mad((float16)(v[6]), r[6], a2);
+        a3 = mad((float16)(v[7]), r[7], a3);
+        a0 = mad((float16)(v[8]), r[8], a0);
+        a1 = mad((float16)(v[9]), r[9], a1);
+        a2 = mad((float16)(v[10]), r[10], a2);
+        a3 = mad((float16)(v[11]), r[11], a3);
+        a0 = mad((float16)(v[12]), r[12], a0);
+        a1 = mad((float16)(v[13]), r[13], a1);
+        a2 = mad((float16)(v[14]), r[14], a2);
+        a3 = mad((float16)(v[15]), r[15], a3);
+#endif
+    }
+#if SV_NATIVE_FLOAT >= 16
+    return ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));
+#else
+    return (a0 + a1) + (a2 + a3);
+#endif
+}
