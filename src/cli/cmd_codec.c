@@ -624,7 +624,11 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
             if (!quiet) {
                 fprintf(info, "rate control: K=%d", K);
                 if (m.nrates >= 2) fprintf(info, ", rate %.3f", rate);
-                fprintf(info, ", %zu bytes%s\n", n, size ? " (the best setting that fits)" : " (the smallest K that meets the error)");
+                if (size && K == fit_res_at(FIT_N - 1)) /* a small mesh: the top of the search fits with room */
+                    fprintf(info, ", %zu bytes (the top of the search, K=%d: %.0f%% under the budget)\n", n, K,
+                            100.0 * (1.0 - (double)n / (double)size));
+                else
+                    fprintf(info, ", %zu bytes%s\n", n, size ? " (the best setting that fits)" : " (the smallest K that meets the error)");
             }
         }
         t2 = sv_now();
