@@ -4,8 +4,8 @@
  * (AVX2). The multiply-adds are spread over independent accumulators so the FMA latency
  * does not bound the loop: eight float16 fit AVX-512's registers; on AVX2 eight would be
  * all 16 registers and spill, four keep the weights' and inputs' registers free (SConv3
- * 16->16 forward 54% -> 71% of the measured peak on the kernel bench; no gain measured yet
- * on real bands, benchmarks/NET.md). */
+ * 16->16 forward on homer's band 26-30 -> 21.5 ms, 58% -> 66% of the measured peak;
+ * the network's SConv3 time -17%, benchmarks/NET.md). */
 #ifndef SV_NATIVE_FLOAT
 #define SV_NATIVE_FLOAT 16
 #endif

@@ -12,6 +12,8 @@
 #include "nn_grad_maps.h"
 #include "nn_ref.h"
 #include "nn_ref_bwd.h"
+#include "sdf.h"
+#include "surface.h"
 
 /* ---- --bench ---- */
 
@@ -158,87 +160,125 @@ static void bench_bwd(const bctx *c, size_t pairs, const int32_t *down, const in
     free(inv), free(ch), free(g);
 }
 
-void bench(void)
+/* Every kernel on one voxel set (coordinates sorted, random features), GFLOP/s and the
+ * fraction of peak; ref: also time the C reference SConv3. */
+static void bench_set(sv_sparse *set, double peak, int ref)
+{
+    size_t n = set->n;
+    int32_t *kmap = malloc(n * 27 * sizeof *kmap);
+    if (!kmap) { printf("bench: out of memory\n"); return; }
+    double tk = INFINITY;
+    for (int r = 0; r < 3; r++) {
+        double t0 = sv_now();
+        if (sv_kmap_build(set->coords, n, kmap)) { printf("kmap: %s\n", sv_last_error()); free(kmap); return; }
+        double dt = sv_now() - t0;
+        if (dt < tk) tk = dt;
+    }
+    size_t pairs = sv_kmap_pairs(kmap, n);
+    printf("\nn = %zu voxels, %.2f neighbours per voxel; kernel map build %.1f ms (%.0f ns/voxel)\n", n,
+           (double)pairs / (double)n, tk * 1e3, tk * 1e9 / (double)n);
+    bctx c = {0};
+    int32_t *dcoords, *down, *ucoords, *up;
+    double t0 = sv_now();
+    if (sv_down_map(set->coords, n, &dcoords, &c.nd, &down)) { printf("down map: %s\n", sv_last_error()); free(kmap); return; }
+    double tdown = sv_now() - t0;
+    c.nu = 8 * c.nd;
+    ucoords = malloc(c.nu * 3 * sizeof *ucoords), up = malloc(c.nu * 2 * sizeof *up);
+    t0 = sv_now();
+    if (!ucoords || !up || sv_up_map(dcoords, c.nd, ucoords, up)) {
+        printf("up map: %s\n", sv_last_error());
+        free(kmap), free(dcoords), free(down), free(ucoords), free(up);
+        return;
+    }
+    double tup = sv_now() - t0;
+    printf("down: %zu -> %zu voxels, map build %.1f ms; up: %zu -> %zu voxels, map build %.1f ms\n", n, c.nd,
+           tdown * 1e3, c.nd, c.nu, tup * 1e3);
+    printf("  %-16s %10s %10s %8s\n", "kernel", "ms", "GFLOP/s", "of peak");
+    float *w = malloc(27 * 16 * 16 * sizeof *w), *b = malloc(16 * sizeof *b);
+    fill(w, 27 * 16 * 16, 0.05f);
+    fill(b, 16, 0.1f);
+    c.n = n;
+    c.map = upload(kmap, n * 27 * 4);
+    c.down = upload(down, c.nd * 8 * 4);
+    c.up = upload(up, c.nu * 2 * 4);
+    c.keep = scratch(n);
+    c.k = n / 2;
+    c.x = upload(set->feats, n * 16 * 4);
+    c.x2 = upload(set->feats, n * 16 * 4);
+    c.w = upload(w, 27 * 16 * 16 * 4);
+    c.b = upload(b, 16 * 4);
+    c.out = scratch((c.nu > n ? c.nu : n) * 16 * 4);
+    for (size_t k = 0; k < ncases; k++) {
+        c.kc = &cases[k];
+        double t = time_op(bench_call, &c);
+        double flops = cases[k].op == K_SCONV ? 2.0 * cases[k].cin * cases[k].cout * (double)pairs
+                       : cases[k].op == K_LIN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
+                       : cases[k].op == K_DOWN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
+                       : cases[k].op == K_UP ? 2.0 * cases[k].cin * cases[k].cout * (double)c.nu
+                                              : 16.0 * (double)n;
+        double g = flops / t * 1e-9;
+        printf("  %-16s %10.3f %10.2f %7.1f%%\n", cases[k].name, t * 1e3, g, peak > 0 ? 100.0 * g / peak : 0.0);
+    }
+    {
+        double t = time_op(topk_call, &c);
+        printf("  %-16s %10.3f %10s %8s  (k = n/2, %.2f Gkeys/s)\n", "topk", t * 1e3, "-", "-",
+               (double)n / t * 1e-9);
+    }
+    bench_bwd(&c, pairs, down, up, peak);
+    if (ref) { /* the C reference, one thread, for scale */
+        float *o = malloc(n * 16 * sizeof *o);
+        double t1 = sv_now();
+        sv_ref_sconv3(kmap, n, set->feats, 16, w, b, 16, o);
+        double t = sv_now() - t1;
+        printf("  %-16s %10.3f %10.2f %7.1f%%\n", "C ref sconv3 16", t * 1e3,
+               2.0 * 256 * (double)pairs / t * 1e-9, peak > 0 ? 100.0 * 2.0 * 256 * (double)pairs / t * 1e-9 / peak : 0.0);
+        free(o);
+    }
+    clReleaseMemObject(c.map), clReleaseMemObject(c.x), clReleaseMemObject(c.x2);
+    clReleaseMemObject(c.w), clReleaseMemObject(c.b), clReleaseMemObject(c.out);
+    clReleaseMemObject(c.down), clReleaseMemObject(c.up), clReleaseMemObject(c.keep);
+    free(dcoords), free(down), free(ucoords), free(up);
+    free(w), free(b), free(kmap);
+}
+
+/* The band of a mesh or .vdb at K (the codec's own conversion, band B = 1) as a voxel set
+ * with 16 random feature channels. Returns 0 or -1. */
+static int band_set(const char *path, int res, sv_sparse *set)
+{
+    sv_sdf_opts o = {.res = res, .band = 1.0, .sign = SV_SIGN_PSEUDONORMAL};
+    sv_sir sir = {0};
+    size_t nverts;
+    if (sv_surface_to_sir(path, &o, &sir, &nverts)) return -1;
+    if (sv_sparse_alloc(set, sir.n, 16)) { sv_sir_free(&sir); return -1; }
+    memcpy(set->coords, sir.ijk, sir.n * 3 * sizeof *sir.ijk);
+    for (size_t i = 0; i < sir.n * 16; i++) set->feats[i] = frand(-1.0f, 1.0f);
+    sv_sir_free(&sir);
+    return sv_sparse_sort(set);
+}
+
+void bench(const char *band, int res)
 {
     double peak = measure_peak();
     printf("\nFP32 peak (FMA throughput kernel): %.1f GFLOP/s\n", peak);
-    static const size_t sizes[] = {100000, 1000000};
-    for (size_t s = 0; s < 2; s++) {
-        size_t n = sizes[s];
+    if (band) {
         sv_sparse set;
-        if (make_set(n, &set, 16)) {
-            printf("bench n=%zu: %s\n", n, sv_last_error());
+        if (band_set(band, res, &set)) {
+            printf("bench %s at K = %d: %s\n", band, res, sv_last_error());
             return;
         }
-        int32_t *kmap = malloc(n * 27 * sizeof *kmap);
-        double tk = INFINITY;
-        for (int r = 0; r < 3; r++) {
-            double t0 = sv_now();
-            if (sv_kmap_build(set.coords, n, kmap)) { printf("kmap: %s\n", sv_last_error()); return; }
-            double dt = sv_now() - t0;
-            if (dt < tk) tk = dt;
+        printf("\nthe band of %s at K = %d:", band, res);
+        bench_set(&set, peak, 0);
+        sv_sparse_free(&set);
+        return;
+    }
+    static const size_t sizes[] = {100000, 1000000};
+    for (size_t s = 0; s < 2; s++) {
+        sv_sparse set;
+        if (make_set(sizes[s], &set, 16)) {
+            printf("bench n=%zu: %s\n", sizes[s], sv_last_error());
+            return;
         }
-        size_t pairs = sv_kmap_pairs(kmap, n);
-        printf("\nn = %zu voxels, %.2f neighbours per voxel; kernel map build %.1f ms (%.0f ns/voxel)\n", n,
-               (double)pairs / (double)n, tk * 1e3, tk * 1e9 / (double)n);
-        bctx c = {0};
-        int32_t *dcoords, *down, *ucoords, *up;
-        double t0 = sv_now();
-        if (sv_down_map(set.coords, n, &dcoords, &c.nd, &down)) { printf("down map: %s\n", sv_last_error()); return; }
-        double tdown = sv_now() - t0;
-        c.nu = 8 * c.nd;
-        ucoords = malloc(c.nu * 3 * sizeof *ucoords), up = malloc(c.nu * 2 * sizeof *up);
-        t0 = sv_now();
-        if (!ucoords || !up || sv_up_map(dcoords, c.nd, ucoords, up)) { printf("up map: %s\n", sv_last_error()); return; }
-        double tup = sv_now() - t0;
-        printf("down: %zu -> %zu voxels, map build %.1f ms; up: %zu -> %zu voxels, map build %.1f ms\n", n, c.nd,
-               tdown * 1e3, c.nd, c.nu, tup * 1e3);
-        printf("  %-16s %10s %10s %8s\n", "kernel", "ms", "GFLOP/s", "of peak");
-        float *w = malloc(27 * 16 * 16 * sizeof *w), *b = malloc(16 * sizeof *b);
-        fill(w, 27 * 16 * 16, 0.05f);
-        fill(b, 16, 0.1f);
-        c.n = n;
-        c.map = upload(kmap, n * 27 * 4);
-        c.down = upload(down, c.nd * 8 * 4);
-        c.up = upload(up, c.nu * 2 * 4);
-        c.keep = scratch(n);
-        c.k = n / 2;
-        c.x = upload(set.feats, n * 16 * 4);
-        c.x2 = upload(set.feats, n * 16 * 4);
-        c.w = upload(w, 27 * 16 * 16 * 4);
-        c.b = upload(b, 16 * 4);
-        c.out = scratch((c.nu > n ? c.nu : n) * 16 * 4);
-        for (size_t k = 0; k < ncases; k++) {
-            c.kc = &cases[k];
-            double t = time_op(bench_call, &c);
-            double flops = cases[k].op == K_SCONV ? 2.0 * cases[k].cin * cases[k].cout * (double)pairs
-                           : cases[k].op == K_LIN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
-                           : cases[k].op == K_DOWN ? 2.0 * cases[k].cin * cases[k].cout * (double)n
-                           : cases[k].op == K_UP ? 2.0 * cases[k].cin * cases[k].cout * (double)c.nu
-                                                  : 16.0 * (double)n;
-            double g = flops / t * 1e-9;
-            printf("  %-16s %10.3f %10.2f %7.1f%%\n", cases[k].name, t * 1e3, g, peak > 0 ? 100.0 * g / peak : 0.0);
-        }
-        {
-            double t = time_op(topk_call, &c);
-            printf("  %-16s %10.3f %10s %8s  (k = n/2, %.2f Gkeys/s)\n", "topk", t * 1e3, "-", "-",
-                   (double)n / t * 1e-9);
-        }
-        bench_bwd(&c, pairs, down, up, peak);
-        if (s == 0) { /* the C reference, one thread, for scale */
-            float *o = malloc(n * 16 * sizeof *o);
-            double t0 = sv_now();
-            sv_ref_sconv3(kmap, n, set.feats, 16, w, b, 16, o);
-            double t = sv_now() - t0;
-            printf("  %-16s %10.3f %10.2f %7.1f%%\n", "C ref sconv3 16", t * 1e3,
-                   2.0 * 256 * (double)pairs / t * 1e-9, peak > 0 ? 100.0 * 2.0 * 256 * (double)pairs / t * 1e-9 / peak : 0.0);
-            free(o);
-        }
-        clReleaseMemObject(c.map), clReleaseMemObject(c.x), clReleaseMemObject(c.x2);
-        clReleaseMemObject(c.w), clReleaseMemObject(c.b), clReleaseMemObject(c.out);
-        clReleaseMemObject(c.down), clReleaseMemObject(c.up), clReleaseMemObject(c.keep);
-        free(dcoords), free(down), free(ucoords), free(up);
-        free(w), free(b), free(kmap);
+        bench_set(&set, peak, s == 0);
         sv_sparse_free(&set);
     }
 }

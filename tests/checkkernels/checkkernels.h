@@ -74,6 +74,8 @@ extern const size_t nbcases;
 void check_layers(void);
 void check_topk(void);
 void check_errors(void);
-void bench(void);
+/* band: NULL for the synthetic sets of 100k and 1M voxels, else the band of this mesh or
+ * .vdb at K = res */
+void bench(const char *band, int res);
 
 #endif

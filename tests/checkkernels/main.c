@@ -15,6 +15,8 @@
  *   checkkernels --test P   only the parts P (comma-separated: layers, topk, errors)
  *   checkkernels --bench    also GFLOP/s per kernel at 100k and 1M voxels, the kernel
  *                           map build time, and the device's measured FP32 peak
+ *   checkkernels --bench --band MESH K   the same on the band of MESH (or .vdb) at K,
+ *                           a real surface's neighbourhoods instead of a sphere's
  *
  * One file per part, as dav1d's checkasm: layers.c (kernel maps, every layer kernel
  * forward and backward), topk.c, bench.c; the harness in harness.c.
@@ -28,6 +30,7 @@
 
 #include "check.h"
 #include "checkkernels.h"
+#include "sir.h"
 #include "clock.h"
 #include "error.h"
 #include "nn_grad_maps.h"
@@ -71,13 +74,22 @@ static int wanted(const char *list, const char *part)
 int main(int argc, char **argv)
 {
     static const char *const parts[] = {"layers", "topk", "errors"};
-    int do_bench = 0;
-    const char *only = NULL;
+    int do_bench = 0, res = 256;
+    const char *only = NULL, *band = NULL;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--bench")) do_bench = 1;
         else if (!strcmp(argv[i], "--test") && i + 1 < argc) only = argv[++i];
-        else {
-            fprintf(stderr, "usage: checkkernels [--test layers,topk,errors] [--bench]\n");
+        else if (!strcmp(argv[i], "--band") && i + 2 < argc) {
+            band = argv[++i];
+            char *end;
+            long k = strtol(argv[++i], &end, 10);
+            if (*end || k < SV_RES_MIN || k > SV_RES_MAX) {
+                fprintf(stderr, "checkkernels: --band K must be an integer in [%d, %d]\n", SV_RES_MIN, SV_RES_MAX);
+                return 2;
+            }
+            res = (int)k;
+        } else {
+            fprintf(stderr, "usage: checkkernels [--test layers,topk,errors] [--bench [--band MESH K]]\n");
             return 2;
         }
     }
@@ -111,7 +123,7 @@ int main(int argc, char **argv)
     if (wanted(only, "layers")) check_layers();
     if (wanted(only, "topk")) check_topk();
     if (wanted(only, "errors")) check_errors();
-    if (do_bench) bench();
+    if (do_bench || band) bench(band, res);
     sv_cl_nn_bwd_free(&nnb);
     sv_cl_nn_free(&nn);
     sv_cl_close(&dev);
