@@ -1,7 +1,8 @@
 /* Decoder fitting (src/train/fit.c) on a real mesh with the shipped default model: the
  * fitted update, applied, decodes the frame's own latents closer to it than the shipped
  * decoder does; the same run writes the same bytes twice; an update that cannot pay for
- * its bytes is not sent. */
+ * its bytes is not sent; chosen by the decoded error (check_error), the one sent is the
+ * candidate that measured best, and it measures as the fitter said. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -45,6 +46,29 @@ static double decoded_error(const uint8_t *f, size_t n, const sv_snc_model *m, c
     }
     CHECK(e >= 0.0, "decode: %s", sv_last_error());
     return e;
+}
+
+/* check_error for the one frame: its .sirz decoded with the default model changed by the
+ * update, against ref; counts its calls. */
+typedef struct by_error {
+    const uint8_t *f;
+    size_t fn;
+    const sv_nn_backend *be;
+    const sv_eval_ref *ref;
+    int calls;
+} by_error;
+
+static int frame_error(void *user, const uint8_t *u, size_t un, const uint32_t *idx, int n, double *err)
+{
+    by_error *c = user;
+    sv_snc_model cand;
+    CHECK(n == 1 && idx[0] == 0, "check frames: %d, first %u", n, n ? idx[0] : 0);
+    if (sv_model_open(NULL, &cand)) return -1;
+    int rc = u ? sv_update_apply(u, un, "candidate", &cand) : 0;
+    if (!rc) *err = decoded_error(c->f, c->fn, &cand, c->be, c->ref);
+    sv_snc_model_free(&cand);
+    c->calls++;
+    return rc;
 }
 
 int main(int argc, char **argv)
@@ -93,6 +117,25 @@ int main(int argc, char **argv)
     fo.frame_bytes = 16;
     CHECK(sv_fit_decoder(&m, &b.be, 1.0, 1, frame_sir, &fr, &fo, &u2, &n2, &st) == 0 && n2 == 0 && !u2,
           "an update of %zu bytes sent for 16 bytes of frames", n2);
+
+    /* chosen by the decoded error: the shipped decoder and three candidates measured */
+    by_error be = {f, fn, &b.be, ref, 0};
+    fo.frame_bytes = 1e6, fo.check_error = frame_error, fo.check_user = &be;
+    CHECK(sv_fit_decoder(&m, &b.be, 1.0, 1, frame_sir, &fr, &fo, &u2, &n2, &st) == 0, "%s", sv_last_error());
+    CHECK(be.calls == 4, "check_error called %d times", be.calls);
+    CHECK(st.loss_shipped == e_ship, "the shipped decoder measured %g, decoded %g", st.loss_shipped, e_ship);
+    CHECK(n2 > 0 && st.loss_sent < st.loss_shipped, "by error: update %zu bytes, %g -> %g", n2, st.loss_shipped,
+          st.loss_sent);
+    if (n2) {
+        sv_snc_model sent;
+        CHECK(sv_model_open(NULL, &sent) == 0 && sv_update_apply(u2, n2, "sent", &sent) == 0, "%s", sv_last_error());
+        double e_sent = decoded_error(f, fn, &sent, &b.be, ref);
+        printf("chosen by the decoded error: %zu bytes, changes of %d+ steps, %.6f -> %.6f\n", n2, st.threshold,
+               e_ship, e_sent);
+        CHECK(e_sent == st.loss_sent, "the sent update decodes to %g, measured %g", e_sent, st.loss_sent);
+        sv_snc_model_free(&sent);
+    }
+    free(u2);
 
     free(f);
     free(u1);

@@ -16,6 +16,7 @@
 #include "error.h"
 #include "fit.h"
 #include "mesh_io.h"
+#include "metrics.h"
 #include "models.h"
 #include "path_util.h"
 #include "sdf.h"
@@ -407,6 +408,64 @@ static void show_fit(void *user, int step, int steps, double loss)
     p->next = now + 0.5;
 }
 
+/* --fit-decoder's measure of a candidate (sv_fit_opts.check_error): the check frames
+ * decoded from their spooled files with it, against their inputs' surfaces (the surface
+ * Chamfer-L1 rate control aims by), so the update is chosen on what the user gets; the
+ * training loss on the band chose updates that cost more than they saved (issue 14). Each
+ * frame's reference is made once. */
+typedef struct fit_check {
+    const frame_list *fl;
+    const sv_sirs *h; /* the frames' lengths, in spool order */
+    FILE *spool;
+    const char *model; /* the shipped model, reopened for each candidate */
+    const sv_nn_backend *be;
+    sv_mesh *meshes; /* per frame, on first use */
+    sv_eval_ref **refs;
+} fit_check;
+
+static int fit_check_error(void *user, const uint8_t *update, size_t update_n, const uint32_t *idx, int n, double *err)
+{
+    fit_check *c = user;
+    sv_snc_model cand;
+    *err = INFINITY;
+    if (sv_model_open(c->model, &cand)) return -1;
+    int rc = update ? sv_update_apply(update, update_n, "a candidate decoder update", &cand) : 0;
+    double sum = 0;
+    for (int k = 0; k < n && !rc; k++) {
+        uint32_t i = idx[k];
+        if (!c->refs[i]) {
+            sv_eval_opts eo = sv_eval_defaults();
+            size_t nv;
+            if ((rc = frame_mesh(c->fl->path[i], &c->meshes[i], &nv))) break;
+            if (!(c->refs[i] = sv_eval_ref_new(&c->meshes[i], &eo))) {
+                rc = -1;
+                break;
+            }
+        }
+        uint64_t off = 0;
+        for (uint32_t j = 0; j < i; j++) off += c->h->frames[j].length;
+        size_t len = c->h->frames[i].length;
+        uint8_t *buf = malloc(len ? len : 1);
+        double e = INFINITY;
+        if (!buf) rc = sv_fail("out of memory");
+        else if (fseeko(c->spool, (off_t)off, SEEK_SET) != 0 || fread(buf, 1, len, c->spool) != len)
+            rc = sv_fail("the frames' spool: read error");
+        if (!rc) rc = sv_codec_file_error(buf, len, c->fl->path[i], &cand, c->be, c->refs[i], &e);
+        free(buf);
+        sum += e;
+    }
+    sv_snc_model_free(&cand);
+    if (!rc) *err = sum / n;
+    return rc;
+}
+
+static void fit_check_free(fit_check *c, uint32_t nframes)
+{
+    for (uint32_t i = 0; c->refs && i < nframes; i++) sv_eval_ref_free(c->refs[i]);
+    for (uint32_t i = 0; c->meshes && i < nframes; i++) sv_mesh_free(&c->meshes[i]);
+    free(c->refs), free(c->meshes);
+}
+
 static int write_all(FILE *f, const void *b, size_t n) { return n == 0 || fwrite(b, 1, n, f) == n ? 0 : -1; }
 
 int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
@@ -545,8 +604,11 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         fit_progress fp = {0};
         if (o->progress) fo.progress = show_fit, fo.user = &fp;
         sv_fit_stats fst;
-        rc = sv_backend_add_backward(&b);
+        fit_check fc = {&fl, &h, spool, o->model, &b.be, calloc(F, sizeof(sv_mesh)), calloc(F, sizeof(sv_eval_ref *))};
+        fo.check_error = fit_check_error, fo.check_user = &fc;
+        rc = fc.meshes && fc.refs ? sv_backend_add_backward(&b) : sv_fail("out of memory");
         if (!rc) rc = sv_fit_decoder(&m, &b.be, rate, F, frame_sir, &fs, &fo, &update, &update_n, &fst);
+        fit_check_free(&fc, F);
         if (!rc && update_n > SV_SIRS_MAX_UPDATE_BYTES) rc = sv_fail("the decoder update is %zu bytes, over the format's limit", update_n);
         if (!rc && update_n) { /* the decoder must take it back */
             sv_snc_model fitted;
@@ -555,9 +617,9 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         }
         fit_s = sv_now() - ta;
         if (!rc && !o->quiet) {
-            fprintf(info, "  decoder fitted: %d steps, loss %.5f -> %.5f; on %d check frames %.5f -> %.5f", fo.steps,
-                    fst.loss_first, fst.loss_last, fo.check_frames < (int)F ? fo.check_frames : (int)F, fst.loss_shipped,
-                    fst.loss_sent);
+            fprintf(info, "  decoder fitted: %d steps, loss %.5f -> %.5f; on %d check frames surface Chamfer-L1 %.6g -> %.6g",
+                    fo.steps, fst.loss_first, fst.loss_last, fo.check_frames < (int)F ? fo.check_frames : (int)F,
+                    fst.loss_shipped, fst.loss_sent);
             if (update_n)
                 fprintf(info, "; update %zu bytes (changes of %d+ steps: %zu of %zu weights and biases)", update_n,
                         fst.threshold, fst.changed_weights + fst.changed_biases, fst.values);

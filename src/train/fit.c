@@ -26,6 +26,8 @@ void sv_fit_defaults(sv_fit_opts *o, uint32_t nframes)
     o->l1 = 3e-6 / (double)(nframes ? nframes : 1);
     o->frame_bytes = 0;
     o->check_frames = 3;
+    o->check_error = NULL;
+    o->check_user = NULL;
     o->seed = 1;
     o->progress = NULL;
     o->user = NULL;
@@ -64,17 +66,22 @@ static void set_decoder(float *p, size_t lo, const sv_snc_model *m, const int32_
     }
 }
 
+/* The check frames: ncheck evenly spaced ones of nframes. */
+static uint32_t check_index(uint32_t nframes, int ncheck, int c)
+{
+    return (uint32_t)(((uint64_t)(2 * c + 1) * nframes) / (2u * (uint64_t)ncheck));
+}
+
 /* The decoder's mean loss over the check frames with the trainer's current parameters. */
 static int check_loss(sv_trainer *t, uint32_t nframes, sv_fit_frame_fn frame, void *user, int ncheck, double bce_w,
                       double *loss)
 {
     double sum = 0;
     for (int c = 0; c < ncheck; c++) {
-        uint32_t i = (uint32_t)(((uint64_t)(2 * c + 1) * nframes) / (2u * (uint64_t)ncheck)); /* evenly spaced */
         sv_sir sir = {0};
         sv_sparse crop = {0};
         sv_train_stats ts;
-        int rc = frame(user, i, &sir);
+        int rc = frame(user, check_index(nframes, ncheck, c), &sir);
         if (!rc) rc = sv_codec_input(&sir, &crop);
         sv_sir_free(&sir);
         if (!rc) rc = sv_trainer_eval(t, &crop, &ts);
@@ -86,6 +93,28 @@ static int check_loss(sv_trainer *t, uint32_t nframes, sv_fit_frame_fn frame, vo
     return 0;
 }
 
+/* A candidate's measure on the check frames: o->check_error's decoded error with update u
+ * (NULL: the shipped decoder), else the training loss with the trainer's parameters. */
+static int check_measure(sv_trainer *t, uint32_t nframes, sv_fit_frame_fn frame, void *user, const sv_fit_opts *o,
+                         int ncheck, const uint8_t *u, size_t un, double *v)
+{
+    if (!o->check_error)
+        return check_loss(t, nframes, frame, user, ncheck, sv_trainer_opts(t)->bce_weight, v);
+    uint32_t idx[64];
+    if (ncheck > 64) ncheck = 64;
+    for (int c = 0; c < ncheck; c++) idx[c] = check_index(nframes, ncheck, c);
+    return o->check_error(o->check_user, u, un, idx, ncheck, v);
+}
+
+/* What a candidate saves at equal error, net of its bytes un, from the shipped decoder's
+ * measure v0 and its own v (a decode that finds no surface measures INFINITY). */
+static double candidate_gain(const sv_fit_opts *o, double v0, double v, size_t un)
+{
+    if (!isfinite(v)) return -INFINITY;
+    if (!isfinite(v0)) return INFINITY;
+    return o->frame_bytes * SV_FIT_RD_SLOPE * log(v0 / v) - (double)un;
+}
+
 /* The update to send: with frame bytes, the candidate (weight steps of at least 1, 2, 4)
  * that saves most bytes at equal error, net of its own size, or none; else all of it. */
 static int choose_update(sv_trainer *t, const sv_snc_model *m, size_t lo, int32_t *delta, size_t n, uint32_t nframes,
@@ -93,7 +122,6 @@ static int choose_update(sv_trainer *t, const sv_snc_model *m, size_t lo, int32_
                          sv_fit_stats *st)
 {
     float *p = sv_trainer_params(t, NULL);
-    const double bce_w = sv_trainer_opts(t)->bce_weight;
     static const int thr[] = {1, 2, 4};
     int best = o->frame_bytes > 0 ? -1 : 0; /* index into thr; -1: no update */
     int32_t *dc = malloc(n * sizeof *dc);
@@ -102,20 +130,21 @@ static int choose_update(sv_trainer *t, const sv_snc_model *m, size_t lo, int32_
     if (o->frame_bytes > 0) {
         int ncheck = o->check_frames < 1 ? 1 : o->check_frames > (int)nframes ? (int)nframes : o->check_frames;
         set_decoder(p, lo, m, NULL);
-        rc = check_loss(t, nframes, frame, user, ncheck, bce_w, &st->loss_shipped);
+        rc = check_measure(t, nframes, frame, user, o, ncheck, NULL, 0, &st->loss_shipped);
         st->loss_sent = st->loss_shipped;
         double best_gain = 0;
         for (int c = 0; c < (int)(sizeof thr / sizeof *thr) && !rc; c++) {
             uint8_t *u;
             size_t un;
-            double loss;
+            double v;
             drop_small(m, delta, thr[c], dc);
             set_decoder(p, lo, m, dc);
-            if ((rc = sv_update_pack(m, dc, n, &u, &un)) || (rc = check_loss(t, nframes, frame, user, ncheck, bce_w, &loss)))
-                break;
+            if ((rc = sv_update_pack(m, dc, n, &u, &un))) break;
+            rc = check_measure(t, nframes, frame, user, o, ncheck, u, un, &v);
             free(u);
-            double gain = o->frame_bytes * SV_FIT_RD_SLOPE * log(st->loss_shipped / loss) - (double)un;
-            if (gain > best_gain) best_gain = gain, best = c, st->loss_sent = loss;
+            if (rc) break;
+            double gain = candidate_gain(o, st->loss_shipped, v, un);
+            if (gain > best_gain) best_gain = gain, best = c, st->loss_sent = v;
         }
     }
     if (!rc && best >= 0) {

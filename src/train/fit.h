@@ -25,13 +25,18 @@ typedef struct sv_fit_opts {
     double frame_bytes; /* the frames' coded bytes (> 0: the update is chosen for the least
                            total at equal error, perhaps none; 0: every change is sent) */
     int check_frames;   /* frames the candidate updates are compared on (evenly spaced) */
+    /* NULL: candidates are compared on the check frames' training loss; else by the error
+     * this measures: the mean decoded surface error of frames idx[0..n-1] with the shipped
+     * decoder changed by update (update_n bytes; NULL: unchanged). Returns 0 or -1. */
+    int (*check_error)(void *user, const uint8_t *update, size_t update_n, const uint32_t *idx, int n, double *err);
+    void *check_user;
     uint64_t seed;
     void (*progress)(void *user, int step, int steps, double loss); /* NULL: quiet */
     void *user;
 } sv_fit_opts;
 
 /* Defaults for nframes frames: 2 steps a frame within [24, 240], lr 5e-4, l1 3e-6 / nframes,
- * no frame bytes (every change sent), 3 check frames, seed 1. */
+ * no frame bytes (every change sent), 3 check frames compared on the loss, seed 1. */
 void sv_fit_defaults(sv_fit_opts *o, uint32_t nframes);
 
 /* The bytes a relative change of the loss is worth: the codec's files grow about as
@@ -42,7 +47,8 @@ void sv_fit_defaults(sv_fit_opts *o, uint32_t nframes);
 
 typedef struct sv_fit_stats {
     double loss_first, loss_last; /* the decoder's loss (MAE + BCE term) on the first and the last step */
-    double loss_shipped, loss_sent; /* on the check frames: the shipped decoder, the one sent */
+    double loss_shipped, loss_sent; /* on the check frames: the shipped decoder, the one sent
+                                       (with check_error: their decoded surface error) */
     int threshold;                /* the update sends weight changes of at least this many steps (0: none sent) */
     size_t changed_weights, changed_biases; /* non-zero changes in the update */
     size_t values;                /* all values the update holds */
