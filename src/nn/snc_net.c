@@ -514,25 +514,30 @@ static int fill_cmp(const void *a, const void *b)
 long sv_snc_close(sv_sparse *t)
 {
     if (t->n > (size_t)INT32_MAX / 8) return sv_fail("too many voxels to close (%zu)", t->n); /* fills index int32 */
-    cand_hash h = {0};
-    if (hash_build(&h, t->coords, t->n)) return -1;
+    if (t->n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels to close (%zu)", t->n);
+    /* every corner of a cube around a voxel is one of its 27 neighbours: the submanifold
+     * kernel map names them (a parallel sort-merge: homer's closing 8% -> ~2% of its decode,
+     * where 64 hash lookups a voxel were) */
+    int32_t *map = malloc((t->n ? t->n : 1) * SV_KMAP_K * sizeof *map);
     size_t cap = 64, nf = 0;
     fill *fs = malloc(cap * sizeof *fs);
     sv_sparse o = {0};
     long rc = -1;
-    if (!fs) {
+    if (!map || !fs) {
         sv_fail("out of memory");
         goto done;
     }
+    if (sv_kmap_build(t->coords, t->n, map)) goto done;
     for (size_t i = 0; i < t->n; i++) {
-        const int32_t *v = t->coords + 3 * i;
+        const int32_t *v = t->coords + 3 * i, *nb = map + SV_KMAP_K * i;
         for (int cube = 0; cube < 8; cube++) { /* the 8 cubes with v as a corner */
             const int32_t c0[3] = {v[0] - (cube & 1), v[1] - (cube >> 1 & 1), v[2] - (cube >> 2 & 1)};
             if (c0[0] < 0 || c0[1] < 0 || c0[2] < 0) continue;
             int32_t r[8];
             int have = 0, neg = 0, pos = 0, miss = -1, first = -1;
             for (int k = 0; k < 8; k++) {
-                r[k] = hash_find(&h, c0[0] + (k & 1), c0[1] + (k >> 1 & 1), c0[2] + (k >> 2 & 1));
+                const int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
+                r[k] = nb[(dx + 1) * 9 + (dy + 1) * 3 + dz + 1];
                 if (r[k] < 0) {
                     miss = k;
                     continue;
@@ -578,7 +583,7 @@ long sv_snc_close(sv_sparse *t)
     if (u) sv_sparse_free(t), *t = o;
     rc = (long)u;
 done:
-    hash_free(&h);
+    free(map);
     free(fs);
     return rc;
 }
