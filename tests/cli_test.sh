@@ -224,6 +224,12 @@ expect_error "truncated .vdb" 1 "$dir/trunc.ply" -- "$sirvdb" vdb2mesh "$dir/tru
 limit=3; [ -n "${SIRVDB_SANITIZED:-}" ] && limit=30
 if awk -v a="$t0" -v b="$(date +%s.%N)" -v l=$limit 'BEGIN { exit !(b - a < l) }'; then ok; else bad "truncated .vdb took over $limit s"; fi
 expect_error "truncated .vdb (info)" 1 "$dir/none" -- "$sirvdb" info "$dir/trunc.vdb"
+# the reader is given up only when it stops moving, not when it is slow: with the stall
+# interval cut to 20 ms a read of a few hundred ms (while its reader computes and sends)
+# still succeeds (a wall-clock limit killed a paused, nice'd training run's cache read)
+"$sirvdb" mesh2vdb "$ref" "$dir/big.vdb" --res 384 >/dev/null
+if SIRVDB_VDB_READ_STALL=0.02 "$sirvdb" vdb2mesh "$dir/big.vdb" "$dir/big.ply" >/dev/null 2>"$dir/stderr"; then ok
+else bad "a slow .vdb read given up: $(cat "$dir/stderr")"; fi
 
 # VFX conventions: decompress writes a standard level set (half width 3) with the grid name
 # asked for, which compresses back (trimmed to our band); STL output

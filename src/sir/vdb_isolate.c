@@ -30,6 +30,14 @@
 #define HELPER_HEAP_PER_BYTE 32.0
 #define HELPER_CPU_BASE_S 0.5 /* a small file reads in 0.05 s; a parser that spins stops at 1 s */
 #define HELPER_CPU_BYTES_PER_S (20.0 * 1048576.0)
+/* A read is given up only when its child makes no progress for a stall interval: it
+ * neither uses CPU (which the CPU limit bounds) nor wants it, nor is stopped by job
+ * control, nor has ended. Wall time alone misjudged starved or suspended readers (a nice'd
+ * training run whose process group a benchmark paused with SIGSTOP lost a cache read to
+ * it). SIRVDB_VDB_READ_STALL (seconds) overrides the interval. Where /proc cannot tell,
+ * the old wall-clock bound stands. */
+#define HELPER_STALL_BASE_S 10.0
+#define HELPER_STALL_PER_CPU_S 10.0
 #define HELPER_WALL_BASE_S 30.0
 
 /* AddressSanitizer maps terabytes of shadow memory at start-up, which a heap limit
@@ -104,6 +112,29 @@ int sv_vdb_helper_main(int argc, char **argv)
 
 /* ---- the parent's side ---- */
 
+/* Whether the child moved since *ticks (its CPU ticks, updated): 1 if it used CPU, is
+ * runnable, stopped or ended; 0 if it slept throughout; -1 if /proc cannot tell. */
+static int child_moved(pid_t pid, long long *ticks)
+{
+    char path[64], buf[512];
+    snprintf(path, sizeof path, "/proc/%d/stat", (int)pid);
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[n] = 0;
+    const char *p = strrchr(buf, ')'); /* the command name may hold anything */
+    char state;
+    unsigned long long ut, sy;
+    /* after the name: state ppid pgrp session tty tpgid flags minflt cminflt majflt cmajflt utime stime */
+    if (!p || sscanf(p + 1, " %c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &state, &ut, &sy) != 3)
+        return -1;
+    const long long t = (long long)(ut + sy);
+    const int moved = t > *ticks || state == 'R' || state == 'T' || state == 't' || state == 'Z' || state == 'X';
+    *ticks = t;
+    return moved;
+}
+
 /* Runs the helper on path and returns what it wrote (malloc'd, *n bytes, at most max). */
 static int run_helper(const char *op, const char *path, const char *arg, size_t max, char **buf, size_t *n)
 {
@@ -112,11 +143,13 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     if (stat(path, &st) != 0) return sv_fail("%s: cannot open: %s", path, strerror(errno));
     double size = (double)st.st_size;
     double heap = HELPER_HEAP_BASE + HELPER_HEAP_PER_BYTE * size;
-    /* The CPU limit stops a parser that spins; the wall-clock one only a child that neither
-     * computes nor ends, so it is loose: a reader under `nice` on a busy machine gets a few
-     * percent of a core (4 x the CPU budget killed a nice'd training run's read of a 30 MB
-     * cache file while builds ran). */
+    /* The CPU limit stops a parser that spins; the stall interval only a child that neither
+     * computes nor ends (a reader under `nice` on a busy machine gets a few percent of a
+     * core, and a paused one none, but both still move by child_moved's measure). */
     double cpu = HELPER_CPU_BASE_S + size / HELPER_CPU_BYTES_PER_S, wall = HELPER_WALL_BASE_S + 50.0 * cpu;
+    double stall = HELPER_STALL_BASE_S + HELPER_STALL_PER_CPU_S * cpu;
+    const char *env = getenv("SIRVDB_VDB_READ_STALL");
+    if (env && atof(env) > 0) stall = atof(env);
     int fds[2];
     if (pipe(fds) != 0) return sv_fail("%s: cannot start the .vdb reader: %s", path, strerror(errno));
     fflush(stdout), fflush(stderr);
@@ -145,18 +178,23 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     char *b = malloc(65536);
     size_t len = 0, cap = 65536;
     int over = 0, timeout = 0;
-    double deadline = sv_now() + wall;
+    double gave_up = stall; /* seconds the message names */
+    const double start = sv_now();
+    double deadline = start + stall;
+    long long ticks = 0;
     while (b) {
         double left = deadline - sv_now();
-        if (left <= 0) {
-            timeout = 1;
-            break;
-        }
         struct pollfd p = {fds[0], POLLIN, 0};
-        int r = poll(&p, 1, (int)(left * 1000.0) + 1);
+        int r = poll(&p, 1, left > 0 ? (int)(left * 1000.0) + 1 : 0);
         if (r < 0 && errno == EINTR) continue;
-        if (r <= 0) {
-            timeout = r == 0;
+        if (r < 0) break;
+        if (r == 0) { /* nothing came for a stall interval: has the child moved? */
+            const int moved = child_moved(pid, &ticks);
+            if (moved > 0 || (moved < 0 && sv_now() - start < wall)) {
+                deadline = sv_now() + stall;
+                continue;
+            }
+            timeout = 1, gave_up = moved < 0 ? wall : stall;
             break;
         }
         if (len == cap) {
@@ -172,6 +210,7 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
         if (got < 0 && errno == EINTR) continue;
         if (got <= 0) break;
         len += (size_t)got;
+        deadline = sv_now() + stall; /* what it sends is progress too */
     }
     close(fds[0]);
     if (timeout || over) kill(pid, SIGKILL);
@@ -181,7 +220,7 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     if (!b) return sv_fail("out of memory reading %s", path);
     int rc = 0;
     if (timeout)
-        rc = sv_fail("%s: reading it took more than %.0f s (a corrupt or hostile .vdb?)", path, wall);
+        rc = sv_fail("%s: the .vdb reader made no progress for %.3g s (a corrupt or hostile .vdb?)", path, gave_up);
     else if (over)
         rc = sv_fail("%s: the .vdb reader returned more than %zu MiB (corrupt file?)", path, max >> 20);
     else if (WIFSIGNALED(status))
