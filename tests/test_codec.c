@@ -243,9 +243,10 @@ int main(int argc, char **argv)
         uint32_t dg[NF] = {0};
         sv_sparse tv[NF] = {{0}};
         size_t hl5 = 0;
-        /* 4/5 of the counts, so that every rule has holes to work on whatever the device's
-         * rounding (at the true counts this small grid may have none the closing can fill) */
-        const size_t lc[2] = {fcounts[0] * 4 / 5, fcounts[1] * 4 / 5};
+        /* 2/3 of the counts, so that every rule has holes to work on whatever the device's
+         * rounding (at the true counts this small grid may have none the closing can fill; at
+         * 4/5 the closing changed nothing with step 33,456 of vr2) */
+        const size_t lc[2] = {fcounts[0] * 2 / 3, fcounts[1] * 2 / 3};
         for (int k = 0; k < NF; k++) {
             sv_sirz hk = h, pk;
             hk.version = 0, hk.flags = (uint8_t)fl[k], hk.counts[0] = lc[0], hk.counts[1] = lc[1];

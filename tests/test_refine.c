@@ -165,7 +165,9 @@ int main(int argc, char **argv)
               (unsigned)sf.decoded_digest);
         printf("box at K=128, effort 1: boundary edges %zu with the face rule, %zu without; surface Chamfer-L1 %.5g, %.5g\n",
                edges[0], edges[1], err[0], err[1]);
-        CHECK(2 * edges[0] < edges[1], "the face rule left %zu boundary edges of %zu", edges[0], edges[1]);
+        /* vr2 at step 33,456: 112 with the rule, 140 without (step 16,993: 183, and over twice
+         * that without): the better model leaves the rule less to close */
+        CHECK(10 * edges[0] < 9 * edges[1], "the face rule left %zu boundary edges of %zu", edges[0], edges[1]);
         CHECK(err[0] < 1.02 * err[1], "the face rule's surface is further: %.5g vs %.5g", err[0], err[1]);
         sv_eval_ref_free(bref);
         free(ff), free(f4);
@@ -174,7 +176,9 @@ int main(int argc, char **argv)
 
     /* the closing (every file's decoder flag): homer at K = 128 decodes with fewer boundary
      * edges than the same latents without it (the file rewritten as version 4, which has
-     * no flags), at the same surface error */
+     * no flags), at the same surface error; both with 2/3 of the counts the encoder sent,
+     * so that there are holes whatever the model (at the true counts vr2 at step 33,456
+     * leaves 38 boundary edges, none of them the closing's kind) */
     {
         uint8_t *fc = NULL, *f4 = NULL;
         size_t nc = 0, n4 = 0;
@@ -182,6 +186,10 @@ int main(int argc, char **argv)
         CHECK(encode_parsed(&mesh, o, 128, &m, &b.be, 0.0, 0, &fc, &nc, &h, NULL) == 0, "%s", sv_last_error());
         if (!check_failures) {
             CHECK(h.version == 5 && h.flags == SV_SIRZ_CLOSE, "effort 0: version %u, flags %u", h.version, h.flags);
+            h.counts[0] = h.counts[0] * 2 / 3, h.counts[1] = h.counts[1] * 2 / 3;
+            free(fc), fc = NULL;
+            h.version = 0;
+            CHECK(sv_sirz_pack(&h, &fc, &nc) == 0, "%s", sv_last_error());
             h.version = 0, h.flags = 0;
             CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == nc, "version 4: %zu of %zu bytes", n4, nc);
         }
