@@ -410,9 +410,9 @@ static void show_fit(void *user, int step, int steps, double loss)
 
 /* --fit-decoder's measure of a candidate (sv_fit_opts.check_error): the check frames
  * decoded from their spooled files with it, against their inputs' surfaces (the surface
- * Chamfer-L1 rate control aims by), so the update is chosen on what the user gets; the
- * training loss on the band chose updates that cost more than they saved (issue 14). Each
- * frame's reference is made once. */
+ * Chamfer-L1 rate control aims by), so the update is chosen on what the user gets, not on
+ * the band's training loss (which on 2026-12-20 sent updates that cost more than they
+ * saved). Each check frame's reference is made once and kept while the fit runs. */
 typedef struct fit_check {
     const frame_list *fl;
     const sv_sirs *h; /* the frames' lengths, in spool order */
