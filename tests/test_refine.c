@@ -187,11 +187,13 @@ int main(int argc, char **argv)
         if (!check_failures) {
             CHECK(h.version == 5 && h.flags == SV_SIRZ_CLOSE, "effort 0: version %u, flags %u", h.version, h.flags);
             h.counts[0] = h.counts[0] * 2 / 3, h.counts[1] = h.counts[1] * 2 / 3;
-            free(fc), fc = NULL;
+            uint8_t *f5 = NULL; /* h's streams point into fc: packed anew before fc goes */
+            size_t n5 = 0;
             h.version = 0;
-            CHECK(sv_sirz_pack(&h, &fc, &nc) == 0, "%s", sv_last_error());
+            CHECK(sv_sirz_pack(&h, &f5, &n5) == 0, "%s", sv_last_error());
             h.version = 0, h.flags = 0;
-            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == nc, "version 4: %zu of %zu bytes", n4, nc);
+            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == n5, "version 4: %zu of %zu bytes", n4, n5);
+            free(fc), fc = f5, nc = n5;
         }
         size_t edges[2] = {0, 0};
         double err[2] = {0, 0};
