@@ -127,6 +127,13 @@ target_link_libraries(test_refine PRIVATE sirvdb_cl)
 add_test(NAME test_refine COMMAND test_refine ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_refine PROPERTIES TIMEOUT 600 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
+# The tiled decoder (format version 6): exact with a whole-grid halo, close with the
+# default one, hostile tile streams refused.
+add_executable(test_tiles test_tiles.c)
+target_link_libraries(test_tiles PRIVATE sirvdb_cl)
+add_test(NAME test_tiles COMMAND test_tiles ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+set_tests_properties(test_tiles PROPERTIES TIMEOUT 600)
+
 # Decoder fitting for sequences (--fit-decoder): the fitted decoder is closer on its frame,
 # deterministic, and not sent when it cannot pay.
 add_executable(test_fit test_fit.c)

@@ -256,9 +256,23 @@ if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && 
    grep -q "^rate control: K=" "$dir/stdout"; then ok; else bad "--size 3000: $(cat "$dir/stdout")"; fi
 expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" compress "$ref" "$dir/fit2.sirz" --size 100
 # a target no file within the decode memory reaches: an error naming the best error reached
-expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compress "$ref" "$dir/mm.sirz" --error 0.0002 --max-memory 300M
+# (at 300M a tiled decode reaches it: K=552; at 200M neither encoder nor decoder tiles fit from K=192 on)
+expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compress "$ref" "$dir/mm.sirz" --error 0.0002 --max-memory 200M
 if grep -q "no setting whose decode fits --max-memory .* the best reached is" "$dir/stderr"; then ok; else bad "--max-memory message: $(cat "$dir/stderr")"; fi
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
+# a file whose one-pass decode would not fit --max-memory is written for the tiled decoder
+# (format version 6), which decodes it within that memory to a watertight surface close to
+# the one-pass decode's
+if "$sirvdb" compress "$ref" "$dir/t1.sirz" --res 512 --quiet && "$sirvdb" compress "$ref" "$dir/tt.sirz" --res 512 --max-memory 500M >"$dir/stdout" 2>&1 &&
+   grep -q "decoder in [0-9]* tiles of [0-9]*" "$dir/stdout" && "$sirvdb" info "$dir/tt.sirz" | grep -q "format version *6" &&
+   "$sirvdb" decompress "$dir/t1.sirz" "$dir/t1.ply" --quiet &&
+   "$sirvdb" decompress "$dir/tt.sirz" "$dir/tt.ply" --max-memory 500M >"$dir/stdout" 2>&1 && grep -q "decoded in [0-9]* tiles" "$dir/stdout"; then
+  e1=$("$sirvdb" eval "$ref" "$dir/t1.ply" --json | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')
+  et=$("$sirvdb" eval "$ref" "$dir/tt.ply" --json | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')
+  be=$("$sirvdb" info "$dir/tt.ply" | sed -n 's/^ *boundary edges *\([0-9]*\).*/\1/p')
+  if awk -v a="$e1" -v b="$et" 'BEGIN{exit !(b <= 1.03 * a)}' && [ "$be" = 0 ]; then ok
+  else bad "tiled decode: surface Chamfer-L1 $et against one pass $e1, $be boundary edges"; fi
+else bad "tiled file at K=512: $(cat "$dir/stdout")"; fi
 # a decode over --max-memory: refused up front with the numbers, nothing written
 if "$sirvdb" compress "$ref" "$dir/dm.sirz" --quiet; then
   expect_error "decompress over --max-memory" 1 "$dir/dm.ply" -- "$sirvdb" decompress "$dir/dm.sirz" "$dir/dm.ply" --max-memory 150M

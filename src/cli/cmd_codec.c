@@ -72,11 +72,15 @@ static const char compress_help[] =
     "               search, K=1024, gets that file and is told how far under it is)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
-    "  --max-memory SIZE  most memory the encoder network may use (K, M, G suffixes;\n"
-    "               default half the RAM): a band that needs more is encoded in cubic tiles\n"
-    "               with a halo of the network's reach (72 voxels), to the same file; with\n"
-    "               --size or --error also a K whose file would need more to decode\n"
-    "               (decompress's limit) is out of reach\n"
+    "  --max-memory SIZE  most memory the encoder network and the file's decoder may use\n"
+    "               (K, M, G suffixes; default half the RAM): a band that needs more is\n"
+    "               encoded in cubic tiles with a halo of the network's reach (72 voxels),\n"
+    "               to the same file; a file whose one-pass decode would need more is\n"
+    "               written for a tiled decoder (format version 6: the largest tile whose\n"
+    "               decode fits, each decoded with a halo of 16 voxels and its own counts,\n"
+    "               read by sirvdb 0.7 and up; effort's count search is then skipped);\n"
+    "               with --size or --error a K whose file would not decode within it\n"
+    "               even in tiles is out of reach\n"
     "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
     "               same decoder reads every file. 1, 2: the voxel counts the decoder keeps\n"
     "               (in the header) chosen by decoding 3 or 12 candidates against the\n"
@@ -278,7 +282,21 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
     *buf = NULL, *n = 0;
     int rc = given ? 0 : input_sir(f->path, K, 0, &own, nverts);
     const sv_sir *sir = given ? given : &own;
-    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, f->effort, f->max_memory, 0, NULL, buf, n, NULL);
+    double enc_need = 0.0;
+    if (!rc && sv_codec_encoder_tile(sir, f->m, f->max_memory, &enc_need) >= 0 && enc_need > (double)f->max_memory) {
+        if (f->info) /* out of reach, as a file the decode would refuse */
+            fprintf(f->info, "  rate control: K=%d: the encoder needs about %.0f MiB\n", K, enc_need / 1048576.0);
+        sv_sir_free(&own);
+        return 1;
+    }
+    sv_codec_stats st = {0};
+    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, f->effort, f->max_memory, 0, NULL, buf, n, &st);
+    if (rc && st.dec_need > 0.0) { /* no decoder tile fits: out of reach */
+        if (f->info) fprintf(f->info, "  rate control: K=%d: decoding it needs about %.0f MiB even in tiles\n", K,
+                             st.dec_need / 1048576.0);
+        sv_sir_free(&own);
+        return 1;
+    }
     sv_sirz h;
     if (!rc && !sv_sirz_parse(*buf, *n, f->path, &h) &&
         sv_codec_decode_memory(&h) > (double)f->max_memory) { /* a file the decode would refuse */
@@ -654,6 +672,9 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         fprintf(info, "\n  %zu latents: coordinates %zu bytes (%.2f bits each), features %zu bytes (%.2f bits each)\n",
                st.latents, st.coords_bytes, 8.0 * (double)st.coords_bytes / (double)st.latents, st.feats_bytes,
                8.0 * (double)st.feats_bytes / (double)st.latents);
+        if (st.dec_tiles)
+            fprintf(info, "  decoder in %zu tiles of %ld voxels a side (a one-pass decode would not fit --max-memory)%s\n",
+                    st.dec_tiles, st.dec_tile, st.search_skipped ? "; the effort's count search, which needs one, skipped" : "");
         if (size || target > 0)
             fprintf(info, "  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
                    sv_now() - t0);
@@ -773,6 +794,7 @@ int cmd_decompress(int argc, char **argv)
     }
     if (!rc && !quiet) {
         printf("%s -> %s: K=%d, %zu latents -> %zu voxels", pos[0], pos[1], sir.res, st.latents, sir.n);
+        if (st.dec_tiles) printf(" (decoded in %zu tiles of %ld)", st.dec_tiles, st.dec_tile);
         if (faces) printf(", %zu faces", faces);
         printf(" (%lld bytes)\n", sv_file_size(pos[1]));
         printf("  time: model and device %.2f s, entropy decoding %.3f s, decoder %.2f s (%s), %s %.2f s, total %.2f s\n",

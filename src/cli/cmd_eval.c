@@ -331,6 +331,9 @@ static int info_sirz(const char *path)
         for (int s = h.stages - 1; s >= 0; s--)
             printf("  %-20s %llu voxels at stride %d\n", s == h.stages - 1 ? "decoder keeps" : "", 
                    (unsigned long long)h.counts[s], 1 << s);
+        if (h.tile_shift)
+            printf("  %-20s tiles of %d voxels a side (the counts above: the largest tile's)\n", "decoder",
+                   1 << h.tile_shift);
         printf("  %-20s %s of 8 corners%s%s\n", "surface completion", h.flags & SV_SIRZ_SIX ? "6" : "7",
                h.flags & SV_SIRZ_FACE_RULE ? ", and across crossed faces" : "",
                h.flags & SV_SIRZ_CLOSE ? "; closing of cubes that lack one corner" : "");

@@ -5,6 +5,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "bytes.h"
 #include "checksum.h"
 #include "clock.h"
 #include "error.h"
@@ -100,6 +101,19 @@ static int rate_position(const sv_snc_model *m, double rate, uint32_t *field, fl
 #define ENCODE_FIXED_BYTES_PER_VOXEL 48.0
 #define ENCODE_BASE_BYTES (128.0 * 1048576.0)
 
+long sv_codec_encoder_tile(const sv_sir *sir, const sv_snc_model *m, size_t max_memory, double *need)
+{
+    if (!max_memory) max_memory = sv_codec_default_max_memory();
+    const double fixed = ENCODE_BASE_BYTES + ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n, room = (double)max_memory - fixed;
+    size_t max_voxels = room > 0.0 ? (size_t)(room / ENCODE_BYTES_PER_VOXEL) : 0, densest = 0;
+    const sv_sparse coords = {.n = sir->n, .c = 1, .coords = sir->ijk}; /* the tile search reads coordinates only */
+    long tile = sv_snc_encode_tile(&coords, &m->arch, max_voxels, &densest);
+    *need = fixed + ENCODE_BYTES_PER_VOXEL * (double)densest;
+    if (tile >= 0) return tile;
+    if (*need > (double)max_memory) return 0; /* no tile fits: the caller says so */
+    return -1;
+}
+
 int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                      size_t max_memory, sv_sparse *v, size_t counts[SV_SIRZ_MAX_STAGES], sv_codec_stats *st)
 {
@@ -112,19 +126,16 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     float gain[SV_SNC_MAX_WIDTH];
     if (rate_position(m, rate, &field, gain, NULL)) return -1;
     sv_sparse in = {0};
-    double t0 = sv_now();
+    double t0 = sv_now(), need = 0.0;
     if (!max_memory) max_memory = sv_codec_default_max_memory();
-    const double fixed = ENCODE_BASE_BYTES + ENCODE_FIXED_BYTES_PER_VOXEL * (double)sir->n, room = (double)max_memory - fixed;
-    size_t max_voxels = room > 0.0 ? (size_t)(room / ENCODE_BYTES_PER_VOXEL) : 0;
-    long tile = 0;
     int tiles = 1;
-    size_t densest = 0;
+    long tile = sv_codec_encoder_tile(sir, m, max_memory, &need);
+    if (tile < 0) return -1;
+    if (need > (double)max_memory)
+        return sv_fail("the encoder needs about %.0f MiB for this band even in tiles of %d voxels, more than the %.0f MiB "
+                       "allowed (--max-memory)",
+                       need / 1048576.0, SV_SNC_MIN_TILE, (double)max_memory / 1048576.0);
     int rc = sv_codec_input(sir, &in);
-    if (!rc && (tile = sv_snc_encode_tile(&in, &m->arch, max_voxels, &densest)) < 0)
-        rc = sv_fail("the encoder needs about %.0f MiB for this band even in tiles of %d voxels, more than the %.0f MiB "
-                     "allowed (--max-memory)",
-                     (fixed + ENCODE_BYTES_PER_VOXEL * (double)densest) / 1048576.0,
-                     SV_SNC_MIN_TILE, (double)max_memory / 1048576.0);
     if (!rc) rc = sv_snc_encode_tiled(be, m, &in, tile, v, counts, &tiles);
     sv_sparse_free(&in);
     if (rc) return -1;
@@ -250,9 +261,121 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     return rc;
 }
 
+/* The halo a tiled file's decoder tiles get, in finest voxels: SIRVDB_DECODE_HALO (for
+ * measuring), else SV_CODEC_DECODE_HALO. Far less than the decoder's reach (76) is enough: homer
+ * at K = 512 in tiles of 128 (benchmarks/SCALE.md), surface Chamfer-L1 against one pass's
+ * 2.1803e-4: halo 8 2.1756e-4, 20 2.1764e-4, 40 2.1848e-4, 76 2.1782e-4, all watertight
+ * with the tile faces' closing (without it 6, 3, 3, 0 boundary edges), decode 7.2, 8.9,
+ * 15.4, 37 s against 6.2 s in one pass: the halo's voxels are decoded again. */
+static int decode_halo(void)
+{
+    const char *e = getenv("SIRVDB_DECODE_HALO");
+    int h = e ? atoi(e) : SV_CODEC_DECODE_HALO;
+    return h >= 0 && h <= 1020 ? h : SV_CODEC_DECODE_HALO;
+}
+
+/* The tile stream of a tiled file (FORMAT_sirz.md "Decoder tiles"): varints ntiles, the
+ * band's voxel count, then every tile's S level counts. *nt, *total and (when rows is
+ * not NULL, room for ntiles x S) the counts, each checked against the header's largest
+ * (and 1 <= count). 0 or -1. */
+static int parse_tiles(const sv_sirz *h, const char *what, size_t *nt, uint64_t *total, size_t *rows)
+{
+    const uint8_t *p = h->tiles;
+    size_t n = h->tiles_len, k = 0, got;
+    uint64_t v[2];
+    for (int i = 0; i < 2; i++) {
+        if (!(got = sv_get_varint(p + k, n - k, &v[i]))) return sv_fail("%s: truncated tile stream (corrupt file)", what);
+        k += got;
+    }
+    /* every tile holds a latent; the band at most 8^S voxels a latent */
+    if (v[0] < 1 || v[0] > h->nlatent || v[1] < 1 || v[1] > h->nlatent << (3 * h->stages))
+        return sv_fail("%s: %llu tiles, %llu voxels for %llu latents (corrupt tile stream)", what,
+                       (unsigned long long)v[0], (unsigned long long)v[1], (unsigned long long)h->nlatent);
+    *nt = (size_t)v[0], *total = v[1];
+    if (!rows) return 0;
+    for (size_t t = 0; t < *nt; t++)
+        for (int s = 0; s < h->stages; s++) {
+            uint64_t c;
+            if (!(got = sv_get_varint(p + k, n - k, &c)))
+                return sv_fail("%s: truncated tile stream at tile %zu of %zu (corrupt file)", what, t, *nt);
+            k += got;
+            if (c < 1 || c > h->counts[s])
+                return sv_fail("%s: tile %zu keeps %llu voxels at level %d, the header's largest is %llu (corrupt file)",
+                               what, t, (unsigned long long)c, s, (unsigned long long)h->counts[s]);
+            rows[t * (size_t)h->stages + s] = (size_t)c;
+        }
+    if (k != n) return sv_fail("%s: %zu trailing bytes in the tile stream (corrupt file)", what, n - k);
+    return 0;
+}
+
+int sv_codec_tile_rows(const sv_sirz *h, const sv_sparse *y_hat, const sv_snc_arch *a, const char *what,
+                       size_t **rows, size_t *ntiles)
+{
+    *rows = NULL, *ntiles = 0;
+    size_t nt = 0, present = 0;
+    uint64_t total = 0;
+    if (!h->tile_shift) return sv_fail("%s: not a tiled file", what);
+    if (parse_tiles(h, what, &nt, &total, NULL)) return -1;
+    if (sv_snc_decode_tiles(y_hat, a, 1L << h->tile_shift, h->tile_halo << h->stages, &present, NULL))
+        return sv_fail("%s: %s", what, sv_last_error());
+    if (present != nt)
+        return sv_fail("%s: %zu tiles hold latents, the tile stream has %zu (corrupt file)", what, present, nt);
+    size_t *r = malloc(nt * (size_t)h->stages * sizeof *r);
+    if (!r) return sv_fail("out of memory for %zu tiles", nt);
+    if (parse_tiles(h, what, &nt, &total, r)) return free(r), -1;
+    *rows = r, *ntiles = nt;
+    return 0;
+}
+
+/* The tile stream for tiles of `tile` over sir's band (sv_snc_tile_counts), the largest
+ * counts into h->counts. *ts malloc'd, *tn its bytes, *nt the tiles. 0 or -1. */
+static int pack_tiles(const sv_sir *sir, const sv_snc_arch *a, long tile, sv_sirz *h, uint8_t **ts, size_t *tn,
+                      size_t *nt)
+{
+    size_t *c = NULL;
+    *ts = NULL, *tn = 0;
+    if (sv_snc_tile_counts(sir->ijk, sir->n, a, tile, h->tile_halo << a->stages, &c, nt)) return -1;
+    uint8_t *b = malloc(20 + *nt * (size_t)a->stages * 10);
+    if (!b) return free(c), sv_fail("out of memory for %zu tiles", *nt);
+    size_t k = sv_put_varint(b, *nt);
+    k += sv_put_varint(b + k, sir->n);
+    for (int s = 0; s < a->stages; s++) h->counts[s] = 0;
+    for (size_t i = 0; i < *nt * (size_t)a->stages; i++) {
+        k += sv_put_varint(b + k, c[i]);
+        if (c[i] > h->counts[i % (size_t)a->stages]) h->counts[i % (size_t)a->stages] = c[i];
+    }
+    free(c);
+    *ts = b, *tn = k;
+    return 0;
+}
+
+/* The largest decoder tile (a power of two from the grid's down to SV_SNC_MIN_TILE) whose
+ * decode fits max_memory by sv_codec_decode_memory, its stream in *ts; -1 when none does. */
+static long fit_decode_tile(const sv_sir *sir, const sv_snc_arch *a, size_t max_memory, sv_sirz *h, uint8_t **ts,
+                            size_t *tn, size_t *nt, double *need_out)
+{
+    long tile = SV_SNC_MIN_TILE;
+    while (tile < sir->res) tile *= 2;
+    double need = 0.0;
+    for (tile /= 2; tile >= SV_SNC_MIN_TILE; tile /= 2) {
+        int shift = 0;
+        while ((1L << shift) < tile) shift++;
+        h->tile_shift = (uint8_t)shift;
+        if (pack_tiles(sir, a, tile, h, ts, tn, nt)) return -1;
+        h->tiles = *ts, h->tiles_len = *tn;
+        need = sv_codec_decode_memory(h);
+        if (need <= (double)max_memory) return tile;
+        free(*ts), *ts = NULL;
+    }
+    h->tile_shift = 0, h->tiles = NULL, h->tiles_len = 0;
+    *need_out = need;
+    return sv_fail("decoding this file needs about %.0f MiB even in tiles of %d voxels, more than the %.0f MiB "
+                   "allowed (--max-memory)", need / 1048576.0, SV_SNC_MIN_TILE, (double)max_memory / 1048576.0);
+}
+
 int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                  const sv_sparse *v, const size_t true_counts[SV_SIRZ_MAX_STAGES], int effort, uint8_t **out,
-                  size_t *out_n, sv_codec_stats *st)
+                  const sv_sparse *v, const size_t true_counts[SV_SIRZ_MAX_STAGES], int effort, size_t max_memory,
+                  long decode_tile, uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
     *out = NULL, *out_n = 0;
     if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
@@ -263,37 +386,62 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     size_t count = v->n * (size_t)v->c, counts[SV_SIRZ_MAX_STAGES];
     memcpy(counts, true_counts, sizeof counts);
     int32_t *sym = malloc((count ? count : 1) * sizeof *sym);
-    uint8_t *cs = NULL, *fs = NULL;
-    size_t cl = 0, fl = 0;
+    uint8_t *cs = NULL, *fs = NULL, *ts = NULL;
+    size_t cl = 0, fl = 0, tl = 0, ntiles = 0;
     int rc = -1;
     double t0 = sv_now();
+    if (!max_memory) max_memory = sv_codec_default_max_memory();
+    sv_sirz h = {0};
+    h.res = sir->res, h.band = sir->band, h.scale = sir->norm.scale, h.stages = m->arch.stages;
+    h.nlatent = v->n;
+    for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
+    h.tile_halo = (uint8_t)(decode_halo() >> h.stages);
+    const int one_pass = decode_tile == 0 ||
+                         (decode_tile == SV_CODEC_TILE_AUTO && sv_codec_decode_memory(&h) <= (double)max_memory);
+    long tile = one_pass ? 0 : decode_tile;
+    if (tile > 0) {
+        int shift = 0;
+        while ((1L << shift) < tile) shift++;
+        if ((1L << shift) != tile || shift < SV_SIRZ_MIN_TILE_SHIFT || shift > SV_SIRZ_MAX_TILE_SHIFT) {
+            sv_fail("decoder tile %ld: not a power of two in %d..%d", tile, 1 << SV_SIRZ_MIN_TILE_SHIFT,
+                    1 << SV_SIRZ_MAX_TILE_SHIFT);
+            goto done;
+        }
+        h.tile_shift = (uint8_t)shift;
+        if (pack_tiles(sir, &m->arch, tile, &h, &ts, &tl, &ntiles)) goto done;
+    } else if (!one_pass) {
+        double need = 0.0;
+        if ((tile = fit_decode_tile(sir, &m->arch, max_memory, &h, &ts, &tl, &ntiles, &need)) < 0) {
+            if (st) st->dec_need = need;
+            goto done;
+        }
+    }
     if (!sym) { sv_fail("out of memory"); goto done; }
     for (size_t i = 0; i < count; i++) sym[i] = sv_codec_symbol(v->feats[i]);
     if (sv_octree_encode(v->coords, v->n, &cs, &cl) || sv_latent_encode(m, SV_LATENT_CONTEXT, v->coords, sym, v->n, &fs, &fl)) goto done;
     double t1 = sv_now();
     uint32_t digest = 0;
     uint8_t flags = DEFAULT_FLAGS;
-    if (effort > 0 && m->arch.stages >= 2 &&
+    if (effort > 0 && m->arch.stages >= 2 && !tile &&
         search_counts(sir, m, be, igain, v, sym, effort, counts, &flags, &digest))
         goto done;
-    sv_sirz h = {0};
     memcpy(h.model_id, m->id, 32);
-    h.res = sir->res, h.band = sir->band, h.scale = sir->norm.scale, h.stages = m->arch.stages;
     memcpy(h.center, sir->norm.center, sizeof h.center);
-    h.nlatent = v->n;
     h.rate = field;
     h.flags = flags;
-    for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
-    h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl;
+    if (!tile)
+        for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
+    h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl, h.tiles = ts, h.tiles_len = tl;
     if (sv_sirz_pack(&h, out, out_n)) goto done;
     if (st) {
+        st->dec_tile = tile, st->dec_tiles = ntiles, st->search_skipped = effort > 0 && tile;
         st->voxels = sir->n, st->latents = v->n, st->coords_bytes = cl, st->feats_bytes = fl;
         st->file_bytes = *out_n, st->coding_s = t1 - t0, st->search_s = sv_now() - t1;
         st->decoded_digest = digest;
     }
     rc = 0;
 done:
-    free(sym), free(cs), free(fs);
+    free(sym), free(cs), free(fs), free(ts);
     return rc;
 }
 
@@ -330,7 +478,10 @@ int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     sv_codec_stats an = {0};
     if (sv_codec_analyse(sir, m, be, rate, max_memory, &v, counts, &an)) return -1;
     double t0 = sv_now();
-    int rc = (change && change(user, &v)) || sv_codec_pack(sir, m, be, rate, &v, counts, effort, out, out_n, st) ? -1 : 0;
+    int rc = (change && change(user, &v)) ||
+                     sv_codec_pack(sir, m, be, rate, &v, counts, effort, max_memory, SV_CODEC_TILE_AUTO, out, out_n, st)
+                 ? -1
+                 : 0;
     st->net_s = an.net_s, st->enc_tiles = an.enc_tiles, st->enc_tile = an.enc_tile;
     st->search_s = sv_now() - t0 - st->coding_s;
     sv_sparse_free(&v);
@@ -419,15 +570,33 @@ done:
 #define DECODE_BASE_BYTES (128.0 * 1048576.0)
 #define DECODE_COMPLETION_SLACK 1.25 /* the surface completion's extra finest candidates */
 
-double sv_codec_decode_memory(const sv_sirz *h)
+/* A tiled decode's merged output per voxel: the tiles' voxels (coordinates and value), their
+ * canonical sort and the SIR they become, with room. */
+#define DECODE_OUTPUT_BYTES_PER_VOXEL 64.0
+
+/* The estimate for lat latents in one pass (a tile's widened box, or the whole file) and,
+ * tiled, the merged output of total voxels. */
+static double decode_memory(const sv_sirz *h, double lat, double total)
 {
     /* each level's candidates are 8 per voxel kept one level coarser */
-    double cand = 8.0 * (double)h->nlatent, peak = cand;
+    double cand = 8.0 * lat, peak = cand;
     for (int s = h->stages - 1; s >= 1; s--) {
         cand = 8.0 * (double)h->counts[s] * (s == 1 ? DECODE_COMPLETION_SLACK : 1.0);
         if (cand > peak) peak = cand;
     }
-    return DECODE_BASE_BYTES + DECODE_BYTES_PER_CANDIDATE * (peak + 8.0 * (double)h->nlatent);
+    double out = DECODE_OUTPUT_BYTES_PER_VOXEL * DECODE_COMPLETION_SLACK * total;
+    return DECODE_BASE_BYTES + DECODE_BYTES_PER_CANDIDATE * (peak + 8.0 * lat) + out;
+}
+
+double sv_codec_decode_memory(const sv_sirz *h)
+{
+    /* an honest tile's latents are at most its coarsest level's count (every latent has a
+     * child there); the decode checks the densest tile's true count again */
+    size_t nt = 0;
+    uint64_t total = 0;
+    if (h->tile_shift && !parse_tiles(h, "", &nt, &total, NULL))
+        return decode_memory(h, (double)h->counts[h->stages - 1], (double)total);
+    return decode_memory(h, (double)h->nlatent, 0.0);
 }
 
 size_t sv_codec_default_max_memory(void)
@@ -457,9 +626,31 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                        what, need / 1048576.0, (unsigned long long)h.nlatent,
                        (unsigned long long)(h.stages > 1 ? h.counts[1] : 0), (unsigned long long)h.counts[0],
                        (double)max_memory / 1048576.0);
+    if (h.tile_shift && kept_levels) return sv_fail("%s: a tiled file: the decoder's levels are not kept", what);
     if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
     double t0 = sv_now();
-    int rc = sv_snc_decode(be, m, &y, counts, h.flags, &t, kept_levels);
+    int rc;
+    if (h.tile_shift) {
+        size_t nt = 0, *rows = NULL;
+        size_t densest = 0, present = 0;
+        uint64_t total = 0;
+        rc = sv_codec_tile_rows(&h, &y, &m->arch, what, &rows, &nt) ||
+                     sv_snc_decode_tiles(&y, &m->arch, 1L << h.tile_shift, h.tile_halo << h.stages, &present, &densest) ||
+                     parse_tiles(&h, what, &present, &total, NULL)
+                 ? -1
+                 : 0;
+        need = decode_memory(&h, (double)densest, (double)total);
+        if (!rc && need > (double)max_memory)
+            rc = sv_fail("%s: decoding needs about %.0f MiB (tiles of %d with up to %zu latents), more than the %.0f MiB "
+                         "allowed (--max-memory)",
+                         what, need / 1048576.0, 1 << h.tile_shift, densest, (double)max_memory / 1048576.0);
+        if (!rc && sv_snc_decode_tiled(be, m, &y, 1L << h.tile_shift, h.tile_halo << h.stages, rows, nt, h.flags, &t))
+            rc = sv_fail("%s: %s", what, sv_last_error());
+        free(rows);
+        st->dec_tile = 1L << h.tile_shift, st->dec_tiles = nt;
+    } else {
+        rc = sv_snc_decode(be, m, &y, counts, h.flags, &t, kept_levels);
+    }
     sv_sparse_free(&y);
     if (rc) return -1;
     st->net_s = sv_now() - t0;

@@ -26,6 +26,10 @@ typedef struct sv_codec_stats {
     double search_s;     /* encoder effort: the kept-count search (and latent refinement) */
     int enc_tiles;       /* encode: tiles the encoder network ran in (1: one pass) */
     long enc_tile;       /* their size in finest voxels (0: one pass) */
+    size_t dec_tiles;    /* tiles the file's decoder runs in (0: one pass) */
+    long dec_tile;       /* their size in finest voxels (0: one pass) */
+    int search_skipped;  /* encode: effort's count search skipped (a tiled decode) */
+    double dec_need;     /* encode failed as no decoder tile fits max_memory: the memory the smallest needs */
     uint32_t decoded_digest; /* sv_codec_digest of the decoder network's output: the decode
                                 that sv_codec_decode made, or the one the encoder measured and
                                 chose (effort >= 1; 0 at effort 0, which decodes nothing) */
@@ -58,13 +62,23 @@ int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn
  * voxel count of every decoder level. A band whose network would need more than
  * max_memory bytes (0: sv_codec_default_max_memory) runs in tiles (sv_snc_encode_tiled:
  * the same latents); st (may be NULL) gets net_s and the tiles. */
+/* The encoder tile sv_codec_analyse uses for sir within max_memory (0: the default): 0
+ * for one pass, > 0 a tile; *need gets the memory it needs, more than max_memory when no
+ * tile fits (the return is then 0). -1 on an error. */
+long sv_codec_encoder_tile(const sv_sir *sir, const sv_snc_model *m, size_t max_memory, double *need);
 int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                      size_t max_memory, sv_sparse *v, size_t counts[SV_SIRZ_MAX_STAGES], sv_codec_stats *st);
 /* Pack: v rounded (sv_codec_symbol), the kept counts searched from counts (effort 0..2 as
- * above), both streams coded, the .sirz image malloc'd into *out. st may be NULL. */
+ * above), both streams coded, the .sirz image malloc'd into *out. st may be NULL.
+ * decode_tile: SV_CODEC_TILE_AUTO for a one-pass decode when its estimate fits
+ * max_memory (0: sv_codec_default_max_memory), else the largest decoder tile that does
+ * (the true counts per tile: effort's count search needs a one-pass decode and is then
+ * skipped); 0: one pass; > 0: that tile (a power of two, 64..2048). */
+#define SV_CODEC_TILE_AUTO (-1L)
+#define SV_CODEC_DECODE_HALO 16 /* the halo of a tiled file's decoder tiles, finest voxels (codec.c) */
 int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                  const sv_sparse *v, const size_t counts[SV_SIRZ_MAX_STAGES], int effort, uint8_t **out,
-                  size_t *out_n, sv_codec_stats *st);
+                  const sv_sparse *v, const size_t counts[SV_SIRZ_MAX_STAGES], int effort, size_t max_memory,
+                  long decode_tile, uint8_t **out, size_t *out_n, sv_codec_stats *st);
 
 /* A digest of a decoder output (coordinates and values, as sv_snc_decode gives them), so
  * that a test can tell that a file decodes to exactly what its encoder measured. */
@@ -95,10 +109,18 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                             const sv_snc_model *m, sv_sirz *hdr, sv_sparse *y_hat,
                             size_t *counts, sv_codec_stats *st);
 
+/* A tiled file's tile stream (FORMAT_sirz.md "Decoder tiles") checked against its decoded
+ * latents y_hat: *rows gets ntiles x stages level counts (malloc'd), one row per tile that
+ * holds latents, for sv_snc_decode_tiled. Returns 0 or -1 (errors name what). */
+int sv_codec_tile_rows(const sv_sirz *h, const sv_sparse *y_hat, const sv_snc_arch *a, const char *what,
+                       size_t **rows, size_t *ntiles);
+
 /* The decoder's peak memory for a header, an upper estimate in bytes from its counts: the
  * candidates of every level (8 per kept voxel of the level above, the finest level with
  * room for the surface completion) at a measured cost per candidate, plus the process's
- * base (PoCL and the model). Known before anything of the header's size is allocated. */
+ * base (PoCL and the model); tiled, one tile's (the header's counts are the largest
+ * tile's) and the merged output (the band's voxels, from the tile stream). Known before
+ * anything of the header's size is allocated. */
 double sv_codec_decode_memory(const sv_sirz *h);
 
 /* The memory a decode may use by default: half of the machine's physical memory. */

@@ -69,7 +69,8 @@ static size_t pack_fixed(const sv_sirz *h, uint8_t *b)
     return hl;
 }
 
-/* Versions 4 and 5 (5: a decoder flags byte after S). */
+/* Versions 4 to 6 (5: a decoder flags byte after S; 6: and the tile shift, and when tiled
+ * the tile stream's length after Lc). */
 static size_t pack_v4(const sv_sirz *h, uint32_t version, uint8_t *b)
 {
     memcpy(b + 8, h->model_id, V4_ID_LEN);
@@ -77,10 +78,13 @@ static size_t pack_v4(const sv_sirz *h, uint32_t version, uint8_t *b)
     b[V4_VARINTS_AT - 1] = (uint8_t)h->stages;
     size_t k = V4_VARINTS_AT;
     if (version >= 5) b[k++] = h->flags;
+    if (version >= 6) b[k++] = h->tile_shift;
+    if (h->tile_shift) b[k++] = h->tile_halo;
     k += sv_put_varint(b + k, h->nlatent);
     for (int s = 0; s < h->stages; s++) k += sv_put_varint(b + k, h->counts[s]);
     k += sv_put_varint(b + k, h->rate);
     k += sv_put_varint(b + k, h->coords_len);
+    if (h->tile_shift) k += sv_put_varint(b + k, h->tiles_len);
     return k;
 }
 
@@ -88,23 +92,29 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
 {
     *out = NULL, *n = 0;
     if (h->stages < 1 || h->stages > SV_SIRZ_MAX_STAGES) return sv_fail("sirz: %d stages", h->stages);
-    if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM) return sv_fail("sirz: stream over 4 GiB");
-    /* files without decoder flags stay version 4, readable by every decoder since 0.4 */
-    uint32_t version = h->version ? h->version : h->flags ? 5 : 4;
+    if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM || h->tiles_len > MAX_STREAM)
+        return sv_fail("sirz: stream over 4 GiB");
+    /* untiled files stay version 5 and files without decoder flags version 4, readable
+     * by every decoder since 0.4 */
+    uint32_t version = h->version ? h->version : h->tile_shift ? 6 : h->flags ? 5 : 4;
     if (version < 2 || version > SV_SIRZ_VERSION) return sv_fail("sirz: cannot write version %u", version);
     if (h->flags & ~SV_SIRZ_FLAGS_KNOWN) return sv_fail("sirz: unknown decoder flags 0x%02x", h->flags);
     if (h->flags && version < 5) return sv_fail("sirz: decoder flags need version 5, not %u", version);
+    if (h->tile_shift && (version < 6 || h->tile_shift < SV_SIRZ_MIN_TILE_SHIFT || h->tile_shift > SV_SIRZ_MAX_TILE_SHIFT))
+        return sv_fail("sirz: decoder tile shift %u (version %u)", h->tile_shift, version);
+    if (!h->tile_shift && h->tiles_len) return sv_fail("sirz: a tile stream in an untiled file");
     /* room for either layout: version 4's varints take at most 10 bytes each */
-    size_t hmax = version >= 4 ? V4_VARINTS_AT + 1u + 10u * (3 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
-    size_t cap = hmax + h->coords_len + h->feats_len + 4;
+    size_t hmax = version >= 4 ? V4_VARINTS_AT + 3u + 10u * (4 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
+    size_t cap = hmax + h->coords_len + h->tiles_len + h->feats_len + 4;
     uint8_t *b = malloc(cap);
     if (!b) return sv_fail("out of memory (%zu bytes)", cap);
     memcpy(b, "SIRZ", 4);
     sv_put_u32(b + 4, version);
     size_t hl = version >= 4 ? pack_v4(h, version, b) : pack_fixed(h, b);
-    size_t total = hl + h->coords_len + h->feats_len + 4;
+    size_t total = hl + h->coords_len + h->tiles_len + h->feats_len + 4;
     if (h->coords_len) memcpy(b + hl, h->coords, h->coords_len);
-    if (h->feats_len) memcpy(b + hl + h->coords_len, h->feats, h->feats_len);
+    if (h->tiles_len) memcpy(b + hl + h->coords_len, h->tiles, h->tiles_len);
+    if (h->feats_len) memcpy(b + hl + h->coords_len + h->tiles_len, h->feats, h->feats_len);
     sv_put_u32(b + total - 4, sv_crc32(b, total - 4));
     *out = b, *n = total;
     return 0;
@@ -152,8 +162,8 @@ static int parse_fixed(const uint8_t *buf, size_t n, const char *what, sv_sirz *
     return 0;
 }
 
-/* Versions 4 and 5: the fixed part, (5:) the decoder flags, then varints; the feature
- * stream takes what is left. */
+/* Versions 4 to 6: the fixed part, (5:) the decoder flags, (6:) the tile shift, then
+ * varints; the feature stream takes what is left. */
 static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
 {
     if (n < V4_VARINTS_AT) return sv_fail("%s: truncated header (%zu bytes)", what, n);
@@ -170,8 +180,20 @@ static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
         if (h->flags & ~SV_SIRZ_FLAGS_KNOWN)
             return sv_fail("%s: unknown decoder flags 0x%02x (corrupt file, or made by a newer sirvdb)", what, h->flags);
     }
-    uint64_t v[3 + SV_SIRZ_MAX_STAGES];
-    for (int i = 0; i < 3 + h->stages; i++) {
+    if (h->version >= 6) {
+        if (n < k + 1) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+        h->tile_shift = buf[k++];
+        if (h->tile_shift && (h->tile_shift < SV_SIRZ_MIN_TILE_SHIFT || h->tile_shift > SV_SIRZ_MAX_TILE_SHIFT))
+            return sv_fail("%s: decoder tile shift %u outside %d..%d (corrupt header)", what, h->tile_shift,
+                           SV_SIRZ_MIN_TILE_SHIFT, SV_SIRZ_MAX_TILE_SHIFT);
+        if (h->tile_shift) {
+            if (n < k + 1) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+            h->tile_halo = buf[k++]; /* any value: at most 255 latent cells */
+        }
+    }
+    uint64_t v[4 + SV_SIRZ_MAX_STAGES];
+    int nv = 3 + h->stages + (h->tile_shift ? 1 : 0);
+    for (int i = 0; i < nv; i++) {
         size_t got = sv_get_varint(buf + k, n - k, &v[i]);
         if (!got) return sv_fail("%s: truncated or corrupt header (%zu bytes)", what, n);
         k += got;
@@ -182,10 +204,12 @@ static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     uint64_t rate = v[1 + h->stages], lc = v[2 + h->stages];
     if (rate > UINT32_MAX) return sv_fail("%s: rate position %llu (corrupt header)", what, (unsigned long long)rate);
     h->rate = (uint32_t)rate; /* checked against the model by the codec */
-    if (n < k + 4 || lc > n - k - 4)
-        return sv_fail("%s: truncated (%zu bytes, the header needs %llu)", what, n, (unsigned long long)(k + 4 + lc));
+    uint64_t lt = h->tile_shift ? v[3 + h->stages] : 0;
+    if (n < k + 4 || lc > n - k - 4 || lt > n - k - 4 - lc)
+        return sv_fail("%s: truncated (%zu bytes, the header needs %llu)", what, n, (unsigned long long)(k + 4 + lc + lt));
     h->coords_len = (size_t)lc;
-    h->feats_len = n - k - 4 - h->coords_len;
+    h->tiles_len = (size_t)lt;
+    h->feats_len = n - k - 4 - h->coords_len - h->tiles_len;
     h->header_len = k;
     return 0;
 }
@@ -199,12 +223,13 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
         return sv_fail("%s: format version %u, this sirvdb reads versions 1 to %d", what, version, SV_SIRZ_VERSION);
     h->version = version;
     if (version >= 4 ? parse_v4(buf, n, what, h) : parse_fixed(buf, n, what, h)) return -1;
-    uint64_t want = (uint64_t)h->header_len + h->coords_len + h->feats_len + 4;
+    uint64_t want = (uint64_t)h->header_len + h->coords_len + h->tiles_len + h->feats_len + 4;
     if (want != n)
         return sv_fail("%s: %s (%zu bytes, the header says %llu)", what, n < want ? "truncated" : "trailing bytes",
                        n, (unsigned long long)want);
     if (sv_crc32(buf, n - 4) != sv_get_u32(buf + n - 4)) return sv_fail("%s: CRC mismatch (corrupt file)", what);
     h->coords = buf + h->header_len;
-    h->feats = buf + h->header_len + h->coords_len;
+    h->tiles = h->tiles_len ? buf + h->header_len + h->coords_len : NULL;
+    h->feats = buf + h->header_len + h->coords_len + h->tiles_len;
     return 0;
 }

@@ -77,6 +77,31 @@ int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const
                            const size_t *counts, int nvar, const unsigned *flags, sv_sparse *t_hat,
                            sv_sparse *kept_levels);
 
+/* The tiled decoder (a file's choice, FORMAT_sirz.md "Decoder tiles"): the band in cubic
+ * tiles of tile finest voxels (a multiple of the latent stride), each decoded from the
+ * latents within halo finest voxels of it (a multiple of the latent stride) with its own
+ * counts, keeping its own voxels, so the decoder's memory is one tile's. The decoder's
+ * full reach in finest voxels (76 for the default model: its Blocks and the completion). */
+int sv_snc_decoder_halo(const sv_snc_arch *a);
+
+/* For the encoder: the true voxel counts of every level (stride 2^s, s = 0..stages-1)
+ * within each tile's box widened by halo, for the tiles holding voxels of ijk (n
+ * finest voxels, coordinates >= 0) in ascending tile order (x, then y, then z): *counts
+ * gets ntiles x stages of them (malloc'd). Returns 0 or -1. */
+int sv_snc_tile_counts(const int32_t *ijk, size_t n, const sv_snc_arch *a, long tile, int halo, size_t **counts,
+                       size_t *ntiles);
+
+/* The tiles that hold latents of y_hat (*ntiles) and, if densest is not NULL, the most
+ * latents any tile's widened box holds. Returns 0 or -1. */
+int sv_snc_decode_tiles(const sv_sparse *y_hat, const sv_snc_arch *a, long tile, int halo, size_t *ntiles,
+                        size_t *densest);
+
+/* sv_snc_decode tile by tile: counts holds ntiles x stages counts, one row per tile that
+ * holds latents in the order of sv_snc_tile_counts (a different number of tiles fails);
+ * t_hat gets every tile's own decoded voxels, merged in canonical order. */
+int sv_snc_decode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat, long tile, int halo,
+                        const size_t *counts, size_t ntiles, unsigned flags, sv_sparse *t_hat);
+
 /* The closing step of SV_SNC_CLOSE on a decoded t (canonical order, 1 channel): every
  * cube whose present corners change sign and lack exactly one gets it (extrapolated from
  * the 7, snc_net.c), merged in order. Returns the corners added, or -1. */

@@ -248,3 +248,253 @@ done:
     if (rc) sv_sparse_free(y);
     return rc;
 }
+
+int sv_snc_decoder_halo(const sv_snc_arch *a)
+{
+    /* the decoder's Blocks mirror the encoder's (one per stride); its completion reaches
+     * a cube's corners and their parents a few rounds on: one latent cell more */
+    return sv_snc_encoder_reach(a) + (1 << a->stages);
+}
+
+static int check_halo(const sv_snc_arch *a, int halo)
+{
+    if (halo < 0 || halo > (1 << 16) || halo % (1 << a->stages))
+        return sv_fail("decoder halo %d: not a multiple of the latent stride %d in 0..65536", halo, 1 << a->stages);
+    return 0;
+}
+
+/* The tiles (keys in ascending order, their first voxel in k) of voxels sorted by tile:
+ * *nt of them in *first (malloc'd; NULL on failure). */
+static size_t *tile_starts(const keyed *k, size_t n, size_t *nt)
+{
+    size_t *first = malloc((n ? n : 1) * sizeof *first), m = 0;
+    if (!first) return sv_fail("out of memory for %zu tiles", n), NULL;
+    for (size_t i = 0; i < n; i++)
+        if (i == 0 || k[i].key != k[i - 1].key) first[m++] = i;
+    *nt = m;
+    return first;
+}
+
+/* The tile of key (inverse of tile_key). */
+static void key_tile(int64_t key, int32_t tc[3])
+{
+    const int64_t mask = ((int64_t)1 << 21) - 1;
+    tc[0] = (int32_t)((key >> 42) & mask) - (1 << 20);
+    tc[1] = (int32_t)((key >> 21) & mask) - (1 << 20);
+    tc[2] = (int32_t)(key & mask) - (1 << 20);
+}
+
+/* Calls each(user, idx) for every voxel of c (stride 2^shift, sorted by tile of t finest
+ * voxels in k) whose finest position lies in tile tc widened by halo. Returns the count. */
+static size_t in_box(const int32_t *c, const keyed *k, size_t n, int shift, int32_t t, const int32_t tc[3],
+                     int32_t halo, size_t *rows)
+{
+    const int32_t span = (halo + t - 1) / t;
+    int64_t lo[3], hi[3];
+    for (int d = 0; d < 3; d++) lo[d] = (int64_t)tc[d] * t - halo, hi[d] = ((int64_t)tc[d] + 1) * t + halo;
+    size_t m = 0;
+    for (int32_t dx = -span; dx <= span; dx++)
+        for (int32_t dy = -span; dy <= span; dy++)
+            for (int32_t dz = -span; dz <= span; dz++) {
+                int64_t key = tile_key(tc[0] + dx, tc[1] + dy, tc[2] + dz);
+                for (size_t q = lower_bound(k, n, key); q < n && k[q].key == key; q++) {
+                    const int32_t *p = c + 3 * k[q].idx;
+                    int in = 1;
+                    for (int d = 0; d < 3; d++) {
+                        int64_t f = (int64_t)p[d] << shift;
+                        in &= f >= lo[d] && f < hi[d];
+                    }
+                    if (in) {
+                        if (rows) rows[m] = k[q].idx;
+                        m++;
+                    }
+                }
+            }
+    return m;
+}
+
+/* The voxels of c (n, at stride 2^shift) sorted by the tile of their finest position. */
+static keyed *sort_level_by_tile(const int32_t *c, size_t n, int shift, int32_t t)
+{
+    keyed *k = malloc((n ? n : 1) * sizeof *k);
+    if (!k) return sv_fail("out of memory for %zu voxels", n), NULL;
+    for (size_t i = 0; i < n; i++) {
+        const int32_t *p = c + 3 * i;
+        k[i].key = tile_key((int32_t)(((int64_t)p[0] << shift) / t), (int32_t)(((int64_t)p[1] << shift) / t),
+                            (int32_t)(((int64_t)p[2] << shift) / t)),
+        k[i].idx = i;
+    }
+    qsort(k, n, sizeof *k, keyed_cmp);
+    return k;
+}
+
+int sv_snc_tile_counts(const int32_t *ijk, size_t n, const sv_snc_arch *a, long tile, int halo, size_t **counts,
+                       size_t *ntiles)
+{
+    *counts = NULL, *ntiles = 0;
+    if (check_tile(a, tile) || check_halo(a, halo)) return -1;
+    const int S = a->stages;
+    const int32_t t = (int32_t)tile;
+    for (size_t i = 0; i < 3 * n; i++)
+        if (ijk[i] < 0) return sv_fail("tile counts: negative coordinate %d", ijk[i]);
+    /* every level's voxels (level s at stride 2^s), each sorted by tile */
+    int32_t *lv[SV_SNC_MAX_STAGES + 1] = {0};
+    size_t ln[SV_SNC_MAX_STAGES + 1] = {0};
+    keyed *lk[SV_SNC_MAX_STAGES + 1] = {0};
+    size_t *first = NULL, nt = 0, *out = NULL;
+    int rc = -1;
+    lv[0] = (int32_t *)ijk, ln[0] = n;
+    for (int s = 1; s <= S; s++) {
+        int32_t *map = NULL;
+        int r = sv_down_map(lv[s - 1], ln[s - 1], &lv[s], &ln[s], &map);
+        free(map);
+        if (r) goto done;
+    }
+    for (int s = 0; s <= S; s++)
+        if (!(lk[s] = sort_level_by_tile(lv[s], ln[s], s, t))) goto done;
+    if (!(first = tile_starts(lk[0], n, &nt))) goto done;
+    out = malloc((nt ? nt : 1) * (size_t)S * sizeof *out);
+    if (!out) { sv_fail("out of memory for %zu tiles", nt); goto done; }
+    for (size_t i = 0; i < nt; i++) {
+        int32_t tc[3];
+        key_tile(lk[0][first[i]].key, tc);
+        for (int s = 0; s < S; s++) out[i * (size_t)S + s] = in_box(lv[s], lk[s], ln[s], s, t, tc, halo, NULL);
+    }
+    *counts = out, *ntiles = nt, out = NULL;
+    rc = 0;
+done:
+    for (int s = 1; s <= S; s++) free(lv[s]);
+    for (int s = 0; s <= S; s++) free(lk[s]);
+    free(first), free(out);
+    return rc;
+}
+
+int sv_snc_decode_tiles(const sv_sparse *y_hat, const sv_snc_arch *a, long tile, int halo, size_t *ntiles,
+                        size_t *densest)
+{
+    *ntiles = 0;
+    if (densest) *densest = 0;
+    if (check_tile(a, tile) || check_halo(a, halo)) return -1;
+    const int S = a->stages;
+    const int32_t t = (int32_t)tile;
+    keyed *k = sort_level_by_tile(y_hat->coords, y_hat->n, S, t);
+    size_t nt = 0, *first = k ? tile_starts(k, y_hat->n, &nt) : NULL;
+    if (!first) return free(k), -1;
+    for (size_t i = 0; densest && i < nt; i++) {
+        int32_t tc[3];
+        key_tile(k[first[i]].key, tc);
+        size_t m = in_box(y_hat->coords, k, y_hat->n, S, t, tc, halo, NULL);
+        if (m > *densest) *densest = m;
+    }
+    free(k), free(first);
+    *ntiles = nt;
+    return 0;
+}
+
+/* Whether finest voxel c lies within one voxel of a face between tiles of t. */
+static int at_face(const int32_t *c, int32_t t)
+{
+    for (int d = 0; d < 3; d++) {
+        int32_t r = c[d] % t;
+        if (r == 0 || r == t - 1) return 1;
+    }
+    return 0;
+}
+
+/* The closing (sv_snc_close) of the cubes that straddle tile faces, which no tile sees
+ * whole: run on the voxels within one voxel of a face (a cube that straddles one has all
+ * 8 corners there; every other cube has a corner away from the faces), keeping the
+ * corners it adds there. t_hat in canonical order, and so it stays. */
+static int close_faces(sv_sparse *t_hat, int32_t t)
+{
+    size_t nf = 0;
+    for (size_t i = 0; i < t_hat->n; i++) nf += at_face(t_hat->coords + 3 * i, t);
+    sv_sparse f = {0}, merged = {0};
+    if (sv_sparse_alloc(&f, nf, 1)) return -1;
+    for (size_t i = 0, j = 0; i < t_hat->n; i++)
+        if (at_face(t_hat->coords + 3 * i, t)) {
+            memcpy(f.coords + 3 * j, t_hat->coords + 3 * i, 3 * sizeof *f.coords);
+            f.feats[j++] = t_hat->feats[i];
+        }
+    long added = sv_snc_close(&f);
+    int rc = added < 0 ? -1 : 0;
+    size_t keep = 0;
+    for (size_t i = 0; !rc && i < f.n; i++) keep += at_face(f.coords + 3 * i, t);
+    if (!rc && added > 0 && keep > nf) { /* merge the kept new corners in (both sides canonical) */
+        rc = sv_sparse_alloc(&merged, t_hat->n + keep - nf, 1);
+        size_t a = 0, b = 0, o = 0;
+        while (!rc && (a < t_hat->n || b < f.n)) {
+            if (b < f.n && !at_face(f.coords + 3 * b, t)) { b++; continue; }
+            int take_a = b >= f.n || (a < t_hat->n && sv_coord_cmp(t_hat->coords + 3 * a, f.coords + 3 * b) <= 0);
+            if (take_a) {
+                if (b < f.n && !sv_coord_cmp(t_hat->coords + 3 * a, f.coords + 3 * b)) b++; /* a face voxel: both */
+                memcpy(merged.coords + 3 * o, t_hat->coords + 3 * a, 3 * sizeof *merged.coords);
+                merged.feats[o++] = t_hat->feats[a++];
+            } else {
+                memcpy(merged.coords + 3 * o, f.coords + 3 * b, 3 * sizeof *merged.coords);
+                merged.feats[o++] = f.feats[b++];
+            }
+        }
+        if (!rc && o != merged.n) rc = sv_fail("decode: the tile faces' closing merged %zu of %zu voxels", o, merged.n);
+        if (!rc) sv_sparse_free(t_hat), *t_hat = merged, merged = (sv_sparse){0};
+    }
+    sv_sparse_free(&f), sv_sparse_free(&merged);
+    return rc;
+}
+
+int sv_snc_decode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat, long tile, int halo,
+                        const size_t *counts, size_t ntiles, unsigned flags, sv_sparse *t_hat)
+{
+    memset(t_hat, 0, sizeof *t_hat);
+    if (!m || !y_hat || y_hat->n == 0 || y_hat->c != m->arch.width)
+        return sv_fail("decode: the latents need at least one voxel of %d channels", m ? m->arch.width : 0);
+    if (check_tile(&m->arch, tile) || check_halo(&m->arch, halo)) return -1;
+    const int S = m->arch.stages;
+    const int32_t t = (int32_t)tile;
+    keyed *k = sort_level_by_tile(y_hat->coords, y_hat->n, S, t);
+    size_t nt = 0, *first = k ? tile_starts(k, y_hat->n, &nt) : NULL, *rows = NULL, *keep = NULL;
+    sv_sparse sub = {0}, tt = {0};
+    size_t cap = 0, kcap = 0;
+    int rc = -1;
+    if (!first) goto done;
+    if (nt != ntiles) {
+        sv_fail("decode: %zu tiles hold latents, the file has counts for %zu (corrupt file)", nt, ntiles);
+        goto done;
+    }
+    rows = malloc(y_hat->n * sizeof *rows);
+    if (!rows) { sv_fail("out of memory for %zu latents", y_hat->n); goto done; }
+    for (size_t i = 0; i < nt; i++) {
+        int32_t tc[3];
+        key_tile(k[first[i]].key, tc);
+        size_t nr = in_box(y_hat->coords, k, y_hat->n, S, t, tc, halo, rows);
+        qsort(rows, nr, sizeof *rows, size_cmp); /* canonical, as y_hat */
+        if (sv_sparse_alloc(&sub, nr, y_hat->c)) goto done;
+        for (size_t r = 0; r < nr; r++) {
+            memcpy(sub.coords + 3 * r, y_hat->coords + 3 * rows[r], 3 * sizeof *sub.coords);
+            memcpy(sub.feats + (size_t)y_hat->c * r, y_hat->feats + (size_t)y_hat->c * rows[r],
+                   (size_t)y_hat->c * sizeof *sub.feats);
+        }
+        if (sv_snc_decode(be, m, &sub, counts + i * (size_t)S, flags, &tt, NULL)) goto done;
+        sv_sparse_free(&sub);
+        size_t *k2 = reserve(keep, &kcap, tt.n, sizeof *keep);
+        if (!k2) goto done;
+        keep = k2;
+        size_t nk = 0;
+        for (size_t q = 0; q < tt.n; q++) {
+            const int32_t *c = tt.coords + 3 * q;
+            int in_tile = 1;
+            for (int d = 0; d < 3; d++) in_tile &= floor_div(c[d], t) == tc[d];
+            if (in_tile) keep[nk++] = q;
+        }
+        if (append(t_hat, &cap, &tt, keep, nk)) goto done;
+        t_hat->c = tt.c;
+        sv_sparse_free(&tt);
+    }
+    if (sv_sparse_sort(t_hat) || ((flags & SV_SNC_CLOSE) && t_hat->n && close_faces(t_hat, t))) goto done;
+    rc = 0;
+done:
+    free(k), free(first), free(rows), free(keep);
+    sv_sparse_free(&sub), sv_sparse_free(&tt);
+    if (rc) sv_sparse_free(t_hat);
+    return rc;
+}

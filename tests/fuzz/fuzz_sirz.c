@@ -1,5 +1,5 @@
 /* libFuzzer target: the .sirz parser and the latent decoders (coordinates, features)
- * behind it, with the built-in model. Half the inputs get their CRC fixed first, so the
+ * behind it, and a tiled file's tile stream against its latents, with the built-in model. Half the inputs get their CRC fixed first, so the
  * fuzzer reaches the stream decoders instead of stopping at the checksum. */
 #include <stdlib.h>
 #include <string.h>
@@ -24,7 +24,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     sv_sirz h;
     sv_sparse y;
     size_t counts[SV_SIRZ_MAX_STAGES];
-    if (sv_codec_decode_latents(b, size, "fuzz.sirz", &m, &h, &y, counts, NULL) == 0) sv_sparse_free(&y);
+    if (sv_codec_decode_latents(b, size, "fuzz.sirz", &m, &h, &y, counts, NULL) == 0) {
+        size_t *rows = NULL, nt = 0;
+        if (h.tile_shift && sv_codec_tile_rows(&h, &y, &m.arch, "fuzz.sirz", &rows, &nt) == 0) free(rows);
+        sv_sparse_free(&y);
+    }
     free(b);
     return 0;
 }
