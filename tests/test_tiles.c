@@ -3,7 +3,8 @@
  * - with a halo that covers the whole grid every tile decodes exactly the one-pass band,
  *   so the merged tiles are the one-pass decode bit for bit (the bookkeeping is exact);
  * - with the default halo the decoded surface is within 3% of the one-pass decode's
- *   surface Chamfer-L1, and two decodes are identical;
+ *   surface Chamfer-L1, and two decodes are identical; at effort 1 (the counts searched
+ *   through tiled decodes) the file decodes to exactly what the encoder measured;
  * - the tile counts are each widened box's true voxels, at most the whole band's;
  * - hostile files: every truncation, every byte of the tile stream flipped (CRC fixed),
  *   a tile count past the header's, a wrong tile count and a tile stream in a version 5
@@ -139,6 +140,19 @@ int main(int argc, char **argv)
     CHECK(et > 0.0 && et <= 1.03 * e1, "tiled decode %.5g, one pass %.5g", et, e1);
     CHECK(et2 == et && stt.decoded_digest == sd.decoded_digest, "two tiled decodes differ");
     CHECK(sd.decoded_digest != d1.decoded_digest, "the default halo decodes exactly one pass: the check above is idle");
+
+    /* effort 1 on a tiled file: every tile's counts scaled alike, each try a tiled decode;
+     * the file decodes to exactly what the search measured */
+    uint8_t *fe = NULL;
+    size_t ne = 0;
+    sv_codec_stats se, de;
+    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 1, 0, TILE, &fe, &ne, &se) == 0, "%s", sv_last_error());
+    double ee = fe ? decoded(fe, ne, &m, &b.be, ref, &de) : -1.0;
+    printf("effort 1, tiled: %zu bytes, surface Chamfer-L1 %.5g (effort 0 %.5g)\n", ne, ee, et);
+    CHECK(ee > 0.0 && se.decoded_digest != 0 && de.decoded_digest == se.decoded_digest,
+          "a tiled effort-1 file decodes to %08x, its encoder measured %08x", (unsigned)de.decoded_digest,
+          (unsigned)se.decoded_digest);
+    free(fe);
 
     /* hostile: every truncation; every byte of the tile stream flipped behind a good CRC */
     int cut = 1;

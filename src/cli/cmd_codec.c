@@ -75,12 +75,13 @@ static const char compress_help[] =
     "  --max-memory SIZE  most memory the encoder network and the file's decoder may use\n"
     "               (K, M, G suffixes; default half the RAM): a band that needs more is\n"
     "               encoded in cubic tiles with a halo of the network's reach (72 voxels),\n"
-    "               to the same file; a file whose one-pass decode would need more is\n"
-    "               written for a tiled decoder (format version 6: the largest tile whose\n"
-    "               decode fits, each decoded with a halo of 16 voxels and its own counts,\n"
-    "               read by sirvdb 0.7 and up; effort's count search is then skipped);\n"
-    "               with --size or --error a K whose file would not decode within it\n"
-    "               even in tiles is out of reach\n"
+    "               to the same file; a file whose one-pass decode would need more than\n"
+    "               it or 2 GiB is written for a tiled decoder (format version 6, read\n"
+    "               by sirvdb 0.7 and up: the largest tile whose decode fits, each\n"
+    "               decoded with a halo of 16 voxels and its own counts; as fast as one\n"
+    "               pass from K = 1024, in a fraction of the memory); with --size or\n"
+    "               --error a K whose file would not decode within it even in tiles is\n"
+    "               out of reach\n"
     "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
     "               same decoder reads every file. 1, 2: the voxel counts the decoder keeps\n"
     "               (in the header) chosen by decoding 3 or 12 candidates against the\n"
@@ -673,8 +674,8 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
                st.latents, st.coords_bytes, 8.0 * (double)st.coords_bytes / (double)st.latents, st.feats_bytes,
                8.0 * (double)st.feats_bytes / (double)st.latents);
         if (st.dec_tiles)
-            fprintf(info, "  decoder in %zu tiles of %ld voxels a side (a one-pass decode would not fit --max-memory)%s\n",
-                    st.dec_tiles, st.dec_tile, st.search_skipped ? "; the effort's count search, which needs one, skipped" : "");
+            fprintf(info, "  decoder in %zu tiles of %ld voxels a side (a one-pass decode would need more than %s)\n",
+                    st.dec_tiles, st.dec_tile, max_memory && max_memory < SV_CODEC_FILE_DECODE_MEMORY ? "--max-memory" : "2 GiB");
         if (size || target > 0)
             fprintf(info, "  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
                    sv_now() - t0);

@@ -164,7 +164,17 @@ typedef struct count_try {
     size_t counts[SV_SIRZ_MAX_STAGES];
     uint8_t flags; /* DEFAULT_FLAGS, with or without SV_SIRZ_FACE_RULE and SV_SIRZ_SIX */
     uint32_t digest;
+    int a, b;      /* the multipliers' indices (effort_coarse, effort_fine) */
 } count_try;
+
+/* A tiled file's count search: every tile's counts scaled alike (rows: ntiles x stages,
+ * the true counts in, the winner's out). */
+typedef struct tiled_counts {
+    long tile;
+    int halo;
+    size_t nt;
+    size_t *rows;
+} tiled_counts;
 
 /* The winner of n tries: among those within CLOSED_TOLERANCE of the closest, the fewest
  * holes the input does not have (boundary edges beyond truth_holes, the input band's
@@ -189,21 +199,44 @@ static const count_try *pick_try(const count_try *t, int n, size_t truth_holes)
  * shared up to the completion), measures each against truth and appends it to tries
  * (*nt of them). 0 or -1. */
 static int try_counts(const sv_snc_model *m, const sv_nn_backend *be, const sv_sparse *yh, const size_t *counts,
-                      int nvar, const unsigned *variants, const sv_eval_ref *truth, const sv_sir *sir,
-                      count_try *tries, int *nt)
+                      const tiled_counts *tc, const size_t *rows, int nvar, const unsigned *variants,
+                      const sv_eval_ref *truth, const sv_sir *sir, int a, int b, count_try *tries, int *nt)
 {
     sv_sparse th[4] = {{0}};
     if (nvar > 4) return sv_fail("internal: %d decoder variants", nvar);
-    int rc = sv_snc_decode_variants(be, m, yh, counts, nvar, variants, th, NULL);
+    int rc = 0;
+    if (!tc) rc = sv_snc_decode_variants(be, m, yh, counts, nvar, variants, th, NULL);
     for (int f = 0; f < nvar; f++) {
         count_try *t = &tries[(*nt)++];
         memcpy(t->counts, counts, sizeof t->counts);
-        t->flags = (uint8_t)variants[f], t->e = INFINITY, t->holes = SIZE_MAX;
+        t->flags = (uint8_t)variants[f], t->e = INFINITY, t->holes = SIZE_MAX, t->a = a, t->b = b;
+        if (!rc && tc) rc = sv_snc_decode_tiled(be, m, yh, tc->tile, tc->halo, rows, tc->nt, variants[f], &th[f]);
         if (!rc) rc = decode_error(truth, &th[f], sir, &t->e, &t->holes);
         t->digest = sv_codec_digest(&th[f]);
         sv_sparse_free(&th[f]);
     }
     return rc;
+}
+
+/* The counts effort tries at multipliers a (levels >= 1) and b (level 0) from the true
+ * counts of S levels (the top one capped by 8 nlat). */
+static void scale_counts(const size_t *counts, size_t *tried, int S, size_t nlat, int effort, int a, int b)
+{
+    memcpy(tried, counts, (size_t)S * sizeof *tried);
+    tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
+    for (int s = 1; s < S; s++) {
+        tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
+        size_t cap = 8 * (s + 1 < S ? tried[s + 1] : nlat);
+        if (tried[s] > cap) tried[s] = cap;
+    }
+    if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
+}
+
+/* Every tile's row of tc scaled at a, b into out (nt x S). */
+static void scale_rows(const tiled_counts *tc, const size_t *true_rows, size_t *out, int S, int effort, int a, int b)
+{
+    for (size_t i = 0; i < tc->nt; i++)
+        scale_counts(true_rows + i * (size_t)S, out + i * (size_t)S, S, SIZE_MAX / 16, effort, a, b);
 }
 
 /* Effort's search for the counts the decoder keeps and its flags: candidates around the
@@ -215,9 +248,17 @@ static int try_counts(const sv_snc_model *m, const sv_nn_backend *be, const sv_s
  * (homer at K = 256, watertight after the first: 25.9 s instead of 36.7 s for decoding
  * every candidate 4 ways, on the loaded 2-core machine). */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
-                         const sv_sparse *v, const int32_t *sym, int effort, size_t *counts, uint8_t *flags,
-                         uint32_t *digest)
+                         const sv_sparse *v, const int32_t *sym, int effort, tiled_counts *tc, size_t *counts,
+                         uint8_t *flags, uint32_t *digest)
 {
+    const int S = m->arch.stages;
+    size_t *true_rows = NULL, *rows = NULL;
+    if (tc) {
+        true_rows = malloc(tc->nt * (size_t)S * sizeof *true_rows);
+        rows = malloc(tc->nt * (size_t)S * sizeof *rows);
+        if (!true_rows || !rows) return free(true_rows), free(rows), sv_fail("out of memory for %zu tiles", tc->nt);
+        memcpy(true_rows, tc->rows, tc->nt * (size_t)S * sizeof *true_rows);
+    }
     size_t count = v->n * (size_t)v->c;
     sv_sparse yh = {0};
     if (sv_sparse_alloc(&yh, v->n, v->c)) return -1;
@@ -238,26 +279,24 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
         for (int b = 0; !rc && b < 3 && effort_fine[effort][b] > 0; b++) {
             size_t tried[SV_SIRZ_MAX_STAGES];
             memcpy(tried, counts, sizeof tried);
-            tried[0] = (size_t)nearbyint((double)counts[0] * effort_fine[effort][b]);
-            for (int s = 1; s < m->arch.stages; s++) {
-                tried[s] = (size_t)nearbyint((double)counts[s] * effort_coarse[effort][a]);
-                size_t cap = 8 * (s + 1 < m->arch.stages ? tried[s + 1] : v->n);
-                if (tried[s] > cap) tried[s] = cap;
-            }
-            if (tried[0] > 8 * tried[1]) tried[0] = 8 * tried[1];
-            rc = try_counts(m, be, &yh, tried, 2, first, truth, sir, tries, &nt);
+            scale_counts(counts, tried, S, v->n, effort, a, b);
+            if (tc) scale_rows(tc, true_rows, rows, S, effort, a, b);
+            rc = try_counts(m, be, &yh, tried, tc, rows, 2, first, truth, sir, a, b, tries, &nt);
         }
     const count_try *w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
     if (w && w->holes > ttp.boundary_edges) {
         size_t best[SV_SIRZ_MAX_STAGES];
         memcpy(best, w->counts, sizeof best);
-        rc = try_counts(m, be, &yh, best, 2, six, truth, sir, tries, &nt);
+        if (tc) scale_rows(tc, true_rows, rows, S, effort, w->a, w->b);
+        rc = try_counts(m, be, &yh, best, tc, rows, 2, six, truth, sir, w->a, w->b, tries, &nt);
         w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
     }
     sv_sparse_free(&yh);
     sv_eval_ref_free(truth);
     if (w) memcpy(counts, w->counts, sizeof w->counts), *flags = w->flags, *digest = w->digest;
     else *flags = DEFAULT_FLAGS; /* every decode empty: the true counts */
+    if (w && tc) scale_rows(tc, true_rows, tc->rows, S, effort, w->a, w->b);
+    free(true_rows), free(rows);
     return rc;
 }
 
@@ -327,32 +366,40 @@ int sv_codec_tile_rows(const sv_sirz *h, const sv_sparse *y_hat, const sv_snc_ar
     return 0;
 }
 
-/* The tile stream for tiles of `tile` over sir's band (sv_snc_tile_counts), the largest
- * counts into h->counts. *ts malloc'd, *tn its bytes, *nt the tiles. 0 or -1. */
-static int pack_tiles(const sv_sir *sir, const sv_snc_arch *a, long tile, sv_sirz *h, uint8_t **ts, size_t *tn,
-                      size_t *nt)
+/* The tile stream of rows (nt x S level counts) for a band of total voxels into *ts (*tn
+ * bytes, malloc'd; the previous one freed), the largest counts into h->counts. 0 or -1. */
+static int write_tiles(const size_t *rows, size_t nt, size_t total, int S, sv_sirz *h, uint8_t **ts, size_t *tn)
 {
-    size_t *c = NULL;
-    *ts = NULL, *tn = 0;
-    if (sv_snc_tile_counts(sir->ijk, sir->n, a, tile, h->tile_halo << a->stages, &c, nt)) return -1;
-    uint8_t *b = malloc(20 + *nt * (size_t)a->stages * 10);
-    if (!b) return free(c), sv_fail("out of memory for %zu tiles", *nt);
-    size_t k = sv_put_varint(b, *nt);
-    k += sv_put_varint(b + k, sir->n);
-    for (int s = 0; s < a->stages; s++) h->counts[s] = 0;
-    for (size_t i = 0; i < *nt * (size_t)a->stages; i++) {
-        k += sv_put_varint(b + k, c[i]);
-        if (c[i] > h->counts[i % (size_t)a->stages]) h->counts[i % (size_t)a->stages] = c[i];
+    free(*ts), *ts = NULL, *tn = 0;
+    uint8_t *b = malloc(20 + nt * (size_t)S * 10);
+    if (!b) return sv_fail("out of memory for %zu tiles", nt);
+    size_t k = sv_put_varint(b, nt);
+    k += sv_put_varint(b + k, total);
+    for (int s = 0; s < S; s++) h->counts[s] = 0;
+    for (size_t i = 0; i < nt * (size_t)S; i++) {
+        k += sv_put_varint(b + k, rows[i]);
+        if (rows[i] > h->counts[i % (size_t)S]) h->counts[i % (size_t)S] = rows[i];
     }
-    free(c);
     *ts = b, *tn = k;
+    h->tiles = b, h->tiles_len = k;
     return 0;
 }
 
+/* The true counts of tiles of `tile` over sir's band (sv_snc_tile_counts, h's halo) into
+ * *rows (malloc'd, *nt tiles) and their stream (write_tiles). 0 or -1. */
+static int pack_tiles(const sv_sir *sir, const sv_snc_arch *a, long tile, sv_sirz *h, uint8_t **ts, size_t *tn,
+                      size_t **rows, size_t *nt)
+{
+    free(*rows), *rows = NULL;
+    if (sv_snc_tile_counts(sir->ijk, sir->n, a, tile, h->tile_halo << a->stages, rows, nt)) return -1;
+    return write_tiles(*rows, *nt, sir->n, a->stages, h, ts, tn);
+}
+
 /* The largest decoder tile (a power of two from the grid's down to SV_SNC_MIN_TILE) whose
- * decode fits max_memory by sv_codec_decode_memory, its stream in *ts; -1 when none does. */
+ * decode fits max_memory by sv_codec_decode_memory, its rows and stream as pack_tiles; -1
+ * when none does (*need_out: what the smallest needs). */
 static long fit_decode_tile(const sv_sir *sir, const sv_snc_arch *a, size_t max_memory, sv_sirz *h, uint8_t **ts,
-                            size_t *tn, size_t *nt, double *need_out)
+                            size_t *tn, size_t **rows, size_t *nt, double *need_out)
 {
     long tile = SV_SNC_MIN_TILE;
     while (tile < sir->res) tile *= 2;
@@ -361,12 +408,11 @@ static long fit_decode_tile(const sv_sir *sir, const sv_snc_arch *a, size_t max_
         int shift = 0;
         while ((1L << shift) < tile) shift++;
         h->tile_shift = (uint8_t)shift;
-        if (pack_tiles(sir, a, tile, h, ts, tn, nt)) return -1;
-        h->tiles = *ts, h->tiles_len = *tn;
+        if (pack_tiles(sir, a, tile, h, ts, tn, rows, nt)) return -1;
         need = sv_codec_decode_memory(h);
         if (need <= (double)max_memory) return tile;
-        free(*ts), *ts = NULL;
     }
+    free(*ts), *ts = NULL, free(*rows), *rows = NULL;
     h->tile_shift = 0, h->tiles = NULL, h->tiles_len = 0;
     *need_out = need;
     return sv_fail("decoding this file needs about %.0f MiB even in tiles of %d voxels, more than the %.0f MiB "
@@ -387,7 +433,7 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     memcpy(counts, true_counts, sizeof counts);
     int32_t *sym = malloc((count ? count : 1) * sizeof *sym);
     uint8_t *cs = NULL, *fs = NULL, *ts = NULL;
-    size_t cl = 0, fl = 0, tl = 0, ntiles = 0;
+    size_t cl = 0, fl = 0, tl = 0, ntiles = 0, *rows = NULL;
     int rc = -1;
     double t0 = sv_now();
     if (!max_memory) max_memory = sv_codec_default_max_memory();
@@ -396,8 +442,10 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     h.nlatent = v->n;
     for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
     h.tile_halo = (uint8_t)(decode_halo() >> h.stages);
+    /* the file's decoder may be a smaller machine than this encoder's */
+    const size_t budget = max_memory < SV_CODEC_FILE_DECODE_MEMORY ? max_memory : SV_CODEC_FILE_DECODE_MEMORY;
     const int one_pass = decode_tile == 0 ||
-                         (decode_tile == SV_CODEC_TILE_AUTO && sv_codec_decode_memory(&h) <= (double)max_memory);
+                         (decode_tile == SV_CODEC_TILE_AUTO && sv_codec_decode_memory(&h) <= (double)budget);
     long tile = one_pass ? 0 : decode_tile;
     if (tile > 0) {
         int shift = 0;
@@ -408,10 +456,20 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
             goto done;
         }
         h.tile_shift = (uint8_t)shift;
-        if (pack_tiles(sir, &m->arch, tile, &h, &ts, &tl, &ntiles)) goto done;
+        if (pack_tiles(sir, &m->arch, tile, &h, &ts, &tl, &rows, &ntiles)) goto done;
     } else if (!one_pass) {
+        /* within the 2 GiB a file asks by default, else (a band whose output alone needs
+         * more) within max_memory, in one pass if that fits */
         double need = 0.0;
-        if ((tile = fit_decode_tile(sir, &m->arch, max_memory, &h, &ts, &tl, &ntiles, &need)) < 0) {
+        tile = fit_decode_tile(sir, &m->arch, budget, &h, &ts, &tl, &rows, &ntiles, &need);
+        if (tile < 0 && budget < max_memory) {
+            h.tile_shift = 0;
+            for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
+            tile = sv_codec_decode_memory(&h) <= (double)max_memory
+                       ? 0
+                       : fit_decode_tile(sir, &m->arch, max_memory, &h, &ts, &tl, &rows, &ntiles, &need);
+        }
+        if (tile < 0) {
             if (st) st->dec_need = need;
             goto done;
         }
@@ -422,8 +480,10 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     double t1 = sv_now();
     uint32_t digest = 0;
     uint8_t flags = DEFAULT_FLAGS;
-    if (effort > 0 && m->arch.stages >= 2 && !tile &&
-        search_counts(sir, m, be, igain, v, sym, effort, counts, &flags, &digest))
+    tiled_counts tc = {tile, h.tile_halo << h.stages, ntiles, rows};
+    if (effort > 0 && m->arch.stages >= 2 &&
+        (search_counts(sir, m, be, igain, v, sym, effort, tile ? &tc : NULL, counts, &flags, &digest) ||
+         (tile && write_tiles(rows, ntiles, sir->n, h.stages, &h, &ts, &tl))))
         goto done;
     memcpy(h.model_id, m->id, 32);
     memcpy(h.center, sir->norm.center, sizeof h.center);
@@ -434,14 +494,14 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     h.coords = cs, h.coords_len = cl, h.feats = fs, h.feats_len = fl, h.tiles = ts, h.tiles_len = tl;
     if (sv_sirz_pack(&h, out, out_n)) goto done;
     if (st) {
-        st->dec_tile = tile, st->dec_tiles = ntiles, st->search_skipped = effort > 0 && tile;
+        st->dec_tile = tile, st->dec_tiles = ntiles;
         st->voxels = sir->n, st->latents = v->n, st->coords_bytes = cl, st->feats_bytes = fl;
         st->file_bytes = *out_n, st->coding_s = t1 - t0, st->search_s = sv_now() - t1;
         st->decoded_digest = digest;
     }
     rc = 0;
 done:
-    free(sym), free(cs), free(fs), free(ts);
+    free(sym), free(cs), free(fs), free(ts), free(rows);
     return rc;
 }
 

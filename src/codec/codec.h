@@ -28,7 +28,6 @@ typedef struct sv_codec_stats {
     long enc_tile;       /* their size in finest voxels (0: one pass) */
     size_t dec_tiles;    /* tiles the file's decoder runs in (0: one pass) */
     long dec_tile;       /* their size in finest voxels (0: one pass) */
-    int search_skipped;  /* encode: effort's count search skipped (a tiled decode) */
     double dec_need;     /* encode failed as no decoder tile fits max_memory: the memory the smallest needs */
     uint32_t decoded_digest; /* sv_codec_digest of the decoder network's output: the decode
                                 that sv_codec_decode made, or the one the encoder measured and
@@ -71,10 +70,11 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
 /* Pack: v rounded (sv_codec_symbol), the kept counts searched from counts (effort 0..2 as
  * above), both streams coded, the .sirz image malloc'd into *out. st may be NULL.
  * decode_tile: SV_CODEC_TILE_AUTO for a one-pass decode when its estimate fits
- * max_memory (0: sv_codec_default_max_memory), else the largest decoder tile that does
- * (the true counts per tile: effort's count search needs a one-pass decode and is then
- * skipped); 0: one pass; > 0: that tile (a power of two, 64..2048). */
+ * min(max_memory (0: sv_codec_default_max_memory), SV_CODEC_FILE_DECODE_MEMORY), else
+ * the largest decoder tile that does (effort's search then scales every tile's counts
+ * alike, each try a tiled decode); 0: one pass; > 0: that tile (a power of two, 64..2048). */
 #define SV_CODEC_TILE_AUTO (-1L)
+#define SV_CODEC_FILE_DECODE_MEMORY ((size_t)2 << 30) /* the most a file asks of its decoder by default */
 #define SV_CODEC_DECODE_HALO 16 /* the halo of a tiled file's decoder tiles, finest voxels (codec.c) */
 int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                   const sv_sparse *v, const size_t counts[SV_SIRZ_MAX_STAGES], int effort, size_t max_memory,
