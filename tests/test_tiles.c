@@ -108,11 +108,11 @@ int main(int argc, char **argv)
     uint8_t *f1 = NULL, *fw = NULL, *ft = NULL;
     size_t n1 = 0, nw = 0, nt2 = 0;
     sv_codec_stats s1, sw, stt, sd;
-    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, 0, &f1, &n1, &s1) == 0, "%s", sv_last_error());
+    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, 0, 0, &f1, &n1, &s1) == 0, "%s", sv_last_error());
     setenv("SIRVDB_DECODE_HALO", "1020", 1);
-    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, TILE, &fw, &nw, &sw) == 0, "%s", sv_last_error());
+    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, 0, TILE, &fw, &nw, &sw) == 0, "%s", sv_last_error());
     unsetenv("SIRVDB_DECODE_HALO");
-    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, TILE, &ft, &nt2, &stt) == 0, "%s", sv_last_error());
+    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, 0, TILE, &ft, &nt2, &stt) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_tiles");
     sv_sirz h1, ht;
     CHECK(sv_sirz_parse(f1, n1, "one", &h1) == 0 && h1.version == 5 && !h1.tile_shift, "one pass: version %u",
@@ -146,7 +146,7 @@ int main(int argc, char **argv)
     uint8_t *fe = NULL;
     size_t ne = 0;
     sv_codec_stats se, de;
-    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 1, 0, TILE, &fe, &ne, &se) == 0, "%s", sv_last_error());
+    CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 1, 0, 0, TILE, &fe, &ne, &se) == 0, "%s", sv_last_error());
     double ee = fe ? decoded(fe, ne, &m, &b.be, ref, &de) : -1.0;
     printf("effort 1, tiled: %zu bytes, surface Chamfer-L1 %.5g (effort 0 %.5g)\n", ne, ee, et);
     CHECK(ee > 0.0 && se.decoded_digest != 0 && de.decoded_digest == se.decoded_digest,

@@ -44,7 +44,7 @@ void codec_common_help(void)
 
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
-    "                       [--effort N] [--max-memory SIZE] [--device D] [--quiet] [--progress]\n"
+    "                       [--effort N] [--max-memory SIZE] [--decode-memory SIZE] [--device D] [--quiet] [--progress]\n"
     "       sirvdb compress FRAMES OUT.sirs [--frames A-B] [--fit-decoder [--fit-steps N]] [--res K] ...\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
@@ -82,6 +82,8 @@ static const char compress_help[] =
     "               pass from K = 1024, in a fraction of the memory); with --size or\n"
     "               --error a K whose file would not decode within it even in tiles is\n"
     "               out of reach\n"
+    "  --decode-memory SIZE  the most the file may ask of its decoder instead (tiled\n"
+    "               above it; a size beyond the band's one-pass decode writes one pass)\n"
     "  --effort N   encoder effort 0..9, like zstd's levels (default 0: one pass); the\n"
     "               same decoder reads every file. 1, 2: the voxel counts the decoder keeps\n"
     "               (in the header) chosen by decoding 3 or 12 candidates against the\n"
@@ -204,11 +206,11 @@ int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate)
 static int sir_of_path(void *user, int res, sv_sir *out) { return input_sir(user, res, 0, out, NULL); }
 
 int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate,
-                           int effort, size_t max_memory, int progress, FILE *info, uint8_t **buf, size_t *n,
-                           sv_codec_stats *st)
+                           int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
+                           uint8_t **buf, size_t *n, sv_codec_stats *st)
 {
     if (effort <= SV_CODEC_MAX_EFFORT)
-        return sv_codec_encode_with(sir, m, &b->be, rate, effort, max_memory, NULL, NULL, buf, n, st);
+        return sv_codec_encode_with(sir, m, &b->be, rate, effort, max_memory, decode_memory, NULL, NULL, buf, n, st);
     /* the tape of the whole band: said when over half the machine, refused beyond all of it */
     double need = sv_refine_memory(sir->n), half = (double)sv_codec_default_max_memory();
     if (need > 2.0 * half)
@@ -220,7 +222,7 @@ int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_mod
                 need / 1073741824.0, 2.0 * half / 1073741824.0);
     if (sv_backend_add_backward(b)) return -1;
     refine_progress rp = {0};
-    sv_refine_opts o = {.effort = effort, .max_memory = max_memory, .progress = progress ? show_refine : NULL, .user = &rp};
+    sv_refine_opts o = {.effort = effort, .max_memory = max_memory, .decode_memory = decode_memory, .progress = progress ? show_refine : NULL, .user = &rp};
     sv_refine_stats rs;
     sv_codec_stats local;
     if (!st) st = &local;
@@ -268,6 +270,7 @@ typedef struct fit_ctx {
     int refine_rate; /* --size: after the K search, the rate within [rate, rate + 1] (variable-rate models) */
     int effort;
     size_t max_memory; /* a try whose decode would need more is out of reach */
+    size_t decode_memory; /* the files' decoder budget (--decode-memory, 0: the default) */
     FILE *info; /* where the tries are listed (NULL: quiet) */
     sv_mesh ref;  /* the input's surface, for --error */
     int have_ref;
@@ -291,7 +294,8 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
         return 1;
     }
     sv_codec_stats st = {0};
-    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, f->effort, f->max_memory, 0, NULL, buf, n, &st);
+    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, f->effort, f->max_memory, f->decode_memory, 0, NULL,
+                                         buf, n, &st);
     if (rc && st.dec_need > 0.0) { /* no decoder tile fits: out of reach */
         if (f->info) fprintf(f->info, "  rate control: K=%d: decoding it needs about %.0f MiB even in tiles\n", K,
                              st.dec_need / 1048576.0);
@@ -508,7 +512,7 @@ static int spool_stdin(char *path, size_t cap)
 
 static int compress_run(const char *cmd, const char *const *pos, const char *const *names, const char *model,
                         const char *device, int res, double rate, int quiet, int progress, int effort, size_t size,
-                        double target, size_t max_memory);
+                        double target, size_t max_memory, size_t decode_memory);
 
 int cmd_compress(int argc, char **argv)
 {
@@ -519,7 +523,7 @@ int cmd_compress(int argc, char **argv)
     double rate = -1.0, target = 0.0;
     int quiet = 0, progress = -1;
     long effort = 0;
-    size_t size = 0, max_memory = 0;
+    size_t size = 0, max_memory = 0, decode_memory = 0;
     seq_range frames = {0};
     int fit_decoder = 0;
     long fit_steps = 0;
@@ -550,6 +554,8 @@ int cmd_compress(int argc, char **argv)
             if (cli_double(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1e-7, 1.0, &target)) return 2;
         } else if (!strcmp(a, "--max-memory")) {
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &max_memory)) return 2;
+        } else if (!strcmp(a, "--decode-memory")) {
+            if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &decode_memory)) return 2;
         } else if (!strcmp(a, "--frames")) {
             if (seq_range_parse(cmd, a, i + 1 < argc ? argv[++i] : NULL, &frames)) return 2;
         } else if (!strcmp(a, "--fit-decoder")) {
@@ -588,7 +594,7 @@ int cmd_compress(int argc, char **argv)
     }
     const char *names[2] = {*spooled ? "stdin" : pos[0], to_stdout ? "stdout" : pos[1]};
     int rc = compress_run(cmd, pos, names, model, device, (int)res, rate, quiet, progress, (int)effort, size, target,
-                          max_memory);
+                          max_memory, decode_memory);
     if (*spooled) drop_spooled(spooled);
     return rc;
 }
@@ -597,7 +603,7 @@ int cmd_compress(int argc, char **argv)
  * to stdout, the summary to stderr), names them as the summary shows them. */
 static int compress_run(const char *cmd, const char *const *pos, const char *const *names, const char *model,
                         const char *device, int res, double rate, int quiet, int progress, int effort, size_t size,
-                        double target, size_t max_memory)
+                        double target, size_t max_memory, size_t decode_memory)
 {
     FILE *info = strcmp(pos[1], "-") ? stdout : stderr;
     double t0 = sv_now();
@@ -628,7 +634,8 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     double t2 = t1;
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
         fit_ctx f = {pos[0], &m, &b, rate, size && !rate_given && m.nrates >= 2, effort,
-                     max_memory ? max_memory : sv_codec_default_max_memory(), quiet ? NULL : info, {0}, 0, NULL};
+                     max_memory ? max_memory : sv_codec_default_max_memory(), decode_memory, quiet ? NULL : info, {0}, 0,
+                     NULL};
         if (target > 0) { /* the input's own surface as the reference */
             sv_eval_opts eo = sv_eval_defaults();
             rc = sv_surface_read(pos[0], &f.ref);
@@ -659,7 +666,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         if (!rc) {
             if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
             fflush(info);
-            rc = codec_encode_at_effort(pos[0], &sir, &m, &b, rate, effort, max_memory, progress, quiet ? NULL : info, &buf,
+            rc = codec_encode_at_effort(pos[0], &sir, &m, &b, rate, effort, max_memory, decode_memory, progress, quiet ? NULL : info, &buf,
                                         &n, &st);
         }
     }
@@ -675,7 +682,9 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
                8.0 * (double)st.feats_bytes / (double)st.latents);
         if (st.dec_tiles)
             fprintf(info, "  decoder in %zu tiles of %ld voxels a side (a one-pass decode would need more than %s)\n",
-                    st.dec_tiles, st.dec_tile, max_memory && max_memory < SV_CODEC_FILE_DECODE_MEMORY ? "--max-memory" : "2 GiB");
+                    st.dec_tiles, st.dec_tile,
+                    decode_memory ? "--decode-memory"
+                    : max_memory && max_memory < SV_CODEC_FILE_DECODE_MEMORY ? "--max-memory" : "2 GiB");
         if (size || target > 0)
             fprintf(info, "  time: model and device %.2f s, rate control %.2f s (%s), total %.2f s\n", t1 - t0, t2 - t1, b.name,
                    sv_now() - t0);

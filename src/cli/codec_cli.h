@@ -19,12 +19,13 @@ int codec_common_option(const char *cmd, int argc, char **argv, int *i, const ch
 /* 0 if rate is one of m's rate positions, else a usage error (returns 2). */
 int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate);
 /* The encode at an effort: the codec's up to 2 (the encoder network in tiles where it
- * would need more than max_memory, 0: half the machine), with latent refinement (which
+ * would need more than max_memory, 0: half the machine; the file's decoder in tiles where
+ * it would need more than decode_memory, 0: sv_codec_pack's default), with latent refinement (which
  * needs the backward ops) above, priced by the curve along K when path (the input sir was
  * made from) is given; info (NULL: quiet) gets refinement's figures. */
 int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate,
-                           int effort, size_t max_memory, int progress, FILE *info, uint8_t **buf, size_t *n,
-                           sv_codec_stats *st);
+                           int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
+                           uint8_t **buf, size_t *n, sv_codec_stats *st);
 
 /* A range of frame numbers, both ends included (--frames A-B, --frame I). */
 typedef struct seq_range {

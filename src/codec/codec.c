@@ -421,7 +421,7 @@ static long fit_decode_tile(const sv_sir *sir, const sv_snc_arch *a, size_t max_
 
 int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                   const sv_sparse *v, const size_t true_counts[SV_SIRZ_MAX_STAGES], int effort, size_t max_memory,
-                  long decode_tile, uint8_t **out, size_t *out_n, sv_codec_stats *st)
+                  size_t decode_memory, long decode_tile, uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
     *out = NULL, *out_n = 0;
     if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
@@ -443,7 +443,8 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
     for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
     h.tile_halo = (uint8_t)(decode_halo() >> h.stages);
     /* the file's decoder may be a smaller machine than this encoder's */
-    const size_t budget = max_memory < SV_CODEC_FILE_DECODE_MEMORY ? max_memory : SV_CODEC_FILE_DECODE_MEMORY;
+    const size_t budget = decode_memory ? decode_memory
+                          : max_memory < SV_CODEC_FILE_DECODE_MEMORY ? max_memory : SV_CODEC_FILE_DECODE_MEMORY;
     const int one_pass = decode_tile == 0 ||
                          (decode_tile == SV_CODEC_TILE_AUTO && sv_codec_decode_memory(&h) <= (double)budget);
     long tile = one_pass ? 0 : decode_tile;
@@ -462,7 +463,7 @@ int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend 
          * more) within max_memory, in one pass if that fits */
         double need = 0.0;
         tile = fit_decode_tile(sir, &m->arch, budget, &h, &ts, &tl, &rows, &ntiles, &need);
-        if (tile < 0 && budget < max_memory) {
+        if (tile < 0 && !decode_memory && budget < max_memory) {
             h.tile_shift = 0;
             for (int s = 0; s < h.stages; s++) h.counts[s] = counts[s];
             tile = sv_codec_decode_memory(&h) <= (double)max_memory
@@ -525,8 +526,8 @@ int32_t sv_codec_symbol(float v)
 }
 
 int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                         int effort, size_t max_memory, sv_codec_latents_fn change, void *user, uint8_t **out,
-                         size_t *out_n, sv_codec_stats *st)
+                         int effort, size_t max_memory, size_t decode_memory, sv_codec_latents_fn change, void *user,
+                         uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
     *out = NULL, *out_n = 0;
     if (effort < 0 || effort > SV_CODEC_MAX_EFFORT) return sv_fail("effort %d outside 0..%d", effort, SV_CODEC_MAX_EFFORT);
@@ -539,7 +540,8 @@ int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     if (sv_codec_analyse(sir, m, be, rate, max_memory, &v, counts, &an)) return -1;
     double t0 = sv_now();
     int rc = (change && change(user, &v)) ||
-                     sv_codec_pack(sir, m, be, rate, &v, counts, effort, max_memory, SV_CODEC_TILE_AUTO, out, out_n, st)
+                     sv_codec_pack(sir, m, be, rate, &v, counts, effort, max_memory, decode_memory, SV_CODEC_TILE_AUTO, out,
+                                   out_n, st)
                  ? -1
                  : 0;
     st->net_s = an.net_s, st->enc_tiles = an.enc_tiles, st->enc_tile = an.enc_tile;
@@ -551,7 +553,7 @@ int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
 int sv_codec_encode_effort(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                            int effort, uint8_t **out, size_t *out_n, sv_codec_stats *st)
 {
-    return sv_codec_encode_with(sir, m, be, rate, effort, 0, NULL, NULL, out, out_n, st);
+    return sv_codec_encode_with(sir, m, be, rate, effort, 0, 0, NULL, NULL, out, out_n, st);
 }
 
 static void hex(const uint8_t id[32], char out[17]) /* the first 8 bytes suffice to tell */

@@ -70,7 +70,8 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
 /* Pack: v rounded (sv_codec_symbol), the kept counts searched from counts (effort 0..2 as
  * above), both streams coded, the .sirz image malloc'd into *out. st may be NULL.
  * decode_tile: SV_CODEC_TILE_AUTO for a one-pass decode when its estimate fits
- * min(max_memory (0: sv_codec_default_max_memory), SV_CODEC_FILE_DECODE_MEMORY), else
+ * decode_memory (0: min(max_memory (0: sv_codec_default_max_memory),
+ * SV_CODEC_FILE_DECODE_MEMORY)), else
  * the largest decoder tile that does (effort's search then scales every tile's counts
  * alike, each try a tiled decode); 0: one pass; > 0: that tile (a power of two, 64..2048). */
 #define SV_CODEC_TILE_AUTO (-1L)
@@ -78,7 +79,7 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
 #define SV_CODEC_DECODE_HALO 16 /* the halo of a tiled file's decoder tiles, finest voxels (codec.c) */
 int sv_codec_pack(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
                   const sv_sparse *v, const size_t counts[SV_SIRZ_MAX_STAGES], int effort, size_t max_memory,
-                  long decode_tile, uint8_t **out, size_t *out_n, sv_codec_stats *st);
+                  size_t decode_memory, long decode_tile, uint8_t **out, size_t *out_n, sv_codec_stats *st);
 
 /* A digest of a decoder output (coordinates and values, as sv_snc_decode gives them), so
  * that a test can tell that a file decodes to exactly what its encoder measured. */
@@ -89,12 +90,12 @@ uint32_t sv_codec_digest(const sv_sparse *t);
 int sv_codec_gains(const sv_snc_model *m, double rate, float *gain, float *igain);
 
 /* sv_codec_analyse (max_memory as there), then change(user, v) (may be NULL; may change
- * the latents in place; 0 or -1), then sv_codec_pack at effort: how a higher layer
- * (latent refinement) works on the latents. */
+ * the latents in place; 0 or -1), then sv_codec_pack at effort (decode_memory as there,
+ * the decoder tile chosen): how a higher layer (latent refinement) works on the latents. */
 typedef int (*sv_codec_latents_fn)(void *user, sv_sparse *v);
 int sv_codec_encode_with(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, double rate,
-                         int effort, size_t max_memory, sv_codec_latents_fn change, void *user, uint8_t **out,
-                         size_t *out_n, sv_codec_stats *st);
+                         int effort, size_t max_memory, size_t decode_memory, sv_codec_latents_fn change, void *user,
+                         uint8_t **out, size_t *out_n, sv_codec_stats *st);
 
 /* The symbol a scaled latent value is coded as: rounded (ties to even) and clamped. */
 int32_t sv_codec_symbol(float v);

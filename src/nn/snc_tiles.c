@@ -335,37 +335,58 @@ int sv_snc_tile_counts(const int32_t *ijk, size_t n, const sv_snc_arch *a, long 
     if (check_tile(a, tile) || check_halo(a, halo)) return -1;
     const int S = a->stages;
     const int32_t t = (int32_t)tile;
-    for (size_t i = 0; i < 3 * n; i++)
+    /* a dense grid of tiles over the band's extent (at most (2048 / 64 + 1)^3 for the
+     * largest K): present tiles get their rank in ascending (x, y, z), and every voxel of
+     * every level adds to the 1-8 widened boxes around it, O(voxels) (a sort of the band's
+     * 12.6M voxels took 4 s a tile size at K = 1024) */
+    int64_t dims[3] = {1, 1, 1};
+    for (size_t i = 0; i < 3 * n; i++) {
         if (ijk[i] < 0) return sv_fail("tile counts: negative coordinate %d", ijk[i]);
-    /* every level's voxels (level s at stride 2^s), each sorted by tile */
+        if ((int64_t)ijk[i] / t + 1 > dims[i % 3]) dims[i % 3] = (int64_t)ijk[i] / t + 1;
+    }
+    if (dims[0] * dims[1] * dims[2] > ((int64_t)1 << 27)) return sv_fail("tile counts: %ld-voxel tiles over too large a grid", tile);
+    const size_t cells = (size_t)(dims[0] * dims[1] * dims[2]);
+    int64_t *rank = malloc(cells * sizeof *rank);
     int32_t *lv[SV_SNC_MAX_STAGES + 1] = {0};
-    size_t ln[SV_SNC_MAX_STAGES + 1] = {0};
-    keyed *lk[SV_SNC_MAX_STAGES + 1] = {0};
-    size_t *first = NULL, nt = 0, *out = NULL;
+    size_t ln[SV_SNC_MAX_STAGES + 1] = {0}, *out = NULL, nt = 0;
     int rc = -1;
+    if (!rank) { sv_fail("out of memory for %zu tiles", cells); goto done; }
+    for (size_t c = 0; c < cells; c++) rank[c] = -1;
+#define CELL(x, y, z) (((size_t)(x) * (size_t)dims[1] + (size_t)(y)) * (size_t)dims[2] + (size_t)(z))
+    for (size_t i = 0; i < n; i++) rank[CELL(ijk[3 * i] / t, ijk[3 * i + 1] / t, ijk[3 * i + 2] / t)] = 0;
+    for (size_t c = 0; c < cells; c++) /* the cells run in (x, y, z) order: the tiles' order */
+        if (rank[c] >= 0) rank[c] = (int64_t)nt++;
     lv[0] = (int32_t *)ijk, ln[0] = n;
-    for (int s = 1; s <= S; s++) {
+    for (int l = 1; l < S; l++) {
         int32_t *map = NULL;
-        int r = sv_down_map(lv[s - 1], ln[s - 1], &lv[s], &ln[s], &map);
+        int r = sv_down_map(lv[l - 1], ln[l - 1], &lv[l], &ln[l], &map);
         free(map);
         if (r) goto done;
     }
-    for (int s = 0; s <= S; s++)
-        if (!(lk[s] = sort_level_by_tile(lv[s], ln[s], s, t))) goto done;
-    if (!(first = tile_starts(lk[0], n, &nt))) goto done;
-    out = malloc((nt ? nt : 1) * (size_t)S * sizeof *out);
+    out = calloc((nt ? nt : 1) * (size_t)S, sizeof *out);
     if (!out) { sv_fail("out of memory for %zu tiles", nt); goto done; }
-    for (size_t i = 0; i < nt; i++) {
-        int32_t tc[3];
-        key_tile(lk[0][first[i]].key, tc);
-        for (int s = 0; s < S; s++) out[i * (size_t)S + s] = in_box(lv[s], lk[s], ln[s], s, t, tc, halo, NULL);
-    }
+    for (int l = 0; l < S; l++)
+        for (size_t i = 0; i < ln[l]; i++) {
+            int64_t lo[3], hi[3];
+            for (int d = 0; d < 3; d++) { /* the tiles whose widened box holds the voxel's finest position */
+                int64_t p = (int64_t)lv[l][3 * i + d] << l;
+                lo[d] = floor_div((int32_t)(p - halo), t), hi[d] = floor_div((int32_t)(p + halo), t);
+                if (lo[d] < 0) lo[d] = 0;
+                if (hi[d] > dims[d] - 1) hi[d] = dims[d] - 1;
+            }
+            for (int64_t x = lo[0]; x <= hi[0]; x++)
+                for (int64_t y = lo[1]; y <= hi[1]; y++)
+                    for (int64_t z = lo[2]; z <= hi[2]; z++) {
+                        int64_t r = rank[CELL(x, y, z)];
+                        if (r >= 0) out[(size_t)r * (size_t)S + (size_t)l]++;
+                    }
+        }
+#undef CELL
     *counts = out, *ntiles = nt, out = NULL;
     rc = 0;
 done:
-    for (int s = 1; s <= S; s++) free(lv[s]);
-    for (int s = 0; s <= S; s++) free(lk[s]);
-    free(first), free(out);
+    for (int l = 1; l < S; l++) free(lv[l]);
+    free(rank), free(out);
     return rc;
 }
 

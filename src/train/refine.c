@@ -170,9 +170,9 @@ int sv_refine_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     if (o->effort < 0 || o->effort > SV_REFINE_MAX_EFFORT)
         return sv_fail("effort %d outside 0..%d", o->effort, SV_REFINE_MAX_EFFORT);
     if (o->effort <= SV_CODEC_MAX_EFFORT)
-        return sv_codec_encode_with(sir, m, be, rate, o->effort, o->max_memory, NULL, NULL, out, out_n, st);
+        return sv_codec_encode_with(sir, m, be, rate, o->effort, o->max_memory, o->decode_memory, NULL, NULL, out, out_n, st);
     refine_job j = {sir, m, be, rate, o, rs};
-    return sv_codec_encode_with(sir, m, be, rate, REFINE_COUNT_EFFORT, o->max_memory, refine_step, &j, out, out_n, st);
+    return sv_codec_encode_with(sir, m, be, rate, REFINE_COUNT_EFFORT, o->max_memory, o->decode_memory, refine_step, &j, out, out_n, st);
 }
 
 #define PRICE_STEP 0.25 /* K' = K x 1.25: a difference the error sees */
@@ -198,10 +198,10 @@ int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *us
     ps->err0 = ps->err2 = ps->err = INFINITY;
     int rc = ref ? 0 : -1;
     double t0 = sv_now();
-    if (!rc) rc = sv_codec_encode_with(sir, m, be, rate, 0, o->max_memory, NULL, NULL, &b0, &ps->bytes0, NULL);
+    if (!rc) rc = sv_codec_encode_with(sir, m, be, rate, 0, o->max_memory, o->decode_memory, NULL, NULL, &b0, &ps->bytes0, NULL);
     if (!rc) rc = sv_codec_file_error(b0, ps->bytes0, "effort 0 at K", m, be, ref, &ps->err0);
     if (!rc) rc = sir_at(user, ps->res2, &sir2);
-    if (!rc) rc = sv_codec_encode_with(&sir2, m, be, rate, 0, o->max_memory, NULL, NULL, &b2, &ps->bytes2, NULL);
+    if (!rc) rc = sv_codec_encode_with(&sir2, m, be, rate, 0, o->max_memory, o->decode_memory, NULL, NULL, &b2, &ps->bytes2, NULL);
     if (!rc) rc = sv_codec_file_error(b2, ps->bytes2, "effort 0 at K'", m, be, ref, &ps->err2);
     /* the same for K' below K; not positive or not finite: the error does not fall with K */
     double slope = rc ? SLOPE_MAX : log((double)ps->bytes2 / (double)ps->bytes0) / log(ps->err0 / ps->err2);
@@ -217,7 +217,7 @@ int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *us
     /* below the tangent: ln(bytes / bytes0) < slope x ln(err0 / err) */
     ps->kept = !rc && log((double)ps->bytes / (double)ps->bytes0) < ps->slope * log(ps->err0 / ps->err);
     if (!rc && ps->kept) *out = br, *out_n = ps->bytes, br = NULL;
-    else if (!rc) rc = sv_codec_encode_with(sir, m, be, rate, SV_REFINE_FALLBACK_EFFORT, o->max_memory, NULL, NULL, out, out_n, st);
+    else if (!rc) rc = sv_codec_encode_with(sir, m, be, rate, SV_REFINE_FALLBACK_EFFORT, o->max_memory, o->decode_memory, NULL, NULL, out, out_n, st);
     free(b0), free(b2), free(br);
     sv_sir_free(&sir2);
     sv_eval_ref_free(ref);

@@ -38,6 +38,7 @@ typedef struct sv_refine_opts {
     double lr;      /* Adam's step on the latents (symbol units); <= 0: the default */
     int iters;      /* gradient steps; 0: the effort's own */
     size_t max_memory; /* the encoder network's budget (sv_codec_analyse; 0: half the RAM) */
+    size_t decode_memory; /* the file's decoder budget (sv_codec_pack; 0: the default) */
     /* progress: called with the fraction done (NULL: not called) */
     void (*progress)(void *user, double fraction);
     void *user;
