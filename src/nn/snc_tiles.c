@@ -149,6 +149,39 @@ static int size_cmp(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
+/* dst = the voxels rows[0..nr) of src (any channels), in src's order (rows sorted). */
+static int take_rows(const sv_sparse *src, size_t *rows, size_t nr, sv_sparse *dst)
+{
+    qsort(rows, nr, sizeof *rows, size_cmp);
+    if (sv_sparse_alloc(dst, nr, src->c)) return -1;
+    const size_t c = (size_t)src->c;
+    for (size_t r = 0; r < nr; r++) {
+        memcpy(dst->coords + 3 * r, src->coords + 3 * rows[r], 3 * sizeof *dst->coords);
+        memcpy(dst->feats + c * r, src->feats + c * rows[r], c * sizeof *dst->feats);
+    }
+    return 0;
+}
+
+/* Appends to out (capacity *cap) the voxels of t (at stride 2^shift) inside tile tc of
+ * tile finest voxels; *keep (capacity *kcap) is the scratch index list. */
+static int append_own(sv_sparse *out, size_t *cap, const sv_sparse *t, int shift, int32_t tile, const int32_t tc[3],
+                      size_t **keep, size_t *kcap)
+{
+    size_t *k2 = reserve(*keep, kcap, t->n, sizeof **keep);
+    if (!k2) return -1;
+    *keep = k2;
+    size_t nk = 0;
+    for (size_t q = 0; q < t->n; q++) {
+        const int32_t *c = t->coords + 3 * q;
+        int in_tile = 1;
+        for (int d = 0; d < 3; d++) in_tile &= floor_div(c[d] * (1 << shift), tile) == tc[d];
+        if (in_tile) k2[nk++] = q;
+    }
+    if (append(out, cap, t, k2, nk)) return -1;
+    out->c = t->c;
+    return 0;
+}
+
 /* Adds to counts[1..stages-1] the voxels of every finer level over the n coordinates c
  * (one tile's own: their cells at every stride up to the tile's alignment are its own). */
 static int add_level_counts(const int32_t *c, size_t n, int stages, size_t *counts)
@@ -210,27 +243,10 @@ int sv_snc_encode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv
                         rows = r2, rows[nr++] = k[q].idx;
                     }
                 }
-        qsort(rows, nr, sizeof *rows, size_cmp); /* the input's own order */
-        if (sv_sparse_alloc(&sub, nr, 1)) goto done;
-        for (size_t r = 0; r < nr; r++) {
-            memcpy(sub.coords + 3 * r, input->coords + 3 * rows[r], 3 * sizeof *sub.coords);
-            sub.feats[r] = input->feats[rows[r]];
-        }
         size_t tcounts[SV_SNC_MAX_STAGES + 1];
-        if (sv_snc_encode(be, m, &sub, &ty, tcounts)) goto done;
+        if (take_rows(input, rows, nr, &sub) || sv_snc_encode(be, m, &sub, &ty, tcounts)) goto done;
         sv_sparse_free(&sub);
-        size_t *k2 = reserve(keep, &kcap, ty.n, sizeof *keep);
-        if (!k2) goto done;
-        keep = k2;
-        size_t nk = 0;
-        for (size_t q = 0; q < ty.n; q++) {
-            const int32_t *c = ty.coords + 3 * q;
-            int in_tile = 1;
-            for (int d = 0; d < 3; d++) in_tile &= floor_div(c[d] * (1 << S), t) == tc[d];
-            if (in_tile) keep[nk++] = q;
-        }
-        if (append(y, &cap, &ty, keep, nk)) goto done;
-        y->c = ty.c;
+        if (append_own(y, &cap, &ty, S, t, tc, &keep, &kcap)) goto done;
         sv_sparse_free(&ty);
         int32_t *o2 = reserve(own, &ocap, j - i, 3 * sizeof *own);
         if (!o2) goto done;
@@ -488,27 +504,11 @@ int sv_snc_decode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv
         int32_t tc[3];
         key_tile(k[first[i]].key, tc);
         size_t nr = in_box(y_hat->coords, k, y_hat->n, S, t, tc, halo, rows);
-        qsort(rows, nr, sizeof *rows, size_cmp); /* canonical, as y_hat */
-        if (sv_sparse_alloc(&sub, nr, y_hat->c)) goto done;
-        for (size_t r = 0; r < nr; r++) {
-            memcpy(sub.coords + 3 * r, y_hat->coords + 3 * rows[r], 3 * sizeof *sub.coords);
-            memcpy(sub.feats + (size_t)y_hat->c * r, y_hat->feats + (size_t)y_hat->c * rows[r],
-                   (size_t)y_hat->c * sizeof *sub.feats);
-        }
-        if (sv_snc_decode(be, m, &sub, counts + i * (size_t)S, flags, &tt, NULL)) goto done;
+        if (take_rows(y_hat, rows, nr, &sub) || /* canonical, as y_hat */
+            sv_snc_decode(be, m, &sub, counts + i * (size_t)S, flags, &tt, NULL))
+            goto done;
         sv_sparse_free(&sub);
-        size_t *k2 = reserve(keep, &kcap, tt.n, sizeof *keep);
-        if (!k2) goto done;
-        keep = k2;
-        size_t nk = 0;
-        for (size_t q = 0; q < tt.n; q++) {
-            const int32_t *c = tt.coords + 3 * q;
-            int in_tile = 1;
-            for (int d = 0; d < 3; d++) in_tile &= floor_div(c[d], t) == tc[d];
-            if (in_tile) keep[nk++] = q;
-        }
-        if (append(t_hat, &cap, &tt, keep, nk)) goto done;
-        t_hat->c = tt.c;
+        if (append_own(t_hat, &cap, &tt, 0, t, tc, &keep, &kcap)) goto done;
         sv_sparse_free(&tt);
     }
     if (sv_sparse_sort(t_hat) || ((flags & SV_SNC_CLOSE) && t_hat->n && close_faces(t_hat, t))) goto done;
