@@ -71,6 +71,9 @@ typedef struct sirvdb_options {
                            counts), and the encoder network of a compression (a band that
                            needs more is encoded in tiles, to the same file); 0: half of
                            the machine's memory */
+    size_t decode_memory; /* compression: the most the file may ask of its decoder (a band
+                           whose one-pass decode needs more is written for the tiled
+                           decoder, read by 0.7 and up); 0: 2 GiB, or max_memory if lower */
 } sirvdb_options;
 
 /* Fills o with the defaults. */
