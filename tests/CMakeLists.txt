@@ -170,3 +170,12 @@ set_tests_properties(test_grad_net PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNE
 
 # BD-rate on synthetic curves: half the rate -> -50%, identical -> 0%, no overlap -> n/c.
 add_test(NAME test_bdrate COMMAND $<TARGET_FILE:bdrate> --self-test)
+
+# PoCL builds each program in a folder named by the program's hash under POCL_CACHE_DIR and,
+# with POCL_KERNEL_CACHE=0, deletes that folder when the program is released: two tests
+# building the same kernels at once (ctest -j2) then delete each other's files and PoCL
+# aborts ("Final linking of kernel ... failed"). Every test gets its own folder.
+get_property(sv_tests DIRECTORY PROPERTY TESTS)
+foreach(t IN LISTS sv_tests)
+  set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT POCL_CACHE_DIR=${CMAKE_CURRENT_BINARY_DIR}/pocl-cache/${t})
+endforeach()
