@@ -24,7 +24,7 @@ extern "C" {
 #endif
 
 #define SIRVDB_VERSION_MAJOR 0
-#define SIRVDB_VERSION_MINOR 7
+#define SIRVDB_VERSION_MINOR 8
 #define SIRVDB_VERSION_PATCH 0
 #define SIRVDB_VERSION_NUMBER (SIRVDB_VERSION_MAJOR * 10000 + SIRVDB_VERSION_MINOR * 100 + SIRVDB_VERSION_PATCH)
 
@@ -73,7 +73,7 @@ typedef struct sirvdb_options {
                            the machine's memory */
     size_t decode_memory; /* compression: the most the file may ask of its decoder (a band
                            whose one-pass decode needs more is written for the tiled
-                           decoder, read by 0.7 and up); 0: 2 GiB, or max_memory if lower */
+                           decoder); 0: 2 GiB, or max_memory if lower */
 } sirvdb_options;
 
 /* Fills o with the defaults. */

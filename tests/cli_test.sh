@@ -261,10 +261,10 @@ expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compres
 if grep -q "no setting whose decode fits --max-memory .* the best reached is" "$dir/stderr"; then ok; else bad "--max-memory message: $(cat "$dir/stderr")"; fi
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64
 # a file whose one-pass decode would not fit --max-memory is written for the tiled decoder
-# (format version 6), which decodes it within that memory to a watertight surface close to
+# (the header names its tiles), which decodes it within that memory to a watertight surface close to
 # the one-pass decode's
 if "$sirvdb" compress "$ref" "$dir/t1.sirz" --res 512 --quiet && "$sirvdb" compress "$ref" "$dir/tt.sirz" --res 512 --max-memory 500M >"$dir/stdout" 2>&1 &&
-   grep -q "decoder in [0-9]* tiles of [0-9]*" "$dir/stdout" && "$sirvdb" info "$dir/tt.sirz" | grep -q "format version *6" &&
+   grep -q "decoder in [0-9]* tiles of [0-9]*" "$dir/stdout" && "$sirvdb" info "$dir/tt.sirz" | grep -q "tiles of [0-9]* voxels a side" &&
    "$sirvdb" decompress "$dir/t1.sirz" "$dir/t1.ply" --quiet &&
    "$sirvdb" decompress "$dir/tt.sirz" "$dir/tt.ply" --max-memory 500M >"$dir/stdout" 2>&1 && grep -q "decoded in [0-9]* tiles" "$dir/stdout"; then
   e1=$("$sirvdb" eval "$ref" "$dir/t1.ply" --json | sed -n 's/.*"surface_chamfer_l1": \([0-9.e+-]*\).*/\1/p')

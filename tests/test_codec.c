@@ -210,8 +210,8 @@ int main(int argc, char **argv)
 
     /* hostile files */
     size_t hl = h.header_len;
-    CHECK(h.version == 5 && h.flags == SV_SIRZ_CLOSE && h.id_len == 8 && hl < 80,
-          "a version 5 header of %zu bytes asking for the closing (version %u, flags %u)", hl, h.version, h.flags);
+    CHECK(h.version == 7 && h.flags == SV_SIRZ_CLOSE && h.id_len == 8 && hl < 50,
+          "a version 7 header of %zu bytes asking for the closing (version %u, flags %u)", hl, h.version, h.flags);
     memcpy(h.model_id, m.id, 32); /* whole, to pack the older versions below */
     int all = 1;
     for (size_t cut = 0; cut < hl + 8 && cut < n; cut++) all &= rejects(file, cut, &m);
@@ -229,11 +229,10 @@ int main(int argc, char **argv)
     memcpy(x, file, n), x[n] = 0;
     /* the feature stream runs to the CRC: a trailing byte fails the CRC */
     CHECK(rejects(x, n + 1, &m), "trailing byte accepted");
-    /* the decoder flags: the file above (the closing), the same without flags (version 4,
-     * one byte shorter), with the face rule, the 6-corner completion or both too decode
-     * each as sv_snc_decode with its flags, and differently (else these checks prove
-     * nothing); every truncation and an unknown flag are refused; version 4 cannot carry
-     * a flag */
+    /* the decoder flags: the file above (the closing), the same without flags, with the
+     * face rule, the 6-corner completion or both too decode each as sv_snc_decode with its
+     * flags, and differently (else these checks prove nothing); every truncation, an
+     * unknown flag and an unknown layout bit are refused; version 4 cannot carry a flag */
     {
         enum { NF = 5 };
         static const unsigned fl[NF] = {0, SV_SNC_CLOSE, SV_SNC_CLOSE | SV_SNC_FACE_RULE, SV_SNC_CLOSE | SV_SNC_SIX,
@@ -253,8 +252,8 @@ int main(int argc, char **argv)
             sv_sparse tk = {0};
             sv_sir ok;
             sv_codec_stats sk;
-            CHECK(sv_sirz_pack(&hk, &fv[k], &nv[k]) == 0 && nv[k] == nv[0] + (k > 0) &&
-                      sv_sirz_parse(fv[k], nv[k], "v", &pk) == 0 && pk.version == (k ? 5u : 4u) && pk.flags == fl[k],
+            CHECK(sv_sirz_pack(&hk, &fv[k], &nv[k]) == 0 && nv[k] == nv[0] &&
+                      sv_sirz_parse(fv[k], nv[k], "v", &pk) == 0 && pk.version == 7u && pk.flags == fl[k],
                   "flags %u: %s", fl[k], sv_last_error());
             if (k == NF - 1) hl5 = pk.header_len;
             CHECK(sv_snc_decode(&cl, &m, &yh, lc, fl[k], &tk, NULL) == 0 &&
@@ -282,26 +281,60 @@ int main(int argc, char **argv)
         CHECK(same, "decoding the variants at once differs from decoding each: %s", sv_last_error());
         uint8_t *f5 = fv[NF - 1];
         size_t n5 = nv[NF - 1];
+        /* version 7 at K = 64: K's varint at 16, the layout byte at 17 (the normalisation in
+         * binary32), the flags at 18, 16 bytes of normalisation, the varints from 35 */
+        enum { LAYOUT_AT = 17, FLAGS_AT = 18, VARINTS_AT = 35 };
+        CHECK(f5 && (f5[LAYOUT_AT] & 0x04) && f5[FLAGS_AT] == fl[NF - 1] && hl5 > VARINTS_AT,
+              "a version 7 header at K = 64 with a binary32 normalisation (layout 0x%02x, %zu bytes)",
+              f5 ? f5[LAYOUT_AT] : 0, hl5);
         /* every rule on hostile counts (behind a valid CRC): the whole decode fails or
          * succeeds, never crashes (the 300-file loop below stops at the latents) */
         int decoded = 0;
         for (int t = 0; f5 && t < 24; t++) {
             uint8_t *y5 = malloc(n5);
             memcpy(y5, f5, n5);
-            y5[62 + next() % (hl5 - 62)] ^= (uint8_t)(1 + next() % 255);
+            y5[VARINTS_AT + next() % (hl5 - VARINTS_AT)] ^= (uint8_t)(1 + next() % 255);
             sv_put_u32(y5 + n5 - 4, sv_crc32(y5, n5 - 4));
             sv_sir oy;
             if (sv_codec_decode(y5, n5, "v5", &m, &cl, (size_t)1 << 30, &oy, NULL, NULL) == 0) decoded++, sv_sir_free(&oy);
             free(y5);
         }
-        printf("version 5 with corrupt counts behind a valid CRC: %d of 24 decoded\n", decoded);
+        printf("version 7 with corrupt counts behind a valid CRC: %d of 24 decoded\n", decoded);
         int cuts = 1;
         for (size_t cut = 0; f5 && cut < hl5 + 8; cut++) cuts &= rejects(f5, cut, &m);
-        CHECK(cuts, "every truncation of a version 5 file rejected");
+        CHECK(cuts, "every truncation of a version 7 file rejected");
         if (f5) {
-            f5[61] |= (uint8_t)(SV_SIRZ_FLAGS_KNOWN + 1); /* the first bit past the known ones */
+            f5[LAYOUT_AT] |= 0x80; /* the layout byte's unused bit */
+            sv_put_u32(f5 + n5 - 4, sv_crc32(f5, n5 - 4));
+            CHECK(rejects(f5, n5, &m) && strstr(sv_last_error(), "layout"), "unknown layout bit: %s", sv_last_error());
+            f5[LAYOUT_AT] &= 0x7F;
+            f5[FLAGS_AT] |= (uint8_t)(SV_SIRZ_FLAGS_KNOWN + 1); /* the first bit past the known ones */
             sv_put_u32(f5 + n5 - 4, sv_crc32(f5, n5 - 4));
             CHECK(rejects(f5, n5, &m) && strstr(sv_last_error(), "decoder flags"), "unknown flag: %s", sv_last_error());
+        }
+        /* a normalisation that is not binary32 and a band other than 1 are stored whole (16
+         * and 8 bytes more), exactly; the older layouts are still written and read (version 5:
+         * the same streams after a 61-byte fixed part) */
+        {
+            sv_sirz hw = h, pw;
+            hw.version = 0, hw.center[0] += 1e-9, hw.band = 1.5;
+            uint8_t *fw = NULL;
+            size_t nw = 0;
+            CHECK(sv_sirz_pack(&hw, &fw, &nw) == 0 && nw == n + 24 && sv_sirz_parse(fw, nw, "w", &pw) == 0 &&
+                      pw.center[0] == hw.center[0] && pw.center[1] == h.center[1] && pw.scale == h.scale &&
+                      pw.band == 1.5 && pw.coords_len == h.coords_len && pw.feats_len == h.feats_len,
+                  "a version 7 file with an f64 normalisation and band 1.5: %zu bytes of %zu + 24 (%s)", nw, n,
+                  sv_last_error());
+            free(fw), fw = NULL;
+            hw = h, hw.version = 5;
+            sv_sir ow;
+            sv_codec_stats sw;
+            CHECK(sv_sirz_pack(&hw, &fw, &nw) == 0 && sv_sirz_parse(fw, nw, "v5", &pw) == 0 && pw.version == 5 &&
+                      pw.header_len > 61 && nw - pw.header_len == n - hl &&
+                      sv_codec_decode(fw, nw, "v5", &m, &cl, 0, &ow, &sw, NULL) == 0,
+                  "version 5: %s", sv_last_error());
+            if (!check_failures) sv_sir_free(&ow);
+            free(fw);
         }
         sv_sirz h4 = h;
         h4.version = 4;
@@ -312,7 +345,7 @@ int main(int argc, char **argv)
     int survived = 0;
     for (int t = 0; t < 300; t++) {
         memcpy(x, file, n);
-        size_t at = t < 40 ? 60 + next() % (hl - 60) : hl + next() % (n - 4 - hl); /* S, counts, lengths */
+        size_t at = t < 40 ? 16 + next() % (hl - 16) : hl + next() % (n - 4 - hl); /* K, layout, counts, lengths */
         x[at] ^= (uint8_t)(1 + next() % 255);
         sv_put_u32(x + n - 4, sv_crc32(x, n - 4));
         survived += !rejects(x, n, &m);
@@ -341,7 +374,7 @@ int main(int argc, char **argv)
             CHECK(hv3.version == 3 && hv3.id_len == 32 && yv3.n == yh.n &&
                       !memcmp(yv3.feats, yh.feats, yh.n * 16 * sizeof *yh.feats),
                   "version 3 decodes to the same latents");
-            printf("header: version 3 %zu bytes, version 5 %zu bytes\n", hv3.header_len, hl);
+            printf("header: version 3 %zu bytes, version 7 %zu bytes\n", hv3.header_len, hl);
             CHECK(n3 - n == hv3.header_len - hl, "only the header differs (%zu and %zu bytes)", n3, n);
             sv_sparse_free(&yv3);
         }

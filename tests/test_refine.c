@@ -150,7 +150,7 @@ int main(int argc, char **argv)
         sv_sirz h;
         CHECK(encode_parsed(&box, o, 128, &m, &b.be, 1.0, 1, &ff, &nf, &h, &sf) == 0, "%s", sv_last_error());
         if (!check_failures) {
-            CHECK(h.version == 5 && h.flags == (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE),
+            CHECK(h.version == 7 && h.flags == (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE),
                   "effort 1 on a box at K=128: version %u, flags %u (the face rule not chosen)", h.version, h.flags);
             h.version = 0, h.flags = SV_SIRZ_CLOSE;
             CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 == nf, "without the face rule: %zu of %zu bytes", n4, nf);
@@ -185,14 +185,14 @@ int main(int argc, char **argv)
         sv_sirz h;
         CHECK(encode_parsed(&mesh, o, 128, &m, &b.be, 0.0, 0, &fc, &nc, &h, NULL) == 0, "%s", sv_last_error());
         if (!check_failures) {
-            CHECK(h.version == 5 && h.flags == SV_SIRZ_CLOSE, "effort 0: version %u, flags %u", h.version, h.flags);
+            CHECK(h.version == 7 && h.flags == SV_SIRZ_CLOSE, "effort 0: version %u, flags %u", h.version, h.flags);
             h.counts[0] = h.counts[0] * 2 / 3, h.counts[1] = h.counts[1] * 2 / 3;
             uint8_t *f5 = NULL; /* h's streams point into fc: packed anew before fc goes */
             size_t n5 = 0;
             h.version = 0;
             CHECK(sv_sirz_pack(&h, &f5, &n5) == 0, "%s", sv_last_error());
             h.version = 0, h.flags = 0;
-            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 + 1 == n5, "version 4: %zu of %zu bytes", n4, n5);
+            CHECK(sv_sirz_pack(&h, &f4, &n4) == 0 && n4 == n5, "without the closing: %zu of %zu bytes", n4, n5);
             free(fc), fc = f5, nc = n5;
         }
         size_t edges[2] = {0, 0};

@@ -7,7 +7,7 @@
  *   through tiled decodes) the file decodes to exactly what the encoder measured;
  * - the tile counts are each widened box's true voxels, at most the whole band's;
  * - hostile files: every truncation, every byte of the tile stream flipped (CRC fixed),
- *   a tile count past the header's, a wrong tile count and a tile stream in a version 5
+ *   a tile count past the header's, a wrong tile count and a tile stream in an untiled
  *   header are refused with an error, never a crash.
  *   test_tiles EXAMPLE_MESH [SEED.sirz: writes the tiled file there, the fuzz corpus's seed] */
 #include <stdio.h>
@@ -115,9 +115,9 @@ int main(int argc, char **argv)
     CHECK(sv_codec_pack(&sir, &m, &b.be, rate, &v, counts, 0, 0, 0, TILE, &ft, &nt2, &stt) == 0, "%s", sv_last_error());
     if (check_failures) return check_result("test_tiles");
     sv_sirz h1, ht;
-    CHECK(sv_sirz_parse(f1, n1, "one", &h1) == 0 && h1.version == 5 && !h1.tile_shift, "one pass: version %u",
+    CHECK(sv_sirz_parse(f1, n1, "one", &h1) == 0 && h1.version == 7 && !h1.tile_shift, "one pass: version %u",
           h1.version);
-    CHECK(sv_sirz_parse(ft, nt2, "tiled", &ht) == 0 && ht.version == 6 && ht.tile_shift == 6 && ht.tiles_len > 0 &&
+    CHECK(sv_sirz_parse(ft, nt2, "tiled", &ht) == 0 && ht.version == 7 && ht.tile_shift == 6 && ht.tiles_len > 0 &&
               stt.dec_tiles == nt && stt.dec_tile == TILE,
           "tiled: version %u, shift %u, %zu tiles", ht.version, ht.tile_shift, stt.dec_tiles);
     if (argc > 2) {
@@ -183,14 +183,16 @@ int main(int argc, char **argv)
     CHECK(refused(y, ny, &m, &b.be) && strstr(sv_last_error(), "largest"), "a count past the header's: %s",
           sv_last_error());
     free(y);
-    /* a tile stream in an untiled header, and a tile shift outside 6..11 */
+    /* a tile stream in an untiled header, and a tile shift outside 6..11 (version 7: the
+     * layout byte after K's varint holds T - 5 in bits 4-6; 7 is T = 12) */
     hb = ht;
     hb.tile_shift = 0;
     CHECK(sv_sirz_pack(&hb, &y, &ny) != 0, "a tile stream packed without a tile shift");
     memcpy(x, ft, nt2);
-    x[62] = 5;
+    size_t layout_at = 16 + (ht.res < 128 ? 1 : 2);
+    x[layout_at] |= 0x70;
     fix_crc(x, nt2);
-    CHECK(refused(x, nt2, &m, &b.be) && strstr(sv_last_error(), "tile shift"), "tile shift 5: %s", sv_last_error());
+    CHECK(refused(x, nt2, &m, &b.be) && strstr(sv_last_error(), "tile shift"), "tile shift 12: %s", sv_last_error());
     free(x);
 
     free(f1), free(fw), free(ft);

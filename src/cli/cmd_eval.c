@@ -337,8 +337,10 @@ static int info_sirz(const char *path)
         printf("  %-20s %s of 8 corners%s%s\n", "surface completion", h.flags & SV_SIRZ_SIX ? "6" : "7",
                h.flags & SV_SIRZ_FACE_RULE ? ", and across crossed faces" : "",
                h.flags & SV_SIRZ_CLOSE ? "; closing of cubes that lack one corner" : "");
+        printf("  %-20s %zu bytes, CRC 4 bytes\n", "header", h.header_len);
         printf("  %-20s %zu bytes (%.2f bits per latent)\n", "coordinate stream", h.coords_len,
                8.0 * (double)h.coords_len / (double)h.nlatent);
+        if (h.tile_shift) printf("  %-20s %zu bytes\n", "tile stream", h.tiles_len);
         printf("  %-20s %zu bytes (%.2f bits per latent)\n", "feature stream", h.feats_len,
                8.0 * (double)h.feats_len / (double)h.nlatent);
     }

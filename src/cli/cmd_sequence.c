@@ -525,7 +525,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         sv_mesh_free(&mesh);
     }
     if (o->progress) fputc('\n', stderr);
-    sv_norm norm = sv_norm_from_bbox(lo, hi);
+    sv_norm norm = sv_norm_compact(sv_norm_from_bbox(lo, hi));
     if (o->res) so.res = o->res;
     so.norm = &norm;
     so.progress = o->progress;

@@ -52,6 +52,13 @@ int64_t sv_sirz_latent_side(const sv_sirz *h)
 #define V4_ID_LEN 8u /* the model id's first bytes: enough to tell models apart */
 #define V4_GRID_AT (8u + V4_ID_LEN)
 #define V4_VARINTS_AT (V4_GRID_AT + SV_SIRZ_GRID_LEN + 1u)
+/* Version 7's layout byte: bits 0-1 S - 1, bit 2 the normalisation in binary32, bit 3 a
+ * band other than 1 follows it, bits 4-6 the tile shift - 5 (0: one pass), bit 7 zero. */
+#define V7_GRID_F32 0x04u
+#define V7_BAND 0x08u
+#define V7_TILE_AT 4
+#define V7_TILE_BASE 5
+#define V7_LAYOUT_KNOWN 0x7Fu
 
 static size_t pack_fixed(const sv_sirz *h, uint8_t *b)
 {
@@ -69,6 +76,18 @@ static size_t pack_fixed(const sv_sirz *h, uint8_t *b)
     return hl;
 }
 
+/* The header's varints from version 4 on: N, the level counts, the rate position, Lc and,
+ * when tiled, Lt; written at b + k, returns the header's length. */
+static size_t put_varints(const sv_sirz *h, uint8_t *b, size_t k)
+{
+    k += sv_put_varint(b + k, h->nlatent);
+    for (int s = 0; s < h->stages; s++) k += sv_put_varint(b + k, h->counts[s]);
+    k += sv_put_varint(b + k, h->rate);
+    k += sv_put_varint(b + k, h->coords_len);
+    if (h->tile_shift) k += sv_put_varint(b + k, h->tiles_len);
+    return k;
+}
+
 /* Versions 4 to 6 (5: a decoder flags byte after S; 6: and the tile shift, and when tiled
  * the tile stream's length after Lc). */
 static size_t pack_v4(const sv_sirz *h, uint32_t version, uint8_t *b)
@@ -80,12 +99,43 @@ static size_t pack_v4(const sv_sirz *h, uint32_t version, uint8_t *b)
     if (version >= 5) b[k++] = h->flags;
     if (version >= 6) b[k++] = h->tile_shift;
     if (h->tile_shift) b[k++] = h->tile_halo;
-    k += sv_put_varint(b + k, h->nlatent);
-    for (int s = 0; s < h->stages; s++) k += sv_put_varint(b + k, h->counts[s]);
-    k += sv_put_varint(b + k, h->rate);
-    k += sv_put_varint(b + k, h->coords_len);
-    if (h->tile_shift) k += sv_put_varint(b + k, h->tiles_len);
-    return k;
+    return put_varints(h, b, k);
+}
+
+/* Whether x survives a round trip through binary32 (version 7 then stores it in 4 bytes). */
+static int is_f32(double x) { return (double)(float)x == x; }
+
+static int grid_is_f32(const sv_sirz *h)
+{
+    return is_f32(h->center[0]) && is_f32(h->center[1]) && is_f32(h->center[2]) && is_f32(h->scale);
+}
+
+/* Version 7: K as a varint, the layout byte, the decoder flags, the normalisation in
+ * binary32 when every value is one (sv_norm_compact makes them so) and the band only when
+ * it is not 1. */
+static size_t pack_v7(const sv_sirz *h, uint8_t *b)
+{
+    memcpy(b + 8, h->model_id, V4_ID_LEN);
+    size_t k = 8 + V4_ID_LEN;
+    k += sv_put_varint(b + k, (uint64_t)h->res);
+    int f32 = grid_is_f32(h), band = h->band != 1.0;
+    b[k++] = (uint8_t)((h->stages - 1) | (f32 ? V7_GRID_F32 : 0) | (band ? V7_BAND : 0) |
+                       (h->tile_shift ? (h->tile_shift - V7_TILE_BASE) << V7_TILE_AT : 0));
+    b[k++] = h->flags;
+    double g[4] = {h->center[0], h->center[1], h->center[2], h->scale};
+    for (int i = 0; i < 4; i++) {
+        if (f32) {
+            float f = (float)g[i];
+            uint32_t u;
+            memcpy(&u, &f, sizeof u);
+            sv_put_u32(b + k, u), k += 4;
+        } else {
+            sv_put_f64(b + k, g[i]), k += 8;
+        }
+    }
+    if (band) sv_put_f64(b + k, h->band), k += 8;
+    if (h->tile_shift) b[k++] = h->tile_halo;
+    return put_varints(h, b, k);
 }
 
 int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
@@ -94,23 +144,21 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     if (h->stages < 1 || h->stages > SV_SIRZ_MAX_STAGES) return sv_fail("sirz: %d stages", h->stages);
     if (h->coords_len > MAX_STREAM || h->feats_len > MAX_STREAM || h->tiles_len > MAX_STREAM)
         return sv_fail("sirz: stream over 4 GiB");
-    /* untiled files stay version 5 and files without decoder flags version 4, readable
-     * by every decoder since 0.4 */
-    uint32_t version = h->version ? h->version : h->tile_shift ? 6 : h->flags ? 5 : 4;
+    uint32_t version = h->version ? h->version : SV_SIRZ_VERSION;
     if (version < 2 || version > SV_SIRZ_VERSION) return sv_fail("sirz: cannot write version %u", version);
     if (h->flags & ~SV_SIRZ_FLAGS_KNOWN) return sv_fail("sirz: unknown decoder flags 0x%02x", h->flags);
     if (h->flags && version < 5) return sv_fail("sirz: decoder flags need version 5, not %u", version);
     if (h->tile_shift && (version < 6 || h->tile_shift < SV_SIRZ_MIN_TILE_SHIFT || h->tile_shift > SV_SIRZ_MAX_TILE_SHIFT))
         return sv_fail("sirz: decoder tile shift %u (version %u)", h->tile_shift, version);
     if (!h->tile_shift && h->tiles_len) return sv_fail("sirz: a tile stream in an untiled file");
-    /* room for either layout: version 4's varints take at most 10 bytes each */
-    size_t hmax = version >= 4 ? V4_VARINTS_AT + 3u + 10u * (4 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
+    /* room for any layout: the varints take at most 10 bytes each */
+    size_t hmax = version >= 4 ? V4_VARINTS_AT + 3u + 8u + 10u * (5 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
     size_t cap = hmax + h->coords_len + h->tiles_len + h->feats_len + 4;
     uint8_t *b = malloc(cap);
     if (!b) return sv_fail("out of memory (%zu bytes)", cap);
     memcpy(b, "SIRZ", 4);
     sv_put_u32(b + 4, version);
-    size_t hl = version >= 4 ? pack_v4(h, version, b) : pack_fixed(h, b);
+    size_t hl = version >= 7 ? pack_v7(h, b) : version >= 4 ? pack_v4(h, version, b) : pack_fixed(h, b);
     size_t total = hl + h->coords_len + h->tiles_len + h->feats_len + 4;
     if (h->coords_len) memcpy(b + hl, h->coords, h->coords_len);
     if (h->tiles_len) memcpy(b + hl + h->coords_len, h->tiles, h->tiles_len);
@@ -162,6 +210,33 @@ static int parse_fixed(const uint8_t *buf, size_t n, const char *what, sv_sirz *
     return 0;
 }
 
+/* The header's varints from version 4 on (put_varints), at buf + k; then the streams'
+ * lengths against what the file has. */
+static int parse_varints(const uint8_t *buf, size_t n, size_t k, const char *what, sv_sirz *h)
+{
+    uint64_t v[4 + SV_SIRZ_MAX_STAGES] = {0};
+    int nv = 3 + h->stages + (h->tile_shift ? 1 : 0);
+    for (int i = 0; i < nv; i++) {
+        size_t got = sv_get_varint(buf + k, n - k, &v[i]);
+        if (!got) return sv_fail("%s: truncated or corrupt header (%zu bytes)", what, n);
+        k += got;
+    }
+    h->nlatent = v[0];
+    for (int s = 0; s < h->stages; s++) h->counts[s] = v[1 + s];
+    if (check_counts(h, what)) return -1;
+    uint64_t rate = v[1 + h->stages], lc = v[2 + h->stages];
+    if (rate > UINT32_MAX) return sv_fail("%s: rate position %llu (corrupt header)", what, (unsigned long long)rate);
+    h->rate = (uint32_t)rate; /* checked against the model by the codec */
+    uint64_t lt = h->tile_shift ? v[3 + h->stages] : 0;
+    if (n < k + 4 || lc > n - k - 4 || lt > n - k - 4 - lc)
+        return sv_fail("%s: truncated (%zu bytes, the header needs %llu)", what, n, (unsigned long long)(k + 4 + lc + lt));
+    h->coords_len = (size_t)lc;
+    h->tiles_len = (size_t)lt;
+    h->feats_len = n - k - 4 - h->coords_len - h->tiles_len;
+    h->header_len = k;
+    return 0;
+}
+
 /* Versions 4 to 6: the fixed part, (5:) the decoder flags, (6:) the tile shift, then
  * varints; the feature stream takes what is left. */
 static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
@@ -191,27 +266,54 @@ static int parse_v4(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
             h->tile_halo = buf[k++]; /* any value: at most 255 latent cells */
         }
     }
-    uint64_t v[4 + SV_SIRZ_MAX_STAGES];
-    int nv = 3 + h->stages + (h->tile_shift ? 1 : 0);
-    for (int i = 0; i < nv; i++) {
-        size_t got = sv_get_varint(buf + k, n - k, &v[i]);
-        if (!got) return sv_fail("%s: truncated or corrupt header (%zu bytes)", what, n);
-        k += got;
+    return parse_varints(buf, n, k, what, h);
+}
+
+/* Version 7 (pack_v7). */
+static int parse_v7(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
+{
+    size_t k = 8 + V4_ID_LEN;
+    uint64_t res;
+    size_t got = n > k ? sv_get_varint(buf + k, n - k, &res) : 0;
+    if (!got || n < k + got + 2) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+    memcpy(h->model_id, buf + 8, V4_ID_LEN);
+    h->id_len = V4_ID_LEN;
+    k += got;
+    uint8_t layout = buf[k++];
+    h->flags = buf[k++];
+    if (layout & ~V7_LAYOUT_KNOWN) return sv_fail("%s: layout byte 0x%02x (corrupt header)", what, layout);
+    if (h->flags & ~SV_SIRZ_FLAGS_KNOWN)
+        return sv_fail("%s: unknown decoder flags 0x%02x (corrupt file, or made by a newer sirvdb)", what, h->flags);
+    h->stages = (layout & 3) + 1;
+    int f32 = !!(layout & V7_GRID_F32), band = !!(layout & V7_BAND), tile = (layout >> V7_TILE_AT) & 7;
+    if (tile) {
+        h->tile_shift = (uint8_t)(tile + V7_TILE_BASE);
+        if (h->tile_shift > SV_SIRZ_MAX_TILE_SHIFT)
+            return sv_fail("%s: decoder tile shift %u outside %d..%d (corrupt header)", what, h->tile_shift,
+                           SV_SIRZ_MIN_TILE_SHIFT, SV_SIRZ_MAX_TILE_SHIFT);
     }
-    h->nlatent = v[0];
-    for (int s = 0; s < h->stages; s++) h->counts[s] = v[1 + s];
-    if (check_counts(h, what)) return -1;
-    uint64_t rate = v[1 + h->stages], lc = v[2 + h->stages];
-    if (rate > UINT32_MAX) return sv_fail("%s: rate position %llu (corrupt header)", what, (unsigned long long)rate);
-    h->rate = (uint32_t)rate; /* checked against the model by the codec */
-    uint64_t lt = h->tile_shift ? v[3 + h->stages] : 0;
-    if (n < k + 4 || lc > n - k - 4 || lt > n - k - 4 - lc)
-        return sv_fail("%s: truncated (%zu bytes, the header needs %llu)", what, n, (unsigned long long)(k + 4 + lc + lt));
-    h->coords_len = (size_t)lc;
-    h->tiles_len = (size_t)lt;
-    h->feats_len = n - k - 4 - h->coords_len - h->tiles_len;
-    h->header_len = k;
-    return 0;
+    size_t need = 4u * (f32 ? 4u : 8u) + (band ? 8u : 0u) + (tile ? 1u : 0u);
+    if (n < k + need) return sv_fail("%s: truncated header (%zu bytes)", what, n);
+    /* the grid fields in version 4's layout, so that one function checks every range */
+    uint8_t g[SV_SIRZ_GRID_LEN];
+    sv_put_u32(g, res > UINT32_MAX ? UINT32_MAX : (uint32_t)res);
+    sv_put_f64(g + 4, band ? sv_get_f64(buf + k + 4u * (f32 ? 4u : 8u)) : 1.0);
+    for (int i = 0; i < 4; i++) {
+        double x;
+        if (f32) {
+            uint32_t u = sv_get_u32(buf + k + 4 * i);
+            float f;
+            memcpy(&f, &u, sizeof f);
+            x = f;
+        } else {
+            x = sv_get_f64(buf + k + 8 * i);
+        }
+        sv_put_f64(g + 12 + 8 * i, x);
+    }
+    if (sv_sirz_get_grid(g, what, &h->res, &h->band, h->center, &h->scale)) return -1;
+    k += need;
+    if (tile) h->tile_halo = buf[k - 1]; /* any value: at most 255 latent cells */
+    return parse_varints(buf, n, k, what, h);
 }
 
 int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
@@ -222,7 +324,8 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     if (version < 1 || version > SV_SIRZ_VERSION)
         return sv_fail("%s: format version %u, this sirvdb reads versions 1 to %d", what, version, SV_SIRZ_VERSION);
     h->version = version;
-    if (version >= 4 ? parse_v4(buf, n, what, h) : parse_fixed(buf, n, what, h)) return -1;
+    if (version >= 7 ? parse_v7(buf, n, what, h) : version >= 4 ? parse_v4(buf, n, what, h) : parse_fixed(buf, n, what, h))
+        return -1;
     uint64_t want = (uint64_t)h->header_len + h->coords_len + h->tiles_len + h->feats_len + 4;
     if (want != n)
         return sv_fail("%s: %s (%zu bytes, the header says %llu)", what, n < want ? "truncated" : "trailing bytes",

@@ -12,19 +12,19 @@
 #include "latent_coder.h"
 #include "snc_model.h"
 
-#define SV_SIRZ_VERSION 6 /* 5: untiled; 4: no decoder flags; 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
+#define SV_SIRZ_VERSION 7 /* 6: a header of fixed-width grid fields; 5: untiled; 4: no decoder flags; 3: fixed-width header; 2: also static feature tables; 1: also no rate field */
 #define SV_SIRZ_FACE_RULE 1u /* decoder flag: the completion's face rule (snc_net.h SV_SNC_FACE_RULE) */
 #define SV_SIRZ_CLOSE 2u /* decoder flag: the closing of cubes that lack one corner (snc_net.h SV_SNC_CLOSE) */
 #define SV_SIRZ_SIX 4u /* decoder flag: the completion takes cubes with 6 of 8 corners kept (snc_net.h SV_SNC_SIX) */
 #define SV_SIRZ_FLAGS_KNOWN (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE | SV_SIRZ_SIX)
-#define SV_SIRZ_MIN_LEN 69u /* the shortest file any version can be (version 4, one stage, empty streams) */
+#define SV_SIRZ_MIN_LEN 43u /* the shortest file any version can be (version 7, one stage, K < 128, binary32 grid, empty streams) */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES
 #define SV_SIRZ_MIN_TILE_SHIFT 6  /* decoder tiles of 64 finest voxels (snc_net.h SV_SNC_MIN_TILE) */
 #define SV_SIRZ_MAX_TILE_SHIFT 11 /* to 2048, the largest K */
 
 typedef struct sv_sirz {
-    uint32_t version;     /* as parsed (1..SV_SIRZ_VERSION); to pack: 0 for 6 if tiled, 5 with flags, else 4 */
+    uint32_t version;     /* as parsed (1..SV_SIRZ_VERSION); to pack: 0 for SV_SIRZ_VERSION */
     uint8_t model_id[32]; /* SHA-256 of the model file the decoder must use */
     int id_len;           /* as parsed: the bytes of model_id the file holds (32; 8 from version 4) */
     size_t header_len;    /* as parsed: the offset of the coordinate stream */
@@ -36,12 +36,12 @@ typedef struct sv_sirz {
     uint64_t counts[SV_SIRZ_MAX_STAGES]; /* voxels to keep per decoder level, finest first */
     uint32_t rate;        /* the model's rate position times SV_SIRZ_RATE_ONE (0 in version 1) */
     uint8_t flags;        /* decoder flags (SV_SIRZ_FACE_RULE, SV_SIRZ_CLOSE, SV_SIRZ_SIX; version 5, 0 before) */
-    uint8_t tile_shift;   /* version 6: the decoder runs in tiles of 2^tile_shift finest voxels; 0: one pass.
+    uint8_t tile_shift;   /* version 6 and up: the decoder runs in tiles of 2^tile_shift finest voxels; 0: one pass.
                              counts[] then hold the largest of any tile's counts */
     uint8_t tile_halo;    /* tiled: each tile decodes from the latents within tile_halo latent cells of it */
     const uint8_t *coords; /* the coordinate stream (points into the parsed buffer) */
     size_t coords_len;
-    const uint8_t *tiles;  /* version 6, tiled: the tile stream (every tile's level counts, FORMAT_sirz.md) */
+    const uint8_t *tiles;  /* tiled (version 6 and up): the tile stream (every tile's level counts, FORMAT_sirz.md) */
     size_t tiles_len;
     const uint8_t *feats;  /* the feature stream (coded as sv_sirz_feature_coding says) */
     size_t feats_len;
@@ -55,9 +55,8 @@ void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], 
 int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale);
 
 /* Writes h and its streams as one file image (malloc'd, *out; the caller frees it) as
- * version h->version (2..6; 0: version 6 if tiled, else 5 if h->flags has a flag, else 4,
- * so untiled files keep version 5's bytes and files without flags version 4's). Returns
- * 0 or -1. */
+ * version h->version (2..7; 0: 7, which stores the normalisation in binary32 when all of
+ * it is exactly binary32). Returns 0 or -1. */
 int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
 
 /* Parses and validates an image: magic, version, every field's range, the counts'

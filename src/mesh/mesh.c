@@ -1,5 +1,6 @@
 #include "mesh.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -105,6 +106,21 @@ sv_norm sv_norm_from_bbox(const double lo[3], const double hi[3])
         n.scale = fmax(n.scale, hi[k] - lo[k]);
     }
     return n;
+}
+
+sv_norm sv_norm_compact(sv_norm n)
+{
+    if (!(n.scale > 0.0 && n.scale < FLT_MAX / 2)) return n;
+    sv_norm c = n;
+    float s = (float)n.scale;
+    if ((double)s < n.scale) s = nextafterf(s, INFINITY);
+    c.scale = s;
+    for (int k = 0; k < 3; k++) {
+        c.center[k] = (float)n.center[k];
+        /* the shift in normalised units: (delta center) * 1.99 / scale */
+        if (!(fabs(c.center[k] - n.center[k]) * SV_NORM_SPAN <= 2e-5 * n.scale)) return n;
+    }
+    return c;
 }
 
 double sv_norm_unit(const sv_norm *n) { return n->scale / SV_NORM_SPAN; }

@@ -42,6 +42,11 @@ sv_norm sv_norm_from_mesh(const sv_mesh *m);
 /* The same normalisation for a given box (a sequence's union of its frames' boxes). */
 sv_norm sv_norm_from_bbox(const double lo[3], const double hi[3]);
 
+/* n with its center rounded to binary32 and its scale rounded up to it (the mesh still
+ * fits), when that moves the normalised mesh by at most 2e-5 (a fiftieth of a voxel at
+ * K = 2048): a .sirz then holds them in 16 bytes, not 32. Else n itself. */
+sv_norm sv_norm_compact(sv_norm n);
+
 /* Normalised coordinate of an input-space point, and back. */
 void sv_norm_apply(const sv_norm *n, const double in[3], double out[3]);
 void sv_norm_invert(const sv_norm *n, const double in[3], double out[3]);

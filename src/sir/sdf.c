@@ -630,7 +630,7 @@ int sv_mesh_to_sir(const sv_mesh *m, const sv_sdf_opts *o, sv_sir *out, sv_sdf_s
     if (!(o->band > 0) || !isfinite(o->band)) return sv_fail("band must be a positive number");
     if (o->sign >= SV_SIGN_COUNT) return sv_fail("unknown sign method");
 
-    sv_norm norm = o->norm ? *o->norm : sv_norm_from_mesh(m);
+    sv_norm norm = o->norm ? *o->norm : sv_norm_compact(sv_norm_from_mesh(m));
     if (o->norm) { /* a shared grid must hold this mesh: the search covers [-1, 1]^3 only */
         double lo[3], hi[3], a[3], b[3];
         sv_mesh_bbox(m, lo, hi);
