@@ -445,13 +445,15 @@ static int fit_check_error(void *user, const uint8_t *update, size_t update_n, c
         uint64_t off = 0;
         for (uint32_t j = 0; j < i; j++) off += c->h->frames[j].length;
         size_t len = c->h->frames[i].length;
-        uint8_t *buf = malloc(len ? len : 1);
+        uint8_t *buf = malloc(len ? len : 1), *img = NULL;
+        size_t n_img = 0;
         double e = INFINITY;
         if (!buf) rc = sv_fail("out of memory");
         else if (fseeko(c->spool, (off_t)off, SEEK_SET) != 0 || fread(buf, 1, len, c->spool) != len)
             rc = sv_fail("the frames' spool: read error");
-        if (!rc) rc = sv_codec_file_error(buf, len, c->fl->path[i], &cand, c->be, c->refs[i], &e);
-        free(buf);
+        if (!rc) rc = sv_sirs_whole_frame(c->h, i, buf, len, "the frames' spool", &img, &n_img);
+        if (!rc) rc = sv_codec_file_error(img, n_img, c->fl->path[i], &cand, c->be, c->refs[i], &e);
+        free(buf), free(img);
         sum += e;
     }
     sv_snc_model_free(&cand);
@@ -540,7 +542,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     /* pass 2: each frame coded, one at a time, after a placeholder for the head (written
      * last); with --fit-decoder into a spool file first, since the update, chosen knowing
      * the frames' bytes, goes between the head and the frames */
-    sv_sirs h = {0};
+    sv_sirs h = {.version = SV_SIRS_VERSION};
     h.nframes = F;
     h.frames = calloc(F, sizeof *h.frames);
     size_t head = sv_sirs_head_len(F);
@@ -574,15 +576,19 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
             memcpy(h.center, fh.center, sizeof h.center);
         }
         if (!rc) rc = sv_sirs_check_frame(&h, i, &fh, out);
-        if (!rc && write_all(fw, buf, n)) rc = sv_fail("%s: write failed (disk full?)", spool ? "the frames' spool" : out);
+        uint8_t *stored = NULL; /* without what the container holds */
+        size_t sn = 0;
+        if (!rc) rc = sv_sirs_store_frame(buf, n, &stored, &sn);
+        if (!rc && write_all(fw, stored, sn)) rc = sv_fail("%s: write failed (disk full?)", spool ? "the frames' spool" : out);
+        free(stored);
         if (!rc) {
             h.frames[i].number = fl.number[i];
-            h.frames[i].length = (uint32_t)n;
-            frame_bytes += n;
+            h.frames[i].length = (uint32_t)sn;
+            frame_bytes += sn;
             net_s += st.net_s, sdf_s += tb - ta;
             if (sir.n > peak_voxels) peak_voxels = sir.n;
             if (!o->quiet)
-                fprintf(info, "  frame %u (%u/%u): %zu voxels -> %zu bytes (%.2f s)\n", fl.number[i], i + 1, F, sir.n, n,
+                fprintf(info, "  frame %u (%u/%u): %zu voxels -> %zu bytes (%.2f s)\n", fl.number[i], i + 1, F, sir.n, sn,
                         sv_now() - ta);
             fflush(info);
         }
@@ -767,6 +773,7 @@ int seq_info(const char *path)
         size_t n;
         if ((rc = sv_sirs_read_frame(f, &h, i, path, &buf, &n))) break;
         free(buf);
+        n = h.frames[i].length; /* as stored (version 2: without the container's fields) */
         lo = n < lo ? n : lo, hi = n > hi ? n : hi, sum += n;
     }
     fclose(f);
@@ -775,7 +782,7 @@ int seq_info(const char *path)
         for (int k = 0; k < 32; k++) snprintf(hex + 2 * k, 3, "%02x", h.model_id[k]);
         printf("%s: sirvdb sequence, %u frames (%u..%u), %llu bytes (CRCs ok)\n", path, h.nframes, h.frames[0].number,
                h.frames[h.nframes - 1].number, (unsigned long long)(sum + h.update_len + sv_sirs_head_len(h.nframes)));
-        printf("  %-20s %d\n", "format version", SV_SIRS_VERSION);
+        printf("  %-20s %u\n", "format version", h.version);
         printf("  %-20s %s\n", "model id", hex);
         printf("  %-20s K=%d, band %g (every frame)\n", "grid", h.res, h.band);
         printf("  %-20s center (%.9g, %.9g, %.9g), scale %.9g\n", "normalisation", h.center[0], h.center[1],

@@ -21,8 +21,10 @@ int sv_sirs_sniff(const uint8_t *buf, size_t n) { return n >= 4 && !memcmp(buf, 
 int sv_sirs_pack_head(const sv_sirs *h, uint8_t *b)
 {
     if (h->nframes < 1 || h->nframes > SV_SIRS_MAX_FRAMES) return sv_fail("sirs: %u frames", h->nframes);
+    uint32_t version = h->version ? h->version : SV_SIRS_VERSION;
+    if (version < 1 || version > SV_SIRS_VERSION) return sv_fail("sirs: cannot write version %u", version);
     memcpy(b, "SIRS", 4);
-    sv_put_u32(b + 4, SV_SIRS_VERSION);
+    sv_put_u32(b + 4, version);
     memcpy(b + 8, h->model_id, 32);
     sv_sirz_put_grid(b + 40, h->res, h->band, h->center, h->scale);
     sv_put_u32(b + 84, h->nframes);
@@ -47,9 +49,10 @@ int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const ch
     memset(h, 0, sizeof *h);
     if (avail < 8 || memcmp(buf, "SIRS", 4) != 0) return sv_fail("%s: not a sirvdb sequence file (bad magic)", what);
     uint32_t version = sv_get_u32(buf + 4);
-    if (version != SV_SIRS_VERSION)
-        return sv_fail("%s: sequence format version %u, this sirvdb reads version %d", what, version, SV_SIRS_VERSION);
+    if (version < 1 || version > SV_SIRS_VERSION)
+        return sv_fail("%s: sequence format version %u, this sirvdb reads versions 1 to %d", what, version, SV_SIRS_VERSION);
     if (avail < SV_SIRS_FIXED_LEN) return sv_fail("%s: truncated header (%zu bytes)", what, avail);
+    h->version = version;
     memcpy(h->model_id, buf + 8, 32);
     if (sv_sirz_get_grid(buf + 40, what, &h->res, &h->band, h->center, &h->scale)) return -1;
     h->nframes = sv_get_u32(buf + 84);
@@ -67,7 +70,7 @@ int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const ch
     h->frames = malloc(h->nframes * sizeof *h->frames);
     if (!h->frames) return sv_fail("out of memory for %u frames", h->nframes);
     uint64_t at = head + h->update_len;
-    const size_t min_frame = SV_SIRZ_MIN_LEN;
+    const size_t min_frame = h->version >= 2 ? SV_SIRS_MIN_FRAME_BYTES : SV_SIRZ_MIN_LEN;
     for (uint32_t i = 0; i < h->nframes; i++) {
         const uint8_t *p = buf + SV_SIRS_FIXED_LEN + 8u * i;
         sv_sirs_frame *fr = &h->frames[i];
@@ -175,6 +178,34 @@ int sv_sirs_read_update(FILE *f, const sv_sirs *h, const char *what, uint8_t **b
     return 0;
 }
 
+int sv_sirs_store_frame(const uint8_t *img, size_t n, uint8_t **out, size_t *on)
+{
+    return sv_sirz_strip(img, n, out, on);
+}
+
+int sv_sirs_whole_frame(const sv_sirs *h, uint32_t index, const uint8_t *stored, size_t sn, const char *what,
+                        uint8_t **img, size_t *n)
+{
+    *img = NULL, *n = 0;
+    char name[4200];
+    snprintf(name, sizeof name, "%s (frame %u)", what, h->frames[index].number);
+    uint8_t *b = NULL;
+    size_t bn = 0;
+    if (h->version >= 2) {
+        if (sv_sirz_unstrip(stored, sn, h->model_id, h->res, h->band, h->center, h->scale, name, &b, &bn)) return -1;
+    } else {
+        if (!(b = malloc(sn ? sn : 1))) return sv_fail("out of memory for frame %u (%zu bytes)", h->frames[index].number, sn);
+        memcpy(b, stored, sn), bn = sn;
+    }
+    sv_sirz fh;
+    if (sv_sirz_parse(b, bn, name, &fh) || sv_sirs_check_frame(h, index, &fh, what)) {
+        free(b);
+        return -1;
+    }
+    *img = b, *n = bn;
+    return 0;
+}
+
 int sv_sirs_read_frame(FILE *f, const sv_sirs *h, uint32_t index, const char *what, uint8_t **buf, size_t *n)
 {
     *buf = NULL, *n = 0;
@@ -186,13 +217,7 @@ int sv_sirs_read_frame(FILE *f, const sv_sirs *h, uint32_t index, const char *wh
         free(b);
         return sv_fail("%s: cannot read frame %u (truncated?)", what, fr->number);
     }
-    char name[4200];
-    snprintf(name, sizeof name, "%s (frame %u)", what, fr->number);
-    sv_sirz fh;
-    if (sv_sirz_parse(b, fr->length, name, &fh) || sv_sirs_check_frame(h, index, &fh, what)) {
-        free(b);
-        return -1;
-    }
-    *buf = b, *n = fr->length;
-    return 0;
+    int rc = sv_sirs_whole_frame(h, index, b, fr->length, what, buf, n);
+    free(b);
+    return rc;
 }

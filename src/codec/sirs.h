@@ -1,5 +1,6 @@
 /* The .sirs sequence file (format: src/codec/FORMAT_sirs.md): one grid for every frame (the
- * union of their boxes), a frame index, and each frame as a complete .sirz image, so that
+ * union of their boxes), a frame index, and each frame as a .sirz image without the fields
+ * the container holds (version 2; version 1: the complete image), so that
  * one frame is read and decoded without touching the others. This layer packs and
  * validates the container; the frames are sirz.h's. */
 #ifndef SIRVDB_SIRS_H
@@ -11,19 +12,21 @@
 
 #include "sirz.h"
 
-#define SV_SIRS_VERSION 1
+#define SV_SIRS_VERSION 2 /* 1: every frame a whole .sirz image */
 #define SV_SIRS_FIXED_LEN 92u         /* header bytes before the frame index */
 #define SV_SIRS_MAX_FRAMES 100000u    /* a bound for the index's allocation (4 days at 24 fps) */
 #define SV_SIRS_MAX_FRAME_BYTES (1u << 30)
+#define SV_SIRS_MIN_FRAME_BYTES 10u   /* version 2: layout, flags, 4 varints, CRC */
 #define SV_SIRS_MAX_UPDATE_BYTES (64u << 20) /* a whole decoder changed costs about 0.5 MB */
 
 typedef struct sv_sirs_frame {
     uint32_t number; /* the frame's number (strictly increasing through the index) */
-    uint32_t length; /* bytes of its .sirz image */
+    uint32_t length; /* bytes of the frame as stored (version 1: its .sirz image) */
     uint64_t offset; /* where the image starts in the file (from the lengths before it) */
 } sv_sirs_frame;
 
 typedef struct sv_sirs {
+    uint32_t version;        /* as parsed; to pack: 0 for SV_SIRS_VERSION */
     uint8_t model_id[32];    /* the model every frame names */
     int res;                 /* K of every frame */
     double band;             /* B of every frame */
@@ -58,8 +61,17 @@ int sv_sirs_open(const char *path, sv_sirs *h, FILE **f);
  * when it has none). Its content is checked by sv_update_apply. Returns 0 or -1. */
 int sv_sirs_read_update(FILE *f, const sv_sirs *h, const char *what, uint8_t **buf, size_t *n);
 
-/* Reads frame `index` of an open sequence into a malloc'd *buf (*n bytes) and checks it
- * as a .sirz image that belongs to the container. Returns 0 or -1. */
+/* A frame's .sirz image (version 7) as the container stores it: from version 2 without
+ * the fields the container holds (sv_sirz_strip). Malloc'd *out. 0 or -1. */
+int sv_sirs_store_frame(const uint8_t *img, size_t n, uint8_t **out, size_t *on);
+
+/* The .sirz image of frame `index` from its stored bytes (h->version's layout), parsed
+ * and checked against the container. Malloc'd *img. Errors name what. 0 or -1. */
+int sv_sirs_whole_frame(const sv_sirs *h, uint32_t index, const uint8_t *stored, size_t sn, const char *what,
+                        uint8_t **img, size_t *n);
+
+/* Reads frame `index` of an open sequence into a malloc'd *buf (*n bytes), as its whole
+ * .sirz image checked to belong to the container (sv_sirs_whole_frame). Returns 0 or -1. */
 int sv_sirs_read_frame(FILE *f, const sv_sirs *h, uint32_t index, const char *what, uint8_t **buf, size_t *n);
 
 /* The index of the frame numbered `number`, or -1. */

@@ -110,6 +110,23 @@ static int grid_is_f32(const sv_sirz *h)
     return is_f32(h->center[0]) && is_f32(h->center[1]) && is_f32(h->center[2]) && is_f32(h->scale);
 }
 
+/* h's center and scale at b, in binary32 or f64: the bytes written. */
+static size_t put_norm(const sv_sirz *h, int f32, uint8_t *b)
+{
+    double g[4] = {h->center[0], h->center[1], h->center[2], h->scale};
+    for (int i = 0; i < 4; i++) {
+        if (f32) {
+            float f = (float)g[i];
+            uint32_t u;
+            memcpy(&u, &f, sizeof u);
+            sv_put_u32(b + 4 * i, u);
+        } else {
+            sv_put_f64(b + 8 * i, g[i]);
+        }
+    }
+    return f32 ? 16 : 32;
+}
+
 /* Version 7: K as a varint, the layout byte, the decoder flags, the normalisation in
  * binary32 when every value is one (sv_norm_compact makes them so) and the band only when
  * it is not 1. */
@@ -122,17 +139,7 @@ static size_t pack_v7(const sv_sirz *h, uint8_t *b)
     b[k++] = (uint8_t)((h->stages - 1) | (f32 ? V7_GRID_F32 : 0) | (band ? V7_BAND : 0) |
                        (h->tile_shift ? (h->tile_shift - V7_TILE_BASE) << V7_TILE_AT : 0));
     b[k++] = h->flags;
-    double g[4] = {h->center[0], h->center[1], h->center[2], h->scale};
-    for (int i = 0; i < 4; i++) {
-        if (f32) {
-            float f = (float)g[i];
-            uint32_t u;
-            memcpy(&u, &f, sizeof u);
-            sv_put_u32(b + k, u), k += 4;
-        } else {
-            sv_put_f64(b + k, g[i]), k += 8;
-        }
-    }
+    k += put_norm(h, f32, b + k);
     if (band) sv_put_f64(b + k, h->band), k += 8;
     if (h->tile_shift) b[k++] = h->tile_halo;
     return put_varints(h, b, k);
@@ -334,5 +341,50 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     h->coords = buf + h->header_len;
     h->tiles = h->tiles_len ? buf + h->header_len + h->coords_len : NULL;
     h->feats = buf + h->header_len + h->coords_len + h->tiles_len;
+    return 0;
+}
+
+/* The prefix a container repeats for every frame: magic, version, model id, K's varint. */
+int sv_sirz_strip(const uint8_t *img, size_t n, uint8_t **out, size_t *on)
+{
+    *out = NULL, *on = 0;
+    uint64_t res;
+    size_t k = 8 + V4_ID_LEN, got = n > k ? sv_get_varint(img + k, n - k, &res) : 0;
+    if (n < 12 || memcmp(img, "SIRZ", 4) || sv_get_u32(img + 4) != 7 || !got || n < k + got + 2)
+        return sv_fail("sirz: only a version 7 image can be stripped");
+    k += got;
+    uint8_t layout = img[k];
+    size_t grid = 4u * ((layout & V7_GRID_F32) ? 4u : 8u) + ((layout & V7_BAND) ? 8u : 0u);
+    if (n < k + 2 + grid + 4) return sv_fail("sirz: a truncated image");
+    *on = n - grid - k;
+    if (!(*out = malloc(*on))) return sv_fail("out of memory (%zu bytes)", *on);
+    memcpy(*out, img + k, 2);
+    memcpy(*out + 2, img + k + 2 + grid, n - k - 2 - grid);
+    return 0;
+}
+
+int sv_sirz_unstrip(const uint8_t *b, size_t bn, const uint8_t id[8], int res, double band, const double center[3],
+                    double scale, const char *what, uint8_t **img, size_t *n)
+{
+    *img = NULL, *n = 0;
+    if (bn < 2) return sv_fail("%s: %zu bytes, too short for a frame", what, bn);
+    uint8_t layout = b[0];
+    int f32 = !!(layout & V7_GRID_F32), has_band = !!(layout & V7_BAND);
+    sv_sirz g = {.res = res, .band = band, .scale = scale};
+    memcpy(g.center, center, sizeof g.center);
+    if (f32 && !grid_is_f32(&g)) return sv_fail("%s: a binary32 normalisation in a sequence of f64 ones (corrupt file)", what);
+    size_t grid = 4u * (f32 ? 4u : 8u) + (has_band ? 8u : 0u), cap = bn + 8 + V4_ID_LEN + 10 + grid;
+    uint8_t *o = malloc(cap);
+    if (!o) return sv_fail("out of memory (%zu bytes)", cap);
+    memcpy(o, "SIRZ", 4);
+    sv_put_u32(o + 4, 7);
+    memcpy(o + 8, id, V4_ID_LEN);
+    size_t k = 8 + V4_ID_LEN;
+    k += sv_put_varint(o + k, (uint64_t)(res > 0 ? res : 0));
+    memcpy(o + k, b, 2), k += 2;
+    k += put_norm(&g, f32, o + k);
+    if (has_band) sv_put_f64(o + k, band), k += 8;
+    memcpy(o + k, b + 2, bn - 2), k += bn - 2;
+    *img = o, *n = k;
     return 0;
 }

@@ -64,6 +64,15 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n);
  * `what`. Returns 0 or -1. */
 int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h);
 
+/* A version 7 image without what a sequence's container holds for every frame (magic,
+ * version, model id, K, the normalisation and band): malloc'd *out, *on bytes. 0 or -1. */
+int sv_sirz_strip(const uint8_t *img, size_t n, uint8_t **out, size_t *on);
+
+/* The version 7 image of stripped bytes b with those fields put back (the image's CRC then
+ * checks them too; sv_sirz_parse it). Errors name what. 0 or -1. */
+int sv_sirz_unstrip(const uint8_t *b, size_t bn, const uint8_t id[8], int res, double band, const double center[3],
+                    double scale, const char *what, uint8_t **img, size_t *n);
+
 /* Whether a parsed file names the model with this id (the first h->id_len bytes match). */
 static inline int sv_sirz_names_model(const sv_sirz *h, const uint8_t id[32])
 {
