@@ -116,28 +116,28 @@ sirvdb_test(test_update)
 
 # The codec end to end: bit-exact latents, both decoders, hostile files.
 add_executable(test_codec test_codec.c)
-target_link_libraries(test_codec PRIVATE sirvdb_cl)
+target_link_libraries(test_codec PRIVATE sirvdb_test_shapes sirvdb_cl)
 add_test(NAME test_codec COMMAND test_codec ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_codec PROPERTIES TIMEOUT 120 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # Encoder effort with latent refinement: lower loss and error, same bytes twice, the file
 # decodes to what the encoder measured.
 add_executable(test_refine test_refine.c)
-target_link_libraries(test_refine PRIVATE sirvdb_cl)
+target_link_libraries(test_refine PRIVATE sirvdb_test_shapes sirvdb_cl)
 add_test(NAME test_refine COMMAND test_refine ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_refine PROPERTIES TIMEOUT 600 ENVIRONMENT POCL_KERNEL_CACHE=0)
 
 # The tiled decoder (format version 6): exact with a whole-grid halo, close with the
 # default one, hostile tile streams refused.
 add_executable(test_tiles test_tiles.c)
-target_link_libraries(test_tiles PRIVATE sirvdb_cl)
+target_link_libraries(test_tiles PRIVATE sirvdb_test_shapes sirvdb_cl)
 add_test(NAME test_tiles COMMAND test_tiles ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_tiles PROPERTIES TIMEOUT 600)
 
 # Decoder fitting for sequences (--fit-decoder): the fitted decoder is closer on its frame,
 # deterministic, and not sent when it cannot pay.
 add_executable(test_fit test_fit.c)
-target_link_libraries(test_fit PRIVATE sirvdb_cl)
+target_link_libraries(test_fit PRIVATE sirvdb_test_shapes sirvdb_cl)
 add_test(NAME test_fit COMMAND test_fit ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_fit PROPERTIES TIMEOUT 600 ENVIRONMENT POCL_KERNEL_CACHE=0)
 

@@ -1,6 +1,10 @@
 #include "shapes.h"
 
+#include "error.h"
+#include "mesh_io.h"
+
 #include <math.h>
+#include <stdio.h>
 
 #define PI 3.14159265358979323846
 
@@ -121,5 +125,18 @@ int shape_plane(sv_mesh *m, double s, double z0, int n)
             set_f(m, &nf, p00, p10, p10 + 1);
             set_f(m, &nf, p00, p10 + 1, p00 + 1);
         }
+    return 0;
+}
+
+int test_example_mesh(int argc, char **argv, const char *prog, sv_mesh *m)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: %s EXAMPLE_MESH\n", prog);
+        return 2;
+    }
+    if (sv_mesh_read(argv[1], m)) {
+        printf("FAIL %s\n", sv_last_error());
+        return 1;
+    }
     return 0;
 }

@@ -1,4 +1,4 @@
-/* Procedural test meshes with known geometry. */
+/* Procedural test meshes with known geometry, and the example mesh tests are given. */
 #ifndef SIRVDB_TEST_SHAPES_H
 #define SIRVDB_TEST_SHAPES_H
 
@@ -17,5 +17,9 @@ int shape_box(sv_mesh *m, const double lo[3], const double hi[3], int n);
 
 /* A square in the plane z = z0 over [-s, s]^2 made of 2 n^2 triangles (normal +z). */
 int shape_plane(sv_mesh *m, double s, double z0, int n);
+
+/* The example mesh a test is given as its one argument (argv[1]) read into *m: 0, or the
+ * exit status to return (2 after a usage line naming prog, 1 after a FAIL line). */
+int test_example_mesh(int argc, char **argv, const char *prog, sv_mesh *m);
 
 #endif

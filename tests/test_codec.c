@@ -32,6 +32,7 @@
 #include "models.h"
 #include "nn_backend_cl.h"
 #include "sdf.h"
+#include "shapes.h"
 
 static unsigned long long rng = 0x9E3779B97F4A7C15ull;
 static uint32_t next(void)
@@ -97,16 +98,10 @@ static void check_close(void)
 
 int main(int argc, char **argv)
 {
-    if (argc < 2) {
-        fprintf(stderr, "usage: test_codec EXAMPLE_MESH\n");
-        return 2;
-    }
     check_close();
     sv_mesh mesh;
-    if (sv_mesh_read(argv[1], &mesh)) {
-        printf("FAIL %s\n", sv_last_error());
-        return 1;
-    }
+    int ex = test_example_mesh(argc, argv, "test_codec", &mesh);
+    if (ex) return ex;
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
     o.res = 64;

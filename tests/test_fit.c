@@ -17,6 +17,7 @@
 #include "metrics.h"
 #include "models.h"
 #include "sdf.h"
+#include "shapes.h"
 #include "surface.h"
 
 typedef struct one_frame {
@@ -73,9 +74,9 @@ static int frame_error(void *user, const uint8_t *u, size_t un, const uint32_t *
 
 int main(int argc, char **argv)
 {
-    if (argc < 2) return fprintf(stderr, "usage: test_fit EXAMPLE_MESH\n"), 2;
     sv_mesh mesh;
-    if (sv_mesh_read(argv[1], &mesh)) return printf("FAIL %s\n", sv_last_error()), 1;
+    int ex = test_example_mesh(argc, argv, "test_fit", &mesh);
+    if (ex) return ex;
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
     o.res = 48;

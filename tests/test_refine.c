@@ -17,6 +17,7 @@
 #include "models.h"
 #include "refine.h"
 #include "sdf.h"
+#include "shapes.h"
 #include "surface.h"
 
 /* Surface Chamfer-L1 of a .sirz's decode against ref (NULL: 0), the decode's digest into
@@ -58,15 +59,9 @@ static int encode_parsed(const sv_mesh *mesh, sv_sdf_opts o, int res, const sv_s
 
 int main(int argc, char **argv)
 {
-    if (argc < 2) {
-        fprintf(stderr, "usage: test_refine EXAMPLE_MESH\n");
-        return 2;
-    }
     sv_mesh mesh;
-    if (sv_mesh_read(argv[1], &mesh)) {
-        printf("FAIL %s\n", sv_last_error());
-        return 1;
-    }
+    int ex = test_example_mesh(argc, argv, "test_refine", &mesh);
+    if (ex) return ex;
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
     o.res = 64;

@@ -24,6 +24,7 @@
 #include "metrics.h"
 #include "models.h"
 #include "sdf.h"
+#include "shapes.h"
 #include "surface.h"
 
 #define RES 128
@@ -60,15 +61,9 @@ static void fix_crc(uint8_t *b, size_t n) { sv_put_u32(b + n - 4, sv_crc32(b, n 
 
 int main(int argc, char **argv)
 {
-    if (argc < 2) {
-        fprintf(stderr, "usage: test_tiles EXAMPLE_MESH\n");
-        return 2;
-    }
     sv_mesh mesh;
-    if (sv_mesh_read(argv[1], &mesh)) {
-        printf("FAIL %s\n", sv_last_error());
-        return 1;
-    }
+    int ex = test_example_mesh(argc, argv, "test_tiles", &mesh);
+    if (ex) return ex;
     sv_sdf_opts o;
     sv_sdf_defaults(&o);
     o.res = RES;
