@@ -14,3 +14,6 @@ target_link_libraries(bdrate PRIVATE m)
 # Would a sequence pay for its own entropy model (issue "Sequences")? Its latents' own histogram against the shipped tables.
 add_executable(bench_latent_stats bench_latent_stats.c)
 target_link_libraries(bench_latent_stats PRIVATE sirvdb_core m)
+# What consecutive frames of a sequence share (issue "Sequences"): equal latents, and priming the coder with the frame before.
+add_executable(bench_frames bench_frames.c)
+target_link_libraries(bench_frames PRIVATE sirvdb_core m)
