@@ -208,7 +208,10 @@ set(SIRVDB_PC_LIBS_PRIVATE "-lopenvdb -lstdc++ -lpthread -lm")
 configure_file(cmake/sirvdb.pc.in ${CMAKE_BINARY_DIR}/sirvdb.pc @ONLY)
 configure_file(cmake/sirvdbConfig.cmake.in ${CMAKE_BINARY_DIR}/sirvdbConfig.cmake @ONLY)
 include(CMakePackageConfigHelpers)
-write_basic_package_version_file(${CMAKE_BINARY_DIR}/sirvdbConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+# A program written for 0.6 builds and runs against any later 0.x: the options and stats
+# structs carry their size (include/sirvdb.h), fields are only ever added, and the soname
+# is the major version. So a request for 0.6 is met by 0.8 (SameMinorVersion refused it).
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/sirvdbConfigVersion.cmake COMPATIBILITY SameMajorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/sirvdb.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 install(FILES ${CMAKE_BINARY_DIR}/sirvdbConfig.cmake ${CMAKE_BINARY_DIR}/sirvdbConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sirvdb)
