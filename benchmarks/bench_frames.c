@@ -13,6 +13,7 @@
 
 #include "codec.h"
 #include "error.h"
+#include "frame_symbols.h"
 #include "latent_coder.h"
 #include "models.h"
 #include "sirs.h"
@@ -26,28 +27,10 @@ typedef struct frame {
 
 static void frame_free(frame *f) { free(f->coords), free(f->sym), memset(f, 0, sizeof *f); }
 
-/* Frame i of an open sequence: its latents' coordinates and symbols. */
+/* Frame i of an open sequence. */
 static int frame_read(FILE *fp, const sv_sirs *h, uint32_t i, const char *path, const sv_snc_model *m, frame *out)
 {
-    uint8_t *b;
-    size_t n;
-    sv_sirz fh;
-    sv_sparse y;
-    size_t counts[SV_SIRZ_MAX_STAGES];
-    float ig[SV_SNC_MAX_WIDTH];
-    if (sv_sirs_read_frame(fp, h, i, path, &b, &n) || sv_codec_decode_latents(b, n, path, m, &fh, &y, counts, NULL) ||
-        sv_codec_gains(m, sv_codec_rate_of(fh.rate), NULL, ig))
-        return -1;
-    const int W = m->arch.width;
-    out->n = y.n, out->feat_bytes = fh.feats_len;
-    out->coords = malloc(y.n * 3 * sizeof *out->coords);
-    out->sym = malloc(y.n * (size_t)W * sizeof *out->sym);
-    if (!out->coords || !out->sym) return sv_fail("out of memory");
-    memcpy(out->coords, y.coords, y.n * 3 * sizeof *out->coords);
-    for (size_t k = 0; k < y.n * (size_t)W; k++) out->sym[k] = (int32_t)lrintf(y.feats[k] / ig[k % (size_t)W]);
-    sv_sparse_free(&y);
-    free(b);
-    return 0;
+    return frame_symbols(fp, h, i, path, m, &out->coords, &out->sym, &out->n, &out->feat_bytes);
 }
 
 /* The coder's bits for b after a (b's coordinates moved past a's on x, so that no voxel of

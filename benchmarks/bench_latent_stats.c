@@ -15,6 +15,7 @@
 
 #include "codec.h"
 #include "error.h"
+#include "frame_symbols.h"
 #include "models.h"
 #include "sirs.h"
 
@@ -39,24 +40,17 @@ static int file_hist(const char *path, const char *model, sv_snc_model *m, int *
     fs->hist = calloc((size_t)W * RANGE, sizeof *fs->hist);
     fs->feat_bits = fs->nsym = 0;
     for (uint32_t i = 0; i < h.nframes; i++) {
-        uint8_t *b;
-        size_t n;
-        sv_sirz fh;
-        sv_sparse y;
-        size_t counts[SV_SIRZ_MAX_STAGES];
-        float ig[SV_SNC_MAX_WIDTH];
-        if (sv_sirs_read_frame(f, &h, i, path, &b, &n) || sv_codec_decode_latents(b, n, path, m, &fh, &y, counts, NULL) ||
-            sv_codec_gains(m, sv_codec_rate_of(fh.rate), NULL, ig))
-            return -1;
-        fs->feat_bits += 8.0 * (double)fh.feats_len;
-        for (size_t v = 0; v < y.n; v++)
+        int32_t *coords, *sym;
+        size_t n, feat_bytes = 0;
+        if (frame_symbols(f, &h, i, path, m, &coords, &sym, &n, &feat_bytes)) return -1;
+        fs->feat_bits += 8.0 * (double)feat_bytes;
+        for (size_t v = 0; v < n; v++)
             for (int c = 0; c < W; c++) {
-                long s = lrintf(y.feats[v * (size_t)W + c] / ig[c]) + RANGE / 2;
+                long s = (long)sym[v * (size_t)W + c] + RANGE / 2;
                 s = s < 0 ? 0 : s >= RANGE ? RANGE - 1 : s;
                 fs->hist[(size_t)c * RANGE + (size_t)s] += 1, fs->nsym += 1;
             }
-        sv_sparse_free(&y);
-        free(b);
+        free(coords), free(sym);
     }
     fclose(f);
     sv_sirs_free(&h);

@@ -25,20 +25,26 @@ void sv_sirz_put_grid(uint8_t *p, int res, double band, const double center[3], 
     sv_put_f64(p + 36, scale);
 }
 
+/* The grid fields' ranges, whichever layout held them: K, then band, center, scale. */
+static int check_grid(const char *what, uint64_t k, double band, const double g[4], int *res, double *band_out,
+                      double center[3], double *scale)
+{
+    if (k < SV_RES_MIN || k > SV_RES_MAX) return sv_fail("%s: resolution %llu out of range", what, (unsigned long long)k);
+    if (!(band > 0.0 && band <= MAX_BAND)) return sv_fail("%s: band %g out of range", what, band);
+    for (int d = 0; d < 3; d++)
+        if (!(fabs(g[d]) < 1e30)) return sv_fail("%s: center not finite", what);
+    if (!(g[3] > 0.0 && g[3] < 1e30)) return sv_fail("%s: scale %g out of range", what, g[3]);
+    *res = (int)k, *band_out = band, *scale = g[3];
+    memcpy(center, g, 3 * sizeof *center);
+    return 0;
+}
+
 int sv_sirz_get_grid(const uint8_t *p, const char *what, int *res, double *band, double center[3], double *scale)
 {
-    uint32_t k = sv_get_u32(p);
-    if (k < SV_RES_MIN || k > SV_RES_MAX) return sv_fail("%s: resolution %u out of range", what, k);
-    *res = (int)k;
-    *band = sv_get_f64(p + 4);
-    if (!(*band > 0.0 && *band <= MAX_BAND)) return sv_fail("%s: band %g out of range", what, *band);
-    for (int d = 0; d < 3; d++) {
-        center[d] = sv_get_f64(p + 12 + 8 * d);
-        if (!(fabs(center[d]) < 1e30)) return sv_fail("%s: center not finite", what);
-    }
-    *scale = sv_get_f64(p + 36);
-    if (!(*scale > 0.0 && *scale < 1e30)) return sv_fail("%s: scale %g out of range", what, *scale);
-    return 0;
+    double g[4];
+    for (int d = 0; d < 3; d++) g[d] = sv_get_f64(p + 12 + 8 * d);
+    g[3] = sv_get_f64(p + 36);
+    return check_grid(what, sv_get_u32(p), sv_get_f64(p + 4), g, res, band, center, scale);
 }
 
 int64_t sv_sirz_latent_side(const sv_sirz *h)
@@ -125,6 +131,21 @@ static size_t put_norm(const sv_sirz *h, int f32, uint8_t *b)
         }
     }
     return f32 ? 16 : 32;
+}
+
+/* The center and scale put_norm wrote at b. */
+static void get_norm(const uint8_t *b, int f32, double g[4])
+{
+    for (int i = 0; i < 4; i++) {
+        if (f32) {
+            uint32_t u = sv_get_u32(b + 4 * i);
+            float f;
+            memcpy(&f, &u, sizeof f);
+            g[i] = f;
+        } else {
+            g[i] = sv_get_f64(b + 8 * i);
+        }
+    }
 }
 
 /* Version 7: K as a varint, the layout byte, the decoder flags, the normalisation in
@@ -301,23 +322,10 @@ static int parse_v7(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     }
     size_t need = 4u * (f32 ? 4u : 8u) + (band ? 8u : 0u) + (tile ? 1u : 0u);
     if (n < k + need) return sv_fail("%s: truncated header (%zu bytes)", what, n);
-    /* the grid fields in version 4's layout, so that one function checks every range */
-    uint8_t g[SV_SIRZ_GRID_LEN];
-    sv_put_u32(g, res > UINT32_MAX ? UINT32_MAX : (uint32_t)res);
-    sv_put_f64(g + 4, band ? sv_get_f64(buf + k + 4u * (f32 ? 4u : 8u)) : 1.0);
-    for (int i = 0; i < 4; i++) {
-        double x;
-        if (f32) {
-            uint32_t u = sv_get_u32(buf + k + 4 * i);
-            float f;
-            memcpy(&f, &u, sizeof f);
-            x = f;
-        } else {
-            x = sv_get_f64(buf + k + 8 * i);
-        }
-        sv_put_f64(g + 12 + 8 * i, x);
-    }
-    if (sv_sirz_get_grid(g, what, &h->res, &h->band, h->center, &h->scale)) return -1;
+    double g[4];
+    get_norm(buf + k, f32, g);
+    double b = band ? sv_get_f64(buf + k + 4u * (f32 ? 4u : 8u)) : 1.0;
+    if (check_grid(what, res, b, g, &h->res, &h->band, h->center, &h->scale)) return -1;
     k += need;
     if (tile) h->tile_halo = buf[k - 1]; /* any value: at most 255 latent cells */
     return parse_varints(buf, n, k, what, h);
@@ -344,7 +352,8 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     return 0;
 }
 
-/* The prefix a container repeats for every frame: magic, version, model id, K's varint. */
+/* What a container holds for every frame is the image's magic, version, model id and K
+ * (bytes 0 to the layout byte) and the normalisation and band after the flags byte. */
 int sv_sirz_strip(const uint8_t *img, size_t n, uint8_t **out, size_t *on)
 {
     *out = NULL, *on = 0;
