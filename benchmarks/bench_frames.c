@@ -62,7 +62,7 @@ int main(int argc, char **argv)
     int first = 1;
     if (argc > 2 && !strcmp(argv[1], "--model")) model = argv[2], first = 3;
     if (argc <= first) return fprintf(stderr, "usage: bench_frames [--model M] SEQ.sirs...\n"), 2;
-    double tot_cold = 0, tot_primed = 0, tot_pos = 0, tot_eq = 0, tot_ch = 0, tot_n = 0, tot_shared = 0;
+    double tot_cold = 0, tot_primed = 0, tot_pos = 0, tot_eq = 0, tot_ch = 0, tot_n = 0, tot_shared = 0, tot_inter = 0;
     for (int a = first; a < argc; a++) {
         sv_sirs h;
         FILE *fp;
@@ -71,7 +71,7 @@ int main(int argc, char **argv)
             return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
         const int W = m.arch.width;
         frame prev = {0}, cur = {0};
-        double cold = 0, primed = 0;
+        double cold = 0, primed = 0, inter = 0;
         for (uint32_t i = 0; i < h.nframes; i++) {
             if (frame_read(fp, &h, i, argv[a], &m, &cur)) return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
             if (i > 0) {
@@ -84,33 +84,37 @@ int main(int argc, char **argv)
                     for (int c = 0; c < W; c++) same += cur.sym[k * (size_t)W + c] == prev.sym[j * (size_t)W + c];
                     ch += same, eq += same == (size_t)W;
                 }
-                double c0 = 0, c1 = 0;
-                if (sv_latent_costs(&m, cur.coords, cur.sym, cur.n, &c0, NULL, NULL) || primed_bits(&m, &prev, &cur, &c1))
+                double c0 = 0, c1 = 0, c2 = 0;
+                sv_latent_frame ref = {prev.coords, prev.sym, prev.n};
+                if (sv_latent_costs(&m, cur.coords, cur.sym, cur.n, &c0, NULL, NULL) || primed_bits(&m, &prev, &cur, &c1) ||
+                    sv_latent_bits_ref(&m, &ref, cur.coords, cur.sym, cur.n, &c2))
                     return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
-                cold += c0, primed += c1;
+                cold += c0, primed += c1, inter += c2;
                 tot_pos += (double)pos, tot_eq += (double)eq, tot_ch += (double)ch, tot_n += (double)cur.n;
                 tot_shared += (double)pos * W;
                 printf("%s frame %u: %zu latents, %.1f%% at a position of frame %u, %.1f%% equal in every channel, "
-                       "%.1f%% of their channels equal; features %.0f bytes, primed by frame %u %.0f (%+.1f%%)\n",
+                       "%.1f%% of their channels equal; features %.0f bytes, primed by frame %u %.0f (%+.1f%%), "
+                       "predicted from it %.0f (%+.1f%%)\n",
                        argv[a], h.frames[i].number, cur.n, 100.0 * (double)pos / (double)cur.n, h.frames[i - 1].number,
                        100.0 * (double)eq / (double)cur.n, pos ? 100.0 * (double)ch / (double)(pos * (size_t)W) : 0.0,
-                       c0 / 8, h.frames[i - 1].number, c1 / 8, 100.0 * (c1 / c0 - 1));
+                       c0 / 8, h.frames[i - 1].number, c1 / 8, 100.0 * (c1 / c0 - 1), c2 / 8, 100.0 * (c2 / c0 - 1));
             }
             frame_free(&prev);
             prev = cur, memset(&cur, 0, sizeof cur);
         }
         frame_free(&prev);
-        printf("%s: %u frames; features after the first %.0f bytes, primed by the frame before %.0f (%+.1f%%)\n",
-               argv[a], h.nframes, cold / 8, primed / 8, 100.0 * (primed / cold - 1));
-        tot_cold += cold, tot_primed += primed;
+        printf("%s: %u frames; features after the first %.0f bytes, primed by the frame before %.0f (%+.1f%%), "
+               "predicted from it %.0f (%+.1f%%)\n",
+               argv[a], h.nframes, cold / 8, primed / 8, 100.0 * (primed / cold - 1), inter / 8, 100.0 * (inter / cold - 1));
+        tot_cold += cold, tot_primed += primed, tot_inter += inter;
         fclose(fp);
         sv_sirs_free(&h);
         sv_snc_model_free(&m);
     }
     if (tot_n > 0)
         printf("all: %.1f%% of the latents at a position of the frame before, %.1f%% equal in every channel, %.1f%% of "
-               "their channels equal; priming the coder %+.1f%% of the feature bytes\n",
+               "their channels equal; priming the coder %+.1f%% of the feature bytes, predicting from the frame before %+.1f%%\n",
                100.0 * tot_pos / tot_n, 100.0 * tot_eq / tot_n, tot_shared > 0 ? 100.0 * tot_ch / tot_shared : 0.0,
-               100.0 * (tot_primed / tot_cold - 1));
+               100.0 * (tot_primed / tot_cold - 1), 100.0 * (tot_inter / tot_cold - 1));
     return 0;
 }

@@ -40,6 +40,21 @@ if "$sirvdb" decompress "$dir/s.sirs" "$dir/r.####.ply" --frames 2-3 --quiet && 
    [ -s "$dir/r.0003.ply" ] && [ ! -e "$dir/r.0001.ply" ] && [ ! -e "$dir/r.0004.ply" ]; then ok
 else bad "--frames 2-3"; fi
 
+# --- inter-frame coding: frames predicted from the one before where that is smaller
+# (frame 3 of the squash repeats frame 2), none with --key-interval 1, which is larger;
+# both decode to the same frames ---
+npred() { "$sirvdb" info "$1" | sed -n 's/.*; \([0-9]*\) predicted from the frame before$/\1/p'; }
+if "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/k1.sirs" --res 48 --key-interval 1 --quiet &&
+   [ "$(npred "$dir/k1.sirs")" = 0 ] && [ "$(npred "$dir/s.sirs")" -ge 1 ] &&
+   [ "$(stat -c %s "$dir/s.sirs")" -lt "$(stat -c %s "$dir/k1.sirs")" ]; then ok
+else bad "predicted frames: $(npred "$dir/s.sirs") ($(stat -c %s "$dir/s.sirs") bytes), with --key-interval 1 $(npred "$dir/k1.sirs") ($(stat -c %s "$dir/k1.sirs") bytes)"; fi
+mkdir -p "$dir/k1out"
+if "$sirvdb" decompress "$dir/k1.sirs" "$dir/k1out/d.%04d.ply" --quiet &&
+   for i in 1 2 3 4; do cmp -s "$dir/k1out/d.000$i.ply" "$dir/out/d.000$i.ply" || exit 1; done; then ok
+else bad "the predicted frames decode to other surfaces than the frames coded alone"; fi
+expect_error "--key-interval of one mesh" 2 "$dir/x.sirz" -- "$sirvdb" compress "$mesh" "$dir/x.sirz" --key-interval 4
+expect_error "--key-interval 0" 2 "$dir/x.sirs" -- "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/x.sirs" --key-interval 0
+
 # --- the same frames as a folder, as #### and as a range: the same file ---
 "$sirvdb" compress "$dir/folder" "$dir/s2.sirs" --res 48 --quiet && cmp -s "$dir/s.sirs" "$dir/s2.sirs" && ok ||
   bad "a folder of the same frames gives another file"

@@ -14,7 +14,12 @@
  * - the context coding's measurer (sv_latent_costs): its bits are the stream's within a
  *   few bytes, and the marginal cost of the last symbol one up or down is what measuring
  *   the changed latents says (exactly for a coded voxel, within the flags it leaves out
- *   for a copied one, which must cost at least a voxel coded in full). */
+ *   for a copied one, which must cost at least a voxel coded in full);
+ * - inter-frame coding (a reference frame, sv_latent_encode_ref): without one it is the
+ *   context coding byte for byte; a frame that mostly repeats its reference decodes
+ *   exactly, costs under half of it coded alone, is measured within a few bytes; a frame
+ *   equal to its reference stays above the allocation bound; truncations are rejected,
+ *   flips never crash, and another reference does not decode the frame. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -231,6 +236,73 @@ int main(void)
         float up, down;
         measured(&m, co, sym, n, n * 16 - 1, &up, &down);
         CHECK(up != 0.0f && down != 0.0f, "the marginals of a coded symbol are 0");
+    }
+    /* inter-frame: frame b on a cell set that loses and gains a few of frame a's, 70% of its
+     * voxels repeating a's, the rest with one to three channels moved by one */
+    {
+        size_t na = 0, nb = 0, cap2 = 30 * 30 * 30;
+        int32_t *ca = malloc(cap2 * 3 * sizeof *ca), *cb = malloc(cap2 * 3 * sizeof *cb);
+        int32_t *sa = malloc(cap2 * 16 * sizeof *sa), *sb = malloc(cap2 * 16 * sizeof *sb);
+        int32_t *db = malloc(cap2 * 16 * sizeof *db);
+        for (int32_t xx = 0; xx < 30; xx++)
+            for (int32_t yy = 0; yy < 30; yy++)
+                for (int32_t zz = 0; zz < 30; zz++) {
+                    uint32_t r = next() % 100;
+                    int in_a = r < 50, in_b = (r < 45) || (r >= 50 && r < 53);
+                    int32_t v[16];
+                    for (int c = 0; c < 16; c++) v[c] = (int32_t)lrint(5.0 * sin(0.2 * xx + c) * cos(0.13 * yy - c)) + (int32_t)(next() % 3) - 1;
+                    if (in_a) {
+                        memcpy(ca + 3 * na, (int32_t[3]){xx, yy, zz}, 3 * sizeof *ca);
+                        memcpy(sa + 16 * na, v, sizeof v), na++;
+                    }
+                    if (in_b) {
+                        if (next() % 10 >= 7)
+                            for (int k = 1 + (int)(next() % 3); k > 0; k--) v[next() % 16] += next() % 2 ? 1 : -1;
+                        memcpy(cb + 3 * nb, (int32_t[3]){xx, yy, zz}, 3 * sizeof *cb);
+                        memcpy(sb + 16 * nb, v, sizeof v), nb++;
+                    }
+                }
+        sv_latent_frame ra = {ca, sa, na};
+        uint8_t *alone = NULL, *same = NULL, *pred = NULL;
+        size_t nalone = 0, nsame = 0, npred = 0;
+        CHECK(sv_latent_encode(&m, SV_LATENT_CONTEXT, cb, sb, nb, &alone, &nalone) == 0 &&
+                  sv_latent_encode_ref(&m, NULL, cb, sb, nb, &same, &nsame) == 0 &&
+                  sv_latent_encode_ref(&m, &ra, cb, sb, nb, &pred, &npred) == 0,
+              "%s", sv_last_error());
+        CHECK(nsame == nalone && !memcmp(same, alone, nalone), "without a reference: not the context coding");
+        CHECK(sv_latent_decode_ref(&m, &ra, cb, pred, npred, nb, db) == 0 && !memcmp(db, sb, nb * 16 * sizeof *db),
+              "a predicted frame decodes exactly: %s", sv_last_error());
+        printf("inter-frame: %zu latents (%zu in the reference), alone %zu bytes, predicted %zu (%+.1f%%)\n", nb, na,
+               nalone, npred, 100.0 * ((double)npred / (double)nalone - 1.0));
+        CHECK(2 * npred < nalone, "predicted %zu bytes, alone %zu", npred, nalone);
+        double bits = 0;
+        CHECK(sv_latent_bits_ref(&m, &ra, cb, sb, nb, &bits) == 0 && fabs(8.0 * (double)npred - bits) <= 64.0 + 0.002 * bits,
+              "measured %.0f bits, coded %zu bytes", bits, npred);
+        int rej = sv_latent_decode_ref(&m, &ra, cb, pred, npred, nb, db) == 0 &&
+                  (sv_latent_decode_ref(&m, NULL, cb, pred, npred, nb, db) != 0 || memcmp(db, sb, nb * 16 * sizeof *db));
+        CHECK(rej, "decoded without its reference, the frame comes back as it was");
+        /* hostile: truncations rejected, flips never crash */
+        int truncs = 1;
+        for (size_t cut = 0; cut + 8 < npred; cut += 1 + npred / 300)
+            truncs &= sv_latent_decode_ref(&m, &ra, cb, pred, cut, nb, db) != 0;
+        CHECK(truncs, "inter-frame: a truncation (more than 8 bytes short) decoded");
+        uint8_t *x = malloc(npred);
+        for (int t = 0; t < 300; t++) {
+            memcpy(x, pred, npred);
+            x[next() % npred] ^= (uint8_t)(1 + next() % 255);
+            sv_latent_decode_ref(&m, &ra, cb, x, npred, nb, db);
+        }
+        free(x);
+        /* a frame equal to its reference: the cheapest it gets, still above the bound */
+        uint8_t *eq = NULL;
+        size_t neq = 0;
+        CHECK(sv_latent_encode_ref(&m, &ra, ca, sa, na, &eq, &neq) == 0, "%s", sv_last_error());
+        double bound = sv_latent_min_bits(&m, SV_LATENT_CONTEXT) / 16.0;
+        printf("inter-frame: a frame equal to its reference, %zu latents: %zu bytes (bound %.0f)\n", na, neq,
+               (double)na * bound / 8.0);
+        CHECK(8.0 * (double)neq >= (double)na * bound - 64.0, "%zu bytes for %zu repeated voxels beat the bound", neq, na);
+        free(eq), free(alone), free(same), free(pred);
+        free(ca), free(cb), free(sa), free(sb), free(db);
     }
     printf("smooth field: static %zu bytes, context %zu bytes (%+.1f%%)\n", smooth_len[0], smooth_len[1],
            100.0 * ((double)smooth_len[1] / (double)smooth_len[0] - 1.0));

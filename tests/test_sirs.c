@@ -1,5 +1,6 @@
-/* The .sirs sequence container (src/codec/sirs.c), versions 1 (whole .sirz frames) and 2
- * (frames without what the container holds, with a binary32 or an f64 normalisation): a
+/* The .sirs sequence container (src/codec/sirs.c), versions 1 (whole .sirz frames), 2
+ * (frames without what the container holds, with a binary32 or an f64 normalisation) and 3
+ * (some frames flagged as predicted from the frame before, in their index lengths): a
  * round trip through a file, random access to every frame (the same .sirz image back, byte
  * for byte), and rejection of every damaged head byte, every truncation, trailing bytes, a
  * damaged frame and a frame made on another grid than the container's. The frames are
@@ -46,6 +47,7 @@ static uint8_t *sequence_image(uint32_t version, int odd, size_t *total)
     h.res = 64, h.band = 1.0, h.center[0] = center0, h.center[1] = -1.5, h.center[2] = 3.0, h.scale = 2.5;
     h.nframes = NF;
     sv_sirs_frame fr[NF];
+    memset(fr, 0, sizeof fr);
     h.frames = fr;
     uint8_t *img[NF];
     size_t len[NF], sum = sv_sirs_head_len(NF);
@@ -58,10 +60,11 @@ static uint8_t *sequence_image(uint32_t version, int odd, size_t *total)
             free(img[i]), img[i] = st, len[i] = sn;
         }
         fr[i].number = 10 + 2 * (uint32_t)i, fr[i].length = (uint32_t)len[i];
+        fr[i].predicted = version >= 3 && i % 2;
         sum += len[i];
     }
     uint8_t *b = malloc(sum);
-    sv_sirs_pack_head(&h, b);
+    if (sv_sirs_pack_head(&h, b)) abort();
     size_t at = sv_sirs_head_len(NF);
     for (int i = 0; i < NF; i++) {
         memcpy(b + at, img[i], len[i]);
@@ -119,6 +122,8 @@ static void check_version(const char *path, uint32_t version)
         CHECK(version < 2 || h.frames[i].length + 16 + 1 + (center0 == 0.25 ? 16 : 32) == want,
               "version 2 stores frame %d in %u bytes of %zu", i, h.frames[i].length, want);
         CHECK(sv_sirs_find(&h, 10 + 2 * (uint32_t)i) == i, "find %d", i);
+        CHECK(h.frames[i].predicted == (version >= 3 && i % 2), "version %u, frame %d: predicted %u", version, i,
+              h.frames[i].predicted);
         free(b);
         free(ref);
     }
@@ -198,8 +203,10 @@ int main(void)
     snprintf(path, sizeof path, "/tmp/test_sirs_%d.sirs", (int)getpid());
     check_version(path, 1);
     check_version(path, 2);
+    check_version(path, 3);
     center0 = 0.1; /* not binary32: version 2 frames hold the f64 layout's flag only */
     check_version(path, 2);
+    check_version(path, 3);
 
     /* a frame count past the bound */
     sv_sirs h;
@@ -212,10 +219,37 @@ int main(void)
     sv_put_u32(big + 84, 0xFFFFFFFFu);
     CHECK(sv_sirs_parse(big, sizeof big, 1ull << 40, "t", &h) != 0 && strstr(sv_last_error(), "frames"), "%s",
           sv_last_error());
-    /* a version 3 header: refused by name */
-    sv_put_u32(big + 4, 3);
-    CHECK(sv_sirs_parse(big, sizeof big, 1ull << 40, "t", &h) != 0 && strstr(sv_last_error(), "version 3"), "%s",
+    /* a version 4 header: refused by name */
+    sv_put_u32(big + 4, 4);
+    CHECK(sv_sirs_parse(big, sizeof big, 1ull << 40, "t", &h) != 0 && strstr(sv_last_error(), "version 4"), "%s",
           sv_last_error());
+
+    /* predicted frames: never the first, never before version 3 (neither written nor read) */
+    {
+        size_t n;
+        uint8_t *img = sequence_image(3, -1, &n);
+        size_t head = sv_sirs_head_len(NF);
+        uint8_t *p0 = img + SV_SIRS_FIXED_LEN + 4; /* the first frame's length */
+        sv_put_u32(p0, sv_get_u32(p0) | SV_SIRS_PREDICTED);
+        sv_put_u32(img + head - 4, sv_crc32(img, head - 4));
+        CHECK(sv_sirs_parse(img, n, n, "t", &h) != 0 && strstr(sv_last_error(), "first frame"), "%s", sv_last_error());
+        sv_put_u32(p0, sv_get_u32(p0) & ~SV_SIRS_PREDICTED);
+        sv_put_u32(img + 4, 2); /* version 2 reads the flag as a length: refused as one */
+        sv_put_u32(img + head - 4, sv_crc32(img, head - 4));
+        CHECK(sv_sirs_parse(img, n, n, "t", &h) != 0 && strstr(sv_last_error(), "bytes"), "%s", sv_last_error());
+        free(img);
+        sv_sirs w;
+        sv_sirs_frame fw[2] = {{10, 100, 0, 0}, {11, 100, 0, 1}};
+        memset(&w, 0, sizeof w);
+        w.res = 64, w.band = 1.0, w.scale = 1.0, w.nframes = 2, w.frames = fw;
+        uint8_t hb[SV_SIRS_FIXED_LEN + 2 * 8 + 4];
+        w.version = 2;
+        CHECK(sv_sirs_pack_head(&w, hb) != 0, "version 2 written with a predicted frame");
+        w.version = 3, fw[0].predicted = 1;
+        CHECK(sv_sirs_pack_head(&w, hb) != 0, "the first frame written as predicted");
+        fw[0].predicted = 0;
+        CHECK(sv_sirs_pack_head(&w, hb) == 0, "%s", sv_last_error());
+    }
 
     remove(path);
     return check_result("test_sirs");

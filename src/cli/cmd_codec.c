@@ -45,7 +45,7 @@ void codec_common_help(void)
 static const char compress_help[] =
     "usage: sirvdb compress IN OUT.sirz [--res K | --size BYTES | --error E] [--rate R] [--model M]\n"
     "                       [--effort N] [--max-memory SIZE] [--decode-memory SIZE] [--device D] [--quiet] [--progress]\n"
-    "       sirvdb compress FRAMES OUT.sirs [--frames A-B] [--fit-decoder [--fit-steps N]] [--res K] ...\n"
+    "       sirvdb compress FRAMES OUT.sirs [--frames A-B] [--key-interval N] [--fit-decoder [--fit-steps N]] [--res K] ...\n"
     "\n"
     "Compresses a surface: IN is a mesh (.obj .ply .off .stl) or a .vdb level set (ours\n"
     "is taken as it is; a foreign one at its own voxel size, K its extent, and decodes\n"
@@ -110,7 +110,11 @@ static const char compress_help[] =
     "               share one transform keep their own voxels without --res, K the union\n"
     "               of their bands, others are resampled onto it), coded one at a time\n"
     "               (memory: one frame's), into one .sirs file from which any frame\n"
-    "               decodes alone (src/codec/FORMAT_sirs.md)\n"
+    "               decodes without the network's work on the others (FORMAT_sirs.md)\n"
+    "  --key-interval N  of a sequence: a frame's latents are coded predicted from the\n"
+    "               frame before's where that is smaller, except every N-th frame (a key\n"
+    "               frame, coded alone), so that a frame is reached after the entropy\n"
+    "               decoding of at most N - 1 before it (default 32; 1: every frame alone)\n"
     "  --fit-decoder  of a sequence: fine-tune the decoder on its frames (the paper's 4.2:\n"
     "               the encoder and the latents' coding stay the shipped model's) and send\n"
     "               the change once, in the .sirs (integer steps of the model's own weight\n"
@@ -526,7 +530,8 @@ int cmd_compress(int argc, char **argv)
     size_t size = 0, max_memory = 0, decode_memory = 0;
     seq_range frames = {0};
     int fit_decoder = 0;
-    long fit_steps = 0;
+    long fit_steps = 0, key_interval = SEQ_KEY_INTERVAL;
+    int key_given = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;
@@ -558,6 +563,9 @@ int cmd_compress(int argc, char **argv)
             if (cli_size(cmd, a, i + 1 < argc ? argv[++i] : NULL, &decode_memory)) return 2;
         } else if (!strcmp(a, "--frames")) {
             if (seq_range_parse(cmd, a, i + 1 < argc ? argv[++i] : NULL, &frames)) return 2;
+        } else if (!strcmp(a, "--key-interval")) {
+            if (cli_int(cmd, a, i + 1 < argc ? argv[++i] : NULL, 1, SV_SIRS_MAX_FRAMES, &key_interval)) return 2;
+            key_given = 1;
         } else if (!strcmp(a, "--fit-decoder")) {
             fit_decoder = 1;
         } else if (!strcmp(a, "--fit-steps")) {
@@ -575,10 +583,11 @@ int cmd_compress(int argc, char **argv)
             return cli_usage_error(cmd, "--size and --error fit one surface, not a sequence: use --res and --rate");
         if (!strcmp(pos[0], "-")) return cli_usage_error(cmd, "a sequence is read from a pattern or a folder, not stdin");
         seq_compress_opts so = {model, device, (int)res, (int)effort, quiet, quiet ? 0 : progress < 0 ? isatty(2) : progress,
-                                rate, frames, fit_decoder, (int)fit_steps};
+                                rate, frames, fit_decoder, (int)fit_steps, (uint32_t)key_interval};
         return seq_compress(pos[0], pos[1], &so);
     }
     if (fit_decoder) return cli_usage_error(cmd, "--fit-decoder fits a sequence's frames: give a pattern or a folder and OUT.sirs");
+    if (key_given) return cli_usage_error(cmd, "--key-interval is of a sequence: give a pattern or a folder and OUT.sirs");
     if ((size || target > 0) && res) return cli_usage_error(cmd, "--size and --error choose K themselves: drop --res");
     if (size && target > 0) return cli_usage_error(cmd, "give --size or --error, not both");
     const int to_stdout = !strcmp(pos[1], "-");

@@ -470,6 +470,31 @@ static void fit_check_free(fit_check *c, uint32_t nframes)
 
 static int write_all(FILE *f, const void *b, size_t n) { return n == 0 || fwrite(b, 1, n, f) == n ? 0 : -1; }
 
+/* Writes frame i (stored: its bytes as coded alone) to dst: predicted from the frame
+ * before when that is smaller and i is not a key frame. *prev holds the frame before's
+ * latents (none for i = 0), then this frame's. Sets the frame's length and kind in h. */
+static int write_frame(FILE *dst, const char *dst_name, sv_sirs *h, uint32_t i, const uint8_t *stored, size_t sn,
+                       const sv_snc_model *m, uint32_t key_interval, sv_latent_frame *prev)
+{
+    uint8_t *img = NULL, *pred = NULL, *ps = NULL;
+    size_t n = 0, pn = 0, psn = 0;
+    sv_latent_frame cur = {0};
+    const sv_latent_frame *ref = i % key_interval && prev->n ? prev : NULL;
+    int rc = sv_sirs_whole_frame(h, i, stored, sn, "a frame", &img, &n);
+    if (!rc) rc = sv_codec_predict(img, n, "a frame", m, ref, &cur, &pred, &pn);
+    if (!rc && pred) rc = sv_sirs_store_frame(pred, pn, &ps, &psn);
+    if (!rc && ps && psn > SV_SIRS_MAX_FRAME_BYTES) rc = sv_fail("frame %u: %zu bytes, over a frame's limit", h->frames[i].number, psn);
+    if (!rc) {
+        h->frames[i].predicted = ps != NULL;
+        h->frames[i].length = (uint32_t)(ps ? psn : sn);
+        if (write_all(dst, ps ? ps : stored, ps ? psn : sn)) rc = sv_fail("%s: write failed (disk full?)", dst_name);
+    }
+    free(img), free(pred), free(ps);
+    sv_latent_frame_free(prev);
+    *prev = cur;
+    return rc;
+}
+
 int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
 {
     const char *cmd = "compress";
@@ -548,12 +573,12 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
     size_t head = sv_sirs_head_len(F);
     uint8_t *hb = calloc(1, head);
     char tmp[PATH_CAP];
-    FILE *f = NULL, *spool = NULL, *fw = NULL;
+    FILE *f = NULL, *spool = NULL;
     if (!rc && (!h.frames || !hb)) rc = sv_fail("out of memory for the index of %u frames", F);
     if (!rc && !(f = sv_tmp_fopen(out, tmp, sizeof tmp))) rc = -1;
     if (!rc && write_all(f, hb, head)) rc = sv_fail("%s: write failed (disk full?)", out);
     if (!rc && o->fit_decoder && !(spool = tmpfile())) rc = sv_fail("cannot create a temporary file for the frames: %s", strerror(errno));
-    fw = spool ? spool : f;
+    sv_latent_frame prev = {0}; /* the frame before's latents, which the next may be predicted from */
     uint64_t frame_bytes = 0;
     double net_s = 0, sdf_s = 0;
     size_t peak_voxels = 0;
@@ -579,17 +604,18 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         uint8_t *stored = NULL; /* without what the container holds */
         size_t sn = 0;
         if (!rc) rc = sv_sirs_store_frame(buf, n, &stored, &sn);
-        if (!rc && write_all(fw, stored, sn)) rc = sv_fail("%s: write failed (disk full?)", spool ? "the frames' spool" : out);
+        if (!rc) h.frames[i].number = fl.number[i], h.frames[i].length = (uint32_t)sn;
+        if (!rc && spool && write_all(spool, stored, sn)) rc = sv_fail("the frames' spool: write failed (disk full?)");
+        if (!rc && !spool) rc = write_frame(f, out, &h, i, stored, sn, &m, o->key_interval, &prev);
         free(stored);
         if (!rc) {
-            h.frames[i].number = fl.number[i];
-            h.frames[i].length = (uint32_t)sn;
+            sn = h.frames[i].length;
             frame_bytes += sn;
             net_s += st.net_s, sdf_s += tb - ta;
             if (sir.n > peak_voxels) peak_voxels = sir.n;
             if (!o->quiet)
-                fprintf(info, "  frame %u (%u/%u): %zu voxels -> %zu bytes (%.2f s)\n", fl.number[i], i + 1, F, sir.n, sn,
-                        sv_now() - ta);
+                fprintf(info, "  frame %u (%u/%u): %zu voxels -> %zu bytes%s (%.2f s)\n", fl.number[i], i + 1, F, sir.n, sn,
+                        h.frames[i].predicted ? ", predicted from the frame before" : "", sv_now() - ta);
             fflush(info);
         }
         free(buf);
@@ -635,14 +661,20 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         }
         h.update_len = (uint32_t)update_n;
         if (!rc && write_all(f, update, update_n)) rc = sv_fail("%s: write failed (disk full?)", out);
-        /* the spooled frames after the update */
+        /* the spooled frames after the update, predicted from one another as they go */
         if (!rc && fseeko(spool, 0, SEEK_SET) != 0) rc = sv_fail("the frames' spool: %s", strerror(errno));
-        uint8_t chunk[1 << 16];
-        size_t got;
-        while (!rc && (got = fread(chunk, 1, sizeof chunk, spool)) > 0)
-            if (write_all(f, chunk, got)) rc = sv_fail("%s: write failed (disk full?)", out);
-        if (!rc && ferror(spool)) rc = sv_fail("the frames' spool: read error");
+        frame_bytes = 0;
+        for (uint32_t i = 0; i < F && !rc; i++) {
+            size_t sn = h.frames[i].length;
+            uint8_t *stored = malloc(sn ? sn : 1);
+            if (!stored) rc = sv_fail("out of memory");
+            else if (fread(stored, 1, sn, spool) != sn) rc = sv_fail("the frames' spool: read error");
+            if (!rc) rc = write_frame(f, out, &h, i, stored, sn, &m, o->key_interval, &prev);
+            if (!rc) frame_bytes += h.frames[i].length;
+            free(stored);
+        }
     }
+    sv_latent_frame_free(&prev);
     if (spool) fclose(spool);
     uint64_t total = head + update_n + frame_bytes;
     if (!rc && sv_sirs_pack_head(&h, hb)) rc = -1;
@@ -654,8 +686,11 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         else rc = sv_commit_tmp(tmp, out);
     }
     if (!rc && !o->quiet) {
-        fprintf(info, "%s -> %s: %u frames, %llu bytes (%.0f per frame; header and index %zu bytes", in, out, F,
-                (unsigned long long)total, (double)(total - head - update_n) / F, head);
+        uint32_t npred = 0;
+        for (uint32_t i = 0; i < F; i++) npred += h.frames[i].predicted;
+        fprintf(info, "%s -> %s: %u frames, %llu bytes (%.0f per frame, %u predicted from the frame before; header and "
+                      "index %zu bytes",
+                in, out, F, (unsigned long long)total, (double)(total - head - update_n) / F, npred, head);
         if (update_n) fprintf(info, ", decoder update %zu bytes", update_n);
         fprintf(info, "; input %lld bytes, %.1fx smaller)", in_bytes, (double)in_bytes / (double)total);
         if (in_verts) fprintf(info, ", %.2f bits per input vertex", 8.0 * (double)total / (double)in_verts);
@@ -721,6 +756,27 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
     if (!rc && !(rc = sv_backend_open(o->device, &b))) have_b = 1;
     if (!rc) codec_model_note(o->model);
     double t1 = sv_now(), dec_s = 0;
+    /* a predicted frame needs the latents of the frames before it back to one coded alone:
+     * entropy decoding only, no network */
+    sv_latent_frame prev = {0};
+    uint32_t start = first, walked = 0;
+    while (start > 0 && h.frames[start].predicted) start--;
+    for (uint32_t i = start; i < first && !rc; i++, walked++) {
+        uint8_t *buf = NULL;
+        size_t n = 0;
+        sv_sirz fh;
+        sv_sparse y;
+        size_t counts[SV_SIRZ_MAX_STAGES];
+        sv_latent_frame cur;
+        char what[PATH_CAP + 32];
+        snprintf(what, sizeof what, "%s (frame %u)", in, h.frames[i].number);
+        if (!(rc = sv_sirs_read_frame(f, &h, i, in, &buf, &n)))
+            rc = sv_codec_decode_latents_ref(buf, n, what, &m, h.frames[i].predicted ? &prev : NULL, &cur, &fh, &y,
+                                             counts, NULL);
+        free(buf);
+        if (!rc) sv_sparse_free(&y), sv_latent_frame_free(&prev), prev = cur;
+    }
+    double walk_s = sv_now() - t1;
     for (uint32_t i = first; i <= last && !rc; i++) {
         double ta = sv_now();
         char path[PATH_CAP], what[PATH_CAP + 32];
@@ -734,14 +790,20 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
         sv_sir sir = {0};
         sv_codec_stats st;
         memset(&st, 0, sizeof st);
-        if (!rc) rc = sv_codec_decode(buf, n, what, &m, &b.be, o->max_memory, &sir, &st, NULL);
+        sv_latent_frame cur = {0};
+        if (!rc)
+            rc = sv_codec_decode_ref(buf, n, what, &m, &b.be, o->max_memory, h.frames[i].predicted ? &prev : NULL,
+                                     i < last ? &cur : NULL, &sir, &st, NULL);
         free(buf);
+        sv_latent_frame_free(&prev);
+        prev = cur;
         if (!rc && sir.n == 0) rc = sv_fail("%s: decoded no voxel inside the grid", what);
         double tb = sv_now();
         size_t faces = 0;
         if (!rc) rc = sv_sir_write(path, &sir, &o->vo, &faces);
         if (!rc && !o->quiet) {
-            printf("  frame %u -> %s: %zu bytes -> %zu voxels", h.frames[i].number, path, n, sir.n);
+            printf("  frame %u -> %s: %zu bytes%s -> %zu voxels", h.frames[i].number, path, n,
+                   h.frames[i].predicted ? " (predicted)" : "", sir.n);
             if (faces) printf(", %zu faces", faces);
             printf(" (decode %.2f s, write %.2f s)\n", tb - ta, sv_now() - tb);
             fflush(stdout);
@@ -749,6 +811,10 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
         dec_s += tb - ta;
         sv_sir_free(&sir);
     }
+    sv_latent_frame_free(&prev);
+    if (!rc && !o->quiet && walked)
+        printf("%s: %u frame%s before frame %u entropy-decoded for its reference (%.3f s)\n", in, walked,
+               walked == 1 ? "" : "s", h.frames[first].number, walk_s);
     if (!rc && !o->quiet)
         printf("%s: %u of %u frames decoded, K=%d (%s); time: model and device %.2f s, %.2f s per frame to decode, total %.2f s\n",
                in, last - first + 1, h.nframes, h.res, b.name, t1 - t0, dec_s / (last - first + 1), sv_now() - t0);
@@ -789,8 +855,10 @@ int seq_info(const char *path)
                h.center[2], h.scale);
         printf("  %-20s %zu bytes\n", "header and index", sv_sirs_head_len(h.nframes));
         if (h.update_len) printf("  %-20s %u bytes (the decoder fitted to the sequence)\n", "decoder update", h.update_len);
-        printf("  %-20s %.0f bytes mean, %llu..%llu\n", "frames", (double)sum / h.nframes, (unsigned long long)lo,
-               (unsigned long long)hi);
+        uint32_t npred = 0;
+        for (uint32_t i = 0; i < h.nframes; i++) npred += h.frames[i].predicted;
+        printf("  %-20s %.0f bytes mean, %llu..%llu; %u predicted from the frame before\n", "frames",
+               (double)sum / h.nframes, (unsigned long long)lo, (unsigned long long)hi, npred);
     }
     sv_sirs_free(&h);
     return rc;

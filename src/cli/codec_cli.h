@@ -47,7 +47,12 @@ typedef struct seq_compress_opts {
     seq_range frames;
     int fit_decoder; /* fit the decoder to the frames and send the update (fit.h) */
     int fit_steps;   /* its gradient steps; 0: sv_fit_defaults' */
+    uint32_t key_interval; /* every key_interval-th frame is coded alone; the others may be predicted */
 } seq_compress_opts;
+
+/* The default key-frame interval of a sequence: decoding a frame entropy-decodes at most
+ * this many frames' latents (milliseconds each; the network runs on the one asked for). */
+#define SEQ_KEY_INTERVAL 32
 
 /* compress IN-PATTERN|FOLDER OUT.sirs: every frame on one grid (the union of the frames'
  * boxes), one at a time, into a sequence file written atomically. Returns the exit status. */

@@ -567,7 +567,15 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                             const sv_snc_model *m, sv_sirz *h, sv_sparse *y_hat,
                             size_t *counts, sv_codec_stats *st)
 {
+    return sv_codec_decode_latents_ref(buf, n, what, m, NULL, NULL, h, y_hat, counts, st);
+}
+
+int sv_codec_decode_latents_ref(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                                const sv_latent_frame *ref, sv_latent_frame *keep, sv_sirz *h, sv_sparse *y_hat,
+                                size_t *counts, sv_codec_stats *st)
+{
     memset(y_hat, 0, sizeof *y_hat);
+    if (keep) memset(keep, 0, sizeof *keep);
     if (sv_sirz_parse(buf, n, what, h)) return -1;
     if (!sv_sirz_names_model(h, m->id)) {
         char a[17], b[17];
@@ -583,7 +591,9 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
         return sv_fail("%s: rate position %g outside the model's range (corrupt file)", what,
                        sv_codec_rate_of(h->rate));
     /* the feature stream must be able to hold nlatent voxels before they are allocated */
-    double minbits = sv_latent_min_bits(m, sv_sirz_feature_coding(h));
+    double minbits = sv_latent_min_bits(m, sv_sirz_feature_coding(h)) / (ref ? m->arch.width : 1);
+    if (ref && sv_sirz_feature_coding(h) != SV_LATENT_CONTEXT)
+        return sv_fail("%s: a frame predicted from the one before must have the context coding (corrupt file)", what);
     if ((double)h->nlatent * minbits > 8.0 * (double)h->feats_len + 64.0)
         return sv_fail("%s: %llu latents cannot fit a %zu-byte feature stream (corrupt file)", what,
                        (unsigned long long)h->nlatent, h->feats_len);
@@ -607,7 +617,8 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
     int w = m->arch.width;
     sym = malloc(nc * (size_t)w * sizeof *sym);
     if (!sym) { sv_fail("out of memory for %zu latents", nc); goto done; }
-    if (sv_latent_decode(m, sv_sirz_feature_coding(h), coords, h->feats, h->feats_len, nc, sym)) {
+    if (ref ? sv_latent_decode_ref(m, ref, coords, h->feats, h->feats_len, nc, sym)
+            : sv_latent_decode(m, sv_sirz_feature_coding(h), coords, h->feats, h->feats_len, nc, sym)) {
         sv_fail("%s: %s", what, sv_last_error());
         goto done;
     }
@@ -618,9 +629,32 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
     if (st) st->latents = nc, st->coords_bytes = h->coords_len, st->feats_bytes = h->feats_len,
         st->file_bytes = n, st->coding_s = sv_now() - t0;
     rc = 0;
+    if (keep) keep->coords = coords, keep->sym = sym, keep->n = nc, coords = NULL, sym = NULL;
 done:
     free(coords), free(sym);
     if (rc) sv_sparse_free(y_hat);
+    return rc;
+}
+
+int sv_codec_predict(const uint8_t *img, size_t n, const char *what, const sv_snc_model *m,
+                     const sv_latent_frame *ref, sv_latent_frame *keep, uint8_t **out, size_t *out_n)
+{
+    *out = NULL, *out_n = 0;
+    sv_sirz h;
+    sv_sparse y;
+    size_t counts[SV_SIRZ_MAX_STAGES];
+    if (sv_codec_decode_latents_ref(img, n, what, m, NULL, keep, &h, &y, counts, NULL)) return -1;
+    sv_sparse_free(&y);
+    if (!ref || sv_sirz_feature_coding(&h) != SV_LATENT_CONTEXT) return 0;
+    uint8_t *fs = NULL;
+    size_t fl = 0;
+    int rc = sv_latent_encode_ref(m, ref, keep->coords, keep->sym, keep->n, &fs, &fl);
+    if (!rc && fl < h.feats_len) { /* else the frame's own coding it stays */
+        h.feats = fs, h.feats_len = fl, h.version = 0;
+        rc = sv_sirz_pack(&h, out, out_n);
+    }
+    free(fs);
+    if (rc) sv_latent_frame_free(keep);
     return rc;
 }
 
@@ -672,7 +706,15 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                     const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
                     sv_sparse *kept_levels)
 {
+    return sv_codec_decode_ref(buf, n, what, m, be, max_memory, NULL, NULL, out, st, kept_levels);
+}
+
+int sv_codec_decode_ref(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                        const sv_nn_backend *be, size_t max_memory, const sv_latent_frame *ref, sv_latent_frame *keep,
+                        sv_sir *out, sv_codec_stats *st, sv_sparse *kept_levels)
+{
     memset(out, 0, sizeof *out);
+    if (keep) memset(keep, 0, sizeof *keep);
     sv_codec_stats local;
     if (!st) st = &local;
     memset(st, 0, sizeof *st);
@@ -689,7 +731,7 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                        (unsigned long long)(h.stages > 1 ? h.counts[1] : 0), (unsigned long long)h.counts[0],
                        (double)max_memory / 1048576.0);
     if (h.tile_shift && kept_levels) return sv_fail("%s: a tiled file: the decoder's levels are not kept", what);
-    if (sv_codec_decode_latents(buf, n, what, m, &h, &y, counts, st)) return -1;
+    if (sv_codec_decode_latents_ref(buf, n, what, m, ref, keep, &h, &y, counts, st)) return -1;
     double t0 = sv_now();
     int rc;
     if (h.tile_shift) {
@@ -714,7 +756,10 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
         rc = sv_snc_decode(be, m, &y, counts, h.flags, &t, kept_levels);
     }
     sv_sparse_free(&y);
-    if (rc) return -1;
+    if (rc) {
+        if (keep) sv_latent_frame_free(keep);
+        return -1;
+    }
     st->net_s = sv_now() - t0;
     st->decoded_digest = sv_codec_digest(&t);
     /* keep the voxels inside the grid (Up may create children past K - 1) */
@@ -725,6 +770,7 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
     if (!out->ijk || !out->dist) {
         sv_sparse_free(&t);
         sv_sir_free(out);
+        if (keep) sv_latent_frame_free(keep);
         return sv_fail("out of memory for %zu voxels", t.n);
     }
     double tau = sv_sir_tau(h.res, h.band);

@@ -12,6 +12,7 @@
 #include "sirz.h"
 #include "snc_model.h"
 #include "snc_net.h"
+#include "latent_coder.h"
 #include "sparse.h"
 
 /* What one encode or decode did, for progress output and benchmarks. */
@@ -110,6 +111,20 @@ int sv_codec_decode_latents(const uint8_t *buf, size_t n, const char *what,
                             const sv_snc_model *m, sv_sirz *hdr, sv_sparse *y_hat,
                             size_t *counts, sv_codec_stats *st);
 
+/* sv_codec_decode_latents for a frame of a sequence: its features predicted from the frame
+ * before, ref (NULL: coded alone); keep (may be NULL) gets the frame's latents as coded,
+ * the next frame's reference (malloc'd, sv_latent_frame_free; zeroed on failure). */
+int sv_codec_decode_latents_ref(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                                const sv_latent_frame *ref, sv_latent_frame *keep, sv_sirz *hdr, sv_sparse *y_hat,
+                                size_t *counts, sv_codec_stats *st);
+
+/* Inter-frame coding of a sequence's frame: keep gets the latents of image img (a .sirz
+ * coded alone, checked as any); with a reference ref (the frame before's latents), *out
+ * gets the image again with its features predicted from ref (version 7, malloc'd) when
+ * that is smaller, else NULL (the image as it is is the smaller). Returns 0 or -1. */
+int sv_codec_predict(const uint8_t *img, size_t n, const char *what, const sv_snc_model *m,
+                     const sv_latent_frame *ref, sv_latent_frame *keep, uint8_t **out, size_t *out_n);
+
 /* A tiled file's tile stream (FORMAT_sirz.md "Decoder tiles") checked against its decoded
  * latents y_hat: *rows gets ntiles x stages level counts (malloc'd), one row per tile that
  * holds latents, for sv_snc_decode_tiled. Returns 0 or -1 (errors name what). */
@@ -135,6 +150,13 @@ size_t sv_codec_default_max_memory(void);
 int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
                     const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
                     sv_sparse *kept_levels);
+
+/* sv_codec_decode of a sequence's frame whose features are predicted from ref (the frame
+ * before's latents; NULL: coded alone); keep (may be NULL) gets this frame's latents for the
+ * next (malloc'd, sv_latent_frame_free; zeroed on failure). */
+int sv_codec_decode_ref(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
+                        const sv_nn_backend *be, size_t max_memory, const sv_latent_frame *ref, sv_latent_frame *keep,
+                        sv_sir *out, sv_codec_stats *st, sv_sparse *kept_levels);
 
 struct sv_eval_ref;
 /* The surface Chamfer-L1 of a .sirz image's decode (as decompress makes it, by default

@@ -100,14 +100,26 @@ static double static_min_bits(const sv_snc_model *m)
 #define FAST_SHIFT 1
 #define SLOW_SHIFT 5
 
+/* Inter-frame coding (a reference frame given): each channel of a voxel the reference has
+ * first says whether it equals the reference's value there. Its contexts: the reference
+ * value's magnitude class, how many channels of this voxel already differed, and how many
+ * of the face neighbours' values in this channel differed from theirs. */
+#define NREFMAG 4 /* |reference value|: 0, 1, 2-3, >= 4 */
+#define NMISS 3   /* channels of this voxel that differed so far: 0, 1, more */
+#define NEQNB 4   /* face neighbours differing in this channel: 0, 1, more; 3: none has a reference */
+
 typedef struct chan_models {
     sv_rc_bitmodel zero[NSELF][NFACES][NNEAR], gt[NSELF][NFACES][NNEAR][SV_LATENT_UNARY];
     sv_rc_bitmodel sign[NSIGN], exp[EXP_BITS];
+    sv_rc_bitmodel same[NREFMAG][NMISS][NEQNB]; /* inter-frame: "equals the reference" (not 0) */
+    sv_rc_bitmodel zero_ref0[NSELF][NFACES][NNEAR]; /* inter-frame: the zero flag where the reference is 0 */
 } chan_models;
 
 /* A voxel equal in every channel to a face neighbour is sent as a copy of it: flat parts
  * of a surface repeat their latents exactly. Context: what the Z and Y neighbours were. */
-#define NCOPYSTATE 5 /* 0: coded, 1-3: copied from Z, Y, X, 4: no such neighbour */
+#define NCOPYSTATE 6 /* 0: coded, 1-3: copied from Z, Y, X, 4: no such neighbour, 5: copied from the reference */
+#define STATE_NONE 4
+#define STATE_REF 5
 
 typedef struct ctx_coder { /* one side: e to encode, d to decode, neither to measure */
     sv_rc_enc *e;
@@ -115,6 +127,11 @@ typedef struct ctx_coder { /* one side: e to encode, d to decode, neither to mea
     chan_models *ch; /* [width] */
     sv_rc_bitmodel copy[3][NCOPYSTATE][NCOPYSTATE]; /* [neighbour Z, Y, X][Z's state][Y's state] */
     uint8_t *state;  /* [n] each voxel's copy state */
+    /* inter-frame coding: the reference frame (NULL: none), the "voxel equals the
+     * reference" models, and per symbol 0 (no reference there), 1 (equal to it), 2 (not) */
+    const sv_latent_frame *ref;
+    sv_rc_bitmodel refcopy[NCOPYSTATE][NCOPYSTATE]; /* [Z's state][Y's state] */
+    uint8_t *same;   /* [n][width] */
     int bad;         /* the decoder met a magnitude no encoder writes */
     /* measuring (sv_latent_costs): the bits the flags cost so far; while probing, the
      * models are read and not moved (what another value would have cost) */
@@ -161,10 +178,14 @@ static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
         for (int f = 0; f < NFACES; f++)
             for (int q = 0; q < NNEAR; q++) {
                 model_start(&cm->zero[s][f][q], pz);
+                model_start(&cm->zero_ref0[s][f][q], pz);
                 for (int k = 0; k < SV_LATENT_UNARY; k++) model_start(&cm->gt[s][f][q][k], pg[k]);
             }
     for (int k = 0; k < NSIGN; k++) sv_rc_bitmodel_init(&cm->sign[k]);
     for (int k = 0; k < EXP_BITS; k++) sv_rc_bitmodel_init(&cm->exp[k]);
+    for (int a = 0; a < NREFMAG; a++)
+        for (int b = 0; b < NMISS; b++)
+            for (int q = 0; q < NEQNB; q++) sv_rc_bitmodel_init(&cm->same[a][b][q]);
 }
 
 static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
@@ -181,11 +202,12 @@ static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
 }
 
 /* Codes or measures v (encoder, measurer) or returns the decoded value (decoder; v is
- * ignored): one binarisation for every side. */
-static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, int near, int sgn, int32_t v)
+ * ignored): one binarisation for every side; zero: the model of its zero flag. */
+static int32_t code_symbol_from(ctx_coder *cc, chan_models *cm, sv_rc_bitmodel *zero, int self, int face, int near,
+                                int sgn, int32_t v)
 {
     int32_t mag = v < 0 ? -v : v;
-    if (!flag(cc, &cm->zero[self][face][near], mag != 0)) return 0;
+    if (!flag(cc, zero, mag != 0)) return 0;
     int neg = flag(cc, &cm->sign[sgn], v < 0);
     int k = 1;
     while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][face][near][k - 1], mag > k)) k++;
@@ -206,6 +228,11 @@ static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, i
     }
     mag = SV_LATENT_UNARY + (int32_t)z;
     return neg ? -mag : mag;
+}
+
+static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, int near, int sgn, int32_t v)
+{
+    return code_symbol_from(cc, cm, &cm->zero[self][face][near], self, face, near, sgn, v);
 }
 
 /* Voxel i's causal neighbours (index, or -1), found among the voxels before it, in the
@@ -264,8 +291,8 @@ static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, con
     const int32_t *sym = cc->d ? sym_out : sym_in;
     static const int face[3] = {FACE_Z, FACE_Y, FACE_X};
     size_t row = (size_t)w * sizeof *sym;
-    int sz = nb[FACE_Z] >= 0 ? cc->state[nb[FACE_Z]] : NCOPYSTATE - 1;
-    int sy = nb[FACE_Y] >= 0 ? cc->state[nb[FACE_Y]] : NCOPYSTATE - 1;
+    int sz = nb[FACE_Z] >= 0 ? cc->state[nb[FACE_Z]] : STATE_NONE;
+    int sy = nb[FACE_Y] >= 0 ? cc->state[nb[FACE_Y]] : STATE_NONE;
     cc->state[i] = 0;
     for (int q = 0; q < 3; q++) {
         long j = nb[face[q]];
@@ -370,6 +397,69 @@ static void measure_copied(ctx_coder *cc, const int32_t *sym, const long nb[NB],
     }
 }
 
+/* One bit with model b on whichever side cc is (measured at the usual rates). */
+static int plain_flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
+{
+    if (cc->e) sv_rc_encode_bit(cc->e, b, bit);
+    else if (cc->d) bit = sv_rc_decode_bit(cc->d, b);
+    else {
+        cc->bits += bit_cost(cc, sv_rc_bitmodel_p(b), bit);
+        sv_rc_bitmodel_update(b, bit);
+    }
+    return bit;
+}
+
+/* The reference's voxel at voxel i's position (-1: none); *j walks the reference, both
+ * being in canonical order. */
+static long ref_voxel(const sv_latent_frame *ref, const int32_t *p, size_t *j)
+{
+    while (*j < ref->n && sv_coord_cmp(ref->coords + 3 * *j, p) < 0) (*j)++;
+    return *j < ref->n && !sv_coord_cmp(ref->coords + 3 * *j, p) ? (long)*j : -1;
+}
+
+/* Inter-frame: the flag "voxel i equals the reference's voxel r in every channel". Returns
+ * 1 when it did (the decoder has filled it in). */
+static int ref_copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, const long nb[NB], int w, size_t i,
+                         long r)
+{
+    const int32_t *rv = cc->ref->sym + (size_t)r * (size_t)w;
+    size_t row = (size_t)w * sizeof *rv;
+    int sz = nb[FACE_Z] >= 0 ? cc->state[nb[FACE_Z]] : STATE_NONE;
+    int sy = nb[FACE_Y] >= 0 ? cc->state[nb[FACE_Y]] : STATE_NONE;
+    int same = cc->d ? 0 : !memcmp(sym_in + i * (size_t)w, rv, row);
+    same = plain_flag(cc, &cc->refcopy[sz][sy], same);
+    if (!same) return 0;
+    if (cc->d) memcpy(sym_out + i * (size_t)w, rv, row);
+    cc->state[i] = STATE_REF;
+    return 1;
+}
+
+/* Inter-frame: the context of "channel c equals the reference value rv" (miss: the
+ * channels of this voxel that differed so far). */
+static sv_rc_bitmodel *same_model(const ctx_coder *cc, chan_models *cm, const long nb[NB], int w, int c, int32_t rv,
+                                  int miss)
+{
+    static const int face[3] = {FACE_Z, FACE_Y, FACE_X};
+    int32_t a = rv < 0 ? -rv : rv;
+    int differ = 0, known = 0;
+    for (int q = 0; q < 3; q++) {
+        if (nb[face[q]] < 0) continue;
+        uint8_t st = cc->same[(size_t)nb[face[q]] * (size_t)w + (size_t)c];
+        known += st != 0, differ += st == 2;
+    }
+    int qa = a == 0 ? 0 : a == 1 ? 1 : a < 4 ? 2 : 3;
+    int qn = !known ? 3 : differ > 2 ? 2 : differ;
+    return &cm->same[qa][miss > 2 ? 2 : miss][qn];
+}
+
+/* Records voxel i's "equals the reference" states (r: the reference's voxel or -1). */
+static void mark_same(ctx_coder *cc, const int32_t *sym, int w, size_t i, long r)
+{
+    for (int c = 0; c < w; c++)
+        cc->same[i * (size_t)w + (size_t)c] =
+            r < 0 ? 0 : sym[i * (size_t)w + (size_t)c] == cc->ref->sym[(size_t)r * (size_t)w + (size_t)c] ? 1 : 2;
+}
+
 /* Codes sym_in (encoder), measures it (neither e nor d) or decodes into sym_out (decoder). */
 static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coords, const int32_t *sym_in,
                         int32_t *sym_out, size_t n)
@@ -383,53 +473,90 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
         for (int a = 0; a < NCOPYSTATE; a++)
             for (int b = 0; b < NCOPYSTATE; b++) sv_rc_bitmodel_init(&cc->copy[q][a][b]);
     cc->state = malloc(n ? n : 1);
-    if (!cc->state) {
-        free(cc->ch);
+    cc->same = cc->ref ? malloc(n ? n * (size_t)w : 1) : NULL;
+    if (!cc->state || (cc->ref && !cc->same)) {
+        free(cc->ch), free(cc->state), free(cc->same);
         return sv_fail("out of memory");
     }
+    for (int a = 0; a < NCOPYSTATE; a++)
+        for (int b = 0; b < NCOPYSTATE; b++) sv_rc_bitmodel_init(&cc->refcopy[a][b]);
     long nb[NB];
     int wt[NB];
+    size_t rj = 0; /* the reference's walk */
+    int rc = 0;
     for (size_t i = 0; i < n && !cc->bad; i++) {
         causal_neighbours(coords, i, nb, wt);
+        long r = cc->ref ? ref_voxel(cc->ref, coords + 3 * i, &rj) : -1;
+        if (r >= 0 && ref_copy_step(cc, sym_in, sym_out, nb, w, i, r)) {
+            mark_same(cc, sym, w, i, r);
+            continue;
+        }
         double broken = 0.0;
         if (copy_step(cc, sym_in, sym_out, nb, w, i, &broken)) {
             if (cc->up) measure_copied(cc, sym, nb, wt, w, i, broken);
+            if (cc->ref) mark_same(cc, sym, w, i, r);
             continue;
         }
         int64_t coded = 0; /* sum of |v| over this voxel's channels so far */
+        int miss = 0;      /* inter-frame: channels that differed from the reference so far */
         for (int c = 0; c < w; c++) {
             sym_ctx x = channel_context(sym, nb, wt, w, c, coded);
             size_t at = i * (size_t)w + (size_t)c;
             int32_t v = cc->d ? 0 : sym_in[at];
             if (v < -SV_LATENT_MAX || v > SV_LATENT_MAX) {
-                free(cc->ch), free(cc->state);
-                return sv_fail("latent value %d out of range", (int)v);
+                rc = sv_fail("latent value %d out of range", (int)v);
+                goto done;
+            }
+            sv_rc_bitmodel *zero = &cc->ch[c].zero[x.self][x.face][x.near];
+            if (r >= 0) { /* a reference value 0 gives the zero flag models of its own, any other its flag */
+                int32_t rv = cc->ref->sym[(size_t)r * (size_t)w + (size_t)c];
+                if (rv == 0) zero = &cc->ch[c].zero_ref0[x.self][x.face][x.near];
+                else if (plain_flag(cc, same_model(cc, &cc->ch[c], nb, w, c, rv, miss), v == rv)) {
+                    if (cc->d) sym_out[at] = rv;
+                    coded += rv < 0 ? -(int64_t)rv : rv;
+                    continue;
+                } else miss++;
             }
             moves mv = cc->up ? probe_moves(cc, &cc->ch[c], x, v) : (moves){0, 0};
             double before = cc->bits; /* the value's own cost is what coding it adds */
-            v = code_symbol(cc, &cc->ch[c], x.self, x.face, x.near, x.sgn, v);
+            v = code_symbol_from(cc, &cc->ch[c], zero, x.self, x.face, x.near, x.sgn, v);
             if (cc->up) set_marginals(cc, at, mv, cc->bits - before);
             if (cc->d) sym_out[at] = v;
+            if (r >= 0 && cc->ref->sym[(size_t)r * (size_t)w + (size_t)c] == 0) miss += v != 0;
             coded += v < 0 ? -(int64_t)v : v;
         }
+        if (cc->ref) mark_same(cc, sym, w, i, r);
         if (cc->d && sv_rc_dec_failed(cc->d)) break;
     }
-    free(cc->ch), free(cc->state);
-    if (cc->d && (cc->bad || sv_rc_dec_failed(cc->d))) return sv_fail("latent stream truncated or corrupt");
-    return 0;
+    if (cc->d && (cc->bad || sv_rc_dec_failed(cc->d))) rc = sv_fail("latent stream truncated or corrupt");
+done:
+    free(cc->ch), free(cc->state), free(cc->same);
+    return rc;
 }
 
 /* ---- either ---- */
 
-int sv_latent_encode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
-                     const int32_t *sym, size_t n, uint8_t **out, size_t *out_n)
+void sv_latent_frame_free(sv_latent_frame *f)
+{
+    free(f->coords), free(f->sym);
+    memset(f, 0, sizeof *f);
+}
+
+static int check_ref(const sv_snc_model *m, const sv_latent_frame *ref)
+{
+    if (has_tables(m)) return -1;
+    if (ref && ref->n && (!ref->coords || !ref->sym)) return sv_fail("latent coding: a reference frame without latents");
+    return 0;
+}
+
+int sv_latent_encode_ref(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const int32_t *sym,
+                         size_t n, uint8_t **out, size_t *out_n)
 {
     *out = NULL, *out_n = 0;
-    if (has_tables(m)) return -1;
-    if (how == SV_LATENT_STATIC) return static_encode(m, sym, n, out, out_n);
+    if (check_ref(m, ref)) return -1;
     sv_rc_enc e;
     sv_rc_enc_init(&e);
-    ctx_coder cc = {.e = &e};
+    ctx_coder cc = {.e = &e, .ref = ref};
     if (context_code(m, &cc, coords, sym, NULL, n)) {
         sv_rc_enc_free(&e);
         return -1;
@@ -437,32 +564,62 @@ int sv_latent_encode(const sv_snc_model *m, sv_latent_coding how, const int32_t 
     return sv_rc_enc_finish(&e, out, out_n);
 }
 
+int sv_latent_decode_ref(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const uint8_t *buf,
+                         size_t len, size_t n, int32_t *sym)
+{
+    if (check_ref(m, ref)) return -1;
+    sv_rc_dec d;
+    sv_rc_dec_init(&d, buf, len);
+    ctx_coder cc = {.d = &d, .ref = ref};
+    return context_code(m, &cc, coords, NULL, sym, n);
+}
+
+int sv_latent_encode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
+                     const int32_t *sym, size_t n, uint8_t **out, size_t *out_n)
+{
+    *out = NULL, *out_n = 0;
+    if (has_tables(m)) return -1;
+    if (how == SV_LATENT_STATIC) return static_encode(m, sym, n, out, out_n);
+    return sv_latent_encode_ref(m, NULL, coords, sym, n, out, out_n);
+}
+
 int sv_latent_decode(const sv_snc_model *m, sv_latent_coding how, const int32_t *coords,
                      const uint8_t *buf, size_t len, size_t n, int32_t *sym)
 {
     if (has_tables(m)) return -1;
     if (how == SV_LATENT_STATIC) return static_decode(m, buf, len, n, sym);
-    sv_rc_dec d;
-    sv_rc_dec_init(&d, buf, len);
-    ctx_coder cc = {.d = &d};
-    return context_code(m, &cc, coords, NULL, sym, n);
+    return sv_latent_decode_ref(m, NULL, coords, buf, len, n, sym);
 }
 
-int sv_latent_costs(const sv_snc_model *m, const int32_t *coords, const int32_t *sym, size_t n, double *bits,
-                    float *up, float *down)
+/* The measurer over sym (with a reference frame, or up and down: not both). */
+static int measure(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const int32_t *sym,
+                   size_t n, double *bits, float *up, float *down)
 {
     *bits = 0.0;
-    if (has_tables(m)) return -1;
+    if (check_ref(m, ref)) return -1;
+    if (ref && (up || down)) return sv_fail("latent coding: marginal costs of an inter-frame coding are not measured");
     float *cost1 = malloc((SV_RC_PROB_ONE >> COST_SHIFT) * sizeof *cost1);
     if (!cost1) return sv_fail("out of memory");
     /* each entry the cost of the middle of its probability step */
     for (uint32_t k = 0; k < SV_RC_PROB_ONE >> COST_SHIFT; k++)
         cost1[k] = (float)-log2(((double)(k << COST_SHIFT) + (1u << (COST_SHIFT - 1))) / SV_RC_PROB_ONE);
-    ctx_coder cc = {.cost1 = cost1, .up = up && down ? up : NULL, .down = up && down ? down : NULL};
+    ctx_coder cc = {.cost1 = cost1, .up = up && down ? up : NULL, .down = up && down ? down : NULL, .ref = ref};
     int rc = context_code(m, &cc, coords, sym, NULL, n);
     free(cost1);
     *bits = cc.bits;
     return rc;
+}
+
+int sv_latent_costs(const sv_snc_model *m, const int32_t *coords, const int32_t *sym, size_t n, double *bits,
+                    float *up, float *down)
+{
+    return measure(m, NULL, coords, sym, n, bits, up, down);
+}
+
+int sv_latent_bits_ref(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const int32_t *sym,
+                       size_t n, double *bits)
+{
+    return measure(m, ref, coords, sym, n, bits, NULL, NULL);
 }
 
 double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how)

@@ -35,6 +35,18 @@
 
 typedef enum sv_latent_coding { SV_LATENT_STATIC = 0, SV_LATENT_CONTEXT = 1 } sv_latent_coding;
 
+/* Inter-frame coding: the latents of the frame before (on the same grid, canonical order,
+ * [n][3] and [n][width]), which the context coding of a frame may be predicted from: a
+ * voxel the reference has says first whether it repeats the reference's values there,
+ * then each channel whether it equals the reference's (FORMAT_sirs.md, version 3). */
+typedef struct sv_latent_frame {
+    int32_t *coords, *sym; /* malloc'd when a function below fills one in */
+    size_t n;
+} sv_latent_frame;
+
+/* Frees a frame's latents and zeroes it. */
+void sv_latent_frame_free(sv_latent_frame *f);
+
 /* Codes n voxels of m->arch.width symbols each (sym[n][width], every |value| <=
  * SV_LATENT_MAX; coords[n][3] in canonical order, needed by the context coding) into a
  * malloc'd stream. The model must have CDF tables. Returns 0/-1. */
@@ -56,10 +68,20 @@ int sv_latent_decode(const sv_snc_model *m, sv_latent_coding how, const int32_t 
 int sv_latent_costs(const sv_snc_model *m, const int32_t *coords, const int32_t *sym, size_t n, double *bits,
                     float *up, float *down);
 
+/* The context coding of sv_latent_encode / sv_latent_decode / sv_latent_costs (without
+ * marginal costs) predicted from reference frame ref (NULL: none, the same streams as
+ * theirs). The decoder must be given the very reference the encoder was. Return 0/-1. */
+int sv_latent_encode_ref(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const int32_t *sym,
+                         size_t n, uint8_t **out, size_t *out_n);
+int sv_latent_decode_ref(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const uint8_t *buf,
+                         size_t len, size_t n, int32_t *sym);
+int sv_latent_bits_ref(const sv_snc_model *m, const sv_latent_frame *ref, const int32_t *coords, const int32_t *sym,
+                       size_t n, double *bits);
+
 /* The fewest bits any voxel can cost (static: the sum over channels of the likeliest
- * symbol's code length; context: width times the cheapest adaptive flag): a stream of
- * len bytes holds at most about 8 * len / sv_latent_min_bits voxels, which bounds what a
- * decoder allocates. */
+ * symbol's code length; context: width times the cheapest adaptive flag; predicted from a
+ * reference frame, one such flag: divide by the width): a stream of len bytes holds at
+ * most about 8 * len / sv_latent_min_bits voxels, which bounds what a decoder allocates. */
 double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how);
 
 #endif

@@ -31,8 +31,12 @@ int sv_sirs_pack_head(const sv_sirs *h, uint8_t *b)
     sv_put_u32(b + 88, h->update_len);
     uint8_t *p = b + SV_SIRS_FIXED_LEN;
     for (uint32_t i = 0; i < h->nframes; i++, p += 8) {
-        sv_put_u32(p, h->frames[i].number);
-        sv_put_u32(p + 4, h->frames[i].length);
+        const sv_sirs_frame *fr = &h->frames[i];
+        if (fr->length > SV_SIRS_MAX_FRAME_BYTES || (fr->predicted && (version < 3 || i == 0)))
+            return sv_fail("sirs: frame %u cannot be written (%u bytes%s)", fr->number, fr->length,
+                           fr->predicted ? ", predicted" : "");
+        sv_put_u32(p, fr->number);
+        sv_put_u32(p + 4, fr->length | (fr->predicted ? SV_SIRS_PREDICTED : 0u));
     }
     sv_put_u32(p, sv_crc32(b, (size_t)(p - b)));
     return 0;
@@ -77,6 +81,12 @@ int sv_sirs_parse(const uint8_t *buf, size_t avail, uint64_t file_size, const ch
         fr->number = sv_get_u32(p);
         fr->length = sv_get_u32(p + 4);
         fr->offset = at;
+        fr->predicted = 0;
+        if (h->version >= 3) fr->predicted = (fr->length & SV_SIRS_PREDICTED) != 0, fr->length &= ~SV_SIRS_PREDICTED;
+        if (fr->predicted && i == 0) {
+            sv_fail("%s: the first frame is predicted from none (corrupt index)", what);
+            goto bad;
+        }
         if (i > 0 && fr->number <= h->frames[i - 1].number) {
             sv_fail("%s: frame numbers not increasing (%u after %u; corrupt index)", what, fr->number,
                     h->frames[i - 1].number);

@@ -1,7 +1,9 @@
 /* The .sirs sequence file (format: src/codec/FORMAT_sirs.md): one grid for every frame (the
  * union of their boxes), a frame index, and each frame as a .sirz image without the fields
- * the container holds (version 2; version 1: the complete image), so that
- * one frame is read and decoded without touching the others. This layer packs and
+ * the container holds (version 2; version 1: the complete image); from version 3 a frame
+ * may be predicted from the one before (its latent features coded against that frame's),
+ * so that a frame is decoded after the entropy decoding of the frames back to the last
+ * one coded alone (a key frame), and without the network's work on any of them. This layer packs and
  * validates the container; the frames are sirz.h's. */
 #ifndef SIRVDB_SIRS_H
 #define SIRVDB_SIRS_H
@@ -12,17 +14,19 @@
 
 #include "sirz.h"
 
-#define SV_SIRS_VERSION 2 /* 1: every frame a whole .sirz image */
+#define SV_SIRS_VERSION 3 /* 2: no frame predicted from the one before; 1: every frame a whole .sirz image */
 #define SV_SIRS_FIXED_LEN 92u         /* header bytes before the frame index */
 #define SV_SIRS_MAX_FRAMES 100000u    /* a bound for the index's allocation (4 days at 24 fps) */
 #define SV_SIRS_MAX_FRAME_BYTES (1u << 30)
 #define SV_SIRS_MIN_FRAME_BYTES 10u   /* version 2: layout, flags, 4 varints, CRC */
 #define SV_SIRS_MAX_UPDATE_BYTES (64u << 20) /* a whole decoder changed costs about 0.5 MB */
+#define SV_SIRS_PREDICTED (1u << 31) /* version 3: in an index length, "predicted from the frame before" */
 
 typedef struct sv_sirs_frame {
     uint32_t number; /* the frame's number (strictly increasing through the index) */
     uint32_t length; /* bytes of the frame as stored (version 1: its .sirz image) */
     uint64_t offset; /* where the image starts in the file (from the lengths before it) */
+    uint8_t predicted; /* version 3: its features are predicted from the frame before's latents */
 } sv_sirs_frame;
 
 typedef struct sv_sirs {
