@@ -113,6 +113,7 @@ typedef struct chan_models {
     sv_rc_bitmodel sign[NSIGN], exp[EXP_BITS];
     sv_rc_bitmodel same[NREFMAG][NMISS][NEQNB]; /* inter-frame: "equals the reference" (not 0) */
     sv_rc_bitmodel zero_ref0[NSELF][NFACES][NNEAR]; /* inter-frame: the zero flag where the reference is 0 */
+    sv_rc_bitmodel zero_refx[NSELF][NFACES][NNEAR]; /* inter-frame: where it is not 0 and not the value */
 } chan_models;
 
 /* A voxel equal in every channel to a face neighbour is sent as a copy of it: flat parts
@@ -179,6 +180,7 @@ static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
             for (int q = 0; q < NNEAR; q++) {
                 model_start(&cm->zero[s][f][q], pz);
                 model_start(&cm->zero_ref0[s][f][q], pz);
+                model_start(&cm->zero_refx[s][f][q], pz);
                 for (int k = 0; k < SV_LATENT_UNARY; k++) model_start(&cm->gt[s][f][q][k], pg[k]);
             }
     for (int k = 0; k < NSIGN; k++) sv_rc_bitmodel_init(&cm->sign[k]);
@@ -508,14 +510,18 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
                 goto done;
             }
             sv_rc_bitmodel *zero = &cc->ch[c].zero[x.self][x.face][x.near];
-            if (r >= 0) { /* a reference value 0 gives the zero flag models of its own, any other its flag */
+            if (r >= 0) { /* a reference value 0 gives the zero flag models of its own, any other its flag
+                           * and, when that says no, other zero flag models again */
                 int32_t rv = cc->ref->sym[(size_t)r * (size_t)w + (size_t)c];
                 if (rv == 0) zero = &cc->ch[c].zero_ref0[x.self][x.face][x.near];
                 else if (plain_flag(cc, same_model(cc, &cc->ch[c], nb, w, c, rv, miss), v == rv)) {
                     if (cc->d) sym_out[at] = rv;
                     coded += rv < 0 ? -(int64_t)rv : rv;
                     continue;
-                } else miss++;
+                } else {
+                    miss++;
+                    zero = &cc->ch[c].zero_refx[x.self][x.face][x.near];
+                }
             }
             moves mv = cc->up ? probe_moves(cc, &cc->ch[c], x, v) : (moves){0, 0};
             double before = cc->bits; /* the value's own cost is what coding it adds */
