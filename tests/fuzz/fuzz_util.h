@@ -13,7 +13,7 @@
 
 /* Writes data to a file named "input<ext>" in a folder made once per process; returns
  * its path (static storage) or NULL. */
-static const char *fuzz_file(const uint8_t *data, size_t size, const char *ext)
+static inline const char *fuzz_file(const uint8_t *data, size_t size, const char *ext)
 {
     static char dir[64], path[128];
     if (!dir[0]) {
@@ -29,18 +29,25 @@ static const char *fuzz_file(const uint8_t *data, size_t size, const char *ext)
 }
 
 /* The shipped model a file names by the first id_len bytes of its id (the default when
- * none matches: the decoder then refuses the file), kept open across inputs and reopened
- * only when another is named, so that the corpus's seeds of every shipped model reach the
- * stream decoders. Aborts if no model opens. */
-static const sv_snc_model *fuzz_model_for(const uint8_t *id, size_t id_len)
+ * none does: the decoder then refuses the file), so that the corpus's seeds of every
+ * shipped model reach the stream decoders. Every shipped model is opened once, on the
+ * first call (matching an id against them is a memcmp, not a hash of each). Aborts if
+ * the default does not open. */
+static inline const sv_snc_model *fuzz_model_for(const uint8_t *id, size_t id_len)
 {
-    static sv_snc_model m;
-    static int ready;
-    if (ready && id_len <= 32 && !memcmp(m.id, id, id_len)) return &m;
-    if (ready) sv_snc_model_free(&m), ready = 0;
-    if (sv_model_open_for(NULL, id, id_len, &m) && sv_model_open(NULL, &m)) abort();
-    ready = 1;
-    return &m;
+    enum { MOST = 32 };
+    static sv_snc_model all[MOST], def;
+    static int n = -1;
+    if (n < 0) {
+        char list[2048];
+        sv_model_list(list, sizeof list);
+        n = 0;
+        for (char *t = strtok(list, ", "); t && n < MOST; t = strtok(NULL, ", ")) n += sv_model_open(t, &all[n]) == 0;
+        if (sv_model_open(NULL, &def)) abort();
+    }
+    for (int i = 0; i < n && id_len <= 32; i++)
+        if (!memcmp(all[i].id, id, id_len)) return &all[i];
+    return &def;
 }
 
 #endif
