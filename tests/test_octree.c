@@ -4,6 +4,10 @@
  * mesh's SIR at K = 128, unique(ijk >> 2)); non-canonical input is rejected; hostile
  * streams (every truncation of a small stream, byte flips, headers asking for too many
  * points or a deep tree) fail cleanly or decode to a canonical set within max_points.
+ * Predicted from a reference set (a sequence's frame before): no reference is the plain
+ * stream byte for byte; a set that changes 10% of a real latent set's points round-trips
+ * and costs under 65% of it coded alone, the reference itself under 25%; hostile streams
+ * with a reference fail cleanly; a non-canonical reference is refused.
  *
  *   test_octree MESH        (ctest: the shipped examples/homer.ply) */
 #include <stdint.h>
@@ -209,6 +213,54 @@ static void test_corrupt(const int32_t *c, size_t n)
     free(s);
 }
 
+/* Sets predicted from a reference: ref (rn points) and a set made from it. */
+static void test_reference(const int32_t *ref, size_t rn)
+{
+    int32_t *b = malloc(2 * rn * 3 * sizeof *b), *d = NULL;
+    size_t nb = 0, nd = 0;
+    for (size_t i = 0; i < rn; i++) { /* 5% dropped, 5% grow a neighbour along z */
+        uint32_t r = rnd() % 20;
+        if (r) memcpy(b + 3 * nb++, ref + 3 * i, 3 * sizeof *b);
+        if (r == 1) memcpy(b + 3 * nb, ref + 3 * i, 3 * sizeof *b), b[3 * nb++ + 2] += 1;
+    }
+    nb = canonicalise(b, nb);
+    uint8_t *alone = NULL, *plain = NULL, *pred = NULL, *same = NULL;
+    size_t na = 0, np = 0, nq = 0, ns = 0;
+    CHECK(sv_octree_encode(b, nb, &alone, &na) == 0 && sv_octree_encode_ref(b, nb, NULL, 0, &plain, &np) == 0 &&
+              sv_octree_encode_ref(b, nb, ref, rn, &pred, &nq) == 0 && sv_octree_encode_ref(ref, rn, ref, rn, &same, &ns) == 0,
+          "%s", sv_last_error());
+    CHECK(np == na && !memcmp(plain, alone, na), "without a reference: not the plain stream");
+    CHECK(sv_octree_decode_ref(pred, nq, nb, ref, rn, &d, &nd) == 0 && nd == nb && !memcmp(d, b, nb * 3 * sizeof *d),
+          "a predicted set does not round-trip: %s", sv_last_error());
+    free(d), d = NULL;
+    printf("predicted from a reference of %zu points: %zu points alone %zu bytes, predicted %zu (%+.1f%%); the "
+           "reference itself %zu bytes\n", rn, nb, na, nq, 100.0 * ((double)nq / (double)na - 1.0), ns);
+    CHECK(nq < 0.65 * (double)na, "predicted %zu bytes, alone %zu", nq, na); /* 0.59 here on 2026-12-23 */
+    CHECK(ns < 0.25 * (double)na, "the reference predicted from itself: %zu bytes", ns);
+    /* hostile: truncations and flips fail cleanly or decode canonical sets within the cap */
+    size_t bad = 0;
+    for (size_t cut = 0; cut < nq; cut += 1 + nq / 200) {
+        if (sv_octree_decode_ref(pred, cut, nb, ref, rn, &d, &nd) == 0) {
+            CHECK(nd <= nb && is_canonical(d, nd), "hostile predicted stream: %zu points", nd);
+            bad++;
+        }
+        free(d), d = NULL;
+    }
+    uint8_t *t = malloc(nq);
+    for (int r = 0; r < 200 && t; r++) {
+        memcpy(t, pred, nq);
+        t[rnd() % nq] ^= (uint8_t)(1 + rnd() % 255);
+        if (sv_octree_decode_ref(t, nq, nb, ref, rn, &d, &nd) == 0)
+            CHECK(nd <= nb && is_canonical(d, nd), "flipped predicted stream: %zu points", nd);
+        free(d), d = NULL;
+    }
+    free(t);
+    int32_t swapped[6] = {ref[3], ref[4], ref[5], ref[0], ref[1], ref[2]};
+    CHECK(sv_octree_decode_ref(pred, nq, nb, swapped, 2, &d, &nd) != 0 && !d, "a non-canonical reference accepted");
+    CHECK(sv_octree_encode_ref(b, nb, swapped, 2, &t, &nd) != 0, "a non-canonical reference accepted to encode");
+    free(alone), free(plain), free(pred), free(same), free(b);
+}
+
 /* The latent set of a corpus mesh at K. */
 static int latent_set(const char *path, int K, int32_t **out, size_t *n)
 {
@@ -247,6 +299,7 @@ int main(int argc, char **argv)
         size_t ns = roundtrip("mesh K=128 latents", c, n);
         /* G-PCC reaches about 1.22 bits per point at K = 128; we must not be worse */
         CHECK(8.0 * (double)ns <= 1.22 * (double)n, "mesh K=128: %.3f bits per point", 8.0 * (double)ns / (double)n);
+        test_reference(c, n);
         /* a small stream for the sweep: the points in one corner of the grid */
         size_t m = 0;
         for (size_t i = 0; i < n; i++)

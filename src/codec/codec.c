@@ -600,7 +600,8 @@ int sv_codec_decode_latents_ref(const uint8_t *buf, size_t n, const char *what, 
     int32_t *coords = NULL, *sym = NULL;
     size_t nc = 0;
     double t0 = sv_now();
-    if (sv_octree_decode(h->coords, h->coords_len, (size_t)h->nlatent, &coords, &nc))
+    if (ref ? sv_octree_decode_ref(h->coords, h->coords_len, (size_t)h->nlatent, ref->coords, ref->n, &coords, &nc)
+            : sv_octree_decode(h->coords, h->coords_len, (size_t)h->nlatent, &coords, &nc))
         return sv_fail("%s: %s", what, sv_last_error());
     int rc = -1;
     int64_t side = sv_sirz_latent_side(h);
@@ -646,13 +647,15 @@ int sv_codec_predict(const uint8_t *img, size_t n, const char *what, const sv_sn
     if (sv_codec_decode_latents_ref(img, n, what, m, NULL, keep, &h, &y, counts, NULL)) return -1;
     sv_sparse_free(&y);
     if (!ref || sv_sirz_feature_coding(&h) != SV_LATENT_CONTEXT) return 0;
-    uint8_t *fs = NULL;
-    size_t fl = 0;
-    int rc = sv_latent_encode_ref(m, ref, keep->coords, keep->sym, keep->n, &fs, &fl);
-    if (!rc && fl < h.feats_len) { /* else the frame's own coding it stays */
-        h.feats = fs, h.feats_len = fl, h.version = 0;
+    uint8_t *fs = NULL, *cs = NULL;
+    size_t fl = 0, cl = 0;
+    int rc = sv_latent_encode_ref(m, ref, keep->coords, keep->sym, keep->n, &fs, &fl) ||
+             sv_octree_encode_ref(keep->coords, keep->n, ref->coords, ref->n, &cs, &cl);
+    if (!rc && fl + cl < h.feats_len + h.coords_len) { /* else the frame's own coding it stays */
+        h.feats = fs, h.feats_len = fl, h.coords = cs, h.coords_len = cl, h.version = 0;
         rc = sv_sirz_pack(&h, out, out_n);
     }
+    free(cs);
     free(fs);
     if (rc) sv_latent_frame_free(keep);
     return rc;

@@ -120,8 +120,8 @@ int sv_codec_decode_latents_ref(const uint8_t *buf, size_t n, const char *what, 
 
 /* Inter-frame coding of a sequence's frame: keep gets the latents of image img (a .sirz
  * coded alone, checked as any); with a reference ref (the frame before's latents), *out
- * gets the image again with its features predicted from ref (version 7, malloc'd) when
- * that is smaller, else NULL (the image as it is is the smaller). Returns 0 or -1. */
+ * gets the image again with its latent positions and features predicted from ref (version 7,
+ * malloc'd) when that is smaller, else NULL (the image as it is is the smaller). Returns 0 or -1. */
 int sv_codec_predict(const uint8_t *img, size_t n, const char *what, const sv_snc_model *m,
                      const sv_latent_frame *ref, sv_latent_frame *keep, uint8_t **out, size_t *out_n);
 

@@ -100,17 +100,19 @@ static void counter_update(counter *c, int bit, const uint16_t *rate)
     if (c->n < COUNT_LIMIT) c->n++;
 }
 
-#define NM 6          /* context models */
+#define NM_ALONE 6    /* context models of a set coded alone */
+#define NM 8          /* with a reference set (the frame before's): two more */
 #define NIN (NM + 1)  /* mixer inputs: the models and a bias */
-#define NSETS 16      /* mixer weight sets */
+#define NSETS 32      /* mixer weight sets (16 without a reference) */
 #define MIX_SHIFT 11
 #define WMAX (1 << 22)
-static const int model_bits[NM] = {13, 14, 15, 17, 16, 18};
+static const int model_bits[NM] = {13, 14, 15, 17, 16, 18, 12, 17};
 
-#define APM_CTX 256
+#define APM_CTX 512 /* 256 without a reference */
 #define APM_RATE 6
 
 typedef struct coder {
+    int nm;                /* the models in use: NM_ALONE, or NM with a reference set */
     int16_t stretch[4096]; /* inverse of squash */
     uint16_t rate[COUNT_LIMIT + 1];
     counter *m[NM];
@@ -125,9 +127,10 @@ static void coder_free(coder *c)
     for (int i = 0; i < NM; i++) free(c->m[i]);
 }
 
-static int coder_init(coder *c)
+static int coder_init(coder *c, int with_ref)
 {
     memset(c, 0, sizeof *c);
+    c->nm = with_ref ? NM : NM_ALONE;
     /* stretch(p) = the x whose squash is nearest p, by walking x upwards */
     int x = -2047;
     for (int p = 0; p < 4096; p++) {
@@ -144,7 +147,13 @@ static int coder_init(coder *c)
         for (size_t j = 0; j < n; j++) c->m[i][j] = (counter){32768, 0};
     }
     for (int s = 0; s < NSETS; s++)
-        for (int i = 0; i < NIN; i++) c->w[s][i] = i < NM ? (2 << 16) / NM : 0; /* sum 2: the models start out trusted */
+        for (int i = 0; i < NIN; i++) c->w[s][i] = i < c->nm ? (2 << 16) / c->nm : 0; /* sum 2: the models start out trusted */
+    if (with_ref) /* the reference's models start out trusted (sum 3; tried on homer's latents: 167 bytes
+                   * for a 10% change of 282 alone, 192 with the weights of a set alone) */
+        for (int s = 0; s < NSETS; s++) {
+            for (int i = 0; i < NM_ALONE; i++) c->w[s][i] = (1 << 15) / NM_ALONE;
+            c->w[s][NM_ALONE] = 3 << 15, c->w[s][NM_ALONE + 1] = 1 << 16;
+        }
     for (int a = 0; a < APM_CTX; a++)
         for (int j = 0; j < 33; j++) c->apm[a][j] = (uint16_t)(squash((j - 16) * 128) * 16);
     return 0;
@@ -155,14 +164,15 @@ static int code_bit(coder *c, int bit, const uint32_t *k, int set, int actx)
 {
     counter *m[NM];
     int x[NIN];
-    for (int i = 0; i < NM; i++) {
+    const int nm = c->nm, nin = nm + 1; /* the bias is input nm */
+    for (int i = 0; i < nm; i++) {
         m[i] = c->m[i] + k[i];
         x[i] = c->stretch[m[i]->p >> 4];
     }
-    x[NM] = 256;
+    x[nm] = 256;
     int32_t *w = c->w[set];
     int64_t dot = 0;
-    for (int i = 0; i < NIN; i++) dot += (int64_t)w[i] * x[i];
+    for (int i = 0; i < nin; i++) dot += (int64_t)w[i] * x[i];
     int64_t d = asr(dot, 16);
     int st = d > 2047 ? 2047 : d < -2047 ? -2047 : (int)d;
     int p = squash(st);
@@ -174,11 +184,11 @@ static int code_bit(coder *c, int bit, const uint32_t *k, int set, int actx)
     if (c->dec) bit = sv_rc_decode_bit_p(c->dec, p16);
     else sv_rc_encode_bit_p(c->enc, p16, bit);
     int err = (bit << 12) - p;
-    for (int i = 0; i < NIN; i++) { /* clamped: no overflow on any stream */
+    for (int i = 0; i < nin; i++) { /* clamped: no overflow on any stream */
         int32_t v = w[i] + (int32_t)asr((int64_t)x[i] * err, MIX_SHIFT);
         w[i] = v > WMAX ? WMAX : v < -WMAX ? -WMAX : v;
     }
-    for (int i = 0; i < NM; i++) counter_update(m[i], bit, c->rate);
+    for (int i = 0; i < nm; i++) counter_update(m[i], bit, c->rate);
     int jn = j + (f >= 64); /* the nearer table point learns */
     t[jn] = (uint16_t)(t[jn] + (int32_t)asr((int32_t)(bit ? 65535 : 0) - t[jn], APM_RATE));
     return bit;
@@ -215,6 +225,7 @@ typedef struct level {
     uint8_t *pocc;        /* per parent: children found occupied */
     uint8_t tow[8][7];    /* per child offset: the 7 parent-level cells toward it */
     int fine;             /* coding the last level */
+    const pset *ref;      /* the reference set at this level (NULL: none) */
 } level;
 
 static int visit(level *lv, size_t t, int dx, int dy, int dz)
@@ -261,8 +272,19 @@ static int visit(level *lv, size_t t, int dx, int dy, int dz)
         /* the parent's whole 26-neighbourhood, hashed (pays off from K = 256 on) */
         uint64_t hk = ((uint64_t)pm << 4 | (uint64_t)ci << 1 | f) * 0x9E3779B97F4A7C15ull;
         k[5] = (uint32_t)(hk >> (64 - 18));
-        int set = popcount32(faces) | (popcount32(tow) > 3) << 2 | (int)f << 3;
-        bit = code_bit(lv->c, bit, k, set, (int)(tow | f << 7));
+        int set = popcount32(faces) | (popcount32(tow) > 3) << 2 | (int)f << 3, actx = (int)(tow | f << 7);
+        if (lv->ref) { /* the reference's cell and its 6 face neighbours at this level */
+            static const int8_t face6[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
+            uint32_t rb = (uint32_t)pset_has(lv->ref, X, Y, Z), rf = 0;
+            for (int i = 0; i < 6; i++)
+                rf |= (uint32_t)pset_has(lv->ref, (int64_t)X + face6[i][0], (int64_t)Y + face6[i][1],
+                                         (int64_t)Z + face6[i][2])
+                      << i;
+            k[6] = rb | (uint32_t)popcount32(rf) << 1 | faces << 4 | (uint32_t)(ncz < 15 ? ncz : 15) << 7 | f << 11;
+            k[7] = rb | rf << 1 | tow << 7 | (uint32_t)popcount32(faces) << 14 | f << 15;
+            set |= (int)rb << 4, actx |= (int)rb << 8;
+        }
+        bit = code_bit(lv->c, bit, k, set, actx);
     }
     if (bit) {
         if (lv->nc == lv->cap) return sv_fail("octree: more nodes than points (corrupt stream)");
@@ -338,6 +360,8 @@ typedef struct work {
     uint32_t *pmask;
     uint8_t *pocc;
     int32_t *truth;      /* encoder only */
+    int32_t *ra;         /* the reference set at a level, and its hash slots (with a reference) */
+    uint32_t *sr;
 } work;
 
 static void work_free(work *w)
@@ -349,11 +373,23 @@ static void work_free(work *w)
     free(w->pmask);
     free(w->pocc);
     free(w->truth);
+    free(w->ra);
+    free(w->sr);
 }
 
-static int work_alloc(work *w, size_t n, int enc)
+static int work_alloc(work *w, size_t n, int enc, size_t rn)
 {
     memset(w, 0, sizeof *w);
+    if (rn) {
+        size_t rcap = 16;
+        while (rcap < 2 * rn) rcap *= 2;
+        w->ra = malloc(3 * rn * sizeof *w->ra);
+        w->sr = malloc(rcap * sizeof *w->sr);
+        if (!w->ra || !w->sr) {
+            work_free(w);
+            return sv_fail("octree coder: out of memory for a reference of %zu points", rn);
+        }
+    }
     size_t cap = 16;
     while (cap < 2 * n) cap *= 2;
     w->a = malloc(3 * n * sizeof *w->a);
@@ -386,9 +422,12 @@ static size_t shifted_unique(const int32_t *coords, size_t n, int shift, int32_t
     return m;
 }
 
-/* The levels from depth - 1 down to 0, shared by both directions. */
-static int code_tree(coder *c, work *w, const int32_t *coords, size_t n, int depth, size_t *n_out)
+/* The levels from depth - 1 down to 0, shared by both directions; ref (rn points,
+ * canonical) the reference set or NULL. */
+static int code_tree(coder *c, work *w, const int32_t *coords, size_t n, int depth, const int32_t *ref, size_t rn,
+                     size_t *n_out)
 {
+    pset hr = {w->sr, 0, NULL};
     level lv;
     memset(&lv, 0, sizeof lv);
     lv.c = c;
@@ -415,6 +454,13 @@ static int code_tree(coder *c, work *w, const int32_t *coords, size_t n, int dep
         lv.pmask = w->pmask;
         lv.pocc = w->pocc;
         lv.fine = L == 0;
+        lv.ref = NULL;
+        if (ref && rn) {
+            size_t m = shifted_unique(ref, rn, L, w->ra);
+            pset_reset(&hr, m, w->ra);
+            for (size_t i = 0; i < m; i++) pset_insert(&hr, (uint32_t)i);
+            lv.ref = &hr;
+        }
         if (code_level(&lv)) return -1;
         /* swap: the children are the next parents */
         int32_t *t = par;
@@ -441,22 +487,41 @@ static int depth_of(const int32_t *coords, size_t n)
 
 int sv_octree_encode(const int32_t *coords, size_t n, uint8_t **out, size_t *out_n)
 {
-    *out = NULL;
-    *out_n = 0;
-    if (n > SV_OCTREE_MAX_POINTS) return sv_fail("octree: %zu points (at most %zu)", n, SV_OCTREE_MAX_POINTS);
+    return sv_octree_encode_ref(coords, n, NULL, 0, out, out_n);
+}
+
+int sv_octree_decode(const uint8_t *buf, size_t n, size_t max_points, int32_t **coords, size_t *n_out)
+{
+    return sv_octree_decode_ref(buf, n, max_points, NULL, 0, coords, n_out);
+}
+
+/* A reference set must be canonical (its levels are built by the same shifts). */
+static int check_points(const int32_t *coords, size_t n, const char *what)
+{
+    if (n > SV_OCTREE_MAX_POINTS) return sv_fail("octree: %s of %zu points (at most %zu)", what, n, SV_OCTREE_MAX_POINTS);
     for (size_t i = 0; i < n; i++) {
         const int32_t *p = coords + 3 * i;
         if (p[0] < 0 || p[1] < 0 || p[2] < 0)
-            return sv_fail("octree: point %zu has a negative coordinate", i);
+            return sv_fail("octree: point %zu of the %s has a negative coordinate", i, what);
         if (i) {
             const int32_t *q = p - 3;
             int c = q[0] != p[0] ? (q[0] < p[0] ? -1 : 1)
                   : q[1] != p[1] ? (q[1] < p[1] ? -1 : 1)
                   : q[2] != p[2] ? (q[2] < p[2] ? -1 : 1) : 0;
             if (c >= 0)
-                return sv_fail("octree: points not in canonical order (sorted, distinct) at %zu", i);
+                return sv_fail("octree: the %s's points not in canonical order (sorted, distinct) at %zu", what, i);
         }
     }
+    return 0;
+}
+
+int sv_octree_encode_ref(const int32_t *coords, size_t n, const int32_t *ref, size_t rn, uint8_t **out,
+                         size_t *out_n)
+{
+    *out = NULL;
+    *out_n = 0;
+    if (!ref) rn = 0;
+    if (check_points(coords, n, "set") || (rn && check_points(ref, rn, "reference"))) return -1;
     int depth = depth_of(coords, n);
     uint8_t head[11];
     size_t nh = 0;
@@ -467,8 +532,8 @@ int sv_octree_encode(const int32_t *coords, size_t n, uint8_t **out, size_t *out
     if (depth > 0) {
         coder c;
         work w;
-        if (coder_init(&c)) return -1;
-        if (work_alloc(&w, n, 1)) {
+        if (coder_init(&c, rn > 0)) return -1;
+        if (work_alloc(&w, n, 1, rn)) {
             coder_free(&c);
             return -1;
         }
@@ -476,7 +541,7 @@ int sv_octree_encode(const int32_t *coords, size_t n, uint8_t **out, size_t *out
         sv_rc_enc_init(&enc);
         c.enc = &enc;
         size_t got = 0;
-        int rc = code_tree(&c, &w, coords, n, depth, &got);
+        int rc = code_tree(&c, &w, coords, n, depth, ref, rn, &got);
         coder_free(&c);
         work_free(&w);
         if (rc) {
@@ -498,11 +563,13 @@ int sv_octree_encode(const int32_t *coords, size_t n, uint8_t **out, size_t *out
     return 0;
 }
 
-int sv_octree_decode(const uint8_t *buf, size_t n, size_t max_points, int32_t **coords,
-                     size_t *n_out)
+int sv_octree_decode_ref(const uint8_t *buf, size_t n, size_t max_points, const int32_t *ref, size_t rn,
+                         int32_t **coords, size_t *n_out)
 {
     *coords = NULL;
     *n_out = 0;
+    if (!ref) rn = 0;
+    if (rn && check_points(ref, rn, "reference")) return -1;
     if (n < 2) return sv_fail("octree: stream of %zu bytes is too short", n);
     int depth = buf[0];
     if (depth > 31) return sv_fail("octree: depth %d (at most 31)", depth);
@@ -522,8 +589,8 @@ int sv_octree_decode(const uint8_t *buf, size_t n, size_t max_points, int32_t **
     }
     coder c;
     work w;
-    if (coder_init(&c)) return -1;
-    if (work_alloc(&w, np, 0)) {
+    if (coder_init(&c, rn > 0)) return -1;
+    if (work_alloc(&w, np, 0, rn)) {
         coder_free(&c);
         return -1;
     }
@@ -531,7 +598,7 @@ int sv_octree_decode(const uint8_t *buf, size_t n, size_t max_points, int32_t **
     sv_rc_dec_init(&dec, buf + pos, n - pos);
     c.dec = &dec;
     size_t got = 0;
-    int rc = code_tree(&c, &w, NULL, np, depth, &got);
+    int rc = code_tree(&c, &w, NULL, np, depth, ref, rn, &got);
     coder_free(&c);
     if (!rc && sv_rc_dec_failed(&dec)) rc = sv_fail("octree: truncated or corrupt stream");
     if (!rc && got != np) rc = sv_fail("octree: %zu points decoded, header says %zu", got, np);

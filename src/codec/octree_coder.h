@@ -34,4 +34,15 @@ int sv_octree_encode(const int32_t *coords, size_t n, uint8_t **out, size_t *out
 int sv_octree_decode(const uint8_t *buf, size_t n, size_t max_points, int32_t **coords,
                      size_t *n_out);
 
+/* The same codings predicted from a reference set ref[rn][3] (canonical; NULL or rn = 0:
+ * none, the streams of sv_octree_encode / sv_octree_decode): a sequence's frame coded
+ * against the frame before's latent positions. Each level's bits get two more context
+ * models from the reference at that level (the cell and its 6 face neighbours), and the
+ * mixer's weight set and the refinement stage know whether the reference has the cell.
+ * The decoder must be given the reference the encoder was. Returns 0 or -1. */
+int sv_octree_encode_ref(const int32_t *coords, size_t n, const int32_t *ref, size_t rn, uint8_t **out,
+                         size_t *out_n);
+int sv_octree_decode_ref(const uint8_t *buf, size_t n, size_t max_points, const int32_t *ref, size_t rn,
+                         int32_t **coords, size_t *n_out);
+
 #endif
