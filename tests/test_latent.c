@@ -297,7 +297,7 @@ int main(void)
         uint8_t *eq = NULL;
         size_t neq = 0;
         CHECK(sv_latent_encode_ref(&m, &ra, ca, sa, na, &eq, &neq) == 0, "%s", sv_last_error());
-        double bound = sv_latent_min_bits(&m, SV_LATENT_CONTEXT) / 16.0;
+        double bound = sv_latent_min_bits(&m, SV_LATENT_CONTEXT);
         printf("inter-frame: a frame equal to its reference, %zu latents: %zu bytes (bound %.0f)\n", na, neq,
                (double)na * bound / 8.0);
         CHECK(8.0 * (double)neq >= (double)na * bound - 64.0, "%zu bytes for %zu repeated voxels beat the bound", neq, na);

@@ -760,7 +760,7 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
      * entropy decoding only, no network */
     sv_latent_frame prev = {0};
     uint32_t start = first, walked = 0;
-    while (start > 0 && h.frames[start].predicted) start--;
+    while (!rc && start > 0 && h.frames[start].predicted) start--;
     for (uint32_t i = start; i < first && !rc; i++, walked++) {
         uint8_t *buf = NULL;
         size_t n = 0;
@@ -770,7 +770,8 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
         sv_latent_frame cur;
         char what[PATH_CAP + 32];
         snprintf(what, sizeof what, "%s (frame %u)", in, h.frames[i].number);
-        if (!(rc = sv_sirs_read_frame(f, &h, i, in, &buf, &n)))
+        if (!(rc = sv_sirs_read_frame(f, &h, i, in, &buf, &n))) rc = sv_codec_check_memory(buf, n, what, o->max_memory);
+        if (!rc)
             rc = sv_codec_decode_latents_ref(buf, n, what, &m, h.frames[i].predicted ? &prev : NULL, &cur, &fh, &y,
                                              counts, NULL);
         free(buf);

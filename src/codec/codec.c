@@ -591,7 +591,7 @@ int sv_codec_decode_latents_ref(const uint8_t *buf, size_t n, const char *what, 
         return sv_fail("%s: rate position %g outside the model's range (corrupt file)", what,
                        sv_codec_rate_of(h->rate));
     /* the feature stream must be able to hold nlatent voxels before they are allocated */
-    double minbits = sv_latent_min_bits(m, sv_sirz_feature_coding(h)) / (ref ? m->arch.width : 1);
+    double minbits = sv_latent_min_bits(m, sv_sirz_feature_coding(h));
     if (ref && sv_sirz_feature_coding(h) != SV_LATENT_CONTEXT)
         return sv_fail("%s: a frame predicted from the one before must have the context coding (corrupt file)", what);
     if ((double)h->nlatent * minbits > 8.0 * (double)h->feats_len + 64.0)
@@ -705,6 +705,21 @@ size_t sv_codec_default_max_memory(void)
     return (size_t)((double)pages * (double)page / 2.0);
 }
 
+int sv_codec_check_memory(const uint8_t *buf, size_t n, const char *what, size_t max_memory)
+{
+    sv_sirz h;
+    if (sv_sirz_parse(buf, n, what, &h)) return -1;
+    if (!max_memory) max_memory = sv_codec_default_max_memory();
+    double need = sv_codec_decode_memory(&h);
+    if (need > (double)max_memory)
+        return sv_fail("%s: decoding needs about %.0f MiB (%llu latents, %llu voxels at stride 2, %llu at stride 1), "
+                       "more than the %.0f MiB allowed (--max-memory)",
+                       what, need / 1048576.0, (unsigned long long)h.nlatent,
+                       (unsigned long long)(h.stages > 1 ? h.counts[1] : 0), (unsigned long long)h.counts[0],
+                       (double)max_memory / 1048576.0);
+    return 0;
+}
+
 int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc_model *m,
                     const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
                     sv_sparse *kept_levels)
@@ -724,15 +739,10 @@ int sv_codec_decode_ref(const uint8_t *buf, size_t n, const char *what, const sv
     sv_sirz h;
     sv_sparse y = {0}, t = {0};
     size_t counts[SV_SIRZ_MAX_STAGES];
+    if (sv_codec_check_memory(buf, n, what, max_memory)) return -1;
     if (sv_sirz_parse(buf, n, what, &h)) return -1;
     if (!max_memory) max_memory = sv_codec_default_max_memory();
-    double need = sv_codec_decode_memory(&h);
-    if (need > (double)max_memory)
-        return sv_fail("%s: decoding needs about %.0f MiB (%llu latents, %llu voxels at stride 2, %llu at stride 1), "
-                       "more than the %.0f MiB allowed (--max-memory)",
-                       what, need / 1048576.0, (unsigned long long)h.nlatent,
-                       (unsigned long long)(h.stages > 1 ? h.counts[1] : 0), (unsigned long long)h.counts[0],
-                       (double)max_memory / 1048576.0);
+    double need;
     if (h.tile_shift && kept_levels) return sv_fail("%s: a tiled file: the decoder's levels are not kept", what);
     if (sv_codec_decode_latents_ref(buf, n, what, m, ref, keep, &h, &y, counts, st)) return -1;
     double t0 = sv_now();

@@ -142,6 +142,11 @@ double sv_codec_decode_memory(const sv_sirz *h);
 /* The memory a decode may use by default: half of the machine's physical memory. */
 size_t sv_codec_default_max_memory(void);
 
+/* Refuses (-1, with the numbers) a .sirz image whose decode would need more than
+ * max_memory bytes (0: sv_codec_default_max_memory) by sv_codec_decode_memory, before
+ * anything of its size is allocated; 0 when it fits. */
+int sv_codec_check_memory(const uint8_t *buf, size_t n, const char *what, size_t max_memory);
+
 /* Decompresses a .sirz image into a SIR (voxels inside the K^3 grid, distances clamped to
  * the band) with model m on backend be. A header whose estimate (sv_codec_decode_memory)
  * exceeds max_memory bytes (0: sv_codec_default_max_memory) is refused up front with the

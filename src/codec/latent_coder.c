@@ -632,6 +632,7 @@ double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how)
 {
     if (m->ncdf <= 0 || !m->cdf) return 0.0;
     if (how == SV_LATENT_STATIC) return static_min_bits(m);
-    /* every channel codes at least its zero flag, whose probability is at most 1 - 32/65536 */
-    return m->arch.width * -log2(1.0 - 32.0 / SV_RC_PROB_ONE);
+    /* a voxel copied from a neighbour (or, predicted, from the reference) is one flag, whose
+     * probability is at most 1 - 32/65536 */
+    return -log2(1.0 - 32.0 / SV_RC_PROB_ONE);
 }

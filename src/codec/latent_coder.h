@@ -79,8 +79,8 @@ int sv_latent_bits_ref(const sv_snc_model *m, const sv_latent_frame *ref, const 
                        size_t n, double *bits);
 
 /* The fewest bits any voxel can cost (static: the sum over channels of the likeliest
- * symbol's code length; context: width times the cheapest adaptive flag; predicted from a
- * reference frame, one such flag: divide by the width): a stream of len bytes holds at
+ * symbol's code length; context, with a reference frame or not: the cheapest adaptive
+ * flag, a voxel copied from a neighbour or the reference): a stream of len bytes holds at
  * most about 8 * len / sv_latent_min_bits voxels, which bounds what a decoder allocates. */
 double sv_latent_min_bits(const sv_snc_model *m, sv_latent_coding how);
 

@@ -138,7 +138,7 @@ static int coder_init(coder *c, int with_ref)
         c->stretch[p] = (int16_t)x;
     }
     for (int n = 0; n <= COUNT_LIMIT; n++) c->rate[n] = (uint16_t)(65536 * 2 / (2 * n + 3));
-    for (int i = 0; i < NM; i++) {
+    for (int i = 0; i < c->nm; i++) { /* memset left the others NULL */
         size_t n = (size_t)1 << model_bits[i];
         if (!(c->m[i] = malloc(n * sizeof *c->m[i]))) {
             coder_free(c);
@@ -281,7 +281,7 @@ static int visit(level *lv, size_t t, int dx, int dy, int dz)
                                          (int64_t)Z + face6[i][2])
                       << i;
             k[6] = rb | (uint32_t)popcount32(rf) << 1 | faces << 4 | (uint32_t)(ncz < 15 ? ncz : 15) << 7 | f << 11;
-            k[7] = rb | rf << 1 | tow << 7 | (uint32_t)popcount32(faces) << 14 | f << 15;
+            k[7] = rb | rf << 1 | tow << 7 | (uint32_t)popcount32(faces) << 14 | f << 16;
             set |= (int)rb << 4, actx |= (int)rb << 8;
         }
         bit = code_bit(lv->c, bit, k, set, actx);

@@ -52,7 +52,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             uint8_t *fb;
             size_t n;
             sv_latent_frame cur = {0};
-            if (sv_sirs_read_frame(f, &h, i, "fuzz.sirs", &fb, &n) == 0) {
+            if (sv_sirs_read_frame(f, &h, i, "fuzz.sirs", &fb, &n) == 0) { /* within 1 GiB, as decompress checks */
+                if (sv_codec_check_memory(fb, n, "fuzz.sirs", (size_t)1 << 30)) {
+                    free(fb);
+                    sv_latent_frame_free(&prev);
+                    continue;
+                }
                 sv_sirz fh;
                 sv_sparse y;
                 size_t counts[SV_SIRZ_MAX_STAGES];
