@@ -470,28 +470,43 @@ static void fit_check_free(fit_check *c, uint32_t nframes)
 
 static int write_all(FILE *f, const void *b, size_t n) { return n == 0 || fwrite(b, 1, n, f) == n ? 0 : -1; }
 
-/* Writes frame i (stored: its bytes as coded alone) to dst: predicted from the frame
- * before when that is smaller and i is not a key frame. *prev holds the frame before's
- * latents (none for i = 0), then this frame's. Sets the frame's length and kind in h. */
+/* Frame i (stored: its bytes as coded alone) as it goes into the file: predicted from the
+ * frame before when that is smaller and i is not a key frame (*ps, malloc'd, or NULL: the
+ * stored bytes as they are). *prev holds the frame before's latents (none for i = 0),
+ * then this frame's. */
+static int code_frame(const sv_sirs *h, uint32_t i, const uint8_t *stored, size_t sn, const sv_snc_model *m,
+                      uint32_t key_interval, sv_latent_frame *prev, uint8_t **ps, size_t *psn)
+{
+    uint8_t *img = NULL, *pred = NULL;
+    size_t n = 0, pn = 0;
+    sv_latent_frame cur = {0};
+    const sv_latent_frame *ref = i % key_interval && prev->n ? prev : NULL;
+    *ps = NULL, *psn = 0;
+    int rc = sv_sirs_whole_frame(h, i, stored, sn, "a frame", &img, &n);
+    if (!rc) rc = sv_codec_predict(img, n, "a frame", m, ref, &cur, &pred, &pn);
+    if (!rc && pred) rc = sv_sirs_store_frame(pred, pn, ps, psn);
+    if (!rc && *ps && *psn > SV_SIRS_MAX_FRAME_BYTES)
+        rc = sv_fail("frame %u: %zu bytes, over a frame's limit", h->frames[i].number, *psn);
+    if (rc) free(*ps), *ps = NULL, *psn = 0;
+    free(img), free(pred);
+    sv_latent_frame_free(prev);
+    *prev = cur;
+    return rc;
+}
+
+/* Writes frame i to dst as code_frame makes it; sets its length and kind in h. */
 static int write_frame(FILE *dst, const char *dst_name, sv_sirs *h, uint32_t i, const uint8_t *stored, size_t sn,
                        const sv_snc_model *m, uint32_t key_interval, sv_latent_frame *prev)
 {
-    uint8_t *img = NULL, *pred = NULL, *ps = NULL;
-    size_t n = 0, pn = 0, psn = 0;
-    sv_latent_frame cur = {0};
-    const sv_latent_frame *ref = i % key_interval && prev->n ? prev : NULL;
-    int rc = sv_sirs_whole_frame(h, i, stored, sn, "a frame", &img, &n);
-    if (!rc) rc = sv_codec_predict(img, n, "a frame", m, ref, &cur, &pred, &pn);
-    if (!rc && pred) rc = sv_sirs_store_frame(pred, pn, &ps, &psn);
-    if (!rc && ps && psn > SV_SIRS_MAX_FRAME_BYTES) rc = sv_fail("frame %u: %zu bytes, over a frame's limit", h->frames[i].number, psn);
+    uint8_t *ps = NULL;
+    size_t psn = 0;
+    int rc = code_frame(h, i, stored, sn, m, key_interval, prev, &ps, &psn);
     if (!rc) {
         h->frames[i].predicted = ps != NULL;
         h->frames[i].length = (uint32_t)(ps ? psn : sn);
         if (write_all(dst, ps ? ps : stored, ps ? psn : sn)) rc = sv_fail("%s: write failed (disk full?)", dst_name);
     }
-    free(img), free(pred), free(ps);
-    sv_latent_frame_free(prev);
-    *prev = cur;
+    free(ps);
     return rc;
 }
 
@@ -603,19 +618,29 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         if (!rc) rc = sv_sirs_check_frame(&h, i, &fh, out);
         uint8_t *stored = NULL; /* without what the container holds */
         size_t sn = 0;
+        int pred = 0; /* predicted from the frame before */
         if (!rc) rc = sv_sirs_store_frame(buf, n, &stored, &sn);
         if (!rc) h.frames[i].number = fl.number[i], h.frames[i].length = (uint32_t)sn;
         if (!rc && spool && write_all(spool, stored, sn)) rc = sv_fail("the frames' spool: write failed (disk full?)");
-        if (!rc && !spool) rc = write_frame(f, out, &h, i, stored, sn, &m, o->key_interval, &prev);
+        if (!rc && spool) { /* what it will cost in the file: the fit prices its update against that */
+            uint8_t *ps = NULL;
+            size_t psn = 0;
+            rc = code_frame(&h, i, stored, sn, &m, o->key_interval, &prev, &ps, &psn);
+            if (ps) sn = psn, pred = 1;
+            free(ps);
+        }
+        if (!rc && !spool) {
+            rc = write_frame(f, out, &h, i, stored, sn, &m, o->key_interval, &prev);
+            sn = h.frames[i].length, pred = h.frames[i].predicted;
+        }
         free(stored);
         if (!rc) {
-            sn = h.frames[i].length;
             frame_bytes += sn;
             net_s += st.net_s, sdf_s += tb - ta;
             if (sir.n > peak_voxels) peak_voxels = sir.n;
             if (!o->quiet)
                 fprintf(info, "  frame %u (%u/%u): %zu voxels -> %zu bytes%s (%.2f s)\n", fl.number[i], i + 1, F, sir.n, sn,
-                        h.frames[i].predicted ? ", predicted from the frame before" : "", sv_now() - ta);
+                        pred ? ", predicted from the frame before" : "", sv_now() - ta);
             fflush(info);
         }
         free(buf);
@@ -662,6 +687,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         h.update_len = (uint32_t)update_n;
         if (!rc && write_all(f, update, update_n)) rc = sv_fail("%s: write failed (disk full?)", out);
         /* the spooled frames after the update, predicted from one another as they go */
+        sv_latent_frame_free(&prev);
         if (!rc && fseeko(spool, 0, SEEK_SET) != 0) rc = sv_fail("the frames' spool: %s", strerror(errno));
         frame_bytes = 0;
         for (uint32_t i = 0; i < F && !rc; i++) {
