@@ -283,6 +283,18 @@ static int sign_class(const int32_t *sym, const long nb[NB], int k, int w, int c
     return v < 0 ? 0 : v > 0 ? 2 : 1;
 }
 
+/* One bit with model b on whichever side cc is (measured at the usual rates). */
+static int plain_flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
+{
+    if (cc->e) sv_rc_encode_bit(cc->e, b, bit);
+    else if (cc->d) bit = sv_rc_decode_bit(cc->d, b);
+    else {
+        cc->bits += bit_cost(cc, sv_rc_bitmodel_p(b), bit);
+        sv_rc_bitmodel_update(b, bit);
+    }
+    return bit;
+}
+
 /* The copy flags of voxel i: for the Z, Y, X face neighbours present (one whose values
  * equal an earlier one's is not offered again), "voxel i equals it" until one says yes.
  * Returns 1 when i was a copy (the decoder has filled it in; a measurer gets in *broken
@@ -305,14 +317,11 @@ static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, con
         if (offered) continue;
         int same = cc->d ? 0 : !memcmp(sym + i * (size_t)w, sym + (size_t)j * (size_t)w, row);
         sv_rc_bitmodel *b = &cc->copy[q][sz][sy];
-        if (cc->e) sv_rc_encode_bit(cc->e, b, same); /* rare outside flat parts: the usual rates */
-        else if (cc->d) same = sv_rc_decode_bit(cc->d, b);
-        else {
+        if (!cc->e && !cc->d && same) { /* what no would have cost more, before the model moves */
             uint32_t p = sv_rc_bitmodel_p(b);
-            cc->bits += bit_cost(cc, p, same);
-            if (same) *broken = bit_cost(cc, p, 0) - bit_cost(cc, p, 1);
-            sv_rc_bitmodel_update(b, same);
+            *broken = bit_cost(cc, p, 0) - bit_cost(cc, p, 1);
         }
+        same = plain_flag(cc, b, same); /* rare outside flat parts: the usual rates */
         if (same) {
             if (cc->d) memcpy(sym_out + i * (size_t)w, sym_out + (size_t)j * (size_t)w, row);
             cc->state[i] = (uint8_t)(q + 1);
@@ -397,18 +406,6 @@ static void measure_copied(ctx_coder *cc, const int32_t *sym, const long nb[NB],
         size_t at = i * (size_t)w + (size_t)c;
         cc->up[at] += (float)(full + broken), cc->down[at] += (float)(full + broken);
     }
-}
-
-/* One bit with model b on whichever side cc is (measured at the usual rates). */
-static int plain_flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
-{
-    if (cc->e) sv_rc_encode_bit(cc->e, b, bit);
-    else if (cc->d) bit = sv_rc_decode_bit(cc->d, b);
-    else {
-        cc->bits += bit_cost(cc, sv_rc_bitmodel_p(b), bit);
-        sv_rc_bitmodel_update(b, bit);
-    }
-    return bit;
 }
 
 /* The reference's voxel at voxel i's position (-1: none); *j walks the reference, both
