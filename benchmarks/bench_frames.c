@@ -85,7 +85,7 @@ int main(int argc, char **argv)
                     ch += same, eq += same == (size_t)W;
                 }
                 double c0 = 0, c1 = 0, c2 = 0;
-                sv_latent_frame ref = {prev.coords, prev.sym, prev.n};
+                sv_latent_frame ref = {prev.coords, prev.sym, prev.n, 0};
                 if (sv_latent_costs(&m, cur.coords, cur.sym, cur.n, &c0, NULL, NULL) || primed_bits(&m, &prev, &cur, &c1) ||
                     sv_latent_bits_ref(&m, &ref, cur.coords, cur.sym, cur.n, &c2))
                     return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;

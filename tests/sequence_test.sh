@@ -52,6 +52,18 @@ mkdir -p "$dir/k1out"
 if "$sirvdb" decompress "$dir/k1.sirs" "$dir/k1out/d.%04d.ply" --quiet &&
    for i in 1 2 3 4; do cmp -s "$dir/k1out/d.000$i.ply" "$dir/out/d.000$i.ply" || exit 1; done; then ok
 else bad "the predicted frames decode to other surfaces than the frames coded alone"; fi
+# a version 3 file (written by sirvdb 0.9.0: homer bent over 5 frames, K = 48, 4 frames
+# predicted) decodes to the same surfaces as the same frames coded alone by that binary;
+# new files are version 4 (differences from the reference coded as such)
+fx=$(dirname "$0")/fuzz/corpus/fuzz_sirs
+mkdir -p "$dir/v3p" "$dir/v3a"
+if "$sirvdb" info "$fx/bend5_k48_v3_predicted.sirs" | grep -q "format version *3" &&
+   [ "$(npred "$fx/bend5_k48_v3_predicted.sirs")" = 4 ] &&
+   "$sirvdb" decompress "$fx/bend5_k48_v3_predicted.sirs" "$dir/v3p/d.%04d.ply" --quiet &&
+   "$sirvdb" decompress "$fx/bend5_k48_v3_alone.sirs" "$dir/v3a/d.%04d.ply" --quiet &&
+   for i in 1 2 3 4 5; do cmp -s "$dir/v3p/d.000$i.ply" "$dir/v3a/d.000$i.ply" || exit 1; done; then ok
+else bad "a version 3 sequence's predicted frames decode to other surfaces than its frames coded alone"; fi
+if "$sirvdb" info "$dir/s.sirs" | grep -q "format version *4"; then ok; else bad "a new sequence is not version 4"; fi
 expect_error "--key-interval of one mesh" 2 "$dir/x.sirz" -- "$sirvdb" compress "$mesh" "$dir/x.sirz" --key-interval 4
 expect_error "--key-interval 0" 2 "$dir/x.sirs" -- "$sirvdb" compress "$dir/f/sq.%04d.ply" "$dir/x.sirs" --key-interval 0
 

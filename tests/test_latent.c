@@ -262,7 +262,7 @@ int main(void)
                         memcpy(sb + 16 * nb, v, sizeof v), nb++;
                     }
                 }
-        sv_latent_frame ra = {ca, sa, na};
+        sv_latent_frame ra = {ca, sa, na, 0};
         uint8_t *alone = NULL, *same = NULL, *pred = NULL;
         size_t nalone = 0, nsame = 0, npred = 0;
         CHECK(sv_latent_encode(&m, SV_LATENT_CONTEXT, cb, sb, nb, &alone, &nalone) == 0 &&
@@ -281,6 +281,20 @@ int main(void)
         int rej = sv_latent_decode_ref(&m, &ra, cb, pred, npred, nb, db) == 0 &&
                   (sv_latent_decode_ref(&m, NULL, cb, pred, npred, nb, db) != 0 || memcmp(db, sb, nb * 16 * sizeof *db));
         CHECK(rej, "decoded without its reference, the frame comes back as it was");
+        /* .sirs version 3's coding (blind to the reference value where a symbol differs)
+         * still decodes; the difference coding is the smaller where symbols move by one */
+        sv_latent_frame r3 = {ca, sa, na, 1};
+        uint8_t *pred3 = NULL;
+        size_t npred3 = 0;
+        CHECK(sv_latent_encode_ref(&m, &r3, cb, sb, nb, &pred3, &npred3) == 0 &&
+                  sv_latent_decode_ref(&m, &r3, cb, pred3, npred3, nb, db) == 0 && !memcmp(db, sb, nb * 16 * sizeof *db),
+              "version 3's inter-frame coding decodes exactly: %s", sv_last_error());
+        printf("inter-frame: as version 3 codes it %zu bytes, by differences %zu (%+.1f%%)\n", npred3, npred,
+               100.0 * ((double)npred / (double)npred3 - 1.0));
+        CHECK(npred < npred3, "the difference coding %zu bytes, version 3's %zu", npred, npred3);
+        CHECK(sv_latent_decode_ref(&m, &r3, cb, pred, npred, nb, db) != 0 || memcmp(db, sb, nb * 16 * sizeof *db),
+              "a version 4 stream decoded as version 3 comes back as it was");
+        free(pred3);
         /* hostile: truncations rejected, flips never crash */
         int truncs = 1;
         for (size_t cut = 0; cut + 8 < npred; cut += 1 + npred / 300)

@@ -204,9 +204,11 @@ int main(void)
     check_version(path, 1);
     check_version(path, 2);
     check_version(path, 3);
+    check_version(path, 4);
     center0 = 0.1; /* not binary32: version 2 frames hold the f64 layout's flag only */
     check_version(path, 2);
     check_version(path, 3);
+    check_version(path, 4);
 
     /* a frame count past the bound */
     sv_sirs h;
@@ -219,9 +221,9 @@ int main(void)
     sv_put_u32(big + 84, 0xFFFFFFFFu);
     CHECK(sv_sirs_parse(big, sizeof big, 1ull << 40, "t", &h) != 0 && strstr(sv_last_error(), "frames"), "%s",
           sv_last_error());
-    /* a version 4 header: refused by name */
-    sv_put_u32(big + 4, 4);
-    CHECK(sv_sirs_parse(big, sizeof big, 1ull << 40, "t", &h) != 0 && strstr(sv_last_error(), "version 4"), "%s",
+    /* a version 5 header: refused by name */
+    sv_put_u32(big + 4, 5);
+    CHECK(sv_sirs_parse(big, sizeof big, 1ull << 40, "t", &h) != 0 && strstr(sv_last_error(), "version 5"), "%s",
           sv_last_error());
 
     /* predicted frames: never the first, never before version 3 (neither written nor read) */

@@ -798,7 +798,7 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
         snprintf(what, sizeof what, "%s (frame %u)", in, h.frames[i].number);
         if (!(rc = sv_sirs_read_frame(f, &h, i, in, &buf, &n))) rc = sv_codec_check_memory(buf, n, what, o->max_memory);
         if (!rc)
-            rc = sv_codec_decode_latents_ref(buf, n, what, &m, h.frames[i].predicted ? &prev : NULL, &cur, &fh, &y,
+            rc = sv_codec_decode_latents_ref(buf, n, what, &m, sv_sirs_reference(&h, i, &prev), &cur, &fh, &y,
                                              counts, NULL);
         free(buf);
         if (!rc) sv_sparse_free(&y), sv_latent_frame_free(&prev), prev = cur;
@@ -819,7 +819,7 @@ int seq_decompress(const char *in, const char *out, const seq_decompress_opts *o
         memset(&st, 0, sizeof st);
         sv_latent_frame cur = {0};
         if (!rc)
-            rc = sv_codec_decode_ref(buf, n, what, &m, &b.be, o->max_memory, h.frames[i].predicted ? &prev : NULL,
+            rc = sv_codec_decode_ref(buf, n, what, &m, &b.be, o->max_memory, sv_sirs_reference(&h, i, &prev),
                                      i < last ? &cur : NULL, &sir, &st, NULL);
         free(buf);
         sv_latent_frame_free(&prev);

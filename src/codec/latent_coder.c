@@ -107,13 +107,21 @@ static double static_min_bits(const sv_snc_model *m)
 #define NREFMAG 4 /* |reference value|: 0, 1, 2-3, >= 4 */
 #define NMISS 3   /* channels of this voxel that differed so far: 0, 1, more */
 #define NEQNB 4   /* face neighbours differing in this channel: 0, 1, more; 3: none has a reference */
+/* A value that differs from its nonzero reference value is most often one step from it
+ * (on three homer sequences at K = 128: 47-63% where |rv| >= 2), which the plain
+ * magnitude code, blind to the reference, spends several bits on (.sirs version 4). */
+#define NDCLASS 3     /* |reference value|: 1, 2-3, >= 4 */
+#define DELTA_UNARY 4 /* unary flags of | |v| - |rv| | before its Exp-Golomb remainder */
 
 typedef struct chan_models {
     sv_rc_bitmodel zero[NSELF][NFACES][NNEAR], gt[NSELF][NFACES][NNEAR][SV_LATENT_UNARY];
     sv_rc_bitmodel sign[NSIGN], exp[EXP_BITS];
     sv_rc_bitmodel same[NREFMAG][NMISS][NEQNB]; /* inter-frame: "equals the reference" (not 0) */
     sv_rc_bitmodel zero_ref0[NSELF][NFACES][NNEAR]; /* inter-frame: the zero flag where the reference is 0 */
-    sv_rc_bitmodel zero_refx[NSELF][NFACES][NNEAR]; /* inter-frame: where it is not 0 and not the value */
+    sv_rc_bitmodel zero_refx[NDCLASS][NSELF][NFACES][NNEAR]; /* inter-frame: where it is not 0 and not the value */
+    /* inter-frame, .sirs version 4: a nonzero value v that differs from a nonzero reference
+     * value rv, as its sign against rv's and, same sign, |v| - |rv| (by |rv|'s class) */
+    sv_rc_bitmodel dsign[NDCLASS], dup[NDCLASS], dgt[NDCLASS][DELTA_UNARY], dexp[EXP_BITS];
 } chan_models;
 
 /* A voxel equal in every channel to a face neighbour is sent as a copy of it: flat parts
@@ -180,7 +188,7 @@ static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
             for (int q = 0; q < NNEAR; q++) {
                 model_start(&cm->zero[s][f][q], pz);
                 model_start(&cm->zero_ref0[s][f][q], pz);
-                model_start(&cm->zero_refx[s][f][q], pz);
+                for (int a = 0; a < NDCLASS; a++) model_start(&cm->zero_refx[a][s][f][q], pz);
                 for (int k = 0; k < SV_LATENT_UNARY; k++) model_start(&cm->gt[s][f][q][k], pg[k]);
             }
     for (int k = 0; k < NSIGN; k++) sv_rc_bitmodel_init(&cm->sign[k]);
@@ -188,6 +196,11 @@ static void channel_start(const sv_snc_model *m, int c, chan_models *cm)
     for (int a = 0; a < NREFMAG; a++)
         for (int b = 0; b < NMISS; b++)
             for (int q = 0; q < NEQNB; q++) sv_rc_bitmodel_init(&cm->same[a][b][q]);
+    for (int a = 0; a < NDCLASS; a++) {
+        sv_rc_bitmodel_init(&cm->dsign[a]), sv_rc_bitmodel_init(&cm->dup[a]);
+        for (int k = 0; k < DELTA_UNARY; k++) sv_rc_bitmodel_init(&cm->dgt[a][k]);
+    }
+    for (int k = 0; k < EXP_BITS; k++) sv_rc_bitmodel_init(&cm->dexp[k]);
 }
 
 static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
@@ -203,6 +216,47 @@ static int flag(ctx_coder *cc, sv_rc_bitmodel *b, int bit)
     return bit;
 }
 
+typedef struct sym_ctx {
+    int self, face, near, sgn;
+} sym_ctx;
+
+/* The class of a nonzero reference value rv for the difference coding: |rv| 1, 2-3, >= 4. */
+static int difference_class(int32_t rv)
+{
+    int32_t a = rv < 0 ? -rv : rv;
+    return a == 1 ? 0 : a < 4 ? 1 : 2;
+}
+
+/* z >= 1 as an Exp-Golomb code: its length by flags with models exp[EXP_BITS], the bits
+ * below its leading one in bypass. Returns z (decoded: up to 2^(EXP_BITS + 1) - 1). */
+static uint32_t code_exp_golomb(ctx_coder *cc, sv_rc_bitmodel *exp, uint32_t z)
+{
+    int len = 0;
+    while (len < EXP_BITS && flag(cc, &exp[len], (z >> (len + 1)) != 0)) len++;
+    if (!cc->d) {
+        if (cc->e) sv_rc_encode_bypass(cc->e, z, len);
+        else cc->bits += len;
+        return z;
+    }
+    return (1u << len) | sv_rc_decode_bypass(cc->d, len);
+}
+
+/* A magnitude known to be at least 1: unary flags in the voxel's context, then the rest
+ * as an Exp-Golomb code whose length prefix has adaptive models. Returns it (decoded; 0
+ * and cc->bad for one no encoder writes). */
+static int32_t code_magnitude(ctx_coder *cc, chan_models *cm, int self, int face, int near, int32_t mag)
+{
+    int k = 1;
+    while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][face][near][k - 1], mag > k)) k++;
+    if (k <= SV_LATENT_UNARY) return k;
+    uint32_t z = code_exp_golomb(cc, cm->exp, cc->d ? 0 : (uint32_t)(mag - SV_LATENT_UNARY));
+    if (z > (uint32_t)(SV_LATENT_MAX - SV_LATENT_UNARY)) {
+        cc->bad = 1;
+        return 0;
+    }
+    return SV_LATENT_UNARY + (int32_t)z;
+}
+
 /* Codes or measures v (encoder, measurer) or returns the decoded value (decoder; v is
  * ignored): one binarisation for every side; zero: the model of its zero flag. */
 static int32_t code_symbol_from(ctx_coder *cc, chan_models *cm, sv_rc_bitmodel *zero, int self, int face, int near,
@@ -211,25 +265,28 @@ static int32_t code_symbol_from(ctx_coder *cc, chan_models *cm, sv_rc_bitmodel *
     int32_t mag = v < 0 ? -v : v;
     if (!flag(cc, zero, mag != 0)) return 0;
     int neg = flag(cc, &cm->sign[sgn], v < 0);
-    int k = 1;
-    while (k <= SV_LATENT_UNARY && flag(cc, &cm->gt[self][face][near][k - 1], mag > k)) k++;
-    if (k <= SV_LATENT_UNARY) return neg ? -k : k;
-    /* the rest as an Exp-Golomb code whose length prefix has adaptive models */
-    uint32_t z = cc->d ? 0 : (uint32_t)(mag - SV_LATENT_UNARY); /* >= 1 */
-    int len = 0;
-    while (len < EXP_BITS && flag(cc, &cm->exp[len], (z >> (len + 1)) != 0)) len++;
-    if (!cc->d) { /* the bits below the leading one */
-        if (cc->e) sv_rc_encode_bypass(cc->e, z, len);
-        else cc->bits += len;
-        return v;
-    }
-    z = (1u << len) | sv_rc_decode_bypass(cc->d, len);
-    if (z > (uint32_t)(SV_LATENT_MAX - SV_LATENT_UNARY)) {
+    mag = code_magnitude(cc, cm, self, face, near, mag);
+    return neg ? -mag : mag;
+}
+
+/* Inter-frame (.sirs version 4): v, nonzero and not rv (nonzero), as whether its sign is
+ * rv's, then (the same sign) |v| - |rv| as up or down and its size (unary, then
+ * Exp-Golomb), or (the other sign) |v| by the magnitude code. Returns v (decoded). */
+static int32_t code_difference(ctx_coder *cc, chan_models *cm, sym_ctx x, int32_t rv, int32_t v)
+{
+    int32_t ar = rv < 0 ? -rv : rv, a = v < 0 ? -v : v, sg = rv < 0 ? -1 : 1;
+    int q = difference_class(rv);
+    if (!flag(cc, &cm->dsign[q], (v < 0) == (rv < 0)))
+        return -sg * code_magnitude(cc, cm, x.self, x.face, x.near, a);
+    int up = ar == 1 || flag(cc, &cm->dup[q], a > ar); /* |v| >= 1 */
+    uint32_t d = cc->d ? 0 : (uint32_t)(up ? a - ar : ar - a), k = 1; /* >= 1 */
+    while (k <= DELTA_UNARY && flag(cc, &cm->dgt[q][k - 1], d > k)) k++;
+    d = k <= DELTA_UNARY ? k : DELTA_UNARY + code_exp_golomb(cc, cm->dexp, d - DELTA_UNARY);
+    if (up ? d > (uint32_t)(SV_LATENT_MAX - ar) : d >= (uint32_t)ar) { /* only a decoder meets one */
         cc->bad = 1;
         return 0;
     }
-    mag = SV_LATENT_UNARY + (int32_t)z;
-    return neg ? -mag : mag;
+    return sg * (up ? ar + (int32_t)d : ar - (int32_t)d);
 }
 
 static int32_t code_symbol(ctx_coder *cc, chan_models *cm, int self, int face, int near, int sgn, int32_t v)
@@ -332,10 +389,6 @@ static int copy_step(ctx_coder *cc, const int32_t *sym_in, int32_t *sym_out, con
 }
 
 /* The contexts of channel c of a voxel (coded: the sum of |v| over its channels before c). */
-typedef struct sym_ctx {
-    int self, face, near, sgn;
-} sym_ctx;
-
 static sym_ctx channel_context(const int32_t *sym, const long nb[NB], const int wt[NB], int w, int c, int64_t coded)
 {
     int64_t asum = 0, wsum = 0;
@@ -507,6 +560,7 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
                 goto done;
             }
             sv_rc_bitmodel *zero = &cc->ch[c].zero[x.self][x.face][x.near];
+            int32_t rv_differs = 0; /* the reference value that v is known to differ from (difference coding) */
             if (r >= 0) { /* a reference value 0 gives the zero flag models of its own, any other its flag
                            * and, when that says no, other zero flag models again */
                 int32_t rv = cc->ref->sym[(size_t)r * (size_t)w + (size_t)c];
@@ -517,12 +571,16 @@ static int context_code(const sv_snc_model *m, ctx_coder *cc, const int32_t *coo
                     continue;
                 } else {
                     miss++;
-                    zero = &cc->ch[c].zero_refx[x.self][x.face][x.near];
+                    zero = &cc->ch[c].zero_refx[difference_class(cc->ref->version3 ? 1 : rv)][x.self][x.face][x.near];
+                    if (!cc->ref->version3) rv_differs = rv;
                 }
             }
             moves mv = cc->up ? probe_moves(cc, &cc->ch[c], x, v) : (moves){0, 0};
             double before = cc->bits; /* the value's own cost is what coding it adds */
-            v = code_symbol_from(cc, &cc->ch[c], zero, x.self, x.face, x.near, x.sgn, v);
+            if (rv_differs) /* not rv: its zero flag, then its difference from rv */
+                v = flag(cc, zero, v != 0) ? code_difference(cc, &cc->ch[c], x, rv_differs, v) : 0;
+            else
+                v = code_symbol_from(cc, &cc->ch[c], zero, x.self, x.face, x.near, x.sgn, v);
             if (cc->up) set_marginals(cc, at, mv, cc->bits - before);
             if (cc->d) sym_out[at] = v;
             if (r >= 0 && cc->ref->sym[(size_t)r * (size_t)w + (size_t)c] == 0) miss += v != 0;

@@ -42,6 +42,8 @@ typedef enum sv_latent_coding { SV_LATENT_STATIC = 0, SV_LATENT_CONTEXT = 1 } sv
 typedef struct sv_latent_frame {
     int32_t *coords, *sym; /* malloc'd when a function below fills one in */
     size_t n;
+    int version3; /* a value that differs from the reference's is coded as in .sirs version 3 (blind
+                     to that value), not by its difference from it (version 4; 0, the default) */
 } sv_latent_frame;
 
 /* Frees a frame's latents and zeroes it. */

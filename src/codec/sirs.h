@@ -14,7 +14,8 @@
 
 #include "sirz.h"
 
-#define SV_SIRS_VERSION 3 /* 2: no frame predicted from the one before; 1: every frame a whole .sirz image */
+#define SV_SIRS_VERSION 4 /* 3: a predicted symbol that differs from its reference coded blind to it; 2: no frame
+                            * predicted from the one before; 1: every frame a whole .sirz image */
 #define SV_SIRS_FIXED_LEN 92u         /* header bytes before the frame index */
 #define SV_SIRS_MAX_FRAMES 100000u    /* a bound for the index's allocation (4 days at 24 fps) */
 #define SV_SIRS_MAX_FRAME_BYTES (1u << 30)
@@ -39,6 +40,14 @@ typedef struct sv_sirs {
     uint32_t update_len;     /* bytes of the decoder update (decoder_update.h; 0: the model as shipped) */
     sv_sirs_frame *frames;   /* nframes entries (malloc'd by sv_sirs_parse) */
 } sv_sirs;
+
+/* The reference of frame i's decoding: prev (the frame before's latents), marked with how
+ * this file's version codes symbols that differ from it, when frame i is predicted; else NULL. */
+static inline const sv_latent_frame *sv_sirs_reference(const sv_sirs *h, uint32_t i, sv_latent_frame *prev)
+{
+    prev->version3 = h->version < 4;
+    return h->frames[i].predicted ? prev : NULL;
+}
 
 /* Bytes of the header and index for nframes frames (everything the CRC covers, and it). */
 size_t sv_sirs_head_len(uint32_t nframes);

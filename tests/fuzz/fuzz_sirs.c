@@ -61,7 +61,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 sv_sirz fh;
                 sv_sparse y;
                 size_t counts[SV_SIRZ_MAX_STAGES];
-                if (sv_codec_decode_latents_ref(fb, n, "fuzz.sirs", m, h.frames[i].predicted ? &prev : NULL, &cur, &fh,
+                if (sv_codec_decode_latents_ref(fb, n, "fuzz.sirs", m, sv_sirs_reference(&h, i, &prev), &cur, &fh,
                                                 &y, counts, NULL) == 0)
                     sv_sparse_free(&y);
                 free(fb);
