@@ -27,10 +27,11 @@ typedef struct frame {
 
 static void frame_free(frame *f) { free(f->coords), free(f->sym), memset(f, 0, sizeof *f); }
 
-/* Frame i of an open sequence. */
-static int frame_read(FILE *fp, const sv_sirs *h, uint32_t i, const char *path, const sv_snc_model *m, frame *out)
+/* Frame i of an open sequence, read in order (ref: the frame before's latents). */
+static int frame_read(FILE *fp, const sv_sirs *h, uint32_t i, const char *path, const sv_snc_model *m,
+                      sv_latent_frame *ref, frame *out)
 {
-    return frame_symbols(fp, h, i, path, m, &out->coords, &out->sym, &out->n, &out->feat_bytes);
+    return frame_symbols(fp, h, i, path, m, ref, &out->coords, &out->sym, &out->n, &out->feat_bytes);
 }
 
 /* The coder's bits for b after a (b's coordinates moved past a's on x, so that no voxel of
@@ -71,9 +72,10 @@ int main(int argc, char **argv)
             return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
         const int W = m.arch.width;
         frame prev = {0}, cur = {0};
+        sv_latent_frame coded = {0}; /* the frame before as the file's decoder holds it */
         double cold = 0, primed = 0, inter = 0;
         for (uint32_t i = 0; i < h.nframes; i++) {
-            if (frame_read(fp, &h, i, argv[a], &m, &cur)) return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
+            if (frame_read(fp, &h, i, argv[a], &m, &coded, &cur)) return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
             if (i > 0) {
                 size_t pos = 0, eq = 0, ch = 0;
                 for (size_t k = 0, j = 0; k < cur.n; k++) {
@@ -85,7 +87,7 @@ int main(int argc, char **argv)
                     ch += same, eq += same == (size_t)W;
                 }
                 double c0 = 0, c1 = 0, c2 = 0;
-                sv_latent_frame ref = {prev.coords, prev.sym, prev.n, 0};
+                sv_latent_frame ref = {prev.coords, prev.sym, prev.n, 0}; /* version3 = 0: priced as sirvdb codes now */
                 if (sv_latent_costs(&m, cur.coords, cur.sym, cur.n, &c0, NULL, NULL) || primed_bits(&m, &prev, &cur, &c1) ||
                     sv_latent_bits_ref(&m, &ref, cur.coords, cur.sym, cur.n, &c2))
                     return fprintf(stderr, "bench_frames: %s\n", sv_last_error()), 1;
@@ -102,7 +104,7 @@ int main(int argc, char **argv)
             frame_free(&prev);
             prev = cur, memset(&cur, 0, sizeof cur);
         }
-        frame_free(&prev);
+        frame_free(&prev), sv_latent_frame_free(&coded);
         printf("%s: %u frames; features after the first %.0f bytes, primed by the frame before %.0f (%+.1f%%), "
                "predicted from it %.0f (%+.1f%%)\n",
                argv[a], h.nframes, cold / 8, primed / 8, 100.0 * (primed / cold - 1), inter / 8, 100.0 * (inter / cold - 1));

@@ -39,10 +39,11 @@ static int file_hist(const char *path, const char *model, sv_snc_model *m, int *
     int W = m->arch.width;
     fs->hist = calloc((size_t)W * RANGE, sizeof *fs->hist);
     fs->feat_bits = fs->nsym = 0;
+    sv_latent_frame prev = {0}; /* the frame before's latents, for a predicted frame */
     for (uint32_t i = 0; i < h.nframes; i++) {
         int32_t *coords, *sym;
         size_t n, feat_bytes = 0;
-        if (frame_symbols(f, &h, i, path, m, &coords, &sym, &n, &feat_bytes)) return -1;
+        if (frame_symbols(f, &h, i, path, m, &prev, &coords, &sym, &n, &feat_bytes)) return sv_latent_frame_free(&prev), -1;
         fs->feat_bits += 8.0 * (double)feat_bytes;
         for (size_t v = 0; v < n; v++)
             for (int c = 0; c < W; c++) {
@@ -52,6 +53,7 @@ static int file_hist(const char *path, const char *model, sv_snc_model *m, int *
             }
         free(coords), free(sym);
     }
+    sv_latent_frame_free(&prev);
     fclose(f);
     sv_sirs_free(&h);
     return 0;

@@ -315,6 +315,15 @@ int main(void)
         printf("inter-frame: a frame equal to its reference, %zu latents: %zu bytes (bound %.0f)\n", na, neq,
                (double)na * bound / 8.0);
         CHECK(8.0 * (double)neq >= (double)na * bound - 64.0, "%zu bytes for %zu repeated voxels beat the bound", neq, na);
+        /* a caller's reference out of the coded range is refused, not stepped from */
+        int32_t saved = sa[0];
+        sa[0] = SV_LATENT_MAX + 1;
+        uint8_t *bad = NULL;
+        size_t nbad = 0;
+        CHECK(sv_latent_encode_ref(&m, &ra, cb, sb, nb, &bad, &nbad) != 0 &&
+                  sv_latent_decode_ref(&m, &ra, cb, pred, npred, nb, db) != 0,
+              "a reference value beyond SV_LATENT_MAX was accepted");
+        sa[0] = saved, free(bad);
         free(eq), free(alone), free(same), free(pred);
         free(ca), free(cb), free(sa), free(sb), free(db);
     }

@@ -607,6 +607,11 @@ static int check_ref(const sv_snc_model *m, const sv_latent_frame *ref)
 {
     if (has_tables(m)) return -1;
     if (ref && ref->n && (!ref->coords || !ref->sym)) return sv_fail("latent coding: a reference frame without latents");
+    /* the coder negates and steps from reference values: a caller's own reference must be in range */
+    const size_t count = ref ? ref->n * (size_t)m->arch.width : 0;
+    for (size_t i = 0; i < count; i++)
+        if (ref->sym[i] < -SV_LATENT_MAX || ref->sym[i] > SV_LATENT_MAX)
+            return sv_fail("latent coding: a reference value %d out of range", (int)ref->sym[i]);
     return 0;
 }
 

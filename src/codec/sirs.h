@@ -21,13 +21,13 @@
 #define SV_SIRS_MAX_FRAME_BYTES (1u << 30)
 #define SV_SIRS_MIN_FRAME_BYTES 10u   /* version 2: layout, flags, 4 varints, CRC */
 #define SV_SIRS_MAX_UPDATE_BYTES (64u << 20) /* a whole decoder changed costs about 0.5 MB */
-#define SV_SIRS_PREDICTED (1u << 31) /* version 3: in an index length, "predicted from the frame before" */
+#define SV_SIRS_PREDICTED (1u << 31) /* from version 3: in an index length, "predicted from the frame before" */
 
 typedef struct sv_sirs_frame {
     uint32_t number; /* the frame's number (strictly increasing through the index) */
     uint32_t length; /* bytes of the frame as stored (version 1: its .sirz image) */
     uint64_t offset; /* where the image starts in the file (from the lengths before it) */
-    uint8_t predicted; /* version 3: its features are predicted from the frame before's latents */
+    uint8_t predicted; /* from version 3: its features are predicted from the frame before's latents */
 } sv_sirs_frame;
 
 typedef struct sv_sirs {
