@@ -66,3 +66,41 @@ inline float16 gather27_16(__global const int *restrict m, __global const float 
     return (a0 + a1) + (a2 + a3);
 #endif
 }
+
+#if SV_NATIVE_FLOAT >= 16
+/* Two voxels' gathers at once (m0 and m1 their map rows; m1 NULL: none), for AVX-512's 32
+ * registers: a tap's 16 weight rows are loaded once for both, which halves the loads that
+ * bound the one-voxel loop. Each voxel's sums are gather27_16's, in its order (so the same
+ * bits). */
+#define SV_TAP1(a, v, c, r) a = mad((float16)((v)[c]), r, a)
+#define SV_TAP_ROWS(DO)                                                                     \
+    DO(0, a0, b0) DO(1, a1, b1) DO(2, a2, b2) DO(3, a3, b3) DO(4, a4, b4) DO(5, a5, b5)      \
+    DO(6, a6, b6) DO(7, a7, b7) DO(8, a0, b0) DO(9, a1, b1) DO(10, a2, b2) DO(11, a3, b3)   \
+    DO(12, a4, b4) DO(13, a5, b5) DO(14, a6, b6) DO(15, a7, b7)
+#define SV_BOTH(c, a, b) { float16 rr = r[c]; SV_TAP1(a, v0, c, rr); SV_TAP1(b, v1, c, rr); }
+#define SV_FIRST(c, a, b) SV_TAP1(a, v0, c, r[c]);
+#define SV_SECOND(c, a, b) SV_TAP1(b, v1, c, r[c]);
+inline void gather27_16x2(__global const int *restrict m0, __global const int *restrict m1,
+                          __global const float *restrict x, __global const float16 *restrict w, float16 init,
+                          float16 *o0, float16 *o1)
+{
+    float16 a0 = init, a1 = (float16)(0.0f), a2 = (float16)(0.0f), a3 = (float16)(0.0f);
+    float16 a4 = (float16)(0.0f), a5 = (float16)(0.0f), a6 = (float16)(0.0f), a7 = (float16)(0.0f);
+    float16 b0 = init, b1 = (float16)(0.0f), b2 = (float16)(0.0f), b3 = (float16)(0.0f);
+    float16 b4 = (float16)(0.0f), b5 = (float16)(0.0f), b6 = (float16)(0.0f), b7 = (float16)(0.0f);
+    for (int k = 0; k < 27; k++) {
+        int j0 = m0[k], j1 = m1 ? m1[k] : -1;
+        __global const float16 *r = w + k * 16;
+        __global const float *v0 = x + (size_t)(j0 < 0 ? 0 : j0) * 16, *v1 = x + (size_t)(j1 < 0 ? 0 : j1) * 16;
+        if (j0 >= 0 && j1 >= 0) {
+            SV_TAP_ROWS(SV_BOTH)
+        } else if (j0 >= 0) {
+            SV_TAP_ROWS(SV_FIRST)
+        } else if (j1 >= 0) {
+            SV_TAP_ROWS(SV_SECOND)
+        }
+    }
+    *o0 = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));
+    *o1 = ((b0 + b1) + (b2 + b3)) + ((b4 + b5) + (b6 + b7));
+}
+#endif

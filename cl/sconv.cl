@@ -11,9 +11,18 @@ __kernel void sconv3_16_16(const uint n, __global const int *restrict kmap,
                            __global const float16 *restrict bias,
                            __global float16 *restrict out)
 {
+#if SV_NATIVE_FLOAT >= 16 /* two voxels a work-item (gather27_16x2): the host launches (n + 1) / 2 */
+    uint i = 2 * get_global_id(0);
+    if (i >= n) return;
+    float16 o0, o1;
+    gather27_16x2(kmap + (size_t)i * 27, i + 1 < n ? kmap + (size_t)(i + 1) * 27 : 0, in, w, bias[0], &o0, &o1);
+    out[i] = o0;
+    if (i + 1 < n) out[i + 1] = o1;
+#else
     uint i = get_global_id(0);
     if (i >= n) return;
     out[i] = gather27_16(kmap + (size_t)i * 27, in, w, bias[0]);
+#endif
 }
 
 /* Horizontal sum of a float16, as a tree. */

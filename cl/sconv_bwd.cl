@@ -11,9 +11,19 @@ __kernel void sconv3_bwd_data_16_16(const uint n, __global const int *restrict k
                                     __global const float16 *restrict wt,
                                     __global float16 *restrict din)
 {
+#if SV_NATIVE_FLOAT >= 16 /* two voxels a work-item, as the forward: the host launches (n + 1) / 2 */
+    uint j = 2 * get_global_id(0);
+    if (j >= n) return;
+    float16 o0, o1;
+    gather27_16x2(kmap + (size_t)j * 27, j + 1 < n ? kmap + (size_t)(j + 1) * 27 : 0, dout, wt, (float16)(0.0f),
+                  &o0, &o1);
+    din[j] = o0;
+    if (j + 1 < n) din[j + 1] = o1;
+#else
     uint j = get_global_id(0);
     if (j >= n) return;
     din[j] = gather27_16(kmap + (size_t)j * 27, dout, wt, (float16)(0.0f));
+#endif
 }
 
 /* cin = 16, cout = 1 (the SDF head): w[27][16][1] is one float16 row per tap, so a
