@@ -16,42 +16,45 @@
 
 /* cin = cout = 16. One work-item per (slice p, tap t, half h of the input channels):
  * eight float16 accumulators over the output channels, independent chains so the FMA
- * latency does not bound the loop, and b's row loaded once for all eight. */
-inline void bwd_wgrad16(const uint rows, const uint taps, const uint slice, const int mode,
+ * latency does not bound the loop, and b's row loaded once for all eight. With halves = 1
+ * (SConv3 on devices where a float16 is one register, SV_NATIVE_FLOAT >= 16: 32 of them
+ * on AVX-512) one work-item takes all 16 input channels, so each row's map entry and b's
+ * row are loaded once instead of twice. Every weight's sum runs over the same rows in the
+ * same order either way, so the result is the same. */
+#define WGRAD_ACC(k) s##k = mad((float16)(x.s##k), y, s##k)
+inline void bwd_wgrad16(const uint rows, const uint taps, const uint slice, const int mode, const uint halves,
                         __global const int *restrict map, __global const float8 *restrict a,
                         __global const float16 *restrict b, __global float16 *restrict part)
 {
     uint id = get_global_id(0);
-    uint h = id & 1, t = (id >> 1) % taps, p = (id >> 1) / taps;
+    uint h = id % halves, t = (id / halves) % taps, p = (id / halves) / taps;
     if ((size_t)p * slice >= rows) return;
     uint r0 = p * slice, r1 = min(rows, r0 + slice);
     float16 s0 = (float16)(0.0f), s1 = (float16)(0.0f), s2 = (float16)(0.0f), s3 = (float16)(0.0f);
     float16 s4 = (float16)(0.0f), s5 = (float16)(0.0f), s6 = (float16)(0.0f), s7 = (float16)(0.0f);
+    float16 s8 = (float16)(0.0f), s9 = (float16)(0.0f), sa = (float16)(0.0f), sb = (float16)(0.0f);
+    float16 sc = (float16)(0.0f), sd = (float16)(0.0f), se = (float16)(0.0f), sf = (float16)(0.0f);
     for (uint r = r0; r < r1; r++) {
         int ia = (int)r, ib = (int)r;
         if (mode == BWD_GATHER_A) ia = map[(size_t)r * taps + t];
         if (mode == BWD_GATHER_B) ib = map[(size_t)r * taps + t];
         if (ia < 0 || ib < 0) continue;
-        float8 x = a[(size_t)ia * 2 + h];
         float16 y = b[ib];
-        s0 = mad((float16)(x.s0), y, s0);
-        s1 = mad((float16)(x.s1), y, s1);
-        s2 = mad((float16)(x.s2), y, s2);
-        s3 = mad((float16)(x.s3), y, s3);
-        s4 = mad((float16)(x.s4), y, s4);
-        s5 = mad((float16)(x.s5), y, s5);
-        s6 = mad((float16)(x.s6), y, s6);
-        s7 = mad((float16)(x.s7), y, s7);
+        if (halves == 1) {
+            float16 x = ((__global const float16 *)a)[ia];
+            WGRAD_ACC(0), WGRAD_ACC(1), WGRAD_ACC(2), WGRAD_ACC(3), WGRAD_ACC(4), WGRAD_ACC(5), WGRAD_ACC(6);
+            WGRAD_ACC(7), WGRAD_ACC(8), WGRAD_ACC(9), WGRAD_ACC(a), WGRAD_ACC(b), WGRAD_ACC(c), WGRAD_ACC(d);
+            WGRAD_ACC(e), WGRAD_ACC(f);
+        } else {
+            float8 x = a[(size_t)ia * 2 + h];
+            WGRAD_ACC(0), WGRAD_ACC(1), WGRAD_ACC(2), WGRAD_ACC(3), WGRAD_ACC(4), WGRAD_ACC(5), WGRAD_ACC(6);
+            WGRAD_ACC(7);
+        }
     }
     __global float16 *dst = part + ((size_t)p * taps + t) * 16 + 8 * h;
-    dst[0] = s0;
-    dst[1] = s1;
-    dst[2] = s2;
-    dst[3] = s3;
-    dst[4] = s4;
-    dst[5] = s5;
-    dst[6] = s6;
-    dst[7] = s7;
+    dst[0] = s0, dst[1] = s1, dst[2] = s2, dst[3] = s3, dst[4] = s4, dst[5] = s5, dst[6] = s6, dst[7] = s7;
+    if (halves == 1)
+        dst[8] = s8, dst[9] = s9, dst[10] = sa, dst[11] = sb, dst[12] = sc, dst[13] = sd, dst[14] = se, dst[15] = sf;
 }
 
 /* Any cin, cout: one work-item per (slice, tap, c, o), a scalar sum. */
@@ -104,7 +107,24 @@ __kernel void wgrad_gather_a_16_16(const uint rows, const uint taps, const uint 
                                    __global const float16 *restrict b,
                                    __global float16 *restrict part)
 {
-    bwd_wgrad16(rows, taps, slice, BWD_GATHER_A, map, a, b, part);
+    bwd_wgrad16(rows, taps, slice, BWD_GATHER_A, 2, map, a, b, part);
+}
+
+/* SConv3's: gather_a over 27 taps, all 16 input channels a work-item where a float16 is
+ * one register (the host launches half the items). Down and Up keep the halves: with 8
+ * taps and their fewer rows, half the work-items left the cores idle (checkkernels). */
+#if SV_NATIVE_FLOAT >= 16
+#define SCONV3_WGRAD_HALVES 1
+#else
+#define SCONV3_WGRAD_HALVES 2
+#endif
+__kernel void wgrad_sconv3_16_16(const uint rows, const uint taps, const uint slice,
+                                 __global const int *restrict map,
+                                 __global const float8 *restrict a,
+                                 __global const float16 *restrict b,
+                                 __global float16 *restrict part)
+{
+    bwd_wgrad16(rows, taps, slice, BWD_GATHER_A, SCONV3_WGRAD_HALVES, map, a, b, part);
 }
 
 __kernel void wgrad_gather_b_16_16(const uint rows, const uint taps, const uint slice,
@@ -113,7 +133,7 @@ __kernel void wgrad_gather_b_16_16(const uint rows, const uint taps, const uint 
                                    __global const float16 *restrict b,
                                    __global float16 *restrict part)
 {
-    bwd_wgrad16(rows, taps, slice, BWD_GATHER_B, map, a, b, part);
+    bwd_wgrad16(rows, taps, slice, BWD_GATHER_B, 2, map, a, b, part);
 }
 
 __kernel void wgrad_rows_16_16(const uint rows, const uint slice,
@@ -121,7 +141,7 @@ __kernel void wgrad_rows_16_16(const uint rows, const uint slice,
                                __global const float16 *restrict b,
                                __global float16 *restrict part)
 {
-    bwd_wgrad16(rows, 1, slice, BWD_GATHER_NONE, 0, a, b, part);
+    bwd_wgrad16(rows, 1, slice, BWD_GATHER_NONE, 2, 0, a, b, part);
 }
 
 __kernel void wgrad_gather_a_any(const uint rows, const uint taps, const int cin, const int cout,

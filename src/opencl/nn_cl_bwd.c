@@ -8,7 +8,7 @@
 static const char *const kernel_names[SV_CLB_COUNT] = {
     "sconv3_bwd_data_16_16", "sconv3_bwd_data_16_1", "sconv3_bwd_data_any", "lin_bwd_data_16_16",
     "lin_bwd_data_16_1", "lin_bwd_data_1_16", "lin_bwd_data_any", "down_bwd_data_16_16",
-    "down_bwd_data_any", "up_bwd_data_16_16", "up_bwd_data_any", "relu_bwd", "wgrad_gather_a_16_16",
+    "down_bwd_data_any", "up_bwd_data_16_16", "up_bwd_data_any", "relu_bwd", "wgrad_gather_a_16_16", "wgrad_sconv3_16_16",
     "wgrad_gather_a_1_16", "wgrad_gather_b_16_16", "wgrad_rows_16_16", "wgrad_gather_a_any", "wgrad_gather_b_any",
     "wgrad_rows_any", "wgrad_rows_vec16", "bias_partial", "bias_partial_16", "bwd_reduce",
     "bwd_transpose",
@@ -107,14 +107,16 @@ static int wgrad(sv_cl_nn_bwd *b, int mode, size_t rows, cl_uint taps, cl_mem ma
     cl_int ci = cin, co = cout;
     int rc;
     if (is16(cin, cout)) {
-        size_t items = parts * taps * 2;
+        /* SConv3 on wide devices: all 16 input channels a work-item, else half (cl/wgrad_bwd.cl) */
+        const int sconv3 = mode == GATHER_A && taps == 27;
+        size_t items = parts * taps * (sconv3 && b->cl->info.wide ? 1 : 2);
         if (mode == GATHER_NONE) {
             arg a[] = {A(r), A(s), A(in), A(dout), A(b->part)};
             rc = launch(b, SV_CLB_WGRAD_ROWS_16_16, items, LOCAL_PART, a, 5);
         } else {
             arg a[] = {A(r), A(taps), A(s), A(map), A(in), A(dout), A(b->part)};
-            rc = launch(b, mode == GATHER_A ? SV_CLB_WGRAD_A_16_16 : SV_CLB_WGRAD_B_16_16, items,
-                        LOCAL_PART, a, 7);
+            rc = launch(b, sconv3 ? SV_CLB_WGRAD_SCONV3_16_16 : mode == GATHER_A ? SV_CLB_WGRAD_A_16_16 : SV_CLB_WGRAD_B_16_16,
+                        items, LOCAL_PART, a, 7);
         }
     } else if (mode == GATHER_A && cin == 1 && cout == 16) {
         arg a[] = {A(r), A(taps), A(s), A(map), A(in), A(dout), A(b->part)};
