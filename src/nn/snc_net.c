@@ -209,34 +209,51 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
     const int min_kept = (flags & SV_SNC_SIX) ? SIX_MIN_KEPT : COMPLETE_MIN_KEPT;
     long added = 0;
     int first = 1;
+    /* A voxel's 27 neighbours as bits (bit j: kernel map slot j) and each cube's 8 corners
+     * as a mask of them: the 64 corner tests of a voxel's 8 cubes read 27 neighbours once
+     * (homer's decode: the completion 11% of it). The masks follow every keep this voxel's
+     * cubes set, so each cube sees what the corner-by-corner tests saw: the same output. */
+    int slot[8][8];
+    uint32_t cube_bits[8], low_x = 0, low_y = 0, low_z = 0;
+    for (int cube = 0; cube < 8; cube++) {
+        cube_bits[cube] = 0;
+        for (int k = 0; k < 8; k++) {
+            int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
+            slot[cube][k] = (dx + 1) * 9 + (dy + 1) * 3 + dz + 1;
+            cube_bits[cube] |= 1u << slot[cube][k];
+        }
+    }
+    for (int j = 0; j < SV_KMAP_K; j++) /* the neighbours one step below on an axis */
+        low_x |= (uint32_t)(j / 9 == 0) << j, low_y |= (uint32_t)(j / 3 % 3 == 0) << j, low_z |= (uint32_t)(j % 3 == 0) << j;
     while (ntodo) { /* every cube around a voxel kept in the last round */
         size_t nnext = 0;
         for (size_t q = 0; q < ntodo; q++) {
             const int32_t *v = coords + 3 * (size_t)todo[q], *nb = map + SV_KMAP_K * (size_t)todo[q];
-            for (int cube = 0; cube < 8; cube++) {
-                int32_t corner[8];
-                int neg = 0, pos = 0, missing = 0, absent = 0, have = 0;
-                for (int k = 0; k < 8; k++) {
-                    int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
-                    corner[k] = nb[(dx + 1) * 9 + (dy + 1) * 3 + dz + 1];
-                    if (corner[k] >= 0 && keep[corner[k]]) {
-                        have++;
-                        if (t[corner[k]] < 0.0f) neg = 1;
-                        else pos = 1;
-                    } else if (corner[k] >= 0) {
-                        missing = 1;
-                    } else if (v[0] + dx >= 0 && v[1] + dy >= 0 && v[2] + dz >= 0) {
-                        absent = 1;
-                    }
+            uint32_t present = 0, kept = 0, neg_bits = 0;
+            for (int j = 0; j < SV_KMAP_K; j++)
+                if (nb[j] >= 0) {
+                    present |= 1u << j;
+                    if (keep[nb[j]]) kept |= 1u << j, neg_bits |= (uint32_t)(t[nb[j]] < 0.0f) << j;
                 }
+            /* absent corners count only inside the grid (coordinates >= 0) */
+            const uint32_t inside = ~((v[0] == 0 ? low_x : 0) | (v[1] == 0 ? low_y : 0) | (v[2] == 0 ? low_z : 0));
+            for (int cube = 0; cube < 8; cube++) {
+                const uint32_t m = cube_bits[cube], kc = kept & m;
+                const int have = __builtin_popcount(kc), neg = (kc & neg_bits) != 0, pos = (kc & ~neg_bits) != 0;
+                const int missing = (present & ~kept & m) != 0, absent = (~present & inside & m) != 0;
                 if (!(neg && pos) || have < min_kept) continue;
-                if (missing)
+                int32_t corner[8];
+                for (int k = 0; k < 8; k++) corner[k] = nb[slot[cube][k]];
+                if (missing) {
                     for (int k = 0; k < 8; k++)
                         if (corner[k] >= 0 && !keep[corner[k]]) {
                             keep[corner[k]] = 1;
                             next[nnext++] = corner[k];
                             added++;
+                            neg_bits |= (uint32_t)(t[corner[k]] < 0.0f) << slot[cube][k];
                         }
+                    kept |= present & m;
+                }
                 if ((flags & SV_SNC_FACE_RULE) && !absent) {
                     long f = face_rule(coords, map, t, corner, keep, next, &nnext, &nd, &nn, &capneed);
                     if (f < 0) {
@@ -244,6 +261,10 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                         return -1;
                     }
                     added += f;
+                    if (f > 0) /* it may keep neighbours of v: read them again */
+                        for (int j = 0; j < SV_KMAP_K; j++)
+                            if (nb[j] >= 0 && keep[nb[j]] && !(kept >> j & 1))
+                                kept |= 1u << j, neg_bits |= (uint32_t)(t[nb[j]] < 0.0f) << j;
                 }
                 /* the first round sees every cube of the kept set; later ones add only */
                 if (absent && first)
