@@ -181,6 +181,14 @@ static long face_rule(const int32_t *coords, const int32_t *map, const float *t,
     return added;
 }
 
+/* Whether x has at most n bits set (n small: without a popcount instruction, which the
+ * portable build lacks, __builtin_popcount is a library call). */
+static inline int few_bits(uint32_t x, int n)
+{
+    for (; n > 0 && x; n--) x &= x - 1;
+    return x == 0;
+}
+
 /* keep[i] (0/1) over the n candidates at coords (canonical order) with values t: adds
  * corners in place. *need gets the (malloc'd) coordinates of the missing corners that
  * are no candidate, *nneed their count (with repeats). Returns the corners added, or -1.
@@ -239,9 +247,9 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
             const uint32_t inside = ~((v[0] == 0 ? low_x : 0) | (v[1] == 0 ? low_y : 0) | (v[2] == 0 ? low_z : 0));
             for (int cube = 0; cube < 8; cube++) {
                 const uint32_t m = cube_bits[cube], kc = kept & m;
-                const int have = __builtin_popcount(kc), neg = (kc & neg_bits) != 0, pos = (kc & ~neg_bits) != 0;
+                const int neg = (kc & neg_bits) != 0, pos = (kc & ~neg_bits) != 0;
                 const int missing = (present & ~kept & m) != 0, absent = (~present & inside & m) != 0;
-                if (!(neg && pos) || have < min_kept) continue;
+                if (!(neg && pos) || !few_bits(m & ~kc, 8 - min_kept)) continue; /* fewer than min_kept kept */
                 int32_t corner[8];
                 for (int k = 0; k < 8; k++) corner[k] = nb[slot[cube][k]];
                 if (missing) {
@@ -549,26 +557,35 @@ long sv_snc_close(sv_sparse *t)
         goto done;
     }
     if (sv_kmap_build(t->coords, t->n, map)) goto done;
+    /* each cube's corners as a mask of the 27 neighbours (as the completion's): a voxel's
+     * neighbours are read once, and only a cube with exactly one corner missing reads more */
+    uint32_t cube_bits[8];
+    for (int cube = 0; cube < 8; cube++) {
+        cube_bits[cube] = 0;
+        for (int k = 0; k < 8; k++) {
+            const int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
+            cube_bits[cube] |= 1u << ((dx + 1) * 9 + (dy + 1) * 3 + dz + 1);
+        }
+    }
     for (size_t i = 0; i < t->n; i++) {
         const int32_t *v = t->coords + 3 * i, *nb = map + SV_KMAP_K * i;
+        uint32_t present = 0, neg_bits = 0;
+        for (int j = 0; j < SV_KMAP_K; j++)
+            if (nb[j] >= 0) present |= 1u << j, neg_bits |= (uint32_t)(t->feats[nb[j]] < 0.0f) << j;
         for (int cube = 0; cube < 8; cube++) { /* the 8 cubes with v as a corner */
+            const uint32_t m = cube_bits[cube], pc = present & m, gone = m & ~pc;
+            if (!gone || !few_bits(gone, 1) || !(pc & neg_bits) || !(pc & ~neg_bits)) continue; /* not 7 corners */
             const int32_t c0[3] = {v[0] - (cube & 1), v[1] - (cube >> 1 & 1), v[2] - (cube >> 2 & 1)};
             if (c0[0] < 0 || c0[1] < 0 || c0[2] < 0) continue;
             int32_t r[8];
-            int have = 0, neg = 0, pos = 0, miss = -1, first = -1;
+            int miss = -1, first = -1;
             for (int k = 0; k < 8; k++) {
                 const int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
                 r[k] = nb[(dx + 1) * 9 + (dy + 1) * 3 + dz + 1];
-                if (r[k] < 0) {
-                    miss = k;
-                    continue;
-                }
-                if (first < 0) first = k;
-                have++;
-                if (t->feats[r[k]] < 0.0f) neg = 1;
-                else pos = 1;
+                if (r[k] < 0) miss = k;
+                else if (first < 0) first = k;
             }
-            if (have != 7 || !(neg && pos) || r[first] != (int32_t)i) continue; /* each cube once */
+            if (r[first] != (int32_t)i) continue; /* each cube once */
             float f = 0.0f, mag = 0.0f;
             for (int k = 0; k < 8; k++) {
                 if (k == miss) continue;
