@@ -165,7 +165,7 @@ void sv_graph_free(sv_graph *g)
             if (g->b && g->b[i]) g->be->release(g->be->ctx, g->b[i]);
         }
     if (g->own_weights) free(g->w), free(g->b);
-    free(g->pool), free(g->host), free(g->t), free(g->ops), free(g->desc), free(g->kept_kmap);
+    free(g->pool), free(g->host), free(g->t), free(g->ops), free(g->desc);
     memset(g, 0, sizeof *g);
 }
 
@@ -421,11 +421,6 @@ static sv_nn_mem *kmap_of(sv_graph *g, const int32_t *coords, size_t n, size_t *
     if (rc) {
         free(map);
         return NULL;
-    }
-    if (g->keep_next_kmap && !g->tape) { /* uploaded (a blocking write) and kept */
-        g->keep_next_kmap = 0;
-        free(g->kept_kmap), g->kept_kmap = map, g->kept_kmap_n = n;
-        return upload(g, map, n * SV_KMAP_K * sizeof *map);
     }
     return sv_graph_map(g, map, n * SV_KMAP_K);
 }

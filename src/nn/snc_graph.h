@@ -66,11 +66,6 @@ typedef struct sv_graph {
     int own_weights; /* w, b were uploaded by sv_graph_upload_weights */
     int data_grads_only; /* tape mode: the backward makes the inputs' gradients, not the
                             weights' (latent refinement) */
-    /* not tape mode: when set, the next kernel map built also stays on the host as
-     * kept_kmap (kept_kmap_n voxels; the decoder's surface completion reads it) */
-    int keep_next_kmap;
-    int32_t *kept_kmap;
-    size_t kept_kmap_n;
     /* called with 1 before and 0 after the host builds maps (NULL: not called) */
     void (*on_maps)(void *user, int begin);
     void *user;

@@ -195,21 +195,20 @@ static inline int few_bits(uint32_t x, int n)
  * Every corner of a cube around a voxel is one of its 27 neighbours, so the submanifold
  * kernel map (row-merged, no hashing) names them all. */
 static long complete_surface(const int32_t *coords, size_t n, const float *t, uint8_t *keep, unsigned flags,
-                             const int32_t *given_map, int32_t **need, size_t *nneed)
+                             int32_t **need, size_t *nneed)
 {
     *need = NULL, *nneed = 0;
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", n), -1;
     size_t capneed = 64;
-    int32_t *own = given_map ? NULL : malloc((n ? n : 1) * SV_KMAP_K * sizeof *own);
-    const int32_t *map = given_map ? given_map : own;
+    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
     int32_t *todo = malloc((n ? n : 1) * sizeof *todo), *next = malloc((n ? n : 1) * sizeof *next);
     int32_t *nd = malloc(capneed * 3 * sizeof *nd);
     if (!map || !todo || !next || !nd) {
-        free(own), free(todo), free(next), free(nd);
+        free(map), free(todo), free(next), free(nd);
         return sv_fail("out of memory"), -1;
     }
-    if (own && sv_kmap_build(coords, n, own)) {
-        free(own), free(todo), free(next), free(nd);
+    if (sv_kmap_build(coords, n, map)) {
+        free(map), free(todo), free(next), free(nd);
         return -1;
     }
     size_t ntodo = 0, nn = 0;
@@ -266,7 +265,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                 if ((flags & SV_SNC_FACE_RULE) && !absent) {
                     long f = face_rule(coords, map, t, corner, keep, next, &nnext, &nd, &nn, &capneed);
                     if (f < 0) {
-                        free(own), free(todo), free(next), free(nd);
+                        free(map), free(todo), free(next), free(nd);
                         return -1;
                     }
                     added += f;
@@ -283,7 +282,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
                                         v[2] + (k >> 2 & 1) - (cube >> 2 & 1)};
                         if (p[0] < 0 || p[1] < 0 || p[2] < 0) continue;
                         if (add_need(&nd, &nn, &capneed, p)) {
-                            free(own), free(todo), free(next), free(nd);
+                            free(map), free(todo), free(next), free(nd);
                             return -1;
                         }
                     }
@@ -293,7 +292,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
         todo = next, next = sw, ntodo = nnext;
         first = 0;
     }
-    free(own), free(todo), free(next);
+    free(map), free(todo), free(next);
     *need = nd, *nneed = nn;
     return added;
 }
@@ -364,27 +363,14 @@ static int kept_coords(const int32_t *cand, size_t n, const uint8_t *keep, sv_sp
 /* The finest stage's values before any pruning: Up, Block, the Occ head's logits and the
  * output MLP over the children of the stride-2 voxels keep marks (x, cand, n as
  * stage_up), from layer `layer` on (it may run more than once). *upc gets the
- * candidates (canonical order), *lgv their logits, *tv their values (host arrays);
- * kmap (may be NULL) the kernel map of *upc the Block was run through (malloc'd), which
- * the surface completion needs too. */
+ * candidates (canonical order), *lgv their logits, *tv their values (host arrays). */
 static int finest_values(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, const uint8_t *keep,
-                         int32_t **upc, size_t *nup, float **lgv, float **tv, int32_t **kmap)
+                         int32_t **upc, size_t *nup, float **lgv, float **tv)
 {
     sv_graph_layers(g, layer, g->nlayers);
     *lgv = *tv = NULL;
     int y = -1, lg = -1, rc = -1;
-    if (kmap) *kmap = NULL, g->keep_next_kmap = 1;
-    int up = stage_up(g, x, cand, n, keep, upc, nup, &y, &lg);
-    g->keep_next_kmap = 0;
-    if (kmap && !up) {
-        if (!g->kept_kmap || g->kept_kmap_n != *nup) { /* not built here (tape mode): none */
-            free(g->kept_kmap);
-        } else {
-            *kmap = g->kept_kmap;
-        }
-        g->kept_kmap = NULL, g->kept_kmap_n = 0;
-    }
-    if (up) return -1;
+    if (stage_up(g, x, cand, n, keep, upc, nup, &y, &lg)) return -1;
     *lgv = malloc((*nup ? *nup : 1) * sizeof **lgv);
     *tv = malloc((*nup ? *nup : 1) * sizeof **tv);
     if (!*lgv || !*tv) {
@@ -402,24 +388,21 @@ static int finest_values(sv_graph *g, size_t layer, int x, const int32_t *cand, 
     rc = 0;
 done:
     sv_graph_drop(g, lg), sv_graph_drop(g, y);
-    if (rc) {
-        free(*upc), free(*lgv), free(*tv), *upc = NULL, *lgv = *tv = NULL, *nup = 0;
-        if (kmap) free(*kmap), *kmap = NULL;
-    }
+    if (rc) free(*upc), free(*lgv), free(*tv), *upc = NULL, *lgv = *tv = NULL, *nup = 0;
     return rc;
 }
 
 /* The finest stage's output from its values (finest_values): the top k0 logits, then
- * the surface completion (through kmap, upc's kernel map, when not NULL); t_hat gets the
- * kept voxels, *need / *nneed the missing corners no candidate holds. Returns 0 or -1. */
+ * the surface completion; t_hat gets the kept voxels, *need / *nneed the missing corners
+ * no candidate holds. Returns 0 or -1. */
 static int finest_select(sv_graph *g, const int32_t *upc, size_t nup, const float *lgv, const float *tv, size_t k0,
-                         unsigned flags, const int32_t *kmap, sv_sparse *t_hat, int32_t **need, size_t *nneed)
+                         unsigned flags, sv_sparse *t_hat, int32_t **need, size_t *nneed)
 {
     uint8_t *keep0 = NULL;
     int lg = sv_graph_input(g, lgv, nup, 1);
     if (lg < 0 || keep_topk(g, lg, k0 < nup ? k0 : nup, &keep0)) return -1;
     double t0 = sv_graph_prof_begin(g);
-    long added = complete_surface(upc, nup, tv, keep0, flags, kmap, need, nneed);
+    long added = complete_surface(upc, nup, tv, keep0, flags, need, nneed);
     sv_graph_prof_end(g, SV_NN_OP_MAPS, t0, 0);
     int rc = -1;
     size_t nk = 0;
@@ -482,10 +465,10 @@ static int finest_rerun(sv_graph *g, size_t layer, int x, const int32_t *cand, s
     for (size_t i = 0; i < n; i++) sub[i] = dist[i] <= r_run;
     if (may_whole && 4 * nsub > 3 * nk) {
         free(*upc), free(*lgv), free(*tv);
-        rc = finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv, NULL);
+        rc = finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv);
         goto done;
     }
-    if (finest_values(g, layer, x, cand, n, sub, &sc, &ns, &sl, &st, NULL)) goto done;
+    if (finest_values(g, layer, x, cand, n, sub, &sc, &ns, &sl, &st)) goto done;
     /* the full candidate list, as a run over every kept parent would make it */
     nf = 8 * nk;
     kc = malloc((nk ? nk : 1) * 3 * sizeof *kc), krow = malloc((nk ? nk : 1) * sizeof *krow);
@@ -644,21 +627,19 @@ done:
 }
 
 /* The finest stage's selection and its reruns, from the values of its first run (*upc,
- * *nup, *lgv, *tv; replaced by the last rerun's; kmap0: that run's kernel map, or NULL):
- * while the surface needs stride-2 voxels the head dropped, they join keep and the stage
- * runs again near them. h: the stride-2 candidates' hash, built on first use. t_hat gets
- * the output. Returns 0 or -1. */
+ * *nup, *lgv, *tv; replaced by the last rerun's): while the surface needs stride-2 voxels
+ * the head dropped, they join keep and the stage runs again near them. h: the stride-2
+ * candidates' hash, built on first use. t_hat gets the output. Returns 0 or -1. */
 static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, size_t n, uint8_t *keep,
-                         cand_hash *h, size_t k0, unsigned flags, int S, const int32_t *kmap0, int32_t **upc,
-                         size_t *nup, float **lgv, float **tv, sv_sparse *t_hat)
+                         cand_hash *h, size_t k0, unsigned flags, int S, int32_t **upc, size_t *nup, float **lgv,
+                         float **tv, sv_sparse *t_hat)
 {
     int32_t *need = NULL, *added = NULL;
     size_t nneed = 0;
     int rc = -1;
     const int rounds = flags ? FACE_RULE_ROUNDS : REFINE_ROUNDS;
     for (int round = 0;; round++) {
-        if (finest_select(g, *upc, *nup, *lgv, *tv, k0, flags, round == 0 ? kmap0 : NULL, t_hat, &need, &nneed))
-            goto done;
+        if (finest_select(g, *upc, *nup, *lgv, *tv, k0, flags, t_hat, &need, &nneed)) goto done;
         if (round == rounds || nneed == 0 || S < 2) break;
         if (!h->key && hash_build(h, cand, n)) goto done;
         if (!added && !(added = malloc(n * sizeof *added))) { sv_fail("out of memory"); goto done; }
@@ -673,7 +654,7 @@ static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, 
         sv_sparse_free(t_hat);
         if (sv_snc_rerun_mode == SV_RERUN_WHOLE) {
             free(*upc), free(*lgv), free(*tv), *upc = NULL, *lgv = *tv = NULL;
-            if (finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv, NULL)) goto done;
+            if (finest_values(g, layer, x, cand, n, keep, upc, nup, lgv, tv)) goto done;
         } else if (finest_rerun(g, layer, x, cand, n, keep, h, added, more, upc, nup, lgv, tv)) {
             goto done;
         }
@@ -709,7 +690,7 @@ int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const
     int rc = -1;
     size_t n = y_hat->n;
     /* the current level: n candidates at cand with features x, keep[i] for the kept */
-    int32_t *cand = NULL, *upc = NULL, *kmap = NULL; /* kmap: upc's, from the finest stage's first run */
+    int32_t *cand = NULL, *upc = NULL;
     float *lgv = NULL, *tv = NULL;
     uint8_t *keep = NULL;
     int x = -1;
@@ -737,15 +718,15 @@ int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const
     /* the finest stage once; each variant selects and reruns from its values on its own
      * copies (the last on the originals), so they share everything before the completion */
     size_t layer = g.next, nup = 0;
-    if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv, &kmap)) goto done;
+    if (finest_values(&g, layer, x, cand, n, keep, &upc, &nup, &lgv, &tv)) goto done;
     for (int v = 0; v < nvar; v++) {
         const int last = v == nvar - 1;
         uint8_t *kv = last ? keep : dup_bytes(keep, n);
         int32_t *uv = last ? upc : dup_bytes(upc, nup * 3 * sizeof *upc);
         float *lv = last ? lgv : dup_bytes(lgv, nup * sizeof *lgv), *tvv = last ? tv : dup_bytes(tv, nup * sizeof *tv);
         size_t nv = nup;
-        int r = kv && uv && lv && tvv ? finest_rounds(&g, layer, x, cand, n, kv, &h, counts[0], flags[v], S, kmap, &uv,
-                                                      &nv, &lv, &tvv, &t_hat[v])
+        int r = kv && uv && lv && tvv ? finest_rounds(&g, layer, x, cand, n, kv, &h, counts[0], flags[v], S, &uv, &nv,
+                                                      &lv, &tvv, &t_hat[v])
                                       : sv_fail("out of memory");
         if (last) keep = kv, upc = uv, lgv = lv, tv = tvv;
         else free(kv), free(uv), free(lv), free(tvv);
@@ -759,7 +740,7 @@ int sv_snc_decode_variants(const sv_nn_backend *be, const sv_snc_model *m, const
     rc = 0;
 done:
     hash_free(&h);
-    free(cand), free(keep), free(upc), free(lgv), free(tv), free(kmap);
+    free(cand), free(keep), free(upc), free(lgv), free(tv);
     sv_graph_free(&g);
     if (rc) {
         for (int v = 0; v < nvar; v++) sv_sparse_free(&t_hat[v]);
