@@ -252,9 +252,13 @@ static uint64_t row_key(const smc_ctx *c, int32_t i, int32_t j)
     return (uint64_t)(i - c->lo) << c->bits | (uint64_t)(j - c->lo);
 }
 
+/* Set bits of a 3-bit edge mask, from a packed table: __builtin_popcount is a libgcc call
+ * in the portable build (no -mpopcnt). */
+static inline uint32_t bits3(unsigned a) { return 0xE994u >> (2 * (a & 7)) & 3; }
+
 static uint32_t edge_vertex(const smc_ctx *c, int64_t v, int axis)
 {
-    return c->vbase[v] + (uint32_t)__builtin_popcount(c->axes[v] & ((1u << axis) - 1));
+    return c->vbase[v] + bits3(c->axes[v] & ((1u << axis) - 1));
 }
 
 /* Pass over rows [begin, end): first (emit = 0) classify edges and cubes and count
@@ -446,7 +450,7 @@ int sv_smc(size_t n, const int32_t *ijk, const float *value, const double xform[
     size_t nv = 0, nf = 0;
     for (size_t v = 0; v < n; v++) {
         c.vbase[v] = (uint32_t)nv;
-        nv += (size_t)__builtin_popcount(c.axes[v]);
+        nv += bits3(c.axes[v]);
     }
     for (size_t k = 0; k < nchunks; k++) {
         size_t t = c.chunk_tris[k];
