@@ -19,6 +19,10 @@ int cmd_train(int argc, char **argv);
 /* Prints "sirvdb CMD: error: <last error>" and returns 1. */
 int cli_report(const char *cmd);
 
+/* Keeps freed memory in the process for reuse (glibc; elsewhere nothing): for decoding,
+ * which allocates and frees the same large arrays level after level and tile after tile. */
+void cli_reuse_freed_memory(void);
+
 /* Prints "sirvdb CMD: error: <formatted>" and returns 2 (bad usage). */
 int cli_usage_error(const char *cmd, const char *fmt, ...)
 #ifdef __GNUC__

@@ -738,6 +738,7 @@ int cmd_decompress(int argc, char **argv)
     sv_vdb_out vo = {3.0, NULL};
     int quiet = 0;
     seq_range frames = {0};
+    cli_reuse_freed_memory();
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int c;

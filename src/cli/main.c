@@ -6,6 +6,9 @@
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include "cli.h"
 #include "error.h"
@@ -72,6 +75,20 @@ int main(int argc, char **argv)
         if (strcmp(argv[1], commands[i].name) == 0) return commands[i].run(argc - 1, argv + 1);
     fprintf(stderr, "sirvdb: error: unknown command '%s' (try sirvdb --help)\n", argv[1]);
     return 2;
+}
+
+void cli_reuse_freed_memory(void)
+{
+#ifdef __GLIBC__
+    /* By default glibc maps every array over its mmap threshold afresh and unmaps it when
+     * freed, so the kernel zeroes its pages again at every level and tile (the helmet's
+     * decode at K = 256: 220k page faults, 75k with this; decompress of the helical gear at
+     * K = 1024 about -35% at the same peak RSS, benchmarks/NET.md). Not for compress: its
+     * SDF and encoder arrays do not repeat, and kept they raised the gear's peak at K = 512
+     * from 1.27 to 1.78 GB. */
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
 }
 
 int cli_report(const char *cmd)
