@@ -83,7 +83,7 @@ void cli_reuse_freed_memory(void)
     /* By default glibc maps every array over its mmap threshold afresh and unmaps it when
      * freed, so the kernel zeroes its pages again at every level and tile (the helmet's
      * decode at K = 256: 220k page faults, 75k with this; decompress of the helical gear at
-     * K = 1024 about -35% at the same peak RSS, benchmarks/NET.md). Not for compress: its
+     * K = 1024 -17 to -37% at the same peak RSS, benchmarks/NET.md). Not for compress: its
      * SDF and encoder arrays do not repeat, and kept they raised the gear's peak at K = 512
      * from 1.27 to 1.78 GB. */
     mallopt(M_MMAP_THRESHOLD, 1 << 30);

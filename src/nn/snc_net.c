@@ -181,6 +181,21 @@ static long face_rule(const int32_t *coords, const int32_t *map, const float *t,
     return added;
 }
 
+/* The 8 cubes with a voxel as a corner, cube c's corner k (bit i of k: +1 along axis i,
+ * less bit i of c): slot[c][k] its kernel map slot among the voxel's 27 neighbours, and
+ * bits[c] the mask of the 8 slots (the completion and the closing test cubes by it). */
+static void cube_corners(int slot[8][8], uint32_t bits[8])
+{
+    for (int cube = 0; cube < 8; cube++) {
+        bits[cube] = 0;
+        for (int k = 0; k < 8; k++) {
+            int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
+            slot[cube][k] = (dx + 1) * 9 + (dy + 1) * 3 + dz + 1;
+            bits[cube] |= 1u << slot[cube][k];
+        }
+    }
+}
+
 /* Whether x has at most n bits set (n small: without a popcount instruction, which the
  * portable build lacks, __builtin_popcount is a library call). */
 static inline int few_bits(uint32_t x, int n)
@@ -223,14 +238,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
      * cubes set, so each cube sees what the corner-by-corner tests saw: the same output. */
     int slot[8][8];
     uint32_t cube_bits[8], low_x = 0, low_y = 0, low_z = 0;
-    for (int cube = 0; cube < 8; cube++) {
-        cube_bits[cube] = 0;
-        for (int k = 0; k < 8; k++) {
-            int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
-            slot[cube][k] = (dx + 1) * 9 + (dy + 1) * 3 + dz + 1;
-            cube_bits[cube] |= 1u << slot[cube][k];
-        }
-    }
+    cube_corners(slot, cube_bits);
     for (int j = 0; j < SV_KMAP_K; j++) /* the neighbours one step below on an axis */
         low_x |= (uint32_t)(j / 9 == 0) << j, low_y |= (uint32_t)(j / 3 % 3 == 0) << j, low_z |= (uint32_t)(j % 3 == 0) << j;
     while (ntodo) { /* every cube around a voxel kept in the last round */
@@ -559,14 +567,9 @@ long sv_snc_close(sv_sparse *t)
     if (sv_kmap_build(t->coords, t->n, map)) goto done;
     /* each cube's corners as a mask of the 27 neighbours (as the completion's): a voxel's
      * neighbours are read once, and only a cube with exactly one corner missing reads more */
+    int slot[8][8];
     uint32_t cube_bits[8];
-    for (int cube = 0; cube < 8; cube++) {
-        cube_bits[cube] = 0;
-        for (int k = 0; k < 8; k++) {
-            const int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
-            cube_bits[cube] |= 1u << ((dx + 1) * 9 + (dy + 1) * 3 + dz + 1);
-        }
-    }
+    cube_corners(slot, cube_bits);
     for (size_t i = 0; i < t->n; i++) {
         const int32_t *v = t->coords + 3 * i, *nb = map + SV_KMAP_K * i;
         uint32_t present = 0, neg_bits = 0;
@@ -580,8 +583,7 @@ long sv_snc_close(sv_sparse *t)
             int32_t r[8];
             int miss = -1, first = -1;
             for (int k = 0; k < 8; k++) {
-                const int dx = (k & 1) - (cube & 1), dy = (k >> 1 & 1) - (cube >> 1 & 1), dz = (k >> 2 & 1) - (cube >> 2 & 1);
-                r[k] = nb[(dx + 1) * 9 + (dy + 1) * 3 + dz + 1];
+                r[k] = nb[slot[cube][k]];
                 if (r[k] < 0) miss = k;
                 else if (first < 0) first = k;
             }

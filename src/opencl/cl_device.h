@@ -23,6 +23,10 @@ typedef struct sv_cl_device_info {
     cl_device_id device_id;
 } sv_cl_device_info;
 
+/* Work-items of an SConv3 16->16 gather (forward or input gradient) over n voxels: where a
+ * float16 is one register the kernels take two voxels each (cl/gather16.cl gather27_16x2). */
+static inline size_t sv_cl_gather16_items(unsigned wide, size_t n) { return wide ? (n + 1) / 2 : n; }
+
 /* An opened device: context and one in-order queue. */
 typedef struct sv_cl {
     sv_cl_device_info info;

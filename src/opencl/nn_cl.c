@@ -59,8 +59,7 @@ int sv_cl_sconv3(sv_cl_nn *nn, cl_mem kmap, size_t n, cl_mem in, int cin, cl_mem
     if ((cin == 16 || cin == 1) && (cout == 16 || cout == 1) && cin + cout > 2) {
         arg a[] = {A(un), A(kmap), A(in), A(w), A(bias), A(out)};
         int which = cin == 1 ? SV_CLK_SCONV3_1_16 : cout == 1 ? SV_CLK_SCONV3_16_1 : SV_CLK_SCONV3_16_16;
-        /* wide devices: two voxels a work-item (cl/gather16.cl gather27_16x2) */
-        return launch(nn, which, which == SV_CLK_SCONV3_16_16 && nn->cl->info.wide ? (n + 1) / 2 : n, a, 6);
+        return launch(nn, which, which == SV_CLK_SCONV3_16_16 ? sv_cl_gather16_items(nn->cl->info.wide, n) : n, a, 6);
     }
     cl_int ci = cin, co = cout;
     arg a[] = {A(un), A(ci), A(co), A(kmap), A(in), A(w), A(bias), A(out)};

@@ -171,8 +171,8 @@ static int data_grad(sv_cl_nn_bwd *b, int k16, int kany, cl_uint taps, int flip,
             return launch(b, k16, n, LOCAL, a, 4);
         }
         arg a[] = {A(un), A(map), A(dout), A(b->wt), A(din)};
-        /* SConv3 on wide devices: two voxels a work-item (cl/gather16.cl gather27_16x2) */
-        return launch(b, k16, k16 == SV_CLB_SCONV3_DATA_16_16 && b->cl->info.wide ? (n + 1) / 2 : n, LOCAL, a, 5);
+        return launch(b, k16, k16 == SV_CLB_SCONV3_DATA_16_16 ? sv_cl_gather16_items(b->cl->info.wide, n) : n, LOCAL, a,
+                      5);
     }
     cl_int ci = cin, co = cout;
     if (!has_map) {
