@@ -299,6 +299,16 @@ if "$sirvdb" compress "$ref" "$dir/r1.sirz" --res 48 --effort 3 >"$dir/stdout" 2
    grep -q "effort 3: 4 refinement steps" "$dir/stdout" && grep -q "effort 3 priced by K (.* s): K=48 .* K=64 " "$dir/stdout" &&
    "$sirvdb" decompress "$dir/r1.sirz" "$dir/r1.ply" --quiet; then ok
 else bad "--effort 3: $(cat "$dir/stdout")"; fi
+# at the default model's default rate (1) effort 3 also tries rate 0 at K, and the file is at
+# rate 0 exactly when that point lay below the curve along K (the line says which); a rate
+# that was asked for is kept
+lo=$(sed -n 's/^  effort 3: rate 0.000 at K=48 [0-9]* bytes at [0-9.e-]*: \([a-z]*\) the curve along K.*/\1/p' "$dir/stdout")
+r1=$("$sirvdb" info "$dir/r1.sirz" | sed -n 's/^ *rate position *\([0-9.]*\).*/\1/p')
+if { [ "$lo" = below ] && [ "$r1" = 0.000 ]; } || { [ "$lo" = above ] && [ "$r1" = 1.000 ]; }; then ok
+else bad "effort 3, the rate below: '$lo', file at rate '$r1': $(cat "$dir/stdout")"; fi
+if "$sirvdb" compress "$ref" "$dir/r3.sirz" --res 48 --effort 3 --rate 1 >"$dir/stdout" 2>&1 && ! grep -q "rate 0.000 at K" "$dir/stdout" &&
+   "$sirvdb" info "$dir/r3.sirz" | grep -q "rate position *1.000"; then ok
+else bad "--effort 3 --rate 1 tried another rate: $(cat "$dir/stdout")"; fi
 # rate control at an effort, to stdout: the tries go to stderr, the stream stays clean
 if "$sirvdb" compress "$ref" - --size 1500 --effort 3 >"$dir/fit_e.sirz" 2>"$dir/stderr" &&
    [ "$(stat -c %s "$dir/fit_e.sirz")" -le 1500 ] && grep -q "rate control: K=" "$dir/stderr" &&

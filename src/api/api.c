@@ -109,7 +109,7 @@ static int encode(const sv_sir *sir, const api_input *in, const sirvdb_options *
         return SIRVDB_ERROR_DEVICE;
     }
     sv_codec_stats cs;
-    sv_refine_opts ro = {.effort = o->effort, .max_memory = o->max_memory, .decode_memory = o->decode_memory};
+    sv_refine_opts ro = {.effort = o->effort, .lower_rate = o->rate < 0.0 && m.nrates >= 2, .max_memory = o->max_memory, .decode_memory = o->decode_memory};
     sv_mesh read = {0};
     const sv_mesh *surface = in->mesh;
     int rc = 0;

@@ -98,9 +98,12 @@ static const char compress_help[] =
     "               (effort 0 at K and 1.25 K, decoded and measured), and the refined\n"
     "               file is kept only when it beats what a larger K would give for its\n"
     "               error, else effort 1's file is written (the line it prints says\n"
-    "               which). Effort 9: -20% BD-rate on low-poly val meshes, -40% on\n"
-    "               high-poly ones, for 30x (dense) to 80x (low-poly) effort 0's time\n"
-    "               (effort 3: -14%, -25%, 16x to 47x) and a few times its memory.\n"
+    "               which). Without --rate, a variable-rate model's row below its\n"
+    "               default is tried at K as well, and refinement starts from that\n"
+    "               rate where its point lies below the curve. Effort 9: -24% BD-rate\n"
+    "               on 4 val meshes, -40% on high-poly ones, for about 50x effort 0's\n"
+    "               time (15x on dense meshes, up to 95x on low-poly ones; effort 3:\n"
+    "               -7% for 30x) and a few times its memory (benchmarks/EFFORT.md).\n"
     "               With --size or --error every try is at N\n"
     "  --frames A-B a sequence: FRAMES is a pattern (cache.%04d.vdb, cache.####.ply: the\n"
     "               frame number in the file name) or a folder of meshes or .vdb files (in\n"
@@ -210,7 +213,7 @@ int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate)
 static int sir_of_path(void *user, int res, sv_sir *out) { return input_sir(user, res, 0, out, NULL); }
 
 int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate,
-                           int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
+                           int lower_rate, int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
                            uint8_t **buf, size_t *n, sv_codec_stats *st)
 {
     if (effort <= SV_CODEC_MAX_EFFORT)
@@ -226,7 +229,7 @@ int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_mod
                 need / 1073741824.0, 2.0 * half / 1073741824.0);
     if (sv_backend_add_backward(b)) return -1;
     refine_progress rp = {0};
-    sv_refine_opts o = {.effort = effort, .max_memory = max_memory, .decode_memory = decode_memory, .progress = progress ? show_refine : NULL, .user = &rp};
+    sv_refine_opts o = {.effort = effort, .lower_rate = lower_rate && m->nrates >= 2, .max_memory = max_memory, .decode_memory = decode_memory, .progress = progress ? show_refine : NULL, .user = &rp};
     sv_refine_stats rs;
     sv_codec_stats local;
     if (!st) st = &local;
@@ -238,6 +241,9 @@ int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_mod
                                               n, st, &rs, &ps);
         sv_mesh_free(&surface);
         if (rc) return -1;
+        if (info && ps.bytes_lo)
+            fprintf(info, "  effort %d: rate %.3f at K=%d %zu bytes at %.3g: %s\n", effort, ps.rate_lo, sir->res,
+                    ps.bytes_lo, ps.err_lo, ps.rate < rate ? "below the curve along K, refined from there" : "above the curve along K");
         if (info)
             fprintf(info, "  effort %d priced by K (%.2f s): K=%d %zu bytes at %.3g, K=%d %zu bytes at %.3g (slope %.2f); "
                           "refined %zu bytes at %.3g (%.2f s to measure): %s\n",
@@ -298,7 +304,7 @@ static int fit_try_at(fit_ctx *f, int K, double rate, uint8_t **buf, size_t *n, 
         return 1;
     }
     sv_codec_stats st = {0};
-    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, f->effort, f->max_memory, f->decode_memory, 0, NULL,
+    if (!rc) rc = codec_encode_at_effort(f->path, sir, f->m, f->b, rate, 0, f->effort, f->max_memory, f->decode_memory, 0, NULL,
                                          buf, n, &st);
     if (rc && st.dec_need > 0.0) { /* no decoder tile fits: out of reach */
         if (f->info) fprintf(f->info, "  rate control: K=%d: decoding it needs about %.0f MiB even in tiles\n", K,
@@ -675,7 +681,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         if (!rc) {
             if (!quiet) fprintf(info, "%s: K=%d, %zu voxels in the band (%.2f s)\n", names[0], sir.res, sir.n, t2 - t1);
             fflush(info);
-            rc = codec_encode_at_effort(pos[0], &sir, &m, &b, rate, effort, max_memory, decode_memory, progress, quiet ? NULL : info, &buf,
+            rc = codec_encode_at_effort(pos[0], &sir, &m, &b, rate, !rate_given, effort, max_memory, decode_memory, progress, quiet ? NULL : info, &buf,
                                         &n, &st);
         }
     }

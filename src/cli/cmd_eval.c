@@ -328,6 +328,8 @@ static int info_sirz(const char *path)
         printf("  %-20s center (%.9g, %.9g, %.9g), scale %.9g\n", "normalisation", h.center[0], h.center[1],
                h.center[2], h.scale);
         printf("  %-20s %llu at stride %d\n", "latents", (unsigned long long)h.nlatent, 1 << h.stages);
+        printf("  %-20s %.3f (the model's rate row the latents were scaled at)\n", "rate position",
+               (double)h.rate / SV_SIRZ_RATE_ONE);
         for (int s = h.stages - 1; s >= 0; s--)
             printf("  %-20s %llu voxels at stride %d\n", s == h.stages - 1 ? "decoder keeps" : "", 
                    (unsigned long long)h.counts[s], 1 << s);

@@ -606,7 +606,7 @@ int seq_compress(const char *in, const char *out, const seq_compress_opts *o)
         memset(&st, 0, sizeof st);
         rc = frame_sir(&fs, i, &sir);
         double tb = sv_now();
-        if (!rc) rc = codec_encode_at_effort(NULL, &sir, &m, &b, rate, o->effort, 0, 0, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
+        if (!rc) rc = codec_encode_at_effort(NULL, &sir, &m, &b, rate, 0, o->effort, 0, 0, o->progress, o->quiet ? NULL : info, &buf, &n, &st);
         sv_sirz fh;
         if (!rc && n > SV_SIRS_MAX_FRAME_BYTES) rc = sv_fail("frame %u: %zu bytes, over a frame's limit", fl.number[i], n);
         if (!rc) rc = sv_sirz_parse(buf, n, fl.path[i], &fh);

@@ -22,9 +22,11 @@ int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate);
  * would need more than max_memory, 0: half the machine; the file's decoder in tiles where
  * it would need more than decode_memory, 0: sv_codec_pack's default), with latent refinement (which
  * needs the backward ops) above, priced by the curve along K when path (the input sir was
- * made from) is given; info (NULL: quiet) gets refinement's figures. */
+ * made from) is given, and from the row below rate where that is cheaper along K when
+ * lower_rate (rate is the model's default: sv_refine_opts); info (NULL: quiet) gets
+ * refinement's figures. */
 int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_model *m, sv_backend *b, double rate,
-                           int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
+                           int lower_rate, int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
                            uint8_t **buf, size_t *n, sv_codec_stats *st);
 
 /* A range of frame numbers, both ends included (--frames A-B, --frame I). */

@@ -207,15 +207,29 @@ int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *us
     double slope = rc ? SLOPE_MAX : log((double)ps->bytes2 / (double)ps->bytes0) / log(ps->err0 / ps->err2);
     if (!(slope > 0.0) || !isfinite(slope)) slope = SLOPE_MAX;
     ps->slope = slope < SLOPE_MIN ? SLOPE_MIN : slope > SLOPE_MAX ? SLOPE_MAX : slope;
+    /* the row below at effort 0: below the tangent, fewer bytes for its error than the
+     * rate asked needs along K, so refinement starts there (and is measured against it) */
+    ps->rate = rate, ps->err_lo = INFINITY;
+    size_t base_bytes = ps->bytes0;
+    double base_err = ps->err0;
+    if (!rc && o->lower_rate && rate > 0.0) {
+        const double lo = ps->rate_lo = rate >= 1.0 ? rate - 1.0 : 0.0;
+        uint8_t *bl = NULL;
+        rc = sv_codec_encode_with(sir, m, be, lo, 0, o->max_memory, o->decode_memory, NULL, NULL, &bl, &ps->bytes_lo, NULL);
+        if (!rc) rc = sv_codec_file_error(bl, ps->bytes_lo, "effort 0 at K, the rate below", m, be, ref, &ps->err_lo);
+        if (!rc && log((double)ps->bytes_lo / (double)ps->bytes0) < ps->slope * log(ps->err0 / ps->err_lo))
+            rate = ps->rate = lo, base_bytes = ps->bytes_lo, base_err = ps->err_lo;
+        free(bl);
+    }
     sv_refine_opts po = *o;
-    po.slope = ps->slope, po.file_bits = 8.0 * (double)ps->bytes0;
+    po.slope = ps->slope, po.file_bits = 8.0 * (double)base_bytes;
     ps->price_s = sv_now() - t0;
     if (!rc) rc = sv_refine_encode(sir, m, be, rate, &po, &br, &ps->bytes, st, rs);
     double t1 = sv_now();
     if (!rc) rc = sv_codec_file_error(br, ps->bytes, "the refined file", m, be, ref, &ps->err);
     ps->check_s = sv_now() - t1;
-    /* below the tangent: ln(bytes / bytes0) < slope x ln(err0 / err) */
-    ps->kept = !rc && log((double)ps->bytes / (double)ps->bytes0) < ps->slope * log(ps->err0 / ps->err);
+    /* below the tangent through the point it started from: ln(bytes / base) < slope x ln(base err / err) */
+    ps->kept = !rc && log((double)ps->bytes / (double)base_bytes) < ps->slope * log(base_err / ps->err);
     if (!rc && ps->kept) *out = br, *out_n = ps->bytes, br = NULL;
     else if (!rc) rc = sv_codec_encode_with(sir, m, be, rate, SV_REFINE_FALLBACK_EFFORT, o->max_memory, o->decode_memory, NULL, NULL, out, out_n, st);
     free(b0), free(b2), free(br);

@@ -35,6 +35,10 @@ typedef struct sv_refine_opts {
      * error there, file_bits its file's size. Given both (> 0), the rate weight is the one
      * at which refinement trades bits for error as a larger K would, instead of lambda. */
     double slope, file_bits;
+    /* 1: the caller's rate is the default of a variable-rate model, and priced refinement
+     * may start from the row below instead where that row's effort-0 file at K lies below
+     * the curve along K (the small, flat meshes: text_on_cube -11% BD-rate at rate 0) */
+    int lower_rate;
     double lr;      /* Adam's step on the latents (symbol units); <= 0: the default */
     int iters;      /* gradient steps; 0: the effort's own */
     size_t max_memory; /* the encoder network's budget (sv_codec_analyse; 0: half the RAM) */
@@ -89,6 +93,10 @@ typedef struct sv_refine_price {
     double err0, err2, err;          /* their surface Chamfer-L1 */
     double slope;                    /* -d ln bytes / d ln error, within [0.05, 20] */
     int kept;                        /* 1: the refined file, 0: the fallback's */
+    double rate;                     /* the rate refined at: the caller's, or the row below */
+    double rate_lo;                  /* with lower_rate: the row below, tried at effort 0 at K: */
+    size_t bytes_lo;                 /*   its bytes (0: not tried), */
+    double err_lo;                   /*   its surface Chamfer-L1 */
     double price_s, check_s;         /* seconds: the curve's two points, the refined file's decode */
 } sv_refine_price;
 
@@ -96,7 +104,9 @@ typedef struct sv_refine_price {
 typedef int (*sv_refine_sir_fn)(void *user, int res, sv_sir *out);
 
 /* sv_refine_encode at o->effort >= 3, priced as above: sir at K, sir_at(user, K') for the
- * second point, surface the input's surface. o->slope and o->file_bits are set here. Below
+ * second point, surface the input's surface. o->slope and o->file_bits are set here. With
+ * o->lower_rate, the row below rate is tried at effort 0 too and refined from where its
+ * point lies below the tangent (its file then the one to beat, its rate the fallback's). Below
  * effort 3 as sv_refine_encode. ps may be NULL. Deterministic as sv_refine_latents. */
 int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *user, const sv_mesh *surface,
                             const sv_snc_model *m, const sv_nn_backend *be, double rate, const sv_refine_opts *o,
