@@ -257,6 +257,16 @@ if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && 
 expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" compress "$ref" "$dir/fit2.sirz" --size 100
 # a target no file within the decode memory reaches: an error naming the best error reached
 # (at 300M a tiled decode reaches it: K=552; at 200M neither encoder nor decoder tiles fit from K=192 on)
+# --error: the file meets its target as eval measures it; without --rate both of the default
+# model's rows around its default are searched, and the file is no larger than rate 1's
+if "$sirvdb" compress "$ref" "$dir/err.sirz" --error 0.004 >"$dir/stdout" 2>&1 &&
+   grep -q "rate control: K=[0-9]* rate 1.000: " "$dir/stdout" && grep -q "rate control: K=[0-9]* rate 0.000: " "$dir/stdout" &&
+   "$sirvdb" compress "$ref" "$dir/err1.sirz" --error 0.004 --rate 1 >"$dir/stdout1" 2>&1 && ! grep -q "rate 0.000" "$dir/stdout1" &&
+   [ "$(stat -c %s "$dir/err.sirz")" -le "$(stat -c %s "$dir/err1.sirz")" ] &&
+   "$sirvdb" decompress "$dir/err.sirz" "$dir/err.ply" --quiet &&
+   e=$("$sirvdb" eval "$ref" "$dir/err.ply" --json | sed -n 's/^ *"surface_chamfer_l1": *\([0-9.e+-]*\),*$/\1/p') &&
+   awk -v e="$e" 'BEGIN { exit !(e > 0 && e <= 0.004) }'; then ok
+else bad "--error 0.004: '${e:-}' $(stat -c %s "$dir/err.sirz" "$dir/err1.sirz" 2>&1 | tr '\n' ' ') $(cat "$dir/stdout")"; fi
 expect_error "--error beyond --max-memory" 1 "$dir/mm.sirz" -- "$sirvdb" compress "$ref" "$dir/mm.sirz" --error 0.0002 --max-memory 200M
 if grep -q "no setting whose decode fits --max-memory .* the best reached is" "$dir/stderr"; then ok; else bad "--max-memory message: $(cat "$dir/stderr")"; fi
 expect_error "--size with --res" 2 "$dir/fit3.sirz" -- "$sirvdb" compress "$ref" "$dir/fit3.sirz" --size 3000 --res 64

@@ -71,7 +71,9 @@ static const char compress_help[] =
     "               prints each try and the choice; a budget beyond the top of the\n"
     "               search, K=1024, gets that file and is told how far under it is)\n"
     "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
-    "               the input (normalised units, as `sirvdb eval`; each try is also decoded)\n"
+    "               the input (normalised units, as `sirvdb eval`; each try is also decoded);\n"
+    "               for a variable-rate model without --rate, searched at the default rate\n"
+    "               and at the row below, and the smaller file is written\n"
     "  --max-memory SIZE  most memory the encoder network and the file's decoder may use\n"
     "               (K, M, G suffixes; default half the RAM): a band that needs more is\n"
     "               encoded in cubic tiles with a halo of the network's reach (72 voxels),\n"
@@ -278,6 +280,7 @@ typedef struct fit_ctx {
     sv_backend *b;
     double rate;
     int refine_rate; /* --size: after the K search, the rate within [rate, rate + 1] (variable-rate models) */
+    int start;       /* the first try's K (0: FIT_START) */
     int effort;
     size_t max_memory; /* a try whose decode would need more is out of reach */
     size_t decode_memory; /* the files' decoder budget (--decode-memory, 0: the default) */
@@ -407,7 +410,7 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
     while (hi - lo > 1) {
         int i;
         if (tries == 0) {
-            i = (FIT_START - FIT_MIN) / FIT_STEP;
+            i = ((f->start ? f->start : FIT_START) - FIT_MIN) / FIT_STEP;
         } else if (tries <= FIT_GUESSES && !capped) {
             double b = slope;
             if (tries >= 2 && fabs(lk[1] - lk[0]) > 1e-9) b = (lv[1] - lv[0]) / (lk[1] - lk[0]);
@@ -648,7 +651,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
     int rc = 0;
     double t2 = t1;
     if (size || target > 0) { /* rate control: the file is one of the searched ones */
-        fit_ctx f = {pos[0], &m, &b, rate, size && !rate_given && m.nrates >= 2, effort,
+        fit_ctx f = {pos[0], &m, &b, rate, size && !rate_given && m.nrates >= 2, 0, effort,
                      max_memory ? max_memory : sv_codec_default_max_memory(), decode_memory, quiet ? NULL : info, {0}, 0,
                      NULL};
         if (target > 0) { /* the input's own surface as the reference */
@@ -658,6 +661,20 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         }
         int K = 0;
         if (!rc) rc = fit(&f, size, target, &buf, &n, &K, &rate, &nverts);
+        /* --error at a variable-rate model's default rate: the row below is searched too,
+         * from the K found (a larger K at coarser latents is the smaller file on many
+         * low-poly meshes, models/validation.md), and the smaller file wins; a target that
+         * row cannot reach leaves the first file */
+        if (!rc && target > 0 && !rate_given && m.nrates >= 2 && rate > 0.0) {
+            fit_ctx g = f;
+            g.rate = rate >= 1.0 ? rate - 1.0 : 0.0, g.start = K;
+            uint8_t *b2 = NULL;
+            size_t n2 = 0;
+            int K2 = 0;
+            double r2 = g.rate;
+            if (!fit(&g, 0, target, &b2, &n2, &K2, &r2, &nverts) && n2 < n) free(buf), buf = b2, n = n2, K = K2, rate = r2;
+            else free(b2);
+        }
         sv_eval_ref_free(f.er);
         sv_mesh_free(&f.ref);
         if (!rc) {
@@ -671,7 +688,7 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
                     fprintf(info, ", %zu bytes (the top of the search, K=%d: %.0f%% under the budget)\n", n, K,
                             100.0 * (1.0 - (double)n / (double)size));
                 else
-                    fprintf(info, ", %zu bytes%s\n", n, size ? " (the best setting that fits)" : " (the smallest K that meets the error)");
+                    fprintf(info, ", %zu bytes%s\n", n, size ? " (the best setting that fits)" : " (the smallest file that meets the error)");
             }
         }
         t2 = sv_now();
