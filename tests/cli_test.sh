@@ -254,6 +254,13 @@ fi
 # rate control: the largest K that fits a budget, an impossible one names the smallest size
 if "$sirvdb" compress "$ref" "$dir/fit.sirz" --size 3000 >"$dir/stdout" 2>&1 && [ "$(stat -c %s "$dir/fit.sirz")" -le 3000 ] &&
    grep -q "^rate control: K=" "$dir/stdout"; then ok; else bad "--size 3000: $(cat "$dir/stdout")"; fi
+# without --rate the default model's row below is searched too, and of the two files that
+# fit, the one written decodes closer to the input (as eval measures it)
+both=$(sed -n 's/^  rate control: K=[0-9]* rate [0-9.]* ([0-9]* bytes) decodes to surface Chamfer-L1 \([0-9.e-]*\), K=[0-9]* rate [0-9.]* ([0-9]* bytes) to \([0-9.e-]*\)$/\1 \2/p' "$dir/stdout")
+if [ -n "$both" ] && "$sirvdb" decompress "$dir/fit.sirz" "$dir/fit.ply" --quiet &&
+   e=$("$sirvdb" eval "$ref" "$dir/fit.ply" --json | sed -n 's/^ *"surface_chamfer_l1": *\([0-9.e+-]*\),*$/\1/p') &&
+   echo "$both" | awk -v e="$e" '{ m = $1 < $2 ? $1 : $2; d = e - m; exit !(e > 0 && (d < 0 ? -d : d) <= 0.005 * m) }'; then ok
+else bad "--size 3000, the row below: '$both' '${e:-}' $(cat "$dir/stdout")"; fi
 expect_error "budget below the smallest file" 1 "$dir/fit2.sirz" -- "$sirvdb" compress "$ref" "$dir/fit2.sirz" --size 100
 # a target no file within the decode memory reaches: an error naming the best error reached
 # (at 300M a tiled decode reaches it: K=552; at 200M neither encoder nor decoder tiles fit from K=192 on)
@@ -292,10 +299,13 @@ else bad "compress for the decode memory check"; fi
 expect_error "--max-memory below the encoder's need" 1 "$dir/em.sirz" -- "$sirvdb" compress "$ref" "$dir/em.sirz" --max-memory 129M
 if grep -q "the encoder needs about [0-9]* MiB for this band even in tiles" "$dir/stderr"; then ok; else bad "encoder memory message: $(cat "$dir/stderr")"; fi
 # a variable-rate model: the rate then fills what the K step left, never past the budget
+# (the default row's file, the first of the two the row below is weighed against)
 if "$sirvdb" compress "$ref" "$dir/fitk.sirz" --size 3000 --model "$vr" --rate 1 --quiet &&
    "$sirvdb" compress "$ref" "$dir/fitr.sirz" --size 3000 --model "$vr" >"$dir/stdout" 2>&1 &&
    grep -q "^rate control: K=[0-9]*, rate [0-9.]*, " "$dir/stdout" &&
-   [ "$(stat -c %s "$dir/fitr.sirz")" -le 3000 ] && [ "$(stat -c %s "$dir/fitr.sirz")" -ge "$(stat -c %s "$dir/fitk.sirz")" ] &&
+   first=$(sed -n 's/^  rate control: K=[0-9]* rate [0-9.]* (\([0-9]*\) bytes) decodes to .*/\1/p' "$dir/stdout") &&
+   [ -n "$first" ] && [ "$first" -le 3000 ] && [ "$first" -ge "$(stat -c %s "$dir/fitk.sirz")" ] &&
+   [ "$(stat -c %s "$dir/fitr.sirz")" -le 3000 ] &&
    "$sirvdb" decompress "$dir/fitr.sirz" "$dir/fitr.ply" --model "$vr" --quiet; then ok
 else bad "--size with a variable-rate model: $(stat -c %s "$dir/fitk.sirz" "$dir/fitr.sirz" 2>&1 | tr '\n' ' ') $(cat "$dir/stdout")"; fi
 

@@ -67,10 +67,12 @@ static const char compress_help[] =
     "  --size BYTES the largest K whose file fits BYTES (rate control: a search over K =\n"
     "               32..1024 in steps of 8, from K=128 on a log-log guess, usually 3-5\n"
     "               encodes; then, for a variable-rate model without --rate, the highest\n"
-    "               rate up to one row above the default that still fits, 1-4 encodes;\n"
-    "               prints each try and the choice; a budget beyond the top of the\n"
-    "               search, K=1024, gets that file and is told how far under it is)\n"
-    "  --error E    the smallest K whose decoded surface is within surface Chamfer-L1 E of\n"
+    "               rate up to one row above the default that still fits, 1-4 encodes,\n"
+    "               and the same from the row below the default (a larger K at coarser\n"
+    "               latents): both files decoded, the closer one is written; prints each\n"
+    "               try and the choice; a budget beyond the top of the search, K=1024,\n"
+    "               gets that file and is told how far under it is)\n"
+    "  --error E    the smallest file whose decoded surface is within surface Chamfer-L1 E of\n"
     "               the input (normalised units, as `sirvdb eval`; each try is also decoded);\n"
     "               for a variable-rate model without --rate, searched at the default rate\n"
     "               and at the row below, and the smaller file is written\n"
@@ -469,6 +471,40 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
     return 0;
 }
 
+/* Rate control at a variable-rate model's default rate searches the row below too, from
+ * the K found (*K, *buf at *rate): a larger K at coarser latents is the better file on many
+ * low-poly meshes (models/validation.md, 2026-12-24). --error: the smaller file that meets
+ * the target wins; --size: the one whose decode is closer to the input (both decoded and
+ * measured, f->er). A row that cannot meet the budget or the target leaves the first file.
+ * Returns 0 or -1. */
+static int fit_row_below(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K, double *rate,
+                         size_t *nverts)
+{
+    fit_ctx g = *f;
+    g.rate = f->rate >= 1.0 ? f->rate - 1.0 : 0.0, g.start = *K; /* --size fills the budget as the first search did */
+    uint8_t *b2 = NULL;
+    size_t n2 = 0;
+    int K2 = 0;
+    double r2 = g.rate;
+    if (fit(&g, size, target, &b2, &n2, &K2, &r2, nverts)) return 0; /* out of that row's reach */
+    int better = target > 0 && n2 < *n;
+    if (size) {
+        double e1 = 0, e2 = 0;
+        if (sv_codec_file_error(*buf, *n, f->path, f->m, &f->b->be, f->er, &e1) ||
+            sv_codec_file_error(b2, n2, f->path, f->m, &f->b->be, f->er, &e2)) {
+            free(b2);
+            return -1;
+        }
+        better = e2 < e1;
+        if (f->info)
+            fprintf(f->info, "  rate control: K=%d rate %.3f (%zu bytes) decodes to surface Chamfer-L1 %.3g, K=%d rate %.3f "
+                             "(%zu bytes) to %.3g\n", *K, *rate, *n, e1, K2, r2, n2, e2);
+    }
+    if (better) free(*buf), *buf = b2, *n = n2, *K = K2, *rate = r2;
+    else free(b2);
+    return 0;
+}
+
 /* Removes what spool_stdin made: the file and its folder. */
 static void drop_spooled(char *path)
 {
@@ -654,27 +690,15 @@ static int compress_run(const char *cmd, const char *const *pos, const char *con
         fit_ctx f = {pos[0], &m, &b, rate, size && !rate_given && m.nrates >= 2, 0, effort,
                      max_memory ? max_memory : sv_codec_default_max_memory(), decode_memory, quiet ? NULL : info, {0}, 0,
                      NULL};
-        if (target > 0) { /* the input's own surface as the reference */
+        const int row_below = !rate_given && m.nrates >= 2 && rate > 0.0;
+        if (target > 0 || row_below) { /* the input's own surface as the reference */
             sv_eval_opts eo = sv_eval_defaults();
             rc = sv_surface_read(pos[0], &f.ref);
             if (!rc && !(f.er = sv_eval_ref_new(&f.ref, &eo))) rc = -1;
         }
         int K = 0;
         if (!rc) rc = fit(&f, size, target, &buf, &n, &K, &rate, &nverts);
-        /* --error at a variable-rate model's default rate: the row below is searched too,
-         * from the K found (a larger K at coarser latents is the smaller file on many
-         * low-poly meshes, models/validation.md), and the smaller file wins; a target that
-         * row cannot reach leaves the first file */
-        if (!rc && target > 0 && !rate_given && m.nrates >= 2 && rate > 0.0) {
-            fit_ctx g = f;
-            g.rate = rate >= 1.0 ? rate - 1.0 : 0.0, g.start = K;
-            uint8_t *b2 = NULL;
-            size_t n2 = 0;
-            int K2 = 0;
-            double r2 = g.rate;
-            if (!fit(&g, 0, target, &b2, &n2, &K2, &r2, &nverts) && n2 < n) free(buf), buf = b2, n = n2, K = K2, rate = r2;
-            else free(b2);
-        }
+        if (!rc && row_below) rc = fit_row_below(&f, size, target, &buf, &n, &K, &rate, &nverts);
         sv_eval_ref_free(f.er);
         sv_mesh_free(&f.ref);
         if (!rc) {
