@@ -480,6 +480,7 @@ static int fit(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n,
 static int fit_row_below(fit_ctx *f, size_t size, double target, uint8_t **buf, size_t *n, int *K, double *rate,
                          size_t *nverts)
 {
+    if (size && *K == fit_res_at(FIT_N - 1)) return 0; /* the top of the search: the row below only fits more room */
     fit_ctx g = *f;
     g.rate = f->rate >= 1.0 ? f->rate - 1.0 : 0.0, g.start = *K; /* --size fills the budget as the first search did */
     uint8_t *b2 = NULL;
