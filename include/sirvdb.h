@@ -24,7 +24,7 @@ extern "C" {
 #endif
 
 #define SIRVDB_VERSION_MAJOR 0
-#define SIRVDB_VERSION_MINOR 10
+#define SIRVDB_VERSION_MINOR 11
 #define SIRVDB_VERSION_PATCH 0
 #define SIRVDB_VERSION_NUMBER (SIRVDB_VERSION_MAJOR * 10000 + SIRVDB_VERSION_MINOR * 100 + SIRVDB_VERSION_PATCH)
 
@@ -52,7 +52,8 @@ typedef struct sirvdb_options {
     size_t size;        /* sizeof(sirvdb_options), set by sirvdb_options_init */
     int res;            /* grid resolution K, 16..2048; 0: 256, or a .vdb of ours at its own K */
     double rate;        /* a variable-rate model's rate position, 0 (smallest) .. its last
-                           row; < 0: the model's default */
+                           row; < 0: the model's default (at effort 3..9 the row below it
+                           where that is cheaper for this mesh, as `compress` does) */
     const char *model;  /* a shipped model's name, "default", or a .snc path; NULL: default.
                            Decoding takes the model the file names when it is shipped */
     const char *device; /* an OpenCL device (index, name, "gpu", "cpu"), or "ref" for the
