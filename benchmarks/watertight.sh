@@ -78,8 +78,10 @@ for f in "${files[@]}"; do
       else
         rest="$face	NA	NA	NA"
       fi
+    elif grep -q 'format version *4' "$work/info.txt"; then
+      rest="$face	$row" # no decoder flags: the same decode
     else
-      rest="$face	$row"
+      rest="$face	NA	NA	NA" # version 6 and up: the rewrite above knows version 5's layout only
     fi
     printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" "$six" "$band" >>"$out"
   else
@@ -96,11 +98,16 @@ printf '| %s | %s | %s | %s | %s (%s%%) | %s | %s | %s |\n' "$split" "$res" "$mo
   "$(tail -n +2 "$out" | awk -F'\t' '$3 != "NA" {print $3}' | median)" \
   "$(tail -n +2 "$out" | awk -F'\t' '$4 != "NA" {print $4}' | median)" \
   "$(tail -n +2 "$out" | awk -F'\t' '$5 != "NA" {print $5}' | median)"
-printf '| %s | %s | %s effort %s, the same files without decoder flags | %s | %s | %s | %s | %s |\n' "$split" "$res" "$model" "$effort" "$rows" \
+without=$(tail -n +2 "$out" | awk -F'\t' '$7 != "NA"' | wc -l)
+if [ "$without" -gt 0 ]; then
+printf '| %s | %s | %s effort %s, the same files without decoder flags | %s | %s | %s | %s | %s |\n' "$split" "$res" "$model" "$effort" "$without" \
     "$(tail -n +2 "$out" | awk -F'\t' '$7 == "0"' | wc -l)" \
     "$(tail -n +2 "$out" | awk -F'\t' '$7 != "NA" {print $7}' | median)" \
     "$(tail -n +2 "$out" | awk -F'\t' '$8 != "NA" {print $8}' | median)" \
     "$(tail -n +2 "$out" | awk -F'\t' '$9 != "NA" {print $9}' | median)"
+else
+  echo "(not decoded without their decoder flags: the files are version 6 or later, which that rewrite does not handle)"
+fi
 if [ "$effort" -gt 0 ]; then
   echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files, 6-corner completion on $(tail -n +2 "$out" | awk -F'\t' '$10 == "1"' | wc -l)"
 fi
