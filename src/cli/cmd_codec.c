@@ -482,7 +482,7 @@ static int fit_row_below(fit_ctx *f, size_t size, double target, uint8_t **buf, 
 {
     if (size && *K == fit_res_at(FIT_N - 1)) return 0; /* the top of the search: the row below only fits more room */
     fit_ctx g = *f;
-    g.rate = f->rate >= 1.0 ? f->rate - 1.0 : 0.0, g.start = *K; /* --size fills the budget as the first search did */
+    g.rate = sv_snc_rate_below(f->rate), g.start = *K; /* --size fills the budget as the first search did */
     uint8_t *b2 = NULL;
     size_t n2 = 0;
     int K2 = 0;

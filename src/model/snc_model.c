@@ -155,6 +155,8 @@ int sv_snc_model_set_rates(sv_snc_model *m, int nrates)
 
 double sv_snc_default_rate(const sv_snc_model *m) { return m->nrates > 0 ? (double)((m->nrates - 1) / 2) : 0.0; }
 
+double sv_snc_rate_below(double r) { return r >= 1.0 ? r - 1.0 : 0.0; }
+
 int sv_snc_rate_gains(const sv_snc_model *m, double r, float *gain, float *igain)
 {
     int w = m->arch.width;

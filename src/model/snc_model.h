@@ -47,6 +47,10 @@ int sv_snc_model_set_rates(sv_snc_model *m, int nrates);
 /* The rate position compress uses by default: the middle row (0 for a one-rate model). */
 double sv_snc_default_rate(const sv_snc_model *m);
 
+/* The row below rate position r (r - 1, not under 0): what effort 3..9 and rate control
+ * also try at the default rate, where coarser latents at a larger K may cost less. */
+double sv_snc_rate_below(double r);
+
 /* The per-channel gain and inverse gain at rate position r in [0, nrates - 1]:
  * exponential interpolation between rows floor(r) and ceil(r), done in double so that
  * encoder and decoder builds agree. A model without gains gives 1 (r must be 0).

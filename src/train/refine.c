@@ -213,7 +213,7 @@ int sv_refine_encode_priced(const sv_sir *sir, sv_refine_sir_fn sir_at, void *us
     size_t base_bytes = ps->bytes0;
     double base_err = ps->err0;
     if (!rc && o->lower_rate && rate > 0.0) {
-        const double lo = ps->rate_lo = rate >= 1.0 ? rate - 1.0 : 0.0;
+        const double lo = ps->rate_lo = sv_snc_rate_below(rate);
         uint8_t *bl = NULL;
         rc = sv_codec_encode_with(sir, m, be, lo, 0, o->max_memory, o->decode_memory, NULL, NULL, &bl, &ps->bytes_lo, NULL);
         if (!rc) rc = sv_codec_file_error(bl, ps->bytes_lo, "effort 0 at K, the rate below", m, be, ref, &ps->err_lo);
