@@ -12,7 +12,8 @@
  *   rate field outside the model's rows is refused; a version-1 file (no rate field) is
  *   still read;
  * - a decompression bomb (a small valid file of dense latents whose levels expand 8x each)
- *   is refused up front, in well under a second, by the memory estimate.
+ *   is refused up front, in well under a second, by the memory estimate;
+ * - the closing and the island flip on small synthetic fields.
  *   test_codec EXAMPLE_MESH */
 #include <math.h>
 #include <stdio.h>
@@ -96,9 +97,48 @@ static void check_close(void)
     }
 }
 
+/* The island flip (sv_snc_islands) on a 14^3 block of the distance x - 6.5 (both sides
+ * larger pieces than the flip takes): a bubble of one or two negative voxels among the
+ * positive ones is negated when a missing voxel next to it leaves a cube open, and stays
+ * when every cube is whole; a voxel missing at the real surface flips nothing. */
+static void check_islands(void)
+{
+    enum { B = 14 };
+    static const struct { int32_t bubble[2][3], gone[3]; long want; } cs[4] = {
+        {{{10, 7, 7}, {-1, 0, 0}}, {11, 7, 7}, 1},  /* a one-voxel bubble at a hole */
+        {{{10, 7, 7}, {-1, 0, 0}}, {-1, 0, 0}, 0},  /* the same bubble, closed: left alone */
+        {{{-1, 0, 0}, {-1, 0, 0}}, {6, 7, 7}, 0},   /* a hole in the real surface */
+        {{{10, 7, 7}, {10, 8, 7}}, {11, 7, 7}, 2}}; /* a two-voxel bubble */
+    for (int c = 0; c < 4; c++) {
+        sv_sparse t = {0};
+        CHECK(sv_sparse_alloc(&t, B * B * B, 1) == 0, "%s", sv_last_error());
+        size_t n = 0;
+        for (int32_t x = 0; x < B; x++)
+            for (int32_t y = 0; y < B; y++)
+                for (int32_t z = 0; z < B; z++) {
+                    const int32_t *g = cs[c].gone;
+                    if (g[0] == x && g[1] == y && g[2] == z) continue;
+                    float v = (float)x - 6.5f;
+                    for (int k = 0; k < 2; k++)
+                        if (cs[c].bubble[k][0] == x && cs[c].bubble[k][1] == y && cs[c].bubble[k][2] == z) v = -0.3f;
+                    t.coords[3 * n] = x, t.coords[3 * n + 1] = y, t.coords[3 * n + 2] = z, t.feats[n++] = v;
+                }
+        t.n = n;
+        long flipped = sv_snc_islands(&t);
+        size_t neg = 0;
+        for (size_t i = 0; i < t.n; i++) neg += t.feats[i] < 0.0f;
+        const size_t neg_want = 7 * B * B + (size_t)(cs[c].gone[0] == 6 ? -1 : 0) +
+                                (cs[c].want ? 0 : (cs[c].bubble[0][0] >= 0) + (cs[c].bubble[1][0] >= 0));
+        CHECK(flipped == cs[c].want && neg == neg_want, "island flip case %d: %ld voxels flipped (want %ld), %zu negative "
+              "(want %zu)", c, flipped, cs[c].want, neg, neg_want);
+        sv_sparse_free(&t);
+    }
+}
+
 int main(int argc, char **argv)
 {
     check_close();
+    check_islands();
     sv_mesh mesh;
     int ex = test_example_mesh(argc, argv, "test_codec", &mesh);
     if (ex) return ex;

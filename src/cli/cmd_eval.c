@@ -336,9 +336,10 @@ static int info_sirz(const char *path)
         if (h.tile_shift)
             printf("  %-20s tiles of %d voxels a side (the counts above: the largest tile's)\n", "decoder",
                    1 << h.tile_shift);
-        printf("  %-20s %s of 8 corners%s%s\n", "surface completion", h.flags & SV_SIRZ_SIX ? "6" : "7",
+        printf("  %-20s %s of 8 corners%s%s%s\n", "surface completion", h.flags & SV_SIRZ_SIX ? "6" : "7",
                h.flags & SV_SIRZ_FACE_RULE ? ", and across crossed faces" : "",
-               h.flags & SV_SIRZ_CLOSE ? "; closing of cubes that lack one corner" : "");
+               h.flags & SV_SIRZ_CLOSE ? "; closing of cubes that lack one corner" : "",
+               h.flags & SV_SIRZ_ISLANDS ? "; island flip" : "");
         printf("  %-20s %zu bytes, CRC 4 bytes\n", "header", h.header_len);
         printf("  %-20s %zu bytes (%.2f bits per latent)\n", "coordinate stream", h.coords_len,
                8.0 * (double)h.coords_len / (double)h.nlatent);

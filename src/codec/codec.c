@@ -144,7 +144,8 @@ int sv_codec_analyse(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backe
     return 0;
 }
 
-_Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE && SV_SIRZ_CLOSE == SV_SNC_CLOSE && SV_SIRZ_SIX == SV_SNC_SIX,
+_Static_assert(SV_SIRZ_FACE_RULE == SV_SNC_FACE_RULE && SV_SIRZ_CLOSE == SV_SNC_CLOSE && SV_SIRZ_SIX == SV_SNC_SIX &&
+                   SV_SIRZ_ISLANDS == SV_SNC_ISLANDS,
                "a file's decoder flags are the decoder's");
 
 /* Every file asks for the closing: it fills only the last corner of cubes the surface
@@ -162,7 +163,7 @@ typedef struct count_try {
     double e;      /* surface Chamfer-L1 against the input band's surface */
     size_t holes;  /* boundary edges of the decoded surface */
     size_t counts[SV_SIRZ_MAX_STAGES];
-    uint8_t flags; /* DEFAULT_FLAGS, with or without SV_SIRZ_FACE_RULE and SV_SIRZ_SIX */
+    uint8_t flags; /* DEFAULT_FLAGS, with or without SV_SIRZ_FACE_RULE, SV_SIRZ_SIX and SV_SIRZ_ISLANDS */
     uint32_t digest;
     int a, b;      /* the multipliers' indices (effort_coarse, effort_fine) */
 } count_try;
@@ -246,7 +247,8 @@ static void scale_rows(const tiled_counts *tc, const size_t *true_rows, size_t *
  * the face rule) and pick_try chooses again: both rules close CAD parts and continue open
  * and thin surfaces too far (benchmarks/PITS.md), and the second one is needed less often
  * (homer at K = 256, watertight after the first: 25.9 s instead of 36.7 s for decoding
- * every candidate 4 ways, on the loaded 2-core machine). */
+ * every candidate 4 ways, on the loaded 2-core machine). Where holes still remain, the
+ * winner is decoded once more with the island flip (one-pass files; FORMAT_sirz.md). */
 static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backend *be, const float *igain,
                          const sv_sparse *v, const int32_t *sym, int effort, tiled_counts *tc, size_t *counts,
                          uint8_t *flags, uint32_t *digest)
@@ -266,7 +268,7 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
     for (size_t i = 0; i < count; i++) yh.feats[i] = (float)sym[i] * igain[i % (size_t)v->c];
     static const unsigned first[2] = {DEFAULT_FLAGS, DEFAULT_FLAGS | SV_SNC_FACE_RULE};
     static const unsigned six[2] = {DEFAULT_FLAGS | SV_SNC_SIX, DEFAULT_FLAGS | SV_SNC_FACE_RULE | SV_SNC_SIX};
-    count_try tries[4 * 3 * 2 + 2];
+    count_try tries[4 * 3 * 2 + 2 + 1]; /* the candidates both ways, the 6-corner pair, the island flip */
     int nt = 0;
     sv_mesh tm = {0};
     sv_eval_opts eo = sv_eval_defaults();
@@ -289,6 +291,13 @@ static int search_counts(const sv_sir *sir, const sv_snc_model *m, const sv_nn_b
         memcpy(best, w->counts, sizeof best);
         if (tc) scale_rows(tc, true_rows, rows, S, effort, w->a, w->b);
         rc = try_counts(m, be, &yh, best, tc, rows, 2, six, truth, sir, w->a, w->b, tries, &nt);
+        w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
+    }
+    if (w && !tc && w->holes > ttp.boundary_edges) { /* still holes: the island flip on the winner (one pass only) */
+        size_t best[SV_SIRZ_MAX_STAGES];
+        memcpy(best, w->counts, sizeof best);
+        const unsigned isl[1] = {w->flags | SV_SNC_ISLANDS};
+        rc = try_counts(m, be, &yh, best, NULL, NULL, 1, isl, truth, sir, w->a, w->b, tries, &nt);
         w = rc ? NULL : pick_try(tries, nt, ttp.boundary_edges);
     }
     sv_sparse_free(&yh);

@@ -179,6 +179,8 @@ int sv_sirz_pack(const sv_sirz *h, uint8_t **out, size_t *n)
     if (h->tile_shift && (version < 6 || h->tile_shift < SV_SIRZ_MIN_TILE_SHIFT || h->tile_shift > SV_SIRZ_MAX_TILE_SHIFT))
         return sv_fail("sirz: decoder tile shift %u (version %u)", h->tile_shift, version);
     if (!h->tile_shift && h->tiles_len) return sv_fail("sirz: a tile stream in an untiled file");
+    if ((h->flags & SV_SIRZ_ISLANDS) && (version < 7 || h->tile_shift))
+        return sv_fail("sirz: the island flip is for version 7 files in one pass");
     /* room for any layout: the varints take at most 10 bytes each */
     size_t hmax = version >= 4 ? V4_VARINTS_AT + 3u + 8u + 10u * (5 + (size_t)h->stages) : FIXED_LEN + 8u * (size_t)h->stages;
     size_t cap = hmax + h->coords_len + h->tiles_len + h->feats_len + 4;
@@ -341,6 +343,8 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     h->version = version;
     if (version >= 7 ? parse_v7(buf, n, what, h) : version >= 4 ? parse_v4(buf, n, what, h) : parse_fixed(buf, n, what, h))
         return -1;
+    if ((h->flags & SV_SIRZ_ISLANDS) && (version < 7 || h->tile_shift)) /* sirvdb 0.12 writes it in one pass only */
+        return sv_fail("%s: the island flip in a %s file (corrupt header)", what, h->tile_shift ? "tiled" : "version 4-6");
     uint64_t want = (uint64_t)h->header_len + h->coords_len + h->tiles_len + h->feats_len + 4;
     if (want != n)
         return sv_fail("%s: %s (%zu bytes, the header says %llu)", what, n < want ? "truncated" : "trailing bytes",

@@ -16,7 +16,8 @@
 #define SV_SIRZ_FACE_RULE 1u /* decoder flag: the completion's face rule (snc_net.h SV_SNC_FACE_RULE) */
 #define SV_SIRZ_CLOSE 2u /* decoder flag: the closing of cubes that lack one corner (snc_net.h SV_SNC_CLOSE) */
 #define SV_SIRZ_SIX 4u /* decoder flag: the completion takes cubes with 6 of 8 corners kept (snc_net.h SV_SNC_SIX) */
-#define SV_SIRZ_FLAGS_KNOWN (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE | SV_SIRZ_SIX)
+#define SV_SIRZ_ISLANDS 8u /* decoder flag: the island flip (snc_net.h SV_SNC_ISLANDS); version 7, one-pass files only */
+#define SV_SIRZ_FLAGS_KNOWN (SV_SIRZ_FACE_RULE | SV_SIRZ_CLOSE | SV_SIRZ_SIX | SV_SIRZ_ISLANDS)
 #define SV_SIRZ_MIN_LEN 43u /* the shortest file any version can be (version 7, one stage, K < 128, binary32 grid, empty streams) */
 #define SV_SIRZ_RATE_ONE 1024u /* rate positions are stored in 1/1024 steps */
 #define SV_SIRZ_MAX_STAGES SV_SNC_MAX_STAGES

@@ -1,5 +1,6 @@
 #include "snc_net.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -628,6 +629,106 @@ done:
     return rc;
 }
 
+/* The island flip (SV_SNC_ISLANDS), after the closing: a cube the surface crosses that
+ * still lacks a corner opens a hole. Where its corners of one sign all belong to small
+ * pieces (6-connected voxels of that sign, at most ISLAND_MAX of them) and a corner of the
+ * other sign to a larger piece, those small pieces are a bubble or a sheet the heads left
+ * half made at the edge of the band: their values are negated, which removes that surface
+ * and its hole. Pieces are found from the open cubes' corners only, so the cost is the
+ * kernel map and a walk of at most ISLAND_MAX + 1 voxels per piece. One pass, in voxel order,
+ * every decision made before any value changes (FORMAT_sirz.md). Returns the voxels flipped,
+ * or -1. */
+#define ISLAND_MAX 1024
+long sv_snc_islands(sv_sparse *t)
+{
+    if (t->n > (size_t)INT32_MAX) return sv_fail("too many voxels for the island flip (%zu)", t->n);
+    if (t->n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", t->n);
+    const size_t n = t->n;
+    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map), *piece = malloc((n ? n : 1) * sizeof *piece);
+    int32_t *walk = malloc((ISLAND_MAX + 1) * sizeof *walk);
+    size_t cap = 64, npc = 0; /* the pieces: size (ISLAND_MAX + 1: larger) and whether to flip */
+    int32_t *psize = malloc(cap * sizeof *psize);
+    uint8_t *pflip = NULL;
+    long rc = -1;
+    if (!map || !piece || !walk || !psize) {
+        sv_fail("out of memory");
+        goto done;
+    }
+    if (sv_kmap_build(t->coords, n, map)) goto done;
+    for (size_t i = 0; i < n; i++) piece[i] = -1;
+    int slot[8][8];
+    uint32_t cube_bits[8];
+    cube_corners(slot, cube_bits);
+    static const int face_slot[6] = {4, 22, 10, 16, 12, 14}; /* -x +x -y +y -z +z of the 27 */
+    /* two passes over the open cubes: 0 finds the pieces of their corners, 1 decides */
+    for (int pass = 0; pass < 2; pass++) {
+        if (pass == 1 && !(pflip = calloc(npc ? npc : 1, 1))) {
+            sv_fail("out of memory");
+            goto done;
+        }
+        for (size_t i = 0; i < n; i++) {
+            const int32_t *v = t->coords + 3 * i, *nb = map + SV_KMAP_K * i;
+            uint32_t present = 0, neg_bits = 0;
+            for (int j = 0; j < SV_KMAP_K; j++)
+                if (nb[j] >= 0) present |= 1u << j, neg_bits |= (uint32_t)(t->feats[nb[j]] < 0.0f) << j;
+            for (int cube = 0; cube < 8; cube++) {
+                const uint32_t m = cube_bits[cube], pc = present & m;
+                if (pc == m || !(pc & neg_bits) || !(pc & ~neg_bits)) continue; /* complete, or no surface */
+                if (v[0] < (cube & 1) || v[1] < (cube >> 1 & 1) || v[2] < (cube >> 2 & 1)) continue; /* off the grid */
+                int32_t r[8];
+                int first = -1;
+                for (int k = 0; k < 8; k++) {
+                    r[k] = nb[slot[cube][k]];
+                    if (r[k] >= 0 && first < 0) first = k;
+                }
+                if (r[first] != (int32_t)i) continue; /* each cube once */
+                int small[2] = {1, 1}, large[2] = {0, 0}; /* per sign (1: negative) */
+                for (int k = 0; k < 8; k++) {
+                    if (r[k] < 0) continue;
+                    const int neg = t->feats[r[k]] < 0.0f;
+                    if (pass == 0 && piece[r[k]] < 0) { /* walk its piece, at most ISLAND_MAX + 1 voxels */
+                        if (npc == cap) {
+                            int32_t *g2 = realloc(psize, 2 * cap * sizeof *psize);
+                            if (!g2) {
+                                sv_fail("out of memory");
+                                goto done;
+                            }
+                            psize = g2, cap *= 2;
+                        }
+                        const int32_t id = (int32_t)npc++;
+                        int nw = 0, big = 0;
+                        walk[nw++] = r[k], piece[r[k]] = id;
+                        for (int q = 0; q < nw && !big; q++)
+                            for (int f = 0; f < 6 && !big; f++) {
+                                const int32_t u = map[SV_KMAP_K * (size_t)walk[q] + face_slot[f]];
+                                if (u < 0 || (t->feats[u] < 0.0f) != neg || piece[u] == id) continue;
+                                if (piece[u] >= 0 || nw == ISLAND_MAX) big = 1; /* met a larger piece, or too many */
+                                else walk[nw++] = u, piece[u] = id;
+                            }
+                        psize[id] = big ? ISLAND_MAX + 1 : nw;
+                    }
+                    if (pass == 1) {
+                        if (psize[piece[r[k]]] > ISLAND_MAX) small[neg] = 0, large[neg] = 1;
+                    }
+                }
+                if (pass == 1)
+                    for (int s = 0; s < 2; s++)
+                        if (small[s] && large[!s])
+                            for (int k = 0; k < 8; k++)
+                                if (r[k] >= 0 && (t->feats[r[k]] < 0.0f) == s) pflip[piece[r[k]]] = 1;
+            }
+        }
+    }
+    long flipped = 0;
+    for (size_t i = 0; i < n; i++)
+        if (piece[i] >= 0 && pflip[piece[i]]) /* 0 counts as positive: it becomes the smallest negative normal */
+            t->feats[i] = t->feats[i] == 0.0f ? -FLT_MIN : -t->feats[i], flipped++;
+    rc = flipped;
+done:
+    free(map), free(piece), free(walk), free(psize), free(pflip);
+    return rc;
+}
+
 /* The finest stage's selection and its reruns, from the values of its first run (*upc,
  * *nup, *lgv, *tv; replaced by the last rerun's): while the surface needs stride-2 voxels
  * the head dropped, they join keep and the stage runs again near them. h: the stride-2
@@ -662,6 +763,7 @@ static int finest_rounds(sv_graph *g, size_t layer, int x, const int32_t *cand, 
         }
     }
     if ((flags & SV_SNC_CLOSE) && sv_snc_close(t_hat) < 0) goto done;
+    if ((flags & SV_SNC_ISLANDS) && sv_snc_islands(t_hat) < 0) goto done;
     rc = 0;
 done:
     free(need), free(added);

@@ -63,10 +63,13 @@ long sv_snc_encode_tile(const sv_sparse *input, const sv_snc_arch *a, size_t max
  * sign and lack only one gets that corner, extrapolated from the other 7 (the holes no
  * rerun can close: the coarser level dropped the corner's parent); SV_SNC_SIX: the
  * completion takes cubes with 6 of 8 corners kept too, with up to 4 reruns (closes thin
- * CAD parts, bridges thin gaps elsewhere: the encoder decides). */
+ * CAD parts, bridges thin gaps elsewhere: the encoder decides); SV_SNC_ISLANDS: after
+ * the closing, the island flip (sv_snc_islands: half-made bubbles and sheets at the edge
+ * of the band removed; the encoder decides). */
 #define SV_SNC_FACE_RULE 1u
 #define SV_SNC_CLOSE 2u
 #define SV_SNC_SIX 4u
+#define SV_SNC_ISLANDS 8u
 int sv_snc_decode(const sv_nn_backend *be, const sv_snc_model *m, const sv_sparse *y_hat,
                   const size_t *counts, unsigned flags, sv_sparse *t_hat, sv_sparse *kept_levels);
 
@@ -106,6 +109,11 @@ int sv_snc_decode_tiled(const sv_nn_backend *be, const sv_snc_model *m, const sv
  * cube whose present corners change sign and lack exactly one gets it (extrapolated from
  * the 7, snc_net.c), merged in order. Returns the corners added, or -1. */
 long sv_snc_close(sv_sparse *t);
+
+/* The island flip of SV_SNC_ISLANDS on a decoded t (after the closing): the small pieces of
+ * one sign at the corners of cubes that still lack a corner are negated (snc_net.c).
+ * Returns the voxels flipped, or -1. */
+long sv_snc_islands(sv_sparse *t);
 
 /* For tests, how the decoder reruns its finest stage after the completion kept more
  * stride-2 voxels: SV_RERUN_AUTO (the default) only near the added ones unless that is
