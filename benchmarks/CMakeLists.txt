@@ -17,3 +17,6 @@ target_link_libraries(bench_latent_stats PRIVATE sirvdb_core m)
 # What consecutive frames of a sequence share (issue "Sequences"): equal latents, and priming the coder with the frame before.
 add_executable(bench_frames bench_frames.c)
 target_link_libraries(bench_frames PRIVATE sirvdb_core m)
+# The share of the true voxels the decoder keeps per level, for .sirz files of meshes (issue 12's goal: >= 99%).
+add_executable(bench_kept bench_kept.c)
+target_link_libraries(bench_kept PRIVATE sirvdb_cl)

@@ -409,43 +409,6 @@ typedef struct val_ctx {
     const sv_nn_backend *be; /* the trainer's (its forward ops) */
 } val_ctx;
 
-/* Voxels common to two coordinate lists, both in canonical (lexicographic) order. */
-static size_t common_voxels(const int32_t *a, size_t na, const int32_t *b, size_t nb)
-{
-    size_t i = 0, j = 0, common = 0;
-    while (i < na && j < nb) {
-        int c = 0;
-        for (int d = 0; d < 3 && !c; d++) c = a[3 * i + d] < b[3 * j + d] ? -1 : a[3 * i + d] > b[3 * j + d];
-        if (c <= 0) i++;
-        if (c >= 0) j++;
-        common += c == 0;
-    }
-    return common;
-}
-
-/* Adds to right[s] the share of the true voxels at stride 2^s (the SIR's, coarsened by
- * Down) that the decoder kept there. */
-static int kept_right(const sv_sir *sir, const sv_sparse *kept, int stages, double *right)
-{
-    int32_t *level = NULL;
-    size_t n = sir->n;
-    const int32_t *truth = sir->ijk;
-    for (int s = 0; s < stages; s++) {
-        if (s > 0) {
-            int32_t *coarse = NULL, *map = NULL;
-            size_t nc = 0;
-            int rc = sv_down_map(truth, n, &coarse, &nc, &map);
-            free(map);
-            free(level);
-            if (rc) return -1;
-            truth = level = coarse, n = nc;
-        }
-        if (n) right[s] += (double)common_voxels(truth, n, kept[s].coords, kept[s].n) / (double)n;
-    }
-    free(level);
-    return 0;
-}
-
 static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
 {
     memset(r, 0, sizeof *r);
@@ -466,7 +429,7 @@ static int validate(val_ctx *v, const sv_trainer *t, val_result *r)
         rc = sv_dataset_sir(v->d, v->idx[k], v->res, &sir);
         if (!rc) rc = sv_codec_encode(sir, &m, v->be, sv_snc_default_rate(&m), &buf, &nb, NULL);
         if (!rc) rc = sv_codec_decode(buf, nb, path, &m, v->be, 0, &dec, NULL, kept);
-        if (!rc) rc = kept_right(sir, kept, r->stages, r->kept_right);
+        if (!rc) rc = sv_codec_kept_share(sir, kept, r->stages, r->kept_right);
         for (int s = 0; s < r->stages; s++) sv_sparse_free(&kept[s]);
         if (!rc) rc = sv_sir_mesh(&dec, &test);
         if (!rc && test.nfaces == 0) r->empty++; /* an untrained model may decode nothing */

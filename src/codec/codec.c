@@ -824,3 +824,38 @@ int sv_codec_file_error(const uint8_t *buf, size_t n, const char *what, const sv
     sv_sir_free(&dec), sv_mesh_free(&test);
     return rc;
 }
+
+/* Voxels common to two coordinate lists, both in canonical (lexicographic) order. */
+static size_t common_voxels(const int32_t *a, size_t na, const int32_t *b, size_t nb)
+{
+    size_t i = 0, j = 0, common = 0;
+    while (i < na && j < nb) {
+        int c = 0;
+        for (int d = 0; d < 3 && !c; d++) c = a[3 * i + d] < b[3 * j + d] ? -1 : a[3 * i + d] > b[3 * j + d];
+        if (c <= 0) i++;
+        if (c >= 0) j++;
+        common += c == 0;
+    }
+    return common;
+}
+
+int sv_codec_kept_share(const sv_sir *sir, const sv_sparse *kept, int stages, double *share)
+{
+    int32_t *level = NULL;
+    size_t n = sir->n;
+    const int32_t *truth = sir->ijk;
+    for (int s = 0; s < stages; s++) {
+        if (s > 0) {
+            int32_t *coarse = NULL, *map = NULL;
+            size_t nc = 0;
+            int rc = sv_down_map(truth, n, &coarse, &nc, &map);
+            free(map);
+            free(level);
+            if (rc) return -1;
+            truth = level = coarse, n = nc;
+        }
+        if (n) share[s] += (double)common_voxels(truth, n, kept[s].coords, kept[s].n) / (double)n;
+    }
+    free(level);
+    return 0;
+}

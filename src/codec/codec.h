@@ -156,6 +156,10 @@ int sv_codec_decode(const uint8_t *buf, size_t n, const char *what, const sv_snc
                     const sv_nn_backend *be, size_t max_memory, sv_sir *out, sv_codec_stats *st,
                     sv_sparse *kept_levels);
 
+/* Adds to share[s] the share of the true voxels at stride 2^s (sir's, coarsened by Down)
+ * among kept[s] (kept_levels of sv_codec_decode), for s = 0..stages-1. Returns 0 or -1. */
+int sv_codec_kept_share(const sv_sir *sir, const sv_sparse *kept, int stages, double *share);
+
 /* sv_codec_decode of a sequence's frame whose features are predicted from ref (the frame
  * before's latents; NULL: coded alone); keep (may be NULL) gets this frame's latents for the
  * next (malloc'd, sv_latent_frame_free; zeroed on failure). */
