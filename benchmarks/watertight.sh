@@ -12,12 +12,14 @@
 # columns), so the flags' part is measured on the same bytes. band_edges: the boundary
 # edges of the input's own band at K, uncompressed (mesh2vdb, vdb2mesh): parts thinner
 # than a voxel open there already, so the goal is counted over the meshes whose band
-# is watertight.
+# is watertight. islands: whether the file asks for the island flip (effort 1 and up,
+# sirvdb 0.12). kept_s1, kept_s2: the share of the true voxels the decoder keeps at
+# strides 1 and 2 (build/benchmarks/bench_kept; goal >= 99%), NA without that tool.
 # usage: benchmarks/watertight.sh [--split test] [--res 256] [--model M] [--effort E]
-#                                 [--sirvdb PATH] [--out FILE.tsv]
+#                                 [--sirvdb PATH] [--bench-kept PATH] [--out FILE.tsv]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-split=test; res=256; model=default; effort=0; sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/watertight.tsv"
+split=test; res=256; model=default; effort=0; sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/watertight.tsv"; kept="$root/build/benchmarks/bench_kept"
 while [ $# -gt 0 ]; do
   case $1 in
     --split) split=$2; shift 2 ;;
@@ -25,6 +27,7 @@ while [ $# -gt 0 ]; do
     --model) model=$2; shift 2 ;;
     --effort) effort=$2; shift 2 ;;
     --sirvdb) sirvdb=$2; shift 2 ;;
+    --bench-kept) kept=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "watertight.sh: unknown option $1" >&2; exit 2 ;;
@@ -38,7 +41,7 @@ mkdir -p "$(dirname "$out")"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 mapfile -t files < <(awk -F'\t' -v s="$split" 'NR > 1 && $1 == s && $9 == "yes" {print $2}' "$meshes/manifest.tsv")
 echo "watertight.sh: ${#files[@]} watertight meshes of $split, K = $res, model $model, effort $effort" >&2
-printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\tsix\tband_edges\n' >"$out"
+printf 'mesh\tbytes\tboundary_edges\tsurface_chamfer_l1\tsurface_hausdorff\tface_rule\tboundary_edges_without\tsurface_chamfer_l1_without\tsurface_hausdorff_without\tsix\tband_edges\tislands\tkept_s1\tkept_s2\n' >"$out"
 # measure MESH DECODED.ply: boundary edges, surface Chamfer-L1, surface Hausdorff (tab-separated)
 measure() {
   local be j
@@ -72,6 +75,11 @@ for f in "${files[@]}"; do
     face=0 six=0
     if grep -q 'across crossed faces' "$work/info.txt"; then face=1; fi
     if grep -q 'completion *6 of 8' "$work/info.txt"; then six=1; fi
+    isl=0 k1=NA k2=NA
+    if grep -q 'island flip' "$work/info.txt"; then isl=1; fi
+    if [ -x "$kept" ] && "$kept" --model "$model" "$m" "$work/c.sirz" >"$work/kept.txt"; then
+      k1=$(sed -n '1s/.*stride 1: *\([0-9.]*\)%.*/\1/p' "$work/kept.txt"); k2=$(sed -n '1s/.*stride 2: *\([0-9.]*\)%.*/\1/p' "$work/kept.txt")
+    fi
     if grep -q 'format version *5' "$work/info.txt"; then
       if without_flags "$work/c.sirz" "$work/c4.sirz" && "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --quiet; then
         rest="$face	$(measure "$m" "$work/d4.ply")"
@@ -83,9 +91,9 @@ for f in "${files[@]}"; do
     else
       rest="$face	NA	NA	NA" # version 6 and up: the rewrite above knows version 5's layout only
     fi
-    printf '%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" "$six" "$band" >>"$out"
+    printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$name" "$(stat -c %s "$work/c.sirz")" "$row" "$rest" "$six" "$band" "$isl" "${k1:-NA}" "${k2:-NA}" >>"$out"
   else
-    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\t%s\n' "$name" "$band" >>"$out"
+    printf '%s\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\tNA\t%s\tNA\tNA\tNA\n' "$name" "$band" >>"$out"
   fi
 done
 echo >&2
@@ -109,7 +117,12 @@ else
   echo "(not decoded without their decoder flags: the files are version 6 or later, which that rewrite does not handle)"
 fi
 if [ "$effort" -gt 0 ]; then
-  echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files, 6-corner completion on $(tail -n +2 "$out" | awk -F'\t' '$10 == "1"' | wc -l)"
+  echo "face rule set on $(tail -n +2 "$out" | awk -F'\t' '$6 == "1"' | wc -l) of $rows files, 6-corner completion on $(tail -n +2 "$out" | awk -F'\t' '$10 == "1"' | wc -l), island flip on $(tail -n +2 "$out" | awk -F'\t' '$12 == "1"' | wc -l)"
 fi
 bandtight=$(tail -n +2 "$out" | awk -F'\t' '$3 != "NA" && $11 == "0"' | wc -l)
 echo "of the $bandtight meshes whose own band is watertight at K = $res: $(tail -n +2 "$out" | awk -F'\t' '$3 == "0" && $11 == "0"' | wc -l) decoded watertight ($(tail -n +2 "$out" | awk -F'\t' '$3 == "0" && $11 != "0"' | wc -l) more decoded watertight whose band is not)"
+for c in 13 14; do
+  v=$(tail -n +2 "$out" | awk -F'\t' -v c=$c '$c != "NA" {print $c}')
+  [ -n "$v" ] || continue
+  echo "true voxels kept at stride $((1 << (c - 13))): mean $(echo "$v" | awk '{s += $1} END {printf "%.2f", s / NR}')%, median $(echo "$v" | median)%, lowest $(echo "$v" | sort -g | head -1)% (goal >= 99%)"
+done

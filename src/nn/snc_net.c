@@ -646,8 +646,8 @@ long sv_snc_islands(sv_sparse *t)
     const size_t n = t->n;
     int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map), *piece = malloc((n ? n : 1) * sizeof *piece);
     int32_t *walk = malloc((ISLAND_MAX + 1) * sizeof *walk);
-    size_t cap = 64, npc = 0; /* the pieces: size (ISLAND_MAX + 1: larger) and whether to flip */
-    int32_t *psize = malloc(cap * sizeof *psize);
+    size_t npc = 0; /* the pieces (at most one a voxel): size (ISLAND_MAX + 1: larger) and whether to flip */
+    int32_t *psize = malloc((n ? n : 1) * sizeof *psize);
     uint8_t *pflip = NULL;
     long rc = -1;
     if (!map || !piece || !walk || !psize) {
@@ -687,14 +687,6 @@ long sv_snc_islands(sv_sparse *t)
                     if (r[k] < 0) continue;
                     const int neg = t->feats[r[k]] < 0.0f;
                     if (pass == 0 && piece[r[k]] < 0) { /* walk its piece, at most ISLAND_MAX + 1 voxels */
-                        if (npc == cap) {
-                            int32_t *g2 = realloc(psize, 2 * cap * sizeof *psize);
-                            if (!g2) {
-                                sv_fail("out of memory");
-                                goto done;
-                            }
-                            psize = g2, cap *= 2;
-                        }
                         const int32_t id = (int32_t)npc++;
                         int nw = 0, big = 0;
                         walk[nw++] = r[k], piece[r[k]] = id;
