@@ -265,12 +265,14 @@ int main(int argc, char **argv)
     /* the feature stream runs to the CRC: a trailing byte fails the CRC */
     CHECK(rejects(x, n + 1, &m), "trailing byte accepted");
     /* the decoder flags: the file above (the closing), the same without flags, with the
-     * face rule, the 6-corner completion or both too decode each as sv_snc_decode with its
-     * flags, and differently (else these checks prove nothing); every truncation, an
-     * unknown flag and an unknown layout bit are refused; version 4 cannot carry a flag */
+     * face rule, the 6-corner completion (and the island flip) or both too decode each as
+     * sv_snc_decode with its flags, and differently (else these checks prove nothing); every
+     * truncation, an unknown flag and an unknown layout bit are refused; version 4 cannot
+     * carry a flag, version 5 not the island flip */
     {
-        enum { NF = 5 };
+        enum { NF = 6 };
         static const unsigned fl[NF] = {0, SV_SNC_CLOSE, SV_SNC_CLOSE | SV_SNC_FACE_RULE, SV_SNC_CLOSE | SV_SNC_SIX,
+                                        SV_SNC_CLOSE | SV_SNC_SIX | SV_SNC_ISLANDS,
                                         SV_SNC_CLOSE | SV_SNC_FACE_RULE | SV_SNC_SIX};
         uint8_t *fv[NF] = {NULL}, *bad = NULL;
         size_t nv[NF] = {0}, nbad = 0;
@@ -303,6 +305,24 @@ int main(int argc, char **argv)
             CHECK(dg[k] != dg[k - 1] && dg[k] != dg[0], "flags %u change nothing here, so the checks above prove nothing",
                   fl[k]);
         CHECK(dg[3] != dg[2], "the face rule and the 6-corner completion decode alike");
+        {
+            sv_sirz hi = h;
+            uint8_t *fi = NULL;
+            size_t ni = 0;
+            hi.version = 5, hi.flags = SV_SIRZ_CLOSE | SV_SIRZ_ISLANDS;
+            CHECK(sv_sirz_pack(&hi, &fi, &ni) != 0 && strstr(sv_last_error(), "island"),
+                  "a version 5 file with the island flip written: %s", sv_last_error());
+            free(fi), fi = NULL;
+            hi.flags = SV_SIRZ_CLOSE; /* then the bit set by hand (version 5: the flags at byte 61) */
+            CHECK(sv_sirz_pack(&hi, &fi, &ni) == 0 && ni > 65, "%s", sv_last_error());
+            if (fi) {
+                fi[61] |= SV_SIRZ_ISLANDS;
+                sv_put_u32(fi + ni - 4, sv_crc32(fi, ni - 4));
+                CHECK(rejects(fi, ni, &m) && strstr(sv_last_error(), "island"), "the island flip in a version 5 file: %s",
+                      sv_last_error());
+            }
+            free(fi);
+        }
         uint8_t *again = NULL;
         size_t nagain = 0;
         sv_sirz ha = h;
