@@ -5,18 +5,20 @@
 # decoded file against the mesh, measured again by `sirvdb eval` (not the encoder's own
 # figure). Then per goal: files that meet it, and for budgets the median and largest
 # shortfall below the budget (the issue's goal: every file fits, median within 10%).
-# usage: benchmarks/ratecontrol.sh [--dir DIR] [--every N] [--sizes "4096 8192 16384 32768"]
+# usage: benchmarks/ratecontrol.sh [--dir DIR] [--every N [--offset I]] [--sizes "4096 8192 16384 32768"]
 #          [--errors "0.002 0.001"] [--effort N] [--rate R] [--sirvdb PATH] [--out FILE.tsv]
+#   --every N --offset I: the I-th of every N meshes (I = 0..N-1; default 0), to split a run
 #   --rate R: compress --rate R (a variable-rate model's rate fixed: the search is over K
 #             alone; without it the rate fills what the K step leaves, compress --help)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-dir="$root/../shared/meshes/test"; every=1; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
+dir="$root/../shared/meshes/test"; every=1; offset=0; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
 sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/ratecontrol.tsv"
 while [ $# -gt 0 ]; do
   case $1 in
     --dir) dir=$2; shift 2 ;;
     --every) every=$2; shift 2 ;;
+    --offset) offset=$2; shift 2 ;;
     --sizes) sizes=$2; shift 2 ;;
     --errors) errors=$2; shift 2 ;;
     --effort) effort=$2; shift 2 ;;
@@ -34,7 +36,7 @@ work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 meshes=(); i=0
 for m in "$dir"/*.ply "$dir"/*.obj "$dir"/*.off "$dir"/*.stl; do
   [ -e "$m" ] || continue
-  [ $((i % every)) = 0 ] && meshes+=("$m"); i=$((i + 1))
+  [ $((i % every)) = "$offset" ] && meshes+=("$m"); i=$((i + 1))
 done
 printf 'mesh\tmode\tgoal\tK\tbytes\ttries\tseconds\tsurface_chamfer_l1\trate\n' >"$out"
 echo "ratecontrol.sh: ${#meshes[@]} meshes of $dir, budgets $sizes, errors $errors, effort $effort" >&2
