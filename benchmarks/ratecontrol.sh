@@ -7,18 +7,21 @@
 # shortfall below the budget (the issue's goal: every file fits, median within 10%).
 # usage: benchmarks/ratecontrol.sh [--dir DIR] [--every N [--offset I]] [--sizes "4096 8192 16384 32768"]
 #          [--errors "0.002 0.001"] [--effort N] [--rate R] [--sirvdb PATH] [--out FILE.tsv]
+#        benchmarks/ratecontrol.sh --summarise FILE.tsv [--sizes ...] [--errors ...]
+#   --summarise: only the tables, of a TSV this script wrote (say the parts of a split run joined)
 #   --every N --offset I: the I-th of every N meshes (I = 0..N-1; default 0), to split a run
 #   --rate R: compress --rate R (a variable-rate model's rate fixed: the search is over K
 #             alone; without it the rate fills what the K step leaves, compress --help)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-dir="$root/../shared/meshes/test"; every=1; offset=0; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
+dir="$root/../shared/meshes/test"; every=1; offset=0; summarise=0; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
 sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/ratecontrol.tsv"
 while [ $# -gt 0 ]; do
   case $1 in
     --dir) dir=$2; shift 2 ;;
     --every) every=$2; shift 2 ;;
     --offset) offset=$2; shift 2 ;;
+    --summarise) summarise=1; out=$2; shift 2 ;;
     --sizes) sizes=$2; shift 2 ;;
     --errors) errors=$2; shift 2 ;;
     --effort) effort=$2; shift 2 ;;
@@ -30,7 +33,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 . "$root/benchmarks/common.sh"
-[ -x "$sirvdb" ] || { echo "ratecontrol.sh: no sirvdb at $sirvdb" >&2; exit 1; }
+[ "$summarise" = 1 ] || [ -x "$sirvdb" ] || { echo "ratecontrol.sh: no sirvdb at $sirvdb" >&2; exit 1; }
 mkdir -p "$(dirname "$out")"
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 meshes=(); i=0
@@ -38,6 +41,7 @@ for m in "$dir"/*.ply "$dir"/*.obj "$dir"/*.off "$dir"/*.stl; do
   [ -e "$m" ] || continue
   [ $((i % every)) = "$offset" ] && meshes+=("$m"); i=$((i + 1))
 done
+if [ "$summarise" = 0 ]; then
 printf 'mesh\tmode\tgoal\tK\tbytes\ttries\tseconds\tsurface_chamfer_l1\trate\n' >"$out"
 echo "ratecontrol.sh: ${#meshes[@]} meshes of $dir, budgets $sizes, errors $errors, effort $effort" >&2
 n=0
@@ -66,6 +70,7 @@ for m in "${meshes[@]}"; do
   done
 done
 echo >&2
+fi
 echo "| goal | meshes | met | median shortfall below budget | largest | median encodes | median s |"
 echo "|---|---|---|---|---|---|---|"
 for g in $sizes; do
