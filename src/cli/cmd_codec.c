@@ -215,6 +215,24 @@ int codec_rate_check(const char *cmd, const sv_snc_model *m, double rate)
     return cli_usage_error(cmd, "--rate %g: this model's rates are 0 to %d", rate, m->nrates - 1);
 }
 
+/* What effort's count search chose, from the file's header: the counts the decoder keeps
+ * and its flags; with st, the search's time too (info NULL: nothing). */
+static void print_search(FILE *info, int effort, const sv_sir *sir, const uint8_t *buf, size_t n, const sv_codec_stats *st)
+{
+    sv_sirz h;
+    if (!info || sv_sirz_parse(buf, n, "compress", &h)) return;
+    fprintf(info, "  effort %d: ", effort);
+    if (st) fprintf(info, "the count search (%.2f s): ", st->search_s);
+    fprintf(info, "the decoder keeps");
+    for (int s = h.stages - 1; s >= 0; s--) fprintf(info, "%s %llu at stride %d", s == h.stages - 1 ? "" : ",",
+                                                    (unsigned long long)h.counts[s], 1 << s);
+    if (h.tile_shift) fprintf(info, " (the largest tile's)");
+    else fprintf(info, " (the band: %zu)", sir->n);
+    fprintf(info, "; decoder flags:%s%s%s%s\n", h.flags & SV_SIRZ_CLOSE ? " closing" : "",
+            h.flags & SV_SIRZ_FACE_RULE ? ", face rule" : "", h.flags & SV_SIRZ_SIX ? ", 6-corner completion" : "",
+            h.flags & SV_SIRZ_ISLANDS ? ", island flip" : "");
+}
+
 /* The input's SIR at another resolution: the second point of priced refinement. */
 static int sir_of_path(void *user, int res, sv_sir *out) { return input_sir(user, res, 0, out, NULL); }
 
@@ -222,8 +240,13 @@ int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_mod
                            int lower_rate, int effort, size_t max_memory, size_t decode_memory, int progress, FILE *info,
                            uint8_t **buf, size_t *n, sv_codec_stats *st)
 {
-    if (effort <= SV_CODEC_MAX_EFFORT)
-        return sv_codec_encode_with(sir, m, &b->be, rate, effort, max_memory, decode_memory, NULL, NULL, buf, n, st);
+    if (effort <= SV_CODEC_MAX_EFFORT) {
+        sv_codec_stats local;
+        if (!st) st = &local;
+        if (sv_codec_encode_with(sir, m, &b->be, rate, effort, max_memory, decode_memory, NULL, NULL, buf, n, st)) return -1;
+        if (effort > 0) print_search(info, effort, sir, *buf, *n, st);
+        return 0;
+    }
     /* the tape of the whole band: said when over half the machine, refused beyond all of it */
     double need = sv_refine_memory(sir->n), half = (double)sv_codec_default_max_memory();
     if (need > 2.0 * half)
@@ -263,6 +286,7 @@ int codec_encode_at_effort(const char *path, const sv_sir *sir, const sv_snc_mod
         fprintf(info, "  effort %d: %d refinement steps and the count search (%.2f s), loss %.5f -> %.5f (kept step %d), latent rate "
                       "%.0f -> %.0f bits\n",
                 effort, rs.iters, st->search_s, rs.loss0, rs.loss, rs.best_iter, rs.bits0, rs.bits);
+    print_search(info, effort, sir, *buf, *n, NULL);
     return 0;
 }
 

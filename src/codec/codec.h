@@ -48,7 +48,8 @@ int sv_codec_encode(const sv_sir *sir, const sv_snc_model *m, const sv_nn_backen
  * decoder keeps per level (sent in the header) are searched around the true counts, each
  * with and without the face rule and the 6-corner completion (header flags), for the
  * decode closest to sir (the encoder knows the truth; within 2% of the closest, the fewest
- * holes the input does not have win), effort 2 searching wider. The file keeps its size;
+ * holes the input does not have win; where the winner still has holes, once more with the
+ * island flip, one-pass files only), effort 2 searching wider. The file keeps its size;
  * the decoder is the same one, the flags among its inputs. Every effort sets the closing
  * flag (version 5). Deterministic for a given input, model, effort and device. (Latent
  * refinement, efforts above this, is sv_refine_encode of the trainer's layer.) */
