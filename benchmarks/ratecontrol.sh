@@ -9,12 +9,14 @@
 #          [--errors "0.002 0.001"] [--effort N] [--rate R] [--sirvdb PATH] [--out FILE.tsv]
 #        benchmarks/ratecontrol.sh --summarise FILE.tsv [--sizes ...] [--errors ...]
 #   --summarise: only the tables, of a TSV this script wrote (say the parts of a split run joined)
+#   --continue: --out's TSV is kept and only its meshes without a row for every goal are run
+#               (their partial rows dropped), appending: a long run split over sessions
 #   --every N --offset I: the I-th of every N meshes (I = 0..N-1; default 0), to split a run
 #   --rate R: compress --rate R (a variable-rate model's rate fixed: the search is over K
 #             alone; without it the rate fills what the K step leaves, compress --help)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-dir="$root/../shared/meshes/test"; every=1; offset=0; summarise=0; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
+dir="$root/../shared/meshes/test"; every=1; offset=0; summarise=0; resume=0; sizes="4096 8192 16384 32768"; errors="0.002 0.001"; effort=0; rateopt=()
 sirvdb="$root/build/sirvdb"; out="$root/benchmarks/out/ratecontrol.tsv"
 while [ $# -gt 0 ]; do
   case $1 in
@@ -22,6 +24,7 @@ while [ $# -gt 0 ]; do
     --every) every=$2; shift 2 ;;
     --offset) offset=$2; shift 2 ;;
     --summarise) summarise=1; out=$2; shift 2 ;;
+    --continue) resume=1; shift ;;
     --sizes) sizes=$2; shift 2 ;;
     --errors) errors=$2; shift 2 ;;
     --effort) effort=$2; shift 2 ;;
@@ -42,7 +45,18 @@ for m in "$dir"/*.ply "$dir"/*.obj "$dir"/*.off "$dir"/*.stl; do
   [ $((i % every)) = "$offset" ] && meshes+=("$m"); i=$((i + 1))
 done
 if [ "$summarise" = 0 ]; then
+ngoals=$(( $(echo $sizes | wc -w) + $(echo $errors | wc -w) ))
+if [ "$resume" = 1 ] && [ -s "$out" ]; then # keep the meshes done, drop the rows of one half done
+  done_list=$(tail -n +2 "$out" | cut -f1 | sort | uniq -c | awk -v g="$ngoals" '$1 == g {print $2}')
+  { head -1 "$out"; tail -n +2 "$out" | awk -F'\t' -v d="$done_list" 'BEGIN {n = split(d, a, "\n"); for (i = 1; i <= n; i++) k[a[i]] = 1} $1 in k'; } >"$work/kept"
+  cp "$work/kept" "$out"
+  left=()
+  for m in "${meshes[@]}"; do grep -qx -F "$(basename "$m")" <<<"$done_list" || left+=("$m"); done
+  echo "ratecontrol.sh: $(( ${#meshes[@]} - ${#left[@]} )) meshes already in $out" >&2
+  meshes=("${left[@]}")
+else
 printf 'mesh\tmode\tgoal\tK\tbytes\ttries\tseconds\tsurface_chamfer_l1\trate\n' >"$out"
+fi
 echo "ratecontrol.sh: ${#meshes[@]} meshes of $dir, budgets $sizes, errors $errors, effort $effort" >&2
 n=0
 for m in "${meshes[@]}"; do
