@@ -344,7 +344,7 @@ int sv_sirz_parse(const uint8_t *buf, size_t n, const char *what, sv_sirz *h)
     if (version >= 7 ? parse_v7(buf, n, what, h) : version >= 4 ? parse_v4(buf, n, what, h) : parse_fixed(buf, n, what, h))
         return -1;
     if ((h->flags & SV_SIRZ_ISLANDS) && (version < 7 || h->tile_shift)) /* sirvdb 0.12 writes it in one pass only */
-        return sv_fail("%s: the island flip in a %s file (corrupt header)", what, h->tile_shift ? "tiled" : "version 4-6");
+        return sv_fail("%s: the island flip in a %s file (corrupt header)", what, h->tile_shift ? "tiled" : "version 5 or 6");
     uint64_t want = (uint64_t)h->header_len + h->coords_len + h->tiles_len + h->feats_len + 4;
     if (want != n)
         return sv_fail("%s: %s (%zu bytes, the header says %llu)", what, n < want ? "truncated" : "trailing bytes",
