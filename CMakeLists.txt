@@ -77,6 +77,7 @@ add_library(sirvdb_core STATIC
   src/mesh/mesh.c
   src/mesh/mesh_io.cpp
   src/mesh/mesh_sniff.c
+  src/mesh/text_read.c
   src/mesh/ply_read.c
   src/mesh/mesh_write.c
   src/mesh/mesh_topology.c

@@ -102,12 +102,12 @@ printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\nf 1 2 3\n' >"$dir/nan.obj"
 expect_error "OBJ index -2^31" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/idx_min.obj" "$o"
 expect_error "OBJ index 2^32+1" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/idx_big.obj" "$o"
 expect_error "OBJ NaN vertex" 1 "$o" -- "$sirvdb" compress "$dir/nan.obj" "$dir/nan.sirz"
-# OFF as OpenMesh reads it (the fuzzer's finds: it reserved 11-14 GB from each of these)
+# OFF (the fuzzer's finds: OpenMesh's reader reserved 3-14 GB from each of these; ours reads OFF now)
 printf 'OFF0 2 1ste|\n0 0 0\n' >"$dir/magic.off"
 printf 'OFF 0 0 003\n' >"$dir/sameline.off"
 printf 'OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2000000000000000000000 0 1 2\n' >"$dir/valence.off"
 expect_error "OFF bad magic" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/magic.off" "$o"
-expect_error "OFF counts on the magic line" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/sameline.off" "$o"
+expect_error "OFF without faces" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/sameline.off" "$o"
 expect_error "OFF huge face" 1 "$o" -- "$sirvdb" mesh2vdb "$dir/valence.off" "$o"
 expect_error "K too small" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 15
 expect_error "K too large" 2 "$o" -- "$sirvdb" mesh2vdb "$ref" "$o" --res 2049

@@ -1,5 +1,6 @@
 /* Hostile mesh files: truncations and byte flips of real PLY, OFF and STL files must
- * give a mesh or a clear error, never a crash or a hang (ctest's timeout catches hangs). */
+ * give a mesh or a clear error, never a crash or a hang (ctest's timeout catches hangs).
+ * And our OFF and OBJ readers read what OpenMesh's misread or should not open. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -29,16 +30,97 @@ static void put(const char *path, const unsigned char *b, size_t n)
     fclose(f);
 }
 
-static void mesh_text(const sv_mesh *m, const char *path, int off)
+/* 1 if faces t and t + 1 are the fan of one quad: (a0 a1 a2), (a0 a2 b2). */
+static int quad_next(const sv_mesh *m, size_t t)
 {
+    const uint32_t *a = m->faces + 3 * t;
+    return t + 1 < m->nfaces && a[3] == a[0] && a[4] == a[2];
+}
+
+/* Writes m as OFF (off 1) or OBJ (0), with coordinates that read back exactly; with
+ * extras, also what a reader must skip or fold: comments, blank lines, vertex colours,
+ * face colours (OFF), texture and normal indices, other statements and an mtllib line
+ * naming /dev/zero (OBJ), and the two triangles of each fan pair as one quad. Returns the
+ * number of face lines. */
+static size_t mesh_text(const sv_mesh *m, const char *path, int off, int extras)
+{
+    size_t lines = 0;
+    for (size_t t = 0; t < m->nfaces; t++, lines++) t += extras && quad_next(m, t);
     FILE *f = fopen(path, "w");
-    if (off) fprintf(f, "OFF\n%zu %zu 0\n", m->nverts, m->nfaces);
-    for (size_t v = 0; v < m->nverts; v++)
-        fprintf(f, off ? "%g %g %g\n" : "v %g %g %g\n", m->verts[3 * v], m->verts[3 * v + 1], m->verts[3 * v + 2]);
-    for (size_t t = 0; t < m->nfaces; t++)
-        fprintf(f, off ? "3 %u %u %u\n" : "f %u %u %u\n", m->faces[3 * t] + !off, m->faces[3 * t + 1] + !off,
-                m->faces[3 * t + 2] + !off);
+    if (off) fprintf(f, "%s\n", extras ? "COFF" : "OFF");
+    if (extras) fprintf(f, off ? "# a comment\n\n" : "mtllib ../../../../../../../../../../dev/zero\ng part\nvt 0 0\n");
+    if (off) fprintf(f, "%zu %zu 0\n", m->nverts, lines);
+    for (size_t v = 0; v < m->nverts; v++) {
+        fprintf(f, off ? "%.9g %.9g %.9g" : "v %.9g %.9g %.9g", m->verts[3 * v], m->verts[3 * v + 1],
+                m->verts[3 * v + 2]);
+        fprintf(f, extras ? " 0.5 0.5 0.5%s\n" : "\n", off ? " 1" : "");
+    }
+    if (extras && !off) fprintf(f, "usemtl skin\ns 1\n");
+    for (size_t t = 0; t < m->nfaces; t++) {
+        const uint32_t *a = m->faces + 3 * t;
+        if (extras && quad_next(m, t)) {
+            if (off) fprintf(f, "4 %u %u %u %u 255 0 0\n", a[0], a[1], a[2], a[5]);
+            else /* the last corner counted back from the end */
+                fprintf(f, "f %u/1 %u/1 %u/1 %lld/1\n", a[0] + 1, a[1] + 1, a[2] + 1, (long long)a[5] - (long long)m->nverts);
+            t++;
+            continue;
+        }
+        fprintf(f, off ? "3 %u %u %u" : "f %u %u %u", a[0] + !off, a[1] + !off, a[2] + !off);
+        if (!extras) fprintf(f, "\n");
+        else fprintf(f, off ? " 4000000000 0 0\n" : " # the rest\n"); /* OpenMesh read 4e9 as the next face's count */
+    }
     fclose(f);
+    return lines;
+}
+
+/* 1 if a and b are the same mesh, bit for bit. */
+static int same_mesh(const sv_mesh *a, const sv_mesh *b)
+{
+    return a->nverts == b->nverts && a->nfaces == b->nfaces &&
+           !memcmp(a->verts, b->verts, 3 * a->nverts * sizeof *a->verts) &&
+           !memcmp(a->faces, b->faces, 3 * a->nfaces * sizeof *a->faces);
+}
+
+/* The OFF and OBJ files of one mesh, plain and with extras, read back as that mesh, bit
+ * for bit; bad OFF files are refused with a message. */
+static void text_readers(const sv_mesh *m, const char *dir)
+{
+    char path[600];
+    for (int k = 0; k < 4; k++) {
+        int off = k & 1, extras = k >> 1;
+        snprintf(path, sizeof path, "%s/r%d.%s", dir, k, off ? "off" : "obj");
+        size_t lines = mesh_text(m, path, off, extras);
+        CHECK(!extras || lines < m->nfaces, "no quads in %s", path);
+        sv_mesh a;
+        CHECK(sv_mesh_read(path, &a) == 0, "%s", sv_last_error());
+        CHECK(same_mesh(&a, m), "%s read as %zu vertices and %zu faces, not %zu and %zu (or other values)", path,
+              a.nverts, a.nfaces, m->nverts, m->nfaces);
+        sv_mesh_free(&a);
+        remove(path);
+    }
+    static const char *const bad[][3] = {
+        {"off", "OFF BINARY\n\3\0\0\0\1\0\0\0\0\0\0\0", "binary OFF is not read"},
+        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n300 0 1 2\n", "line 6: a face of 300 corners"},
+        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "line 6: vertex index 3 names no vertex"},
+        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", "line 6: a face of 4 corners lists 3"},
+        {"off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "ends early"},
+        {"off", "OFF\n9000 1 0\n0 0 0\n", "more than the file holds"},
+        {"obj", "v 0 0 0\nv 1 0 0\n# c\nv 0 1 0\nf 1 2 4\n", "line 5: face index '4' names no vertex"},
+        {"obj", "v 0 0 0\nv 1 0 0\nv 0 1\n", "line 3: a vertex needs three coordinates"},
+        {"obj", "v 0 0 0\nv 1 0 0\nv 0 1e39 0\n", "line 3: vertex coordinate '1e39' is not a finite number"},
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        snprintf(path, sizeof path, "%s/bad.%s", dir, bad[k][0]);
+        FILE *f = fopen(path, "wb");
+        fputs(bad[k][1], f);
+        fclose(f);
+        sv_mesh d;
+        int rc = sv_mesh_read(path, &d);
+        CHECK(rc != 0 && strstr(sv_last_error(), bad[k][2]), "bad %s %zu: rc %d, error '%s', want '%s'", bad[k][0], k,
+              rc, rc ? sv_last_error() : "", bad[k][2]);
+        if (rc == 0) sv_mesh_free(&d);
+        remove(path);
+    }
 }
 
 static void stl_binary(const sv_mesh *m, const char *path)
@@ -113,9 +195,10 @@ int main(int argc, char **argv)
     snprintf(off, sizeof off, "%s/m.off", dir);
     snprintf(obj, sizeof obj, "%s/m.obj", dir);
     snprintf(stl, sizeof stl, "%s/m.stl", dir);
-    mesh_text(&m, off, 1);
-    mesh_text(&m, obj, 0);
+    mesh_text(&m, off, 1, 0);
+    mesh_text(&m, obj, 0, 0);
     stl_binary(&m, stl);
+    text_readers(&m, dir);
     sv_mesh_free(&m);
     sweep(example, dir, 1);
     sweep(off, dir, 2);

@@ -1,6 +1,8 @@
-// The OpenMesh shim: the only file that includes OpenMesh. Reads OBJ, OFF and STL
-// through OpenMesh into the plain C sv_mesh; PLY goes through our own hostile-input
-// reader (ply_read.c), since OpenMesh 9.0's PLY reader crashes on corrupted headers.
+// The OpenMesh shim: the only file that includes OpenMesh. Reads STL through OpenMesh
+// (which merges its repeated corners into shared vertices) into the plain C sv_mesh; PLY,
+// OFF and OBJ go through our own hostile-input readers (ply_read.c, text_read.c): OpenMesh
+// 9.0's PLY reader crashes on corrupted headers, its OFF reader misreads face colours and
+// trusts counts, its OBJ reader opens whatever file an mtllib line names (text_read.h).
 #include "mesh_io.h"
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
@@ -15,6 +17,7 @@
 
 #include "error.h"
 #include "mesh_sniff.h"
+#include "text_read.h"
 #include "ply_read.h"
 #include "path_util.h"
 
@@ -52,34 +55,24 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
     std::memset(out, 0, sizeof *out);
     if (!sv_mesh_readable_ext(path))
         return sv_fail("%s: unknown mesh format (expected .obj, .ply, .off or .stl)", path);
-    FILE *f = std::fopen(path, "rb");
-    if (!f) return sv_fail("%s: cannot open: %s", path, std::strerror(errno));
-    if (sv_path_has_ext(path, ".ply")) { /* ours: OpenMesh's PLY reader crashes on corrupt headers */
-        long long size = sv_file_size(path);
-        unsigned char *buf = size > 0 ? (unsigned char *)std::malloc((size_t)size) : nullptr;
-        size_t n = buf ? std::fread(buf, 1, (size_t)size, f) : 0;
-        std::fclose(f);
-        int rc = size == 0 ? sv_fail("%s: the file is empty", path)
-                 : !buf    ? sv_fail("%s: out of memory for %lld bytes", path, size)
-                 : n != (size_t)size ? sv_fail("%s: read error", path)
-                                     : sv_ply_parse(path, buf, n, out);
+    if (!sv_path_has_ext(path, ".stl")) { /* ours: see the top of this file */
+        unsigned char *buf = nullptr;
+        size_t n = 0;
+        if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &n)) return -1;
+        int rc = n == 0                          ? sv_fail("%s: the file is empty", path)
+                 : sv_path_has_ext(path, ".ply") ? sv_ply_parse(path, buf, n, out)
+                 : sv_path_has_ext(path, ".off") ? sv_off_parse(path, buf, n, out)
+                                                 : sv_obj_parse(path, buf, n, out);
         std::free(buf);
         return rc;
     }
+    FILE *f = std::fopen(path, "rb");
+    if (!f) return sv_fail("%s: cannot open: %s", path, std::strerror(errno));
     static thread_local unsigned char head[SV_SNIFF_BYTES];
     size_t n = std::fread(head, 1, sizeof head, f);
     std::fclose(f);
     if (n == 0) return sv_fail("%s: the file is empty", path);
     if (sv_mesh_sniff(path, head, n, sv_file_size(path))) return -1;
-    if (sv_path_has_ext(path, ".obj") || sv_path_has_ext(path, ".off")) { /* what OpenMesh drops or trusts */
-        unsigned char *buf = nullptr;
-        size_t len = 0;
-        if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &len)) return -1;
-        int rc = sv_path_has_ext(path, ".obj") ? sv_obj_check(path, buf, len) : sv_off_check(path, buf, len);
-        std::free(buf);
-        if (rc) return -1;
-    }
-
     TriMesh mesh;
     bool ok;
     try {

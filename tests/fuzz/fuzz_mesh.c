@@ -1,5 +1,5 @@
-/* libFuzzer target: OBJ, OFF and STL through OpenMesh (sv_mesh_read), then our mesh
- * checks; the first byte picks the format, the rest is the file. */
+/* libFuzzer target: OBJ and STL through OpenMesh and OFF through our reader (sv_mesh_read),
+ * then our mesh checks; the first byte picks the format, the rest is the file. */
 #include <stddef.h>
 #include <stdint.h>
 

@@ -1,4 +1,4 @@
-/* libFuzzer target: the OFF / STL / PLY header checks run before OpenMesh. */
+/* libFuzzer target: the STL / PLY header checks run before a reader trusts a header. */
 #include <stddef.h>
 #include <stdint.h>
 
