@@ -98,26 +98,56 @@ static void text_readers(const sv_mesh *m, const char *dir)
         sv_mesh_free(&a);
         remove(path);
     }
-    static const char *const bad[][3] = {
-        {"off", "OFF BINARY\n\3\0\0\0\1\0\0\0\0\0\0\0", "binary OFF is not read"},
-        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n300 0 1 2\n", "line 6: a face of 300 corners"},
-        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "line 6: vertex index 3 names no vertex"},
-        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", "line 6: a face of 4 corners lists 3"},
-        {"off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "ends early"},
-        {"off", "OFF\n9000 1 0\n0 0 0\n", "more than the file holds"},
-        {"obj", "v 0 0 0\nv 1 0 0\n# c\nv 0 1 0\nf 1 2 4\n", "line 5: face index '4' names no vertex"},
-        {"obj", "v 0 0 0\nv 1 0 0\nv 0 1\n", "line 3: a vertex needs three coordinates"},
-        {"obj", "v 0 0 0\nv 1 0 0\nv 0 1e39 0\n", "line 3: vertex coordinate '1e39' is not a finite number"},
+    static const struct {
+        const char *ext, *text;
+        size_t nverts, nfaces;
+    } good[] = {
+        {"obj", "\xEF\xBB\xBFv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 2 4 3\n", 4, 1}, /* a byte-order mark */
+        {"obj", "v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r", 3, 1},                       /* old Mac line ends */
+        {"off", "OFF\r\n3 1\r\n0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n", 3, 1},         /* CR LF, no edge count */
+        {"off", "OFF3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2", 3, 1},                     /* ModelNet40's header */
+        {"off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 3.40282347e+38\n0\n3 0 1 2\n", 3, 1},  /* FLT_MAX; no corners */
     };
-    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
-        snprintf(path, sizeof path, "%s/bad.%s", dir, bad[k][0]);
-        FILE *f = fopen(path, "wb");
-        fputs(bad[k][1], f);
-        fclose(f);
+    for (size_t k = 0; k < sizeof good / sizeof good[0]; k++) {
+        snprintf(path, sizeof path, "%s/good.%s", dir, good[k].ext);
+        put(path, (const unsigned char *)good[k].text, strlen(good[k].text));
         sv_mesh d;
         int rc = sv_mesh_read(path, &d);
-        CHECK(rc != 0 && strstr(sv_last_error(), bad[k][2]), "bad %s %zu: rc %d, error '%s', want '%s'", bad[k][0], k,
-              rc, rc ? sv_last_error() : "", bad[k][2]);
+        CHECK(rc == 0 && d.nverts == good[k].nverts && d.nfaces == good[k].nfaces,
+              "good %s %zu: rc %d (%s), %zu vertices and %zu faces, want %zu and %zu", good[k].ext, k, rc,
+              rc ? sv_last_error() : "", rc ? 0 : d.nverts, rc ? 0 : d.nfaces, good[k].nverts, good[k].nfaces);
+        if (rc == 0) {
+            CHECK(d.faces[0] == (k ? 0u : 1u) && d.faces[2] == 2, "good %s %zu: face (%u %u %u)", good[k].ext, k,
+                  d.faces[0], d.faces[1], d.faces[2]);
+            sv_mesh_free(&d);
+        }
+        remove(path);
+    }
+    static const char nul_obj[] = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\0\n";
+    static const struct {
+        const char *ext, *text;
+        size_t len; /* 0: strlen(text) */
+        const char *error;
+    } bad[] = {
+        {"off", "OFF BINARY\n\3\0\0\0\1\0\0\0\0\0\0\0", 0, "binary OFF is not read"},
+        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n300 0 1 2\n", 0, "line 6: a face of 300 corners"},
+        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", 0, "line 6: vertex index 3 names no vertex"},
+        {"off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", 0, "line 6: a face of 4 corners lists 3"},
+        {"off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", 0, "ends early"},
+        {"off", "OFF\n9000 1 0\n0 0 0\n", 0, "more than the file holds"},
+        {"obj", "v 0 0 0\nv 1 0 0\n# c\nv 0 1 0\nf 1 2 4\n", 0, "line 5: face index '4' names no vertex"},
+        {"obj", "v 0 0 0\nv 1 0 0\nv 0 1\n", 0, "line 3: a vertex needs three coordinates"},
+        {"obj", "v 0 0 0\nv 1 0 0\nv 0 1e39 0\n", 0, "line 3: vertex coordinate '1e39' is not a finite number"},
+        {"obj", nul_obj, sizeof nul_obj - 1, "line 4: a NUL byte"},
+        {"off", "OFF\n99999999999999999999999999999999999999999999999999999999999999999999 1 0\n", 0, "line 2: value"},
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        snprintf(path, sizeof path, "%s/bad.%s", dir, bad[k].ext);
+        put(path, (const unsigned char *)bad[k].text, bad[k].len ? bad[k].len : strlen(bad[k].text));
+        sv_mesh d;
+        int rc = sv_mesh_read(path, &d);
+        CHECK(rc != 0 && strstr(sv_last_error(), bad[k].error), "bad %s %zu: rc %d, error '%s', want '%s'", bad[k].ext,
+              k, rc, rc ? sv_last_error() : "", bad[k].error);
         if (rc == 0) sv_mesh_free(&d);
         remove(path);
     }

@@ -24,21 +24,34 @@ typedef struct {
     char tok[64];
 } text;
 
+/* A line ends at LF, CR LF or a lone CR (old Mac files). */
+static int line_end(unsigned char c) { return c == '\n' || c == '\r'; }
+
 /* The next whitespace-separated token of [*p, end) on the current line: its bounds in *tb
- * and *tl, *p moved past it; 0 (*p left at the newline or comment) at the line's end. */
+ * and *tl, *p moved past it; 0 (*p left at the line's end or comment) at the line's end. */
 static int line_token(const unsigned char **p, const unsigned char *end, const unsigned char **tb, size_t *tl)
 {
     const unsigned char *q = *p;
-    while (q < end && (*q == ' ' || *q == '\t' || *q == '\r')) q++;
-    if (q >= end || *q == '\n' || *q == '#') {
+    while (q < end && (*q == ' ' || *q == '\t')) q++;
+    if (q >= end || line_end(*q) || *q == '#') {
         *p = q;
         return 0;
     }
     *tb = q;
-    while (q < end && *q != ' ' && *q != '\t' && *q != '\r' && *q != '\n') q++;
+    while (q < end && *q != ' ' && *q != '\t' && !line_end(*q)) q++;
     *tl = (size_t)(q - *tb);
     *p = q;
     return 1;
+}
+
+/* Moves *p past the end of its line (LF, CR LF or CR). */
+static void skip_line(const unsigned char **p, const unsigned char *end)
+{
+    while (*p < end && !line_end(**p)) (*p)++;
+    if (*p < end) {
+        unsigned char c = *(*p)++;
+        if (c == '\r' && *p < end && **p == '\n') (*p)++;
+    }
 }
 
 /* Moves to the next line that holds a token (comments and blank lines skipped); 0 at the
@@ -49,21 +62,22 @@ static int next_content_line(text *t)
         const unsigned char *q = t->p, *tb;
         size_t tl;
         if (line_token(&q, t->end, &tb, &tl)) return 1;
-        while (t->p < t->end && *t->p != '\n') t->p++;
-        if (t->p < t->end) t->p++;
+        skip_line(&t->p, t->end);
         t->line++;
     }
     return 0;
 }
 
 /* The next token of the current line into t->tok; 0 at the line's end, -1 (error
- * recorded) if it is too long to be a number. */
+ * recorded) if it is too long to be a number or holds a NUL byte (which would end it
+ * early for strtod). */
 static int token(text *t)
 {
     const unsigned char *tb;
     size_t tl;
     if (!line_token(&t->p, t->end, &tb, &tl)) return 0;
     if (tl >= sizeof t->tok) return sv_fail("%s: line %lld: value '%.20s...' is too long", t->path, t->line, tb);
+    if (memchr(tb, 0, tl)) return sv_fail("%s: line %lld: a NUL byte in a value (a binary file?)", t->path, t->line);
     memcpy(t->tok, tb, tl);
     t->tok[tl] = 0;
     return 1;
@@ -72,8 +86,7 @@ static int token(text *t)
 /* Skips what is left of the current line (values the mesh does not keep). */
 static void end_line(text *t)
 {
-    while (t->p < t->end && *t->p != '\n') t->p++;
-    if (t->p < t->end) t->p++;
+    skip_line(&t->p, t->end);
     t->line++;
 }
 
@@ -95,15 +108,15 @@ static int coordinate(text *t, float *x)
 {
     char *e;
     double v = strtod(t->tok, &e);
-    if (e == t->tok || *e || !(fabs(v) <= FLT_MAX))
+    if (e == t->tok || *e || !(fabs(v) < 0x1.ffffffp+127)) /* what rounds to at most FLT_MAX */
         return sv_fail("%s: line %lld: vertex coordinate '%s' is not a finite number", t->path, t->line, t->tok);
     *x = (float)v;
     return 0;
 }
 
-/* 1 if tok is a magic this reader takes: [ST][C][N]OFF; 4OFF (4D) and nOFF (any
- * dimension) are refused. */
-static int off_magic(const char *tok)
+/* The length of the magic tok starts with, [ST][C][N]OFF, or 0 if none; 4OFF (4D) and
+ * nOFF (any dimension) are refused. */
+static size_t off_magic(const char *tok)
 {
     static const char *const pre[] = {"ST", "C", "N"};
     size_t len = strlen(tok), at = 0;
@@ -111,33 +124,47 @@ static int off_magic(const char *tok)
         size_t l = strlen(pre[k]);
         if (len - at > 3 && !strncmp(tok + at, pre[k], l)) at += l;
     }
-    return len - at == 3 && !strcmp(tok + at, "OFF");
+    return len - at >= 3 && !strncmp(tok + at, "OFF", 3) ? at + 3 : 0;
+}
+
+/* buf past a UTF-8 byte-order mark, if it starts with one (some Windows exporters write it). */
+static const unsigned char *skip_bom(const unsigned char *buf, size_t n)
+{
+    return n >= 3 && buf[0] == 0xEF && buf[1] == 0xBB && buf[2] == 0xBF ? buf + 3 : buf;
 }
 
 static int parse_off(text *t, sv_mesh *m)
 {
-    if (!next_content_line(t) || token(t) != 1)
-        return sv_fail("%s: not an OFF file (empty)", t->path);
-    if (!off_magic(t->tok)) return sv_fail("%s: line %lld: '%s' is not an OFF magic", t->path, t->line, t->tok);
-    /* the counts: on the magic's line or the next line that holds any */
-    int r = token(t);
-    if (r < 0) return -1;
+    int r;
+    if (!next_content_line(t)) return sv_fail("%s: not an OFF file (empty)", t->path);
+    if ((r = token(t)) < 0) return -1;
+    size_t magic = off_magic(t->tok), glued = strlen(t->tok) - magic;
+    if (!magic || strspn(t->tok + magic, "0123456789") != glued)
+        return sv_fail("%s: line %lld: '%s' is not an OFF magic", t->path, t->line, t->tok);
+    /* the counts: on the magic's line (ModelNet40 glues the first to it: "OFF490 518 0")
+     * or on the next line that holds any */
+    if (glued) {
+        memmove(t->tok, t->tok + magic, glued + 1);
+        r = 1;
+    } else if ((r = token(t)) < 0) return -1;
     if (r == 1 && !strcmp(t->tok, "BINARY"))
         return sv_fail("%s: binary OFF is not read (convert it to ASCII OFF or PLY)", t->path);
     if (r == 0) {
         end_line(t);
-        if (!next_content_line(t) || token(t) != 1)
-            return sv_fail("%s: OFF header without vertex and face counts", t->path);
+        if (!next_content_line(t)) return sv_fail("%s: OFF header without vertex and face counts", t->path);
+        if (token(t) < 0) return -1;
     }
     long long count[2];
     for (int k = 0; k < 2; k++) {
-        if (k && token(t) != 1) return sv_fail("%s: line %lld: OFF header without a face count", t->path, t->line);
+        if (k && (r = token(t)) != 1)
+            return r < 0 ? -1 : sv_fail("%s: line %lld: OFF header without a face count", t->path, t->line);
         if ((count[k] = whole(t, LLONG_MAX, "count")) < 0) return -1;
     }
     end_line(t); /* the edge count, which nothing needs */
     size_t n = (size_t)(t->end - t->p);
-    /* a vertex line takes at least 6 characters ("0 0 0\n"), a face line 4 ("1 0\n") */
-    if (count[0] > (long long)(n / 5) || count[1] > (long long)(n / 4) || count[0] > UINT32_MAX)
+    /* a vertex line takes at least 5 characters ("0 0 0", the last without a newline), a
+     * face line 1 and its newline ("0\n") */
+    if (count[0] > (long long)(n / 5) || count[1] > (long long)(n / 2 + 1) || count[0] > UINT32_MAX)
         return sv_fail("%s: OFF header claims %lld vertices and %lld faces, more than the file holds", t->path,
                        count[0], count[1]);
     size_t nv = (size_t)count[0], nf = (size_t)count[1], cap = nf ? nf : 1;
@@ -194,7 +221,7 @@ truncated:
 int sv_off_parse(const char *path, const unsigned char *buf, size_t n, sv_mesh *m)
 {
     memset(m, 0, sizeof *m);
-    text t = {path, buf, buf + n, 1, {0}};
+    text t = {path, skip_bom(buf, n), buf + n, 1, {0}};
     if (parse_off(&t, m) == 0) return 0;
     sv_mesh_free(m);
     return -1;
@@ -251,7 +278,7 @@ int sv_obj_parse(const char *path, const unsigned char *buf, size_t n, sv_mesh *
 {
     memset(m, 0, sizeof *m);
     for (int pass = 0; pass < 2; pass++) {
-        text t = {path, buf, buf + n, 1, {0}};
+        text t = {path, skip_bom(buf, n), buf + n, 1, {0}};
         if (obj_pass(&t, m)) {
             sv_mesh_free(m);
             return -1;

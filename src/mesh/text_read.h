@@ -5,7 +5,8 @@
  * header's counts. Its OBJ reader opens the file an mtllib line names, wherever it points
  * ("../../dev/zero" is read until memory runs out, a FIFO hangs), and drops what it cannot
  * use without a word. Ours skip vertex extras (normals, colours, texture coordinates),
- * face colours and OBJ's other statements, and fan-triangulate polygons. */
+ * face colours and OBJ's other statements, fan-triangulate polygons, and take LF, CR LF or
+ * CR line ends and a UTF-8 byte-order mark. */
 #ifndef SIRVDB_TEXT_READ_H
 #define SIRVDB_TEXT_READ_H
 
