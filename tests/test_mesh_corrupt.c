@@ -1,6 +1,7 @@
 /* Hostile mesh files: truncations and byte flips of real PLY, OFF and STL files must
  * give a mesh or a clear error, never a crash or a hang (ctest's timeout catches hangs).
- * And our OFF and OBJ readers read what OpenMesh's misread or should not open. */
+ * And our OFF and OBJ readers (and the ASCII STL check) read what OpenMesh's misread or
+ * should not open. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -107,6 +108,7 @@ static void text_readers(const sv_mesh *m, const char *dir)
         {"off", "OFF\r\n3 1\r\n0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n", 3, 1},         /* CR LF, no edge count */
         {"off", "OFF3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2", 3, 1},                     /* ModelNet40's header */
         {"off", "OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 3.40282347e+38\n0\n3 0 1 2\n", 3, 1},  /* FLT_MAX; no corners */
+        {"stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n", 3, 1},
     };
     for (size_t k = 0; k < sizeof good / sizeof good[0]; k++) {
         snprintf(path, sizeof path, "%s/good.%s", dir, good[k].ext);
@@ -140,6 +142,8 @@ static void text_readers(const sv_mesh *m, const char *dir)
         {"obj", "v 0 0 0\nv 1 0 0\nv 0 1e39 0\n", 0, "line 3: vertex coordinate '1e39' is not a finite number"},
         {"obj", nul_obj, sizeof nul_obj - 1, "line 4: a NUL byte"},
         {"off", "OFF\n99999999999999999999999999999999999999999999999999999999999999999999 1 0\n", 0, "line 2: value"},
+        {"stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex nan 0 0\nvertex 0 1 0\nendloop\nendfacet\n", 0,
+         "line 5: vertex coordinate 'nan' is not a finite number"}, /* OpenMesh read it as 0 */
     };
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         snprintf(path, sizeof path, "%s/bad.%s", dir, bad[k].ext);

@@ -3,13 +3,12 @@
 // OFF and OBJ go through our own hostile-input readers (ply_read.c, text_read.c): OpenMesh
 // 9.0's PLY reader crashes on corrupted headers, its OFF reader misreads face colours and
 // trusts counts, its OBJ reader opens whatever file an mtllib line names (text_read.h).
+// What its STL reader would trust or misread is checked first (mesh_sniff.h, text_read.h).
 #include "mesh_io.h"
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
-#include <cerrno>
-#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
@@ -66,13 +65,18 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
         std::free(buf);
         return rc;
     }
-    FILE *f = std::fopen(path, "rb");
-    if (!f) return sv_fail("%s: cannot open: %s", path, std::strerror(errno));
-    static thread_local unsigned char head[SV_SNIFF_BYTES];
-    size_t n = std::fread(head, 1, sizeof head, f);
-    std::fclose(f);
-    if (n == 0) return sv_fail("%s: the file is empty", path);
-    if (sv_mesh_sniff(path, head, n, sv_file_size(path))) return -1;
+    { /* STL: what OpenMesh would trust (a binary count) or misread (an ASCII "nan") */
+        unsigned char *buf = nullptr;
+        size_t n = 0;
+        if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &n)) return -1;
+        size_t head = n < SV_SNIFF_BYTES ? n : SV_SNIFF_BYTES;
+        int rc = n == 0 ? sv_fail("%s: the file is empty", path)
+                 : sv_mesh_sniff(path, buf, head, (long long)n) ? -1
+                 : sv_stl_is_ascii(buf, head, (long long)n)    ? sv_stl_ascii_check(path, buf, n)
+                                                               : 0;
+        std::free(buf);
+        if (rc) return -1;
+    }
     TriMesh mesh;
     bool ok;
     try {

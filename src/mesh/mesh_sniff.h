@@ -15,6 +15,11 @@ extern "C" {
  * error naming path and returns -1. Reads nothing outside head[0, n). */
 int sv_mesh_sniff(const char *path, const unsigned char *head, size_t n, long long size);
 
+/* 1 if an STL file (head: its first n bytes; size: the whole file's) is ASCII, as
+ * OpenMesh decides: it starts with "solid" and a line, and its size is not what the binary
+ * triangle count at byte 80 implies. */
+int sv_stl_is_ascii(const unsigned char *head, size_t n, long long size);
+
 /* How many leading bytes sv_mesh_sniff wants to see. */
 #define SV_SNIFF_BYTES 65536
 

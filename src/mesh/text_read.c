@@ -286,3 +286,20 @@ int sv_obj_parse(const char *path, const unsigned char *buf, size_t n, sv_mesh *
     }
     return 0;
 }
+
+int sv_stl_ascii_check(const char *path, const unsigned char *buf, size_t n)
+{
+    text t = {path, buf, buf + n, 1, {0}};
+    for (; next_content_line(&t); end_line(&t)) {
+        if (token(&t) < 0) return -1;
+        if (strcmp(t.tok, "vertex")) continue;
+        for (int k = 0; k < 3; k++) {
+            int r = token(&t);
+            if (r < 0) return -1;
+            if (r == 0) return sv_fail("%s: line %lld: a vertex needs three coordinates", path, t.line);
+            float x;
+            if (coordinate(&t, &x)) return -1;
+        }
+    }
+    return 0;
+}

@@ -25,6 +25,11 @@ int sv_off_parse(const char *path, const unsigned char *buf, size_t n, sv_mesh *
  * number and every face index name a vertex defined before it. Errors name path and line. */
 int sv_obj_parse(const char *path, const unsigned char *buf, size_t n, sv_mesh *m);
 
+/* Checks the vertex lines of an ASCII STL file (buf, n bytes), which OpenMesh reads: each
+ * needs three finite coordinates (OpenMesh reads "nan" as 0 without a word). 0, or -1
+ * with an error naming path and the line. */
+int sv_stl_ascii_check(const char *path, const unsigned char *buf, size_t n);
+
 #ifdef __cplusplus
 }
 #endif
