@@ -39,5 +39,11 @@ for t in ${FUZZ_TARGETS:-fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz
     mkdir -p fuzz-findings && cp -r "$work/$t/art" "fuzz-findings/$t" && cp "$work/$t/log" "fuzz-findings/$t.log"
   fi
   printf '%-16s %10s %8s %8s  %s\n' $t "${execs:-?}" "${cov:-?}" "${ft:-?}" "$note"
+  # the finding's input in the log (a CI clone's fuzz-findings/ is gone with it): up to
+  # 3 KiB of each artifact, base64, to rebuild with `base64 -d`
+  for a in "$work/$t/art"/*; do
+    [ -f "$a" ] || continue
+    echo "  $(basename "$a"), $(stat -c %s "$a") bytes, base64 (first 3 KiB): $(head -c 3072 "$a" | base64 -w0)"
+  done
 done
 exit $found
