@@ -119,8 +119,9 @@ static void text_readers(const sv_mesh *m, const char *dir)
               "good %s %zu: rc %d (%s), %zu vertices and %zu faces, want %zu and %zu", good[k].ext, k, rc,
               rc ? sv_last_error() : "", rc ? 0 : d.nverts, rc ? 0 : d.nfaces, good[k].nverts, good[k].nfaces);
         if (rc == 0) {
-            CHECK(d.faces[0] == (k ? 0u : 1u) && d.faces[2] == 2, "good %s %zu: face (%u %u %u)", good[k].ext, k,
-                  d.faces[0], d.faces[1], d.faces[2]);
+            if (d.nfaces)
+                CHECK(d.faces[0] == (k ? 0u : 1u) && d.faces[2] == 2, "good %s %zu: face (%u %u %u)", good[k].ext, k,
+                      d.faces[0], d.faces[1], d.faces[2]);
             sv_mesh_free(&d);
         }
         remove(path);
