@@ -54,29 +54,22 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
     std::memset(out, 0, sizeof *out);
     if (!sv_mesh_readable_ext(path))
         return sv_fail("%s: unknown mesh format (expected .obj, .ply, .off or .stl)", path);
-    if (!sv_path_has_ext(path, ".stl")) { /* ours: see the top of this file */
-        unsigned char *buf = nullptr;
-        size_t n = 0;
-        if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &n)) return -1;
-        int rc = n == 0                          ? sv_fail("%s: the file is empty", path)
-                 : sv_path_has_ext(path, ".ply") ? sv_ply_parse(path, buf, n, out)
-                 : sv_path_has_ext(path, ".off") ? sv_off_parse(path, buf, n, out)
-                                                 : sv_obj_parse(path, buf, n, out);
-        std::free(buf);
-        return rc;
-    }
-    { /* STL: what OpenMesh would trust (a binary count) or misread (an ASCII "nan") */
-        unsigned char *buf = nullptr;
-        size_t n = 0;
-        if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &n)) return -1;
-        size_t head = n < SV_SNIFF_BYTES ? n : SV_SNIFF_BYTES;
-        int rc = n == 0 ? sv_fail("%s: the file is empty", path)
-                 : sv_mesh_sniff(path, buf, head, (long long)n) ? -1
-                 : sv_stl_is_ascii(buf, head, (long long)n)    ? sv_stl_ascii_check(path, buf, n)
-                                                               : 0;
-        std::free(buf);
-        if (rc) return -1;
-    }
+    unsigned char *buf = nullptr;
+    size_t n = 0;
+    if (sv_read_file(path, (size_t)1 << 34, "a mesh", &buf, &n)) return -1;
+    size_t head = n < SV_SNIFF_BYTES ? n : SV_SNIFF_BYTES;
+    int stl = sv_path_has_ext(path, ".stl");
+    /* PLY, OFF, OBJ: ours (see the top of this file); STL: what OpenMesh would trust (a
+     * binary count) or misread (an ASCII "nan") is checked before it reads the file */
+    int rc = n == 0                          ? sv_fail("%s: the file is empty", path)
+             : sv_path_has_ext(path, ".ply") ? sv_ply_parse(path, buf, n, out)
+             : sv_path_has_ext(path, ".off") ? sv_off_parse(path, buf, n, out)
+             : !stl                          ? sv_obj_parse(path, buf, n, out)
+             : sv_mesh_sniff(path, buf, head, (long long)n) ? -1
+             : sv_stl_is_ascii(buf, head, (long long)n)    ? sv_stl_ascii_check(path, buf, n)
+                                                           : 0;
+    std::free(buf);
+    if (rc || !stl) return rc;
     TriMesh mesh;
     bool ok;
     try {

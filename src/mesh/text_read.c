@@ -114,6 +114,19 @@ static int coordinate(text *t, float *x)
     return 0;
 }
 
+/* The next three tokens of the line as a vertex's coordinates into xyz; -1 (error
+ * recorded) if there are fewer or one is not a number a float holds. */
+static int vertex_coordinates(text *t, float xyz[3])
+{
+    for (int k = 0; k < 3; k++) {
+        int r = token(t);
+        if (r < 0) return -1;
+        if (r == 0) return sv_fail("%s: line %lld: a vertex needs three coordinates", t->path, t->line);
+        if (coordinate(t, &xyz[k])) return -1;
+    }
+    return 0;
+}
+
 /* The length of the magic tok starts with, [ST][C][N]OFF, or 0 if none; 4OFF (4D) and
  * nOFF (any dimension) are refused. */
 static size_t off_magic(const char *tok)
@@ -172,12 +185,7 @@ static int parse_off(text *t, sv_mesh *m)
     m->nfaces = 0;
     for (size_t v = 0; v < nv; v++) {
         if (!next_content_line(t)) goto truncated;
-        for (int k = 0; k < 3; k++) {
-            r = token(t);
-            if (r < 0) return -1;
-            if (r == 0) return sv_fail("%s: line %lld: a vertex needs three coordinates", t->path, t->line);
-            if (coordinate(t, &m->verts[3 * v + (size_t)k])) return -1;
-        }
+        if (vertex_coordinates(t, m->verts + 3 * v)) return -1;
         end_line(t);
     }
     for (size_t f = 0; f < nf; f++) {
@@ -236,14 +244,9 @@ static int obj_pass(text *t, sv_mesh *m)
         if (token(t) < 0) return -1;
         int is_v = !strcmp(t->tok, "v"), is_f = !strcmp(t->tok, "f");
         if (is_v) {
-            for (int k = 0; k < 3; k++) {
-                int r = token(t);
-                if (r < 0) return -1;
-                if (r == 0) return sv_fail("%s: line %lld: a vertex needs three coordinates", t->path, t->line);
-                float x;
-                if (coordinate(t, &x)) return -1;
-                if (m->verts) m->verts[3 * nv + (size_t)k] = x;
-            }
+            float xyz[3];
+            if (vertex_coordinates(t, xyz)) return -1;
+            if (m->verts) memcpy(m->verts + 3 * nv, xyz, sizeof xyz);
             if (++nv > UINT32_MAX) return sv_fail("%s: too many vertices", t->path);
         } else if (is_f) { /* a fan of triangles from the first corner */
             uint32_t first = 0, prev = 0;
@@ -292,14 +295,8 @@ int sv_stl_ascii_check(const char *path, const unsigned char *buf, size_t n)
     text t = {path, buf, buf + n, 1, {0}};
     for (; next_content_line(&t); end_line(&t)) {
         if (token(&t) < 0) return -1;
-        if (strcmp(t.tok, "vertex")) continue;
-        for (int k = 0; k < 3; k++) {
-            int r = token(&t);
-            if (r < 0) return -1;
-            if (r == 0) return sv_fail("%s: line %lld: a vertex needs three coordinates", path, t.line);
-            float x;
-            if (coordinate(&t, &x)) return -1;
-        }
+        float xyz[3];
+        if (!strcmp(t.tok, "vertex") && vertex_coordinates(&t, xyz)) return -1;
     }
     return 0;
 }
