@@ -65,7 +65,7 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
              : sv_path_has_ext(path, ".ply") ? sv_ply_parse(path, buf, n, out)
              : sv_path_has_ext(path, ".off") ? sv_off_parse(path, buf, n, out)
              : !stl                          ? sv_obj_parse(path, buf, n, out)
-             : sv_mesh_sniff(path, buf, head, (long long)n) ? -1
+             : sv_stl_sniff(path, buf, head, (long long)n) ? -1
              : sv_stl_is_ascii(buf, head, (long long)n)    ? sv_stl_ascii_check(path, buf, n)
                                                            : 0;
     std::free(buf);

@@ -1,4 +1,4 @@
-/* libFuzzer target: the STL / PLY header checks run before a reader trusts a header. */
+/* libFuzzer target: the STL checks run before OpenMesh's STL reader sees a file. */
 #include <stddef.h>
 #include <stdint.h>
 
@@ -6,7 +6,8 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static const char *const names[] = {"f.ply", "f.off", "f.stl", "f.obj"};
-    for (int i = 0; i < 4; i++) sv_mesh_sniff(names[i], data, size, (long long)size);
+    size_t head = size < SV_SNIFF_BYTES ? size : SV_SNIFF_BYTES;
+    sv_stl_sniff("f.stl", data, head, (long long)size);
+    sv_stl_is_ascii(data, head, (long long)size);
     return 0;
 }
