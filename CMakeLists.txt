@@ -70,6 +70,7 @@ add_library(sirvdb_core STATIC
   ${SIRVDB_MODELS_EMBEDDED}
   src/base/error.c
   src/base/path_util.c
+  src/base/c_locale.c
   src/base/clock.c
   src/base/parallel.c
   src/base/checksum.c

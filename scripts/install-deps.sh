@@ -11,6 +11,7 @@ pkgs=(
   ocl-icd-opencl-dev opencl-headers pocl-opencl-icd clinfo
   libopenmpi-dev openmpi-bin
   draco gnuplot-nox
+  locales
 )
 [ "${1:-}" != --interop ] || pkgs+=(blender)
 sudo=""

@@ -53,6 +53,13 @@ sirvdb_test(test_model)
 sirvdb_test(test_roundtrip ${SIRVDB_MESHES})
 sirvdb_test(test_mesh_corrupt ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_mesh_corrupt PROPERTIES TIMEOUT 120)
+# the mesh readers and writers under a comma-decimal locale a host program may set: a
+# de_DE.UTF-8 made here by localedef (Debian's locales package), found through LOCPATH
+add_test(NAME locale_setup COMMAND localedef -i de_DE -f UTF-8 ${CMAKE_CURRENT_BINARY_DIR}/locale/de_DE.UTF-8)
+set_tests_properties(locale_setup PROPERTIES FIXTURES_SETUP comma_locale)
+sirvdb_test(test_locale ${CMAKE_SOURCE_DIR}/examples/homer.ply)
+set_tests_properties(test_locale PROPERTIES FIXTURES_REQUIRED comma_locale
+  ENVIRONMENT LOCPATH=${CMAKE_CURRENT_BINARY_DIR}/locale)
 
 # the public API through the shared library, as a program outside the tree links it
 # (instrumented builds: the same objects statically)

@@ -14,6 +14,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "c_locale.h"
 #include "error.h"
 #include "mesh_sniff.h"
 #include "text_read.h"
@@ -49,7 +50,7 @@ extern "C" int sv_mesh_readable_ext(const char *path)
            sv_path_has_ext(path, ".off") || sv_path_has_ext(path, ".stl");
 }
 
-extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
+static int read_mesh(const char *path, sv_mesh *out)
 {
     std::memset(out, 0, sizeof *out);
     if (!sv_mesh_readable_ext(path))
@@ -97,4 +98,13 @@ extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
     }
     out->nfaces = nf;
     return 0;
+}
+
+extern "C" int sv_mesh_read(const char *path, sv_mesh *out)
+{
+    sv_c_locale l; // every reader's numbers are C-locale text (c_locale.h)
+    sv_c_locale_enter(&l);
+    int rc = read_mesh(path, out);
+    sv_c_locale_leave(&l);
+    return rc;
 }

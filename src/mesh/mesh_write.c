@@ -7,6 +7,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "c_locale.h"
 #include "error.h"
 #include "mesh_io.h"
 #include "path_util.h"
@@ -83,12 +84,15 @@ int sv_mesh_write(const char *path, const sv_mesh *m)
     FILE *f = sv_tmp_fopen(path, tmp, sizeof tmp);
     if (!f) return -1;
     int werr = 0;
+    sv_c_locale l; /* an OBJ's numbers are written with points whatever the host's locale */
+    sv_c_locale_enter(&l);
     if (sv_path_has_ext(path, ".obj"))
         write_obj(f, m);
     else if (sv_path_has_ext(path, ".stl"))
         werr = write_stl(f, m);
     else
         write_ply(f, m);
+    sv_c_locale_leave(&l);
     if (werr) {
         fclose(f), remove(tmp);
         return -1;
