@@ -72,6 +72,7 @@ add_library(sirvdb_core STATIC
   src/base/path_util.c
   src/base/c_locale.c
   src/base/clock.c
+  src/base/huge_alloc.c
   src/base/parallel.c
   src/base/checksum.c
   src/base/sealed.c

@@ -5,6 +5,7 @@
 
 #include "clock.h"
 #include "error.h"
+#include "huge_alloc.h"
 #include "nn_grad_maps.h"
 #include "sparse.h"
 
@@ -413,7 +414,7 @@ static sv_nn_mem *kmap_of(sv_graph *g, const int32_t *coords, size_t n, size_t *
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t)) / 2) return sv_fail("too many voxels (%zu)", n), NULL;
     maps_phase(g, 1);
     double t0 = prof_begin(g);
-    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
+    int32_t *map = sv_huge_alloc(n * SV_KMAP_K * sizeof *map);
     int rc = map ? sv_kmap_build(coords, n, map) : sv_fail("out of memory for a kernel map");
     if (!rc) *pairs = sv_kmap_pairs(map, n);
     prof_end(g, SV_NN_OP_MAPS, t0, rc);

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "error.h"
+#include "huge_alloc.h"
 #include "nn_ref.h"
 #include "snc_graph.h"
 
@@ -216,7 +217,7 @@ static long complete_surface(const int32_t *coords, size_t n, const float *t, ui
     *need = NULL, *nneed = 0;
     if (n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", n), -1;
     size_t capneed = 64;
-    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map);
+    int32_t *map = sv_huge_alloc(n * SV_KMAP_K * sizeof *map);
     int32_t *todo = malloc((n ? n : 1) * sizeof *todo), *next = malloc((n ? n : 1) * sizeof *next);
     int32_t *nd = malloc(capneed * 3 * sizeof *nd);
     if (!map || !todo || !next || !nd) {
@@ -556,7 +557,7 @@ long sv_snc_close(sv_sparse *t)
     /* every corner of a cube around a voxel is one of its 27 neighbours: the submanifold
      * kernel map names them (a parallel sort-merge: homer's closing 8% -> ~2% of its decode,
      * where 64 hash lookups a voxel were) */
-    int32_t *map = malloc((t->n ? t->n : 1) * SV_KMAP_K * sizeof *map);
+    int32_t *map = sv_huge_alloc(t->n * SV_KMAP_K * sizeof *map);
     size_t cap = 64, nf = 0;
     fill *fs = malloc(cap * sizeof *fs);
     sv_sparse o = {0};
@@ -644,7 +645,7 @@ long sv_snc_islands(sv_sparse *t)
     if (t->n > (size_t)INT32_MAX) return sv_fail("too many voxels for the island flip (%zu)", t->n);
     if (t->n > SIZE_MAX / (SV_KMAP_K * sizeof(int32_t))) return sv_fail("too many voxels (%zu)", t->n);
     const size_t n = t->n;
-    int32_t *map = malloc((n ? n : 1) * SV_KMAP_K * sizeof *map), *piece = malloc((n ? n : 1) * sizeof *piece);
+    int32_t *map = sv_huge_alloc(n * SV_KMAP_K * sizeof *map), *piece = malloc((n ? n : 1) * sizeof *piece);
     int32_t *walk = malloc((ISLAND_MAX + 1) * sizeof *walk);
     size_t npc = 0; /* the pieces (at most one a voxel): size (ISLAND_MAX + 1: larger) and whether to flip */
     int32_t *psize = malloc((n ? n : 1) * sizeof *psize);

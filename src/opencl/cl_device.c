@@ -9,6 +9,7 @@
 
 #include "embedded.h"
 #include "error.h"
+#include "huge_alloc.h"
 
 #define MAX_PLATFORMS 16
 #define MAX_DEVICES 64
@@ -254,4 +255,24 @@ int sv_cl_check_rows(size_t n, int cin, int cout)
     if (n > UINT_MAX / 27) return sv_fail("too many voxels for one launch (%zu)", n);
     if (cin < 1 || cout < 1 || cin > 4096 || cout > 4096) return sv_fail("bad channel counts %d -> %d", cin, cout);
     return 0;
+}
+
+static void CL_CALLBACK free_host(cl_mem m, void *host)
+{
+    (void)m;
+    free(host);
+}
+
+cl_mem sv_cl_buffer(const sv_cl *cl, size_t bytes, cl_int *err)
+{
+    /* a CPU device's buffer is host memory anyway: a large one is ours, on huge pages
+     * (huge_alloc.h), lent with CL_MEM_USE_HOST_PTR and freed when the device drops it */
+    if (bytes >= SV_HUGE_MIN && !strcmp(cl->info.type, "cpu")) {
+        void *host = sv_huge_alloc(bytes);
+        cl_mem m = host ? clCreateBuffer(cl->ctx, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, bytes, host, err) : NULL;
+        if (m && *err == CL_SUCCESS && clSetMemObjectDestructorCallback(m, free_host, host) == CL_SUCCESS) return m;
+        if (m && *err == CL_SUCCESS) clReleaseMemObject(m);
+        free(host); /* not lent: the device's own allocation below */
+    }
+    return clCreateBuffer(cl->ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, err);
 }

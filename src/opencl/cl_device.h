@@ -47,6 +47,10 @@ int sv_cl_open(sv_cl *cl, const char *selector);
 /* Releases the queue and context (safe on a zeroed or failed sv_cl). */
 void sv_cl_close(sv_cl *cl);
 
+/* A read-write buffer of bytes (at least 4) on the device, or NULL with *err set. On a CPU
+ * device a large one lives on huge pages (huge_alloc.h): fewer page faults and TLB misses. */
+cl_mem sv_cl_buffer(const sv_cl *cl, size_t bytes, cl_int *err);
+
 /* Builds one program from n source strings with the given options (may be NULL).
  * On a failed build the error holds the first part of the build log. */
 int sv_cl_build(const sv_cl *cl, const char *const *sources, int n, const char *options,

@@ -10,7 +10,7 @@ static sv_nn_mem *cl_alloc(void *ctx, size_t bytes)
 {
     sv_cl_nn *nn = ctx;
     cl_int err;
-    cl_mem m = clCreateBuffer(nn->cl->ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, &err);
+    cl_mem m = sv_cl_buffer(nn->cl, bytes, &err);
     if (err != CL_SUCCESS) {
         sv_fail("clCreateBuffer (%zu bytes): %s", bytes, sv_cl_errstr(err));
         return NULL;

@@ -55,7 +55,7 @@ static int reserve(sv_cl_nn_bwd *b, cl_mem *m, size_t *have, size_t need)
     *m = NULL, *have = 0;
     size_t bytes = need > 4096 ? need : 4096;
     cl_int err;
-    *m = clCreateBuffer(b->cl->ctx, CL_MEM_READ_WRITE, bytes, NULL, &err);
+    *m = sv_cl_buffer(b->cl, bytes, &err);
     if (err != CL_SUCCESS) {
         *m = NULL;
         return sv_fail("clCreateBuffer (%zu bytes of backward scratch): %s", bytes, sv_cl_errstr(err));

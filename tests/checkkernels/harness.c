@@ -97,11 +97,11 @@ sv_cl dev;
 sv_cl_nn nn;
 sv_cl_nn_bwd nnb;
 
-cl_mem upload(const void *p, size_t bytes)
+/* buffers as the product makes them (sv_cl_buffer), so that --bench times what it runs */
+cl_mem scratch(size_t bytes)
 {
     cl_int err;
-    cl_mem m = clCreateBuffer(dev.ctx, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, bytes ? bytes : 4,
-                              (void *)p, &err);
+    cl_mem m = sv_cl_buffer(&dev, bytes, &err);
     if (err != CL_SUCCESS) {
         printf("FAIL clCreateBuffer(%zu bytes): %s\n", bytes, sv_cl_errstr(err));
         exit(1);
@@ -109,12 +109,12 @@ cl_mem upload(const void *p, size_t bytes)
     return m;
 }
 
-cl_mem scratch(size_t bytes)
+cl_mem upload(const void *p, size_t bytes)
 {
-    cl_int err;
-    cl_mem m = clCreateBuffer(dev.ctx, CL_MEM_READ_WRITE, bytes ? bytes : 4, NULL, &err);
+    cl_mem m = scratch(bytes);
+    cl_int err = bytes ? clEnqueueWriteBuffer(dev.queue, m, CL_TRUE, 0, bytes, p, 0, NULL, NULL) : CL_SUCCESS;
     if (err != CL_SUCCESS) {
-        printf("FAIL clCreateBuffer(%zu bytes): %s\n", bytes, sv_cl_errstr(err));
+        printf("FAIL clEnqueueWriteBuffer(%zu bytes): %s\n", bytes, sv_cl_errstr(err));
         exit(1);
     }
     return m;
