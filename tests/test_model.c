@@ -8,7 +8,9 @@
 
 #include "check.h"
 #include "checksum.h"
+#include "embedded.h"
 #include "error.h"
+#include "models.h"
 #include "snc_model.h"
 
 /* defined in src/model/snc_model.c */
@@ -258,5 +260,16 @@ int main(void)
     CHECK(sv_snc_model_load("no/such/file.snc", &b) != 0 && strstr(sv_last_error(), "no/such/file.snc"),
           "missing file: %s", sv_last_error());
     sv_snc_model_free(&a);
+    /* the shipped models' build-time digests (cmake/embed.cmake) are their bytes' SHA-256,
+     * and a shipped model opened by name carries it as its id */
+    int nship = 0;
+    for (const sv_embedded *e = sv_models_embedded; e->name; e++, nship++) {
+        sv_sha256(e->data, e->size, d);
+        CHECK(!memcmp(d, e->sha256, 32), "shipped model %s: build-time digest differs from its bytes' SHA-256", e->name);
+        sv_snc_model s;
+        CHECK(sv_model_open(e->name, &s) == 0 && !memcmp(s.id, d, 32), "shipped model %s: %s", e->name, sv_last_error());
+        sv_snc_model_free(&s);
+    }
+    CHECK(nship >= 1, "no shipped model");
     return check_result("test_model");
 }

@@ -10,6 +10,7 @@ typedef struct sv_embedded {
     const char *name;          /* file name without its extension */
     const unsigned char *data; /* the bytes, followed by a NUL (not counted in size) */
     size_t size;
+    unsigned char sha256[32]; /* the bytes' SHA-256, computed at build time */
 } sv_embedded;
 
 /* Tables terminated by an entry with name == NULL. */

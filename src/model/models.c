@@ -5,7 +5,6 @@
 
 #include "embedded.h"
 #include "entropy_model.h"
-#include "checksum.h"
 #include "error.h"
 
 #ifndef SIRVDB_DEFAULT_MODEL
@@ -61,7 +60,7 @@ int sv_model_open(const char *name, sv_snc_model *m)
         const sv_embedded *e = shipped(ship);
         char what[96];
         snprintf(what, sizeof what, "shipped model %s", ship);
-        if (sv_snc_model_parse(e->data, e->size, what, m)) return -1;
+        if (sv_snc_model_parse_known(e->data, e->size, what, e->sha256, m)) return -1;
     } else if (sv_model_is_placeholder(name)) {
         sv_snc_arch arch = sv_snc_default_arch();
         if (sv_snc_model_init(m, &arch, 1)) return -1;
@@ -83,9 +82,8 @@ int sv_model_open_for(const char *name, const uint8_t *id, size_t id_len, sv_snc
 {
     if (!name)
         for (const sv_embedded *e = sv_models_embedded; e->name; e++) {
-            uint8_t h[32]; /* a shipped file has its tables, so its id is its bytes' hash */
-            sv_sha256(e->data, e->size, h);
-            if (!memcmp(h, id, id_len)) return sv_model_open(e->name, m);
+            /* a shipped file has its tables, so its id is its bytes' hash */
+            if (!memcmp(e->sha256, id, id_len)) return sv_model_open(e->name, m);
         }
     return sv_model_open(name, m);
 }

@@ -329,7 +329,7 @@ static const char *kind_name(unsigned k)
     return k < 4 ? names[k] : "unknown";
 }
 
-int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_model *m)
+static int parse(const uint8_t *buf, size_t n, const char *what, const uint8_t *id, sv_snc_model *m)
 {
     memset(m, 0, sizeof *m);
     if (n < 4 || memcmp(buf, "SNC1", 4) != 0) return sv_fail("%s: not an SNC model file (bad magic)", what);
@@ -488,8 +488,19 @@ int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_mo
         for (size_t k = 0; k < ng; k++) m->gain[k] = sv_get_f32(buf + rates_at + 4 + 4 * k);
         for (size_t k = 0; k < ng; k++) m->igain[k] = sv_get_f32(buf + rates_at + 4 + 4 * (ng + k));
     }
-    sv_sha256(buf, n, m->id);
+    if (id) memcpy(m->id, id, sizeof m->id);
+    else sv_sha256(buf, n, m->id);
     return 0;
+}
+
+int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_model *m)
+{
+    return parse(buf, n, what, NULL, m);
+}
+
+int sv_snc_model_parse_known(const uint8_t *buf, size_t n, const char *what, const uint8_t id[32], sv_snc_model *m)
+{
+    return parse(buf, n, what, id, m);
 }
 
 int sv_snc_model_load(const char *path, sv_snc_model *m)

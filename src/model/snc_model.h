@@ -83,6 +83,10 @@ int sv_snc_model_save(const sv_snc_model *m, const char *path);
 /* Parses a .snc image from memory, validating every field; errors name `what`. */
 int sv_snc_model_parse(const uint8_t *buf, size_t n, const char *what, sv_snc_model *m);
 
+/* sv_snc_model_parse for bytes whose SHA-256 (the model's id) is known already: a shipped
+ * model's, computed at build time (embedded.h), so no run pays for hashing it. */
+int sv_snc_model_parse_known(const uint8_t *buf, size_t n, const char *what, const uint8_t id[32], sv_snc_model *m);
+
 /* Reads and parses a .snc file. */
 int sv_snc_model_load(const char *path, sv_snc_model *m);
 
