@@ -55,6 +55,7 @@ sirvdb_test(test_mesh_corrupt ${CMAKE_SOURCE_DIR}/examples/homer.ply)
 set_tests_properties(test_mesh_corrupt PROPERTIES TIMEOUT 120)
 # the mesh readers and writers under a comma-decimal locale a host program may set: a
 # de_DE.UTF-8 made here by localedef (Debian's locales package), found through LOCPATH
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/locale) # localedef makes no parent folder
 add_test(NAME locale_setup COMMAND localedef -i de_DE -f UTF-8 ${CMAKE_CURRENT_BINARY_DIR}/locale/de_DE.UTF-8)
 set_tests_properties(locale_setup PROPERTIES FIXTURES_SETUP comma_locale)
 sirvdb_test(test_locale ${CMAKE_SOURCE_DIR}/examples/homer.ply)
