@@ -262,16 +262,18 @@ int main(int argc, char **argv)
     for (int s = 0; s < NSAMPLES; s++) same += h3[s] == h1[s];
     CHECK(same < NSAMPLES / 2, "%d of %d crops equal under another seed", same, NSAMPLES);
 
-    /* a stale cache file (older than its mesh) and a corrupt one are rebuilt */
-    char c0[1024];
-    CHECK(sv_dataset_cache_path(d, 0, 64, c0, sizeof c0) == 0, "cache path");
-    struct timespec old[2] = {{1, 0}, {1, 0}};
-    CHECK(utimensat(AT_FDCWD, c0, old, 0) == 0, "utimensat %s", c0);
+    /* the cache is keyed by content: a mesh copied anew (a later date, the same bytes)
+     * keeps its entry, a corrupt entry is rebuilt, an edited mesh gets a new one */
+    char c0[1024], c1[1024];
+    CHECK(sv_dataset_cache_path(d, 0, 64, c0, sizeof c0) == 0, "cache path: %s", sv_last_error());
     const sv_sir *sir;
     sv_dataset_free(d);
+    snprintf(p, sizeof p, "%s/a_torus.ply", data);
+    struct timespec later[2] = {{2000000000, 0}, {2000000000, 0}};
+    CHECK(utimensat(AT_FDCWD, p, later, 0) == 0, "utimensat %s", p);
     CHECK(sv_dataset_open(&d, data, &o) == 0, "reopen: %s", sv_last_error());
-    CHECK(sv_dataset_sir(d, 0, 64, &sir) == 0 && sir->n > 0, "stale: %s", sv_last_error());
-    CHECK(sv_dataset_builds(d) == 1, "stale cache: %zu builds", sv_dataset_builds(d));
+    CHECK(sv_dataset_sir(d, 0, 64, &sir) == 0 && sir->n > 0, "touched: %s", sv_last_error());
+    CHECK(sv_dataset_builds(d) == 0, "a touched mesh was rebuilt (%zu builds)", sv_dataset_builds(d));
     size_t n0 = sir->n;
     sv_dataset_free(d);
     write_text(c0, "garbage");
@@ -279,19 +281,37 @@ int main(int argc, char **argv)
     CHECK(sv_dataset_sir(d, 0, 64, &sir) == 0 && sir->n == n0, "corrupt: %s", sv_last_error());
     CHECK(sv_dataset_builds(d) == 1, "corrupt cache: %zu builds", sv_dataset_builds(d));
     sv_dataset_free(d);
+    if (shape_torus(&shape, 0.6, 0.3, 48, 24) == 0) {
+        CHECK(sv_mesh_write(p, &shape) == 0, "rewrite %s: %s", p, sv_last_error());
+        sv_mesh_free(&shape);
+    }
+    CHECK(sv_dataset_open(&d, data, &o) == 0, "reopen: %s", sv_last_error());
+    CHECK(sv_dataset_cache_path(d, 0, 64, c1, sizeof c1) == 0 && strcmp(c0, c1) != 0,
+          "an edited mesh keeps its cache file %s", c0);
+    CHECK(sv_dataset_sir(d, 0, 64, &sir) == 0 && sir->n != n0, "edited: %s", sv_last_error());
+    CHECK(sv_dataset_builds(d) == 1, "edited mesh: %zu builds", sv_dataset_builds(d));
+    sv_dataset_free(d);
 
-    /* a mesh of the same name in another folder gets its own cache file */
+    /* a mesh of the same name in another folder shares the entry when its bytes are the
+     * same, and gets its own when they differ */
     char data2[300], c2[1024];
     snprintf(data2, sizeof data2, "%s/data2", tmp);
     mkdir(data2, 0777);
     snprintf(p, sizeof p, "%s/zz_homer.ply", data2);
     CHECK(copy_file(argv[1], p) == 0, "copy to %s", p);
+    snprintf(p, sizeof p, "%s/a_torus.ply", data2); /* data's name, its first bytes */
+    if (shape_torus(&shape, 0.6, 0.25, 48, 24) == 0) {
+        CHECK(sv_mesh_write(p, &shape) == 0, "write %s: %s", p, sv_last_error());
+        sv_mesh_free(&shape);
+    }
     CHECK(sv_dataset_open(&d, data, &o) == 0, "reopen: %s", sv_last_error());
     sv_dataset_cache_path(d, 2, 64, c0, sizeof c0);
     sv_dataset_free(d);
     CHECK(sv_dataset_open(&d, data2, &o) == 0, "open data2: %s", sv_last_error());
-    sv_dataset_cache_path(d, 0, 64, c2, sizeof c2);
-    CHECK(strcmp(c0, c2) != 0, "two folders share the cache file %s", c0);
+    sv_dataset_cache_path(d, 1, 64, c2, sizeof c2);
+    CHECK(strcmp(c0, c2) == 0, "two copies of homer: cache files %s and %s", c0, c2);
+    CHECK(sv_dataset_sir(d, 1, 64, &sir) == 0 && sv_dataset_builds(d) == 0, "copy rebuilt: %s", sv_last_error());
+    CHECK(sv_dataset_cache_path(d, 0, 64, c2, sizeof c2) == 0 && strcmp(c1, c2) != 0, "two a_torus.ply share %s", c2);
     sv_dataset_free(d);
 
     /* min-count retries: every crop meets a high minimum, some only after a retry */

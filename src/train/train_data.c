@@ -11,8 +11,10 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "checksum.h"
 #include "error.h"
 #include "mesh_io.h"
+#include "path_util.h"
 #include "sdf.h"
 #include "sirvdb_vdb.h"
 #include "surface.h"
@@ -29,8 +31,8 @@ typedef struct lru_entry {
 struct sv_dataset {
     sv_td_opts o;
     char *cache_dir;
-    char dir_tag[16]; /* hash of the folder's real path: one cache may serve many folders */
     char **paths; /* sorted */
+    char (*key)[17]; /* per mesh: its content's hash in hex, "" until first needed */
     size_t n;
     lru_entry *lru;
     uint64_t tick;
@@ -135,18 +137,11 @@ int sv_dataset_open(sv_dataset **out, const char *dir, const sv_td_opts *o)
     closedir(dp);
     if (!rc && d->n == 0) rc = sv_fail("%s: no mesh files (.obj .ply .off .stl) in the folder", dir);
     if (!rc) {
-        /* same-named meshes of two folders must not share a cache file */
-        char key[MAX_PATH] = "";
-        if (dir[0] != '/' && getcwd(key, sizeof key - 1)) strcat(key, "/");
-        uint32_t h = 2166136261u; /* FNV-1a of the absolute path */
-        for (int part = 0; part < 2; part++)
-            for (const unsigned char *c = (const unsigned char *)(part ? dir : key); *c; c++)
-                h = (h ^ *c) * 16777619u;
-        snprintf(d->dir_tag, sizeof d->dir_tag, "%08x", (unsigned)h);
         qsort(d->paths, d->n, sizeof *d->paths, cmp_str);
         d->cache_dir = dup_str(o->cache_dir);
         d->lru = calloc((size_t)o->lru, sizeof *d->lru);
-        if (!d->cache_dir || !d->lru) rc = sv_fail("out of memory");
+        d->key = calloc(d->n, sizeof *d->key);
+        if (!d->cache_dir || !d->lru || !d->key) rc = sv_fail("out of memory");
     }
     if (!rc && mkdir(d->cache_dir, 0777) != 0 && errno != EEXIST)
         rc = sv_fail("%s: cannot create the cache folder: %s", d->cache_dir, strerror(errno));
@@ -169,6 +164,7 @@ void sv_dataset_free(sv_dataset *d)
     if (d->lru)
         for (int i = 0; i < d->o.lru; i++) sv_sir_free(&d->lru[i].sir);
     free(d->paths);
+    free(d->key);
     free(d->lru);
     free(d->cache_dir);
     free(d);
@@ -184,13 +180,31 @@ size_t sv_dataset_builds(const sv_dataset *d) { return d->builds; }
  * 2 since faces are re-oriented consistently before the sign. */
 #define SIR_CACHE_VERSION 2
 
-int sv_dataset_cache_path(const sv_dataset *d, size_t i, int res, char *buf, size_t n)
+/* The first 64 bits of the SHA-256 of mesh i's bytes, in hex, computed once. The cache is
+ * keyed by content, not by path or date: a copy of the corpus (new dates, another folder)
+ * reuses every entry, and an edited mesh gets a new one. */
+static const char *mesh_key(sv_dataset *d, size_t i)
+{
+    if (d->key[i][0]) return d->key[i];
+    unsigned char *buf;
+    size_t n;
+    if (sv_read_file(d->paths[i], (size_t)1 << 34, "a mesh", &buf, &n)) return NULL;
+    uint8_t h[32];
+    sv_sha256(buf, n, h);
+    free(buf);
+    for (int b = 0; b < 8; b++) snprintf(d->key[i] + 2 * b, 3, "%02x", h[b]);
+    return d->key[i];
+}
+
+int sv_dataset_cache_path(sv_dataset *d, size_t i, int res, char *buf, size_t n)
 {
     if (i >= d->n) return sv_fail("mesh index %zu out of range", i);
+    const char *key = mesh_key(d, i);
+    if (!key) return -1;
     const char *base = strrchr(d->paths[i], '/');
     base = base ? base + 1 : d->paths[i];
-    /* the extension stays in the name: a.obj and a.ply are different meshes */
-    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.s%d.vdb", d->cache_dir, base, d->dir_tag, res, d->o.band,
+    /* the name stays in it for people reading the folder (and a.obj is not a.ply) */
+    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.s%d.vdb", d->cache_dir, base, key, res, d->o.band,
                  SIR_CACHE_VERSION) >= (int)n)
         return sv_fail("cache path too long for %s", d->paths[i]);
     return 0;
@@ -205,12 +219,10 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* 1 if the cache file exists and is not older than the mesh. */
-static int cache_fresh(const char *cache, const char *mesh)
+static int exists(const char *path)
 {
-    struct stat sc, sm;
-    if (stat(cache, &sc) != 0 || stat(mesh, &sm) != 0) return 0;
-    return sc.st_mtime >= sm.st_mtime;
+    struct stat st;
+    return stat(path, &st) == 0;
 }
 
 /* Reads a cache file; 0 on success, 1 when it is not what we want (rebuild it). */
@@ -256,7 +268,7 @@ static int load_sir(sv_dataset *d, size_t i, int res, sv_sir *out)
 {
     char cache[MAX_PATH];
     if (sv_dataset_cache_path(d, i, res, cache, sizeof cache)) return -1;
-    if (cache_fresh(cache, d->paths[i]) && cache_read(cache, res, d->o.band, out) == 0) return 0;
+    if (exists(cache) && cache_read(cache, res, d->o.band, out) == 0) return 0;
     if (cache_build(d, i, res, cache)) return -1;
     /* read back what was written, so a fresh build and a later run see the same floats */
     if (cache_read(cache, res, d->o.band, out))
@@ -294,7 +306,7 @@ int sv_dataset_prepare(sv_dataset *d, const int *res, int nres)
         for (size_t i = 0; i < d->n; i++) {
             char cache[MAX_PATH];
             if (sv_dataset_cache_path(d, i, res[r], cache, sizeof cache)) return -1;
-            if (cache_fresh(cache, d->paths[i])) continue; /* checked again when used */
+            if (exists(cache)) continue; /* read and checked when used */
             if (cache_build(d, i, res[r], cache)) return -1;
         }
     return 0;

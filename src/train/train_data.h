@@ -47,12 +47,12 @@ void sv_dataset_free(sv_dataset *d);
 size_t sv_dataset_count(const sv_dataset *d);
 const char *sv_dataset_path(const sv_dataset *d, size_t i);
 
-/* The cache file of (mesh i, K): <cache_dir>/<mesh file name>.<folder>.k<K>.b<band>.vdb,
- * <folder> a hash of the folder's absolute path (one cache can serve several folders). */
-int sv_dataset_cache_path(const sv_dataset *d, size_t i, int res, char *buf, size_t n);
+/* The cache file of (mesh i, K): <cache_dir>/<mesh file name>.<content>.k<K>.b<band>.s<v>.vdb,
+ * <content> a hash of the mesh file's bytes (read once per mesh), so copies share entries. */
+int sv_dataset_cache_path(sv_dataset *d, size_t i, int res, char *buf, size_t n);
 
 /* The SIR of mesh i at resolution res: from memory (LRU), else from its cache file when
- * that is present, readable, of this K and band and not older than the mesh, else built
+ * that is present, readable and of this K and band, else built
  * from the mesh and cached (written atomically). What is returned is always what the
  * cache file holds, so a built SIR and a re-read one are identical. The pointer stays
  * valid until the next call on d. Returns 0 or -1 (errors name the mesh). */
