@@ -11,6 +11,7 @@
 #include <math.h>
 #include <poll.h>
 #include <signal.h>
+#include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -53,6 +54,8 @@
 #define HELPER_LIMIT_HEAP 1
 #endif
 
+extern char **environ; /* what the helper inherits (POSIX; no header declares it in C11) */
+
 static char helper_exe[PATH_MAX];
 
 void sv_vdb_isolate(const char *exe)
@@ -61,7 +64,7 @@ void sv_vdb_isolate(const char *exe)
     if (exe && strlen(exe) < sizeof helper_exe) strcpy(helper_exe, exe);
 }
 
-/* ---- the child's side: `sirvdb __vdb-helper read|list PATH [GRID]` ---- */
+/* ---- the child's side: `sirvdb __vdb-helper read|list PATH GRID|MAX HEAP CPU` ---- */
 
 static int write_all(int fd, const void *p, size_t n)
 {
@@ -75,9 +78,22 @@ static int write_all(int fd, const void *p, size_t n)
     return 0;
 }
 
+/* Limits from the parent, set before the file is opened: heap bytes (0: none) and CPU s. */
+static void limit_self(const char *heap, const char *cpu)
+{
+    struct rlimit rl;
+    rl.rlim_cur = rl.rlim_max = (rlim_t)strtod(heap, NULL);
+    if (rl.rlim_cur > 0) setrlimit(RLIMIT_DATA, &rl);
+    rl.rlim_cur = rl.rlim_max = (rlim_t)strtod(cpu, NULL);
+    if (rl.rlim_cur > 0) setrlimit(RLIMIT_CPU, &rl);
+    rl.rlim_cur = rl.rlim_max = 0;
+    setrlimit(RLIMIT_CORE, &rl);
+}
+
 int sv_vdb_helper_main(int argc, char **argv)
 {
     if (argc < 3) return 2;
+    if (argc >= 6) limit_self(argv[4], argv[5]);
     const char *op = argv[1], *path = argv[2], *grid = argc > 3 && strcmp(argv[3], "-") ? argv[3] : NULL;
     int rc = -1, out = 1;
     if (!strcmp(op, "read")) {
@@ -153,26 +169,29 @@ static int run_helper(const char *op, const char *path, const char *arg, size_t 
     int fds[2];
     if (pipe(fds) != 0) return sv_fail("%s: cannot start the .vdb reader: %s", path, strerror(errno));
     fflush(stdout), fflush(stderr);
-    pid_t pid = fork();
-    if (pid < 0) {
-        close(fds[0]), close(fds[1]);
-        return sv_fail("%s: cannot start the .vdb reader: %s", path, strerror(errno));
+    /* posix_spawn, not fork: a fork copies the page tables of a process that may hold
+     * gigabytes (a training run), and every page its other threads then write faults
+     * once more; glibc's posix_spawn shares the memory until the exec. The child sets its
+     * own limits (argv) before it reads a byte of the file. */
+    char heap_s[32], cpu_s[32];
+    snprintf(heap_s, sizeof heap_s, "%.0f", HELPER_LIMIT_HEAP ? heap : 0.0);
+    snprintf(cpu_s, sizeof cpu_s, "%.0f", ceil(cpu)); /* whole seconds */
+    char *args[] = {(char *)"sirvdb", (char *)"__vdb-helper", (char *)op, (char *)path, (char *)arg, heap_s, cpu_s, NULL};
+    posix_spawn_file_actions_t fa;
+    pid_t pid = -1;
+    int err = posix_spawn_file_actions_init(&fa);
+    if (!err) {
+        err = posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
+        if (!err) err = posix_spawn_file_actions_addclose(&fa, fds[0]);
+        if (!err && fds[1] != 1) err = posix_spawn_file_actions_addclose(&fa, fds[1]);
+        /* OpenVDB's own warnings: the error comes back in the pipe */
+        if (!err) err = posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+        if (!err) err = posix_spawn(&pid, helper_exe, &fa, NULL, args, environ);
+        posix_spawn_file_actions_destroy(&fa);
     }
-    if (pid == 0) { /* only async-signal-safe calls until exec */
-        dup2(fds[1], 1);
+    if (err) {
         close(fds[0]), close(fds[1]);
-        int dn = open("/dev/null", O_WRONLY);
-        if (dn >= 0) dup2(dn, 2); /* OpenVDB's own warnings: the error comes back in the pipe */
-        struct rlimit rl;
-        rl.rlim_cur = rl.rlim_max = (rlim_t)heap;
-        if (HELPER_LIMIT_HEAP) setrlimit(RLIMIT_DATA, &rl);
-        rl.rlim_cur = rl.rlim_max = (rlim_t)ceil(cpu); /* whole seconds */
-        setrlimit(RLIMIT_CPU, &rl);
-        rl.rlim_cur = rl.rlim_max = 0;
-        setrlimit(RLIMIT_CORE, &rl);
-        char *args[] = {(char *)"sirvdb", (char *)"__vdb-helper", (char *)op, (char *)path, (char *)arg, NULL};
-        execv(helper_exe, args);
-        _exit(127);
+        return sv_fail("%s: cannot run the .vdb reader %s: %s", path, helper_exe, strerror(err));
     }
     close(fds[1]);
     char *b = malloc(65536);
