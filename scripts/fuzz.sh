@@ -16,7 +16,7 @@ found=0
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:allocator_may_return_null=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:suppressions=$PWD/tests/ubsan.supp}
 printf '%-16s %10s %8s %8s  %s\n' target execs cov ft findings
-for t in ${FUZZ_TARGETS:-fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz fuzz_sirs fuzz_mesh fuzz_vdb fuzz_roundtrip fuzz_sealed}; do
+for t in ${FUZZ_TARGETS:-fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_sirz fuzz_sirs fuzz_mesh fuzz_vdb fuzz_roundtrip fuzz_sealed fuzz_sir_pack}; do
   exe=$bdir/tests/fuzz/$t
   [ -x "$exe" ] || { echo "fuzz.sh: $exe not built" >&2; found=1; continue; }
   mkdir -p "$work/$t/corpus" "$work/$t/art"

@@ -5,6 +5,7 @@
  * no corpus.
  * usage: test_train_data EXAMPLE_MESH */
 #include <dirent.h>
+#include <math.h>
 #include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -137,7 +138,7 @@ static unsigned long long cache_stamp(const char *dir, int *count)
     struct dirent *e;
     while ((e = readdir(dp)) != NULL) {
         size_t l = strlen(e->d_name);
-        if (l < 4 || strcmp(e->d_name + l - 4, ".vdb")) continue;
+        if (l < 4 || strcmp(e->d_name + l - 4, ".sir")) continue;
         char p[1024];
         snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
         struct stat st;
@@ -147,6 +148,38 @@ static unsigned long long cache_stamp(const char *dir, int *count)
     }
     closedir(dp);
     return sum;
+}
+
+/* The cache's packed SIRs: a real SIR packs and unpacks to itself; a buffer cut short or
+ * grown, an index outside the grid or out of order, a distance that is not finite and a K
+ * out of range are each refused. */
+static void test_pack(const sv_sir *sir)
+{
+    uint8_t *b;
+    size_t n;
+    sv_sir u;
+    CHECK(sv_sir_pack(sir, &b, &n) == 0 && n == 52 + 16 * sir->n, "pack: %s", sv_last_error());
+    CHECK(sv_sir_unpack(b, n, &u) == 0, "unpack: %s", sv_last_error());
+    CHECK(u.n == sir->n && u.res == sir->res && u.band == sir->band && u.norm.scale == sir->norm.scale &&
+              !memcmp(u.ijk, sir->ijk, 12 * u.n) && !memcmp(u.dist, sir->dist, 4 * u.n),
+          "unpacked SIR differs");
+    sv_sir_free(&u);
+    uint8_t *m = malloc(n + 1);
+    const size_t ijk = 52, dist = 52 + 12 * sir->n;
+    for (int k = 0; k < 7 && m; k++) {
+        size_t len = n;
+        memcpy(m, b, n);
+        if (k == 0) len = n - 1;                                  /* cut short */
+        if (k == 1) m[n] = 0, len = n + 1;                        /* a byte too many */
+        if (k == 2) memcpy(m + ijk + 4, &(int32_t){sir->res}, 4); /* j = K */
+        if (k == 3) memcpy(m + ijk + 12, m + ijk, 12);            /* voxel 1 = voxel 0 */
+        if (k == 4) memcpy(m + dist + 8, &(float){NAN}, 4);
+        if (k == 5) memcpy(m, &(uint32_t){15}, 4);                /* K below the minimum */
+        if (k == 6) memcpy(m + 4, &(double){-1.0}, 8);            /* band */
+        CHECK(sv_sir_unpack(m, len, &u) != 0 && u.ijk == NULL, "mutation %d accepted", k);
+    }
+    free(m);
+    free(b);
 }
 
 /* Every symmetry is a bijection of the grid, all 48 differ, and one (checked against
@@ -273,6 +306,7 @@ int main(int argc, char **argv)
     CHECK(utimensat(AT_FDCWD, p, later, 0) == 0, "utimensat %s", p);
     CHECK(sv_dataset_open(&d, data, &o) == 0, "reopen: %s", sv_last_error());
     CHECK(sv_dataset_sir(d, 0, 64, &sir) == 0 && sir->n > 0, "touched: %s", sv_last_error());
+    if (sir->n > 2) test_pack(sir);
     CHECK(sv_dataset_builds(d) == 0, "a touched mesh was rebuilt (%zu builds)", sv_dataset_builds(d));
     size_t n0 = sir->n;
     sv_dataset_free(d);

@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "bytes.h"
 #include "error.h"
 #include "parallel.h"
 #include "smc.h"
@@ -17,6 +18,78 @@ void sv_sir_free(sv_sir *s)
     free(s->ijk);
     free(s->dist);
     memset(s, 0, sizeof *s);
+}
+
+/* ---- the packed form ---- */
+
+#define PACK_HEAD (4 + 8 + 32 + 8)
+
+int sv_sir_pack(const sv_sir *s, uint8_t **buf, size_t *n)
+{
+    *buf = NULL, *n = 0;
+    if (s->n > (SIZE_MAX - PACK_HEAD) / 16) return sv_fail("a SIR of %zu voxels is too large to pack", s->n);
+    size_t len = PACK_HEAD + 16 * s->n;
+    uint8_t *b = malloc(len), *p = b;
+    if (!b) return sv_fail("out of memory packing %zu voxels", s->n);
+    sv_put_u32(p, (uint32_t)s->res), p += 4;
+    sv_put_f64(p, s->band), p += 8;
+    for (int r = 0; r < 3; r++) sv_put_f64(p, s->norm.center[r]), p += 8;
+    sv_put_f64(p, s->norm.scale), p += 8;
+    sv_put_u64(p, (uint64_t)s->n), p += 8;
+    for (size_t i = 0; i < 3 * s->n; i++) sv_put_u32(p, (uint32_t)s->ijk[i]), p += 4;
+    for (size_t i = 0; i < s->n; i++) sv_put_f32(p, s->dist[i]), p += 4;
+    *buf = b, *n = len;
+    return 0;
+}
+
+int sv_sir_unpack(const uint8_t *buf, size_t n, sv_sir *out)
+{
+    memset(out, 0, sizeof *out);
+    if (n < PACK_HEAD) return sv_fail("packed SIR: %zu bytes, shorter than its header", n);
+    const uint8_t *p = buf;
+    uint32_t res = sv_get_u32(p);
+    double band = sv_get_f64(p + 4), c[3], scale;
+    for (int r = 0; r < 3; r++) c[r] = sv_get_f64(p + 12 + 8 * r);
+    scale = sv_get_f64(p + 36);
+    uint64_t count = sv_get_u64(p + 44);
+    p += PACK_HEAD;
+    if (res < SV_RES_MIN || res > SV_RES_MAX) return sv_fail("packed SIR: K = %u out of range", res);
+    if (!(band > 0.0 && band <= 64.0) || !(scale > 0.0 && isfinite(scale)) || !isfinite(c[0]) ||
+        !isfinite(c[1]) || !isfinite(c[2]))
+        return sv_fail("packed SIR: invalid band or normalisation");
+    if (count != (uint64_t)(n - PACK_HEAD) / 16 || (n - PACK_HEAD) % 16)
+        return sv_fail("packed SIR: %zu bytes do not hold the %llu voxels it counts", n,
+                       (unsigned long long)count);
+    sv_sir s = {.res = (int)res, .band = band, .n = (size_t)count};
+    memcpy(s.norm.center, c, sizeof c);
+    s.norm.scale = scale;
+    s.ijk = malloc((s.n ? s.n : 1) * 3 * sizeof *s.ijk);
+    s.dist = malloc((s.n ? s.n : 1) * sizeof *s.dist);
+    if (!s.ijk || !s.dist) {
+        sv_sir_free(&s);
+        return sv_fail("out of memory for %zu voxels", s.n);
+    }
+    int bad = 0;
+    for (size_t i = 0; i < 3 * s.n; i++) {
+        uint32_t v = sv_get_u32(p + 4 * i);
+        bad |= v >= res;
+        s.ijk[i] = (int32_t)(v & 0x7fffffffu);
+    }
+    p += 12 * s.n;
+    for (size_t i = 0; i < s.n; i++) {
+        s.dist[i] = sv_get_f32(p + 4 * i);
+        bad |= !isfinite(s.dist[i]);
+    }
+    for (size_t i = 1; i < s.n && !bad; i++) { /* strictly sorted: i, then j, then k */
+        const int32_t *a = s.ijk + 3 * (i - 1), *b = a + 3;
+        bad = !(a[0] < b[0] || (a[0] == b[0] && (a[1] < b[1] || (a[1] == b[1] && a[2] < b[2]))));
+    }
+    if (bad) {
+        sv_sir_free(&s);
+        return sv_fail("packed SIR: an index outside the grid, out of order, or a distance not finite");
+    }
+    *out = s;
+    return 0;
 }
 
 /* Where a SIR's grid sits in a whole-voxel index space: when the world position of

@@ -15,6 +15,7 @@
 #include "error.h"
 #include "mesh_io.h"
 #include "path_util.h"
+#include "sealed.h"
 #include "sdf.h"
 #include "sirvdb_vdb.h"
 #include "surface.h"
@@ -176,9 +177,13 @@ const char *sv_dataset_path(const sv_dataset *d, size_t i) { return i < d->n ? d
 
 size_t sv_dataset_builds(const sv_dataset *d) { return d->builds; }
 
-/* Bumped whenever mesh2vdb's output for a mesh can change, so older caches are not used:
- * 2 since faces are re-oriented consistently before the sign. */
-#define SIR_CACHE_VERSION 2
+/* Bumped whenever mesh2vdb's output for a mesh or the file's layout can change, so older
+ * caches are not used: 2 since faces are re-oriented consistently before the sign, 3 since
+ * the files are packed SIRs (they were .vdb level sets, read by the isolated OpenVDB
+ * reader: a process and a parse per step, a quarter of a training run's CPU). */
+#define SIR_CACHE_VERSION 3
+#define SIR_CACHE_MAGIC "SVSIRC03"
+#define SIR_CACHE_MAX ((size_t)1 << 34)
 
 /* The first 64 bits of the SHA-256 of mesh i's bytes, in hex, computed once. The cache is
  * keyed by content, not by path or date: a copy of the corpus (new dates, another folder)
@@ -204,7 +209,7 @@ int sv_dataset_cache_path(sv_dataset *d, size_t i, int res, char *buf, size_t n)
     const char *base = strrchr(d->paths[i], '/');
     base = base ? base + 1 : d->paths[i];
     /* the name stays in it for people reading the folder (and a.obj is not a.ply) */
-    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.s%d.vdb", d->cache_dir, base, key, res, d->o.band,
+    if (snprintf(buf, n, "%s/%s.%s.k%d.b%g.s%d.sir", d->cache_dir, base, key, res, d->o.band,
                  SIR_CACHE_VERSION) >= (int)n)
         return sv_fail("cache path too long for %s", d->paths[i]);
     return 0;
@@ -225,16 +230,52 @@ static int exists(const char *path)
     return stat(path, &st) == 0;
 }
 
+/* A cache file is a sealed blob (sealed.h) whose key is the hash of its own name (mesh
+ * content, K, band, version), holding the packed SIR (sv_sir_pack). */
+static void cache_key(const char *path, uint8_t key[32])
+{
+    const char *base = strrchr(path, '/');
+    base = base ? base + 1 : path;
+    sv_sha256((const uint8_t *)base, strlen(base), key);
+}
+
 /* Reads a cache file; 0 on success, 1 when it is not what we want (rebuild it). */
 static int cache_read(const char *path, int res, double band, sv_sir *out)
 {
-    sv_levelset ls;
-    if (sv_vdb_read(path, NULL, &ls)) return 1;
+    unsigned char *buf;
+    size_t n, len;
+    const uint8_t *payload;
+    uint8_t key[32];
+    if (sv_read_file(path, SIR_CACHE_MAX, "a SIR cache file", &buf, &n)) return 1;
+    cache_key(path, key);
     int r = 1;
-    if (ls.has_meta && ls.res == res && fabs(ls.band - band) <= 1e-9 * band)
-        r = sv_levelset_to_sir(&ls, out) == 0 ? 0 : 1;
-    sv_levelset_free(&ls);
+    if (sv_sealed_open(buf, n, SIR_CACHE_MAGIC, key, SIR_CACHE_MAX, &payload, &len) == 0 &&
+        sv_sir_unpack(payload, len, out) == 0) {
+        r = out->res == res && fabs(out->band - band) <= 1e-9 * band ? 0 : 1;
+        if (r) sv_sir_free(out);
+    }
+    free(buf);
     return r;
+}
+
+/* Writes s as the cache file path (atomically). */
+static int cache_write(const char *path, const sv_sir *s)
+{
+    uint8_t *payload, key[32];
+    size_t len;
+    if (sv_sir_pack(s, &payload, &len)) return -1;
+    uint8_t *file = malloc(SV_SEALED_HEAD + len);
+    if (!file) {
+        free(payload);
+        return sv_fail("out of memory writing %s", path);
+    }
+    cache_key(path, key);
+    sv_sealed_head(SIR_CACHE_MAGIC, key, payload, len, file);
+    memcpy(file + SV_SEALED_HEAD, payload, len);
+    free(payload);
+    int rc = sv_write_file(path, file, SV_SEALED_HEAD + len);
+    free(file);
+    return rc;
 }
 
 static int cache_build(sv_dataset *d, size_t i, int res, const char *cache)
@@ -245,14 +286,22 @@ static int cache_build(sv_dataset *d, size_t i, int res, const char *cache)
     so.res = res;
     so.band = d->o.band;
     so.threads = d->o.threads;
-    sv_sir s = {0};
+    sv_sir s = {0}, kept = {0};
     int rc = sv_surface_to_sir(d->paths[i], &so, &s, NULL);
     if (rc) return sv_fail("%s: %s", d->paths[i], sv_last_error());
+    /* what mesh2vdb's .vdb file of it would give back, voxel for voxel (its distances go
+     * through world units and floats): training saw these when the cache held .vdb files */
     sv_levelset ls;
     rc = sv_sir_to_levelset(&s, &ls);
     size_t nvox = s.n;
     sv_sir_free(&s);
-    if (!rc) rc = sv_vdb_write(cache, &ls), sv_levelset_free(&ls);
+    if (!rc) {
+        int r = sv_levelset_to_sir(&ls, &kept);
+        rc = r > 0 ? sv_fail("%s: its level set does not convert back", d->paths[i]) : r;
+        sv_levelset_free(&ls);
+    }
+    if (!rc) rc = cache_write(cache, &kept);
+    sv_sir_free(&kept);
     if (rc) return -1;
     d->builds++;
     if (d->o.progress) {

@@ -1,5 +1,5 @@
 /* Training data for the SNC network (issue 5): a folder of meshes whose SIRs are built
- * lazily at the resolutions asked for and cached on disk as .vdb level sets, and a
+ * lazily at the resolutions asked for and cached on disk as packed SIRs, and a
  * sampler of random crops with the 48 symmetries of the cube as augmentation.
  *
  * Everything random is drawn from the seed given to each call, so a crop depends only
@@ -18,7 +18,7 @@
 #define SV_TD_SYMMETRIES 48 /* 6 axis permutations x 8 sign flips */
 
 typedef struct sv_td_opts {
-    const char *cache_dir; /* where the .vdb files go (created if missing); required */
+    const char *cache_dir; /* where the cache files go (created if missing); required */
     double band;           /* B of the SIRs (1.0 as DESIGN.md) */
     int threads;           /* SDF threads, <= 0: default */
     int progress;          /* 1: one stderr line per SIR built */
@@ -47,7 +47,7 @@ void sv_dataset_free(sv_dataset *d);
 size_t sv_dataset_count(const sv_dataset *d);
 const char *sv_dataset_path(const sv_dataset *d, size_t i);
 
-/* The cache file of (mesh i, K): <cache_dir>/<mesh file name>.<content>.k<K>.b<band>.s<v>.vdb,
+/* The cache file of (mesh i, K): <cache_dir>/<mesh file name>.<content>.k<K>.b<band>.s<v>.sir,
  * <content> a hash of the mesh file's bytes (read once per mesh), so copies share entries. */
 int sv_dataset_cache_path(sv_dataset *d, size_t i, int res, char *buf, size_t n);
 

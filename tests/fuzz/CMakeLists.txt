@@ -4,7 +4,7 @@
 #   build-fuzz/tests/fuzz/fuzz_ply -max_total_time=60 tests/fuzz/corpus/fuzz_ply
 # scripts/fuzz.sh runs them all on the committed seed corpora (CI: a short fixed time).
 set(SIRVDB_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined)
-foreach(t fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_mesh fuzz_vdb fuzz_sealed)
+foreach(t fuzz_ply fuzz_mesh_sniff fuzz_snc fuzz_octree fuzz_mesh fuzz_vdb fuzz_sealed fuzz_sir_pack)
   add_executable(${t} ${t}.c)
   target_compile_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
   target_link_options(${t} PRIVATE ${SIRVDB_FUZZ_FLAGS})
