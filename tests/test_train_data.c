@@ -151,35 +151,46 @@ static unsigned long long cache_stamp(const char *dir, int *count)
 }
 
 /* The cache's packed SIRs: a real SIR packs and unpacks to itself; a buffer cut short or
- * grown, an index outside the grid or out of order, a distance that is not finite and a K
- * out of range are each refused. */
+ * grown, a count too large, an index past the grid, a distance that is not finite, a K out
+ * of range and a bad band are each refused, and unsorted voxels are not packed. */
 static void test_pack(const sv_sir *sir)
 {
     uint8_t *b;
     size_t n;
     sv_sir u;
-    CHECK(sv_sir_pack(sir, &b, &n) == 0 && n == 52 + 16 * sir->n, "pack: %s", sv_last_error());
+    CHECK(sv_sir_pack(sir, &b, &n) == 0 && n >= 52 + 5 * sir->n && n < 52 + 8 * sir->n, "pack: %zu bytes for %zu voxels (%s)",
+          n, sir->n, sv_last_error());
     CHECK(sv_sir_unpack(b, n, &u) == 0, "unpack: %s", sv_last_error());
     CHECK(u.n == sir->n && u.res == sir->res && u.band == sir->band && u.norm.scale == sir->norm.scale &&
               !memcmp(u.ijk, sir->ijk, 12 * u.n) && !memcmp(u.dist, sir->dist, 4 * u.n),
           "unpacked SIR differs");
     sv_sir_free(&u);
     uint8_t *m = malloc(n + 1);
-    const size_t ijk = 52, dist = 52 + 12 * sir->n;
-    for (int k = 0; k < 7 && m; k++) {
+    for (int k = 0; k < 6 && m; k++) {
         size_t len = n;
         memcpy(m, b, n);
-        if (k == 0) len = n - 1;                                  /* cut short */
-        if (k == 1) m[n] = 0, len = n + 1;                        /* a byte too many */
-        if (k == 2) memcpy(m + ijk + 4, &(int32_t){sir->res}, 4); /* j = K */
-        if (k == 3) memcpy(m + ijk + 12, m + ijk, 12);            /* voxel 1 = voxel 0 */
-        if (k == 4) memcpy(m + dist + 8, &(float){NAN}, 4);
-        if (k == 5) memcpy(m, &(uint32_t){15}, 4);                /* K below the minimum */
-        if (k == 6) memcpy(m + 4, &(double){-1.0}, 8);            /* band */
+        if (k == 0) len = n - 1;                                         /* cut short */
+        if (k == 1) m[n] = 0, len = n + 1;                               /* a byte too many */
+        if (k == 2) memcpy(m + 44, &(uint64_t){sir->n + 1}, 8);          /* one voxel more */
+        if (k == 3) memcpy(m + 52 + 8, &(float){NAN}, 4);                /* distance 2 */
+        if (k == 4) memcpy(m, &(uint32_t){15}, 4);                       /* K below the minimum */
+        if (k == 5) memcpy(m + 4, &(double){-1.0}, 8);                   /* band */
         CHECK(sv_sir_unpack(m, len, &u) != 0 && u.ijk == NULL, "mutation %d accepted", k);
     }
     free(m);
     free(b);
+    sv_sir t = *sir; /* the same voxels but the last, moved past the grid's last point */
+    t.ijk = malloc(12 * t.n);
+    if (!t.ijk) return;
+    memcpy(t.ijk, sir->ijk, 12 * t.n);
+    int32_t *last = t.ijk + 3 * (t.n - 1);
+    last[0] = last[1] = t.res - 1, last[2] = t.res;
+    CHECK(sv_sir_pack(&t, &b, &n) == 0, "pack: %s", sv_last_error());
+    CHECK(sv_sir_unpack(b, n, &u) != 0, "an index past the grid accepted");
+    free(b);
+    memcpy(last, t.ijk, 12); /* the last voxel = the first: not sorted */
+    CHECK(sv_sir_pack(&t, &b, &n) != 0, "unsorted voxels packed");
+    free(t.ijk);
 }
 
 /* Every symmetry is a bijection of the grid, all 48 differ, and one (checked against

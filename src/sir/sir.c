@@ -24,21 +24,33 @@ void sv_sir_free(sv_sir *s)
 
 #define PACK_HEAD (4 + 8 + 32 + 8)
 
+/* Grid index (i, j, k) as one number, i first: sorted SIRs are increasing in it. */
+static uint64_t linear(const int32_t *p, uint64_t K) { return ((uint64_t)p[0] * K + (uint64_t)p[1]) * K + (uint64_t)p[2]; }
+
 int sv_sir_pack(const sv_sir *s, uint8_t **buf, size_t *n)
 {
     *buf = NULL, *n = 0;
     if (s->n > (SIZE_MAX - PACK_HEAD) / 16) return sv_fail("a SIR of %zu voxels is too large to pack", s->n);
-    size_t len = PACK_HEAD + 16 * s->n;
-    uint8_t *b = malloc(len), *p = b;
+    uint8_t *b = malloc(PACK_HEAD + 14 * s->n), *p = b; /* a varint takes at most 10 bytes */
     if (!b) return sv_fail("out of memory packing %zu voxels", s->n);
     sv_put_u32(p, (uint32_t)s->res), p += 4;
     sv_put_f64(p, s->band), p += 8;
     for (int r = 0; r < 3; r++) sv_put_f64(p, s->norm.center[r]), p += 8;
     sv_put_f64(p, s->norm.scale), p += 8;
     sv_put_u64(p, (uint64_t)s->n), p += 8;
-    for (size_t i = 0; i < 3 * s->n; i++) sv_put_u32(p, (uint32_t)s->ijk[i]), p += 4;
     for (size_t i = 0; i < s->n; i++) sv_put_f32(p, s->dist[i]), p += 4;
-    *buf = b, *n = len;
+    /* the indices as gaps: sorted, so one or two bytes each instead of twelve */
+    uint64_t prev = 0, K = (uint64_t)s->res;
+    for (size_t i = 0; i < s->n; i++) {
+        uint64_t x = linear(s->ijk + 3 * i, K);
+        if (i && x <= prev) {
+            free(b);
+            return sv_fail("packing a SIR whose voxels are not strictly sorted");
+        }
+        p += sv_put_varint(p, i ? x - prev - 1 : x);
+        prev = x;
+    }
+    *buf = b, *n = (size_t)(p - b);
     return 0;
 }
 
@@ -57,9 +69,9 @@ int sv_sir_unpack(const uint8_t *buf, size_t n, sv_sir *out)
     if (!(band > 0.0 && band <= 64.0) || !(scale > 0.0 && isfinite(scale)) || !isfinite(c[0]) ||
         !isfinite(c[1]) || !isfinite(c[2]))
         return sv_fail("packed SIR: invalid band or normalisation");
-    if (count != (uint64_t)(n - PACK_HEAD) / 16 || (n - PACK_HEAD) % 16)
-        return sv_fail("packed SIR: %zu bytes do not hold the %llu voxels it counts", n,
-                       (unsigned long long)count);
+    /* every voxel takes at least 5 bytes, so the count is bounded by the size */
+    if (count > (uint64_t)(n - PACK_HEAD) / 5)
+        return sv_fail("packed SIR: %zu bytes cannot hold the %llu voxels it counts", n, (unsigned long long)count);
     sv_sir s = {.res = (int)res, .band = band, .n = (size_t)count};
     memcpy(s.norm.center, c, sizeof c);
     s.norm.scale = scale;
@@ -70,23 +82,30 @@ int sv_sir_unpack(const uint8_t *buf, size_t n, sv_sir *out)
         return sv_fail("out of memory for %zu voxels", s.n);
     }
     int bad = 0;
-    for (size_t i = 0; i < 3 * s.n; i++) {
-        uint32_t v = sv_get_u32(p + 4 * i);
-        bad |= v >= res;
-        s.ijk[i] = (int32_t)(v & 0x7fffffffu);
-    }
-    p += 12 * s.n;
     for (size_t i = 0; i < s.n; i++) {
         s.dist[i] = sv_get_f32(p + 4 * i);
         bad |= !isfinite(s.dist[i]);
     }
-    for (size_t i = 1; i < s.n && !bad; i++) { /* strictly sorted: i, then j, then k */
-        const int32_t *a = s.ijk + 3 * (i - 1), *b = a + 3;
-        bad = !(a[0] < b[0] || (a[0] == b[0] && (a[1] < b[1] || (a[1] == b[1] && a[2] < b[2]))));
+    p += 4 * s.n;
+    const uint8_t *end = buf + n;
+    const uint64_t K = res, cells = K * K * K;
+    uint64_t x = 0;
+    for (size_t i = 0; i < s.n && !bad; i++) {
+        uint64_t gap;
+        size_t k = sv_get_varint(p, (size_t)(end - p), &gap);
+        /* one encoding per number (no padded varints), and inside the grid */
+        if (!k || (k > 1 && p[k - 1] == 0) || gap >= cells || (x = i ? x + 1 + gap : gap) >= cells) {
+            bad = 1;
+            break;
+        }
+        p += k;
+        s.ijk[3 * i] = (int32_t)(x / (K * K));
+        s.ijk[3 * i + 1] = (int32_t)(x / K % K);
+        s.ijk[3 * i + 2] = (int32_t)(x % K);
     }
-    if (bad) {
+    if (bad || p != end) {
         sv_sir_free(&s);
-        return sv_fail("packed SIR: an index outside the grid, out of order, or a distance not finite");
+        return sv_fail("packed SIR: a distance not finite, an index outside the grid, or a size that does not match");
     }
     *out = s;
     return 0;

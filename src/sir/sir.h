@@ -32,13 +32,15 @@ double sv_sir_tau(int res, double band);
 void sv_sir_free(sv_sir *s);
 
 /* The SIR as bytes, little endian (the training cache's payload, src/train/train_data.c):
- * K (u32), band (f64), center and scale (4 f64), n (u64), then 3n i32 grid indices and n
- * f32 distances. *buf is malloc'd, *n its size. Returns 0 or -1. */
+ * K (u32), band (f64), center and scale (4 f64), n (u64), n f32 distances, then the n
+ * grid indices (i K + j) K + k as LEB128 varints of their gaps (the first as it is, then
+ * each minus the last minus 1). *buf is malloc'd, *n its size. Returns 0 or -1 (also
+ * when the voxels are not strictly sorted). */
 int sv_sir_pack(const sv_sir *s, uint8_t **buf, size_t *n);
 
 /* Parses what sv_sir_pack wrote. Every field is checked (K in range, band and
- * normalisation finite and positive, the size exactly that of the count, indices inside
- * the grid and strictly sorted, distances finite), so hostile bytes are an error, never a
+ * normalisation finite and positive, every varint in its shortest form and inside the
+ * grid, the bytes used up exactly, distances finite), so hostile bytes are an error, never a
  * crash or an allocation beyond n bytes' worth. Returns 0 or -1. */
 int sv_sir_unpack(const uint8_t *buf, size_t n, sv_sir *out);
 

@@ -180,9 +180,10 @@ size_t sv_dataset_builds(const sv_dataset *d) { return d->builds; }
 /* Bumped whenever mesh2vdb's output for a mesh or the file's layout can change, so older
  * caches are not used: 2 since faces are re-oriented consistently before the sign, 3 since
  * the files are packed SIRs (they were .vdb level sets, read by the isolated OpenVDB
- * reader: a process and a parse per step, a quarter of a training run's CPU). */
-#define SIR_CACHE_VERSION 3
-#define SIR_CACHE_MAGIC "SVSIRC03"
+ * reader: a process and a parse per step, a quarter of a training run's CPU), 4 since
+ * their indices are gap-coded (2.6x smaller: less to read and to hash). */
+#define SIR_CACHE_VERSION 4
+#define SIR_CACHE_MAGIC "SVSIRC04"
 #define SIR_CACHE_MAX ((size_t)1 << 34)
 
 /* The first 64 bits of the SHA-256 of mesh i's bytes, in hex, computed once. The cache is
