@@ -181,7 +181,7 @@ size_t sv_dataset_builds(const sv_dataset *d) { return d->builds; }
  * caches are not used: 2 since faces are re-oriented consistently before the sign, 3 since
  * the files are packed SIRs (they were .vdb level sets, read by the isolated OpenVDB
  * reader: a process and a parse per step, a quarter of a training run's CPU), 4 since
- * their indices are gap-coded (2.6x smaller: less to read and to hash). */
+ * their indices are gap-coded (16 -> 5 bytes a voxel: less to read and to hash). */
 #define SIR_CACHE_VERSION 4
 #define SIR_CACHE_MAGIC "SVSIRC04"
 #define SIR_CACHE_MAX ((size_t)1 << 34)
