@@ -75,23 +75,41 @@ void sv_ref_up(const int32_t *map, size_t nout, const float *in, int cin, const 
     }
 }
 
-static int cmp_desc_u64(const void *pa, const void *pb)
+/* The key of the k-th kept logit, by a radix select in two 16-bit passes over keys[0..n)
+ * (O(n) whatever the values, where a sort was O(n log n): the trainer's host time);
+ * *ties gets how many of the keys equal to it are kept (the lowest indices). */
+static uint32_t topk_threshold(const uint32_t *keys, size_t n, size_t k, uint32_t *hist, size_t *ties)
 {
-    uint64_t a = *(const uint64_t *)pa, b = *(const uint64_t *)pb;
-    return a > b ? -1 : a < b;
+    uint32_t t = 0;
+    size_t need = k; /* 1 <= k <= n */
+    for (int pass = 0; pass < 2; pass++) {
+        const int shift = pass ? 0 : 16;
+        memset(hist, 0, 65536 * sizeof *hist);
+        for (size_t i = 0; i < n; i++)
+            if (!pass || keys[i] >> 16 == t >> 16) hist[keys[i] >> shift & 0xffff]++;
+        uint32_t b = 65535;
+        while (hist[b] < need) need -= hist[b--]; /* stops: the counts above sum to >= need */
+        t |= b << shift;
+    }
+    *ties = need;
+    return t;
 }
 
-/* Sorts (key << 32 | ~index) descending: highest key first, then lowest index. */
 int sv_ref_topk(const float *logits, size_t n, size_t k, uint8_t *keep)
 {
     if (n > UINT32_MAX) return sv_fail("top-k: too many logits (%zu)", n);
-    uint64_t *v = malloc((n ? n : 1) * sizeof *v);
-    if (!v) return sv_fail("out of memory for top-k over %zu logits", n);
+    memset(keep, k >= n ? 1 : 0, n);
+    if (k == 0 || k >= n) return 0;
+    uint32_t *keys = malloc(n * sizeof *keys), *hist = malloc(65536 * sizeof *hist);
+    if (!keys || !hist) {
+        free(keys), free(hist);
+        return sv_fail("out of memory for top-k over %zu logits", n);
+    }
+    for (size_t i = 0; i < n; i++) keys[i] = sv_logit_key(logits[i]);
+    size_t ties;
+    const uint32_t t = topk_threshold(keys, n, k, hist, &ties);
     for (size_t i = 0; i < n; i++)
-        v[i] = (uint64_t)sv_logit_key(logits[i]) << 32 | (uint32_t)~(uint32_t)i;
-    qsort(v, n, sizeof *v, cmp_desc_u64);
-    memset(keep, 0, n);
-    for (size_t r = 0; r < k && r < n; r++) keep[~(uint32_t)v[r]] = 1;
-    free(v);
+        if (keys[i] > t || (keys[i] == t && ties && ties--)) keep[i] = 1;
+    free(keys), free(hist);
     return 0;
 }
