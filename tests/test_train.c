@@ -1,7 +1,8 @@
 /* test_train: the SNC trainer (src/train/snc_train.c) on PoCL (its gradient is checked in
  * double precision by test_grad_net):
  * (1) overfitting one small crop drives the loss and the MAE down;
- * (2) the same seed gives bit-identical runs (two trainers);
+ * (2) the same seed gives bit-identical runs (two trainers, the host's loss terms on 3
+ *     threads and on 1);
  * (3) export -> save -> load -> encode/decode; checkpoint save/load resumes exactly;
  *     truncated and flipped checkpoints are rejected;
  * (4) a step on the C reference backend gives the OpenCL step's loss and gradient (within
@@ -82,7 +83,11 @@ static void determinism(const sv_snc_model *m, const sv_nn_backend *dev, const s
     double bits0 = 0.0, bits1 = 0.0;
     for (int s = 0; s < 3; s++) {
         sv_train_stats x, y;
-        CHECK(sv_trainer_step(a, crop, &x) == 0 && sv_trainer_step(b, crop, &y) == 0, "%s", sv_last_error());
+        setenv("SIRVDB_THREADS", "3", 1); /* the host's parallel loops must not change a bit */
+        CHECK(sv_trainer_step(a, crop, &x) == 0, "%s", sv_last_error());
+        setenv("SIRVDB_THREADS", "1", 1);
+        CHECK(sv_trainer_step(b, crop, &y) == 0, "%s", sv_last_error());
+        unsetenv("SIRVDB_THREADS");
         same &= same_stats(&x, &y);
         if (s == 0) bits0 = x.bits;
         if (s == 1) bits1 = x.bits;
@@ -327,7 +332,7 @@ int main(void)
     sv_trainer *a = NULL;
     char ck[256];
     snprintf(ck, sizeof ck, "%s/test_train_%d_0.ckpt", getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp", (int)getpid());
-    determinism(&m, dev, &small, &a, t, ck);
+    determinism(&m, dev, &crop, &a, t, ck); /* the larger: its BCE runs in several chunks */
     double t3 = sv_now();
     export_and_checkpoint(a, t, dev, &small);
     sv_trainer_free(a), sv_trainer_free(t);

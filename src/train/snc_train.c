@@ -16,6 +16,7 @@
 #include "entropy_model.h"
 #include "error.h"
 #include "nn_ref.h"
+#include "parallel.h"
 #include "path_util.h"
 #include "snc_arch.h"
 #include "snc_graph.h"
@@ -354,6 +355,35 @@ static int encode(sv_trainer *t, step *s)
     return 0;
 }
 
+/* The rate of channels [b, e): each latent's bits into bits[c * nlat + i], its gradient
+ * into dyr, the channel's entropy-parameter gradient into t->g. Channels are independent,
+ * so they run in parallel (the entropy model is most of the host's share of a step). */
+typedef struct {
+    sv_trainer *t;
+    step *s;
+    double rscale, *bits;
+} rate_job;
+
+static void rate_channels(void *ctx, size_t b, size_t e, int tid)
+{
+    (void)tid;
+    rate_job *j = ctx;
+    sv_trainer *t = j->t;
+    step *s = j->s;
+    const size_t W = (size_t)t->arch.width;
+    for (size_t c = b; c < e; c++) {
+        sv_entropy_ch ch;
+        sv_entropy_prepare(&ch, t->p + t->ent_off + c * SV_ENTROPY_PARAMS);
+        double dp[SV_ENTROPY_PARAMS] = {0};
+        for (size_t i = 0; i < s->nlat; i++) {
+            double dx;
+            j->bits[c * s->nlat + i] = sv_entropy_bits_grad(&ch, s->yt[i * W + c], j->rscale, dp, &dx);
+            s->dyr[i * W + c] = (float)dx;
+        }
+        for (int k = 0; k < SV_ENTROPY_PARAMS; k++) t->g[t->ent_off + c * SV_ENTROPY_PARAMS + k] = (float)dp[k];
+    }
+}
+
 /* The latents: the step's gains, the noise u, the rate with its gradient (the entropy
  * parameters' into t->g), and the decoder's input (y g + u) ig. */
 static int rate(sv_trainer *t, step *s, sv_train_stats *st)
@@ -374,18 +404,12 @@ static int rate(sv_trainer *t, step *s, sv_train_stats *st)
     }
     sv_train_noise(t->o.seed, (t->debug & SV_TRAIN_DBG_FIXED_NOISE) ? 0 : t->steps + 1, u, count);
     for (size_t i = 0; i < count; i++) s->yt[i] = s->y0[i] * s->gain[i % (size_t)W] + u[i];
-    double rscale = t->o.lambda / (double)s->crop->n, bits = 0.0;
-    for (int c = 0; c < W; c++) {
-        sv_entropy_ch e;
-        sv_entropy_prepare(&e, t->p + t->ent_off + (size_t)c * SV_ENTROPY_PARAMS);
-        double dp[SV_ENTROPY_PARAMS] = {0};
-        for (size_t i = 0; i < s->nlat; i++) {
-            double dx;
-            bits += sv_entropy_bits_grad(&e, s->yt[i * W + c], rscale, dp, &dx);
-            s->dyr[i * W + c] = (float)dx;
-        }
-        for (int k = 0; k < SV_ENTROPY_PARAMS; k++) t->g[t->ent_off + (size_t)c * SV_ENTROPY_PARAMS + k] = (float)dp[k];
-    }
+    double *cbits = sv_graph_keep_host(NET, malloc(count * sizeof *cbits));
+    if (!cbits) return -1;
+    rate_job rj = {t, s, t->o.lambda / (double)s->crop->n, cbits};
+    sv_parallel_for((size_t)W, 1, 0, rate_channels, &rj);
+    double bits = 0.0; /* summed in the serial order (channel, then latent): runs stay bit-exact */
+    for (size_t k = 0; k < count; k++) bits += cbits[k];
     st->bits = bits, st->bpv = bits / (double)s->crop->n;
     s->zin = s->yt;
     if (t->nrates) {
@@ -395,6 +419,26 @@ static int rate(sv_trainer *t, step *s, sv_train_stats *st)
         s->zin = z;
     }
     return 0;
+}
+
+/* Candidates [b, e) of one level: each one's BCE (bits) and its logit gradient (unscaled;
+ * scaled in losses()). */
+typedef struct {
+    const float *z;
+    const int32_t *lab;
+    double *bce;
+    float *dlog;
+} bce_job;
+
+static void bce_range(void *ctx, size_t b, size_t e, int tid)
+{
+    (void)tid;
+    bce_job *j = ctx;
+    for (size_t i = b; i < e; i++) {
+        double zz = j->z[i], y = j->lab[i] >= 0 ? 1.0 : 0.0;
+        j->bce[i] = (softplus(zz) - y * zz) / LN2;
+        j->dlog[i] = (float)((sigmoid(zz) - y) / LN2);
+    }
 }
 
 /* One level's occupancy: labels of the nup candidates at upc against the true voxels,
@@ -410,11 +454,11 @@ static int occupancy(sv_trainer *t, step *s, int lev, const int32_t *upc, size_t
     if (!z || !*lab || !keep || !s->dlog[lev] || sv_graph_read(NET, s->logit[lev], z)) return -1;
     phase(t, SV_TRAIN_T_HOST);
     match(upc, nup, s->lv[lev], s->lvn[lev], *lab);
-    for (size_t i = 0; i < nup; i++) {
-        double zz = z[i], y = (*lab)[i] >= 0 ? 1.0 : 0.0;
-        s->bce_level[lev] += (softplus(zz) - y * zz) / LN2;
-        s->dlog[lev][i] = (float)((sigmoid(zz) - y) / LN2); /* scaled in losses() */
-    }
+    double *bce = sv_graph_keep_host(NET, malloc(nup * sizeof *bce));
+    if (!bce) return -1;
+    bce_job bj = {z, *lab, bce, s->dlog[lev]};
+    sv_parallel_for(nup, 2048, 0, bce_range, &bj);
+    for (size_t i = 0; i < nup; i++) s->bce_level[lev] += bce[i]; /* serial order: bit-exact */
     s->bce_level[lev] /= (double)nup;
     if (t->debug & SV_TRAIN_DBG_KEEP_GT) memset(keep, 0, nup);
     else if (sv_ref_topk(z, nup, s->lvn[lev] < nup ? s->lvn[lev] : nup, keep)) return -1;
