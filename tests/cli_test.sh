@@ -200,6 +200,16 @@ if "$sirvdb" train --data "$dir/tdata" --out "$dir/b2.snc" --cache "$dir/tcache"
    grep -q "^batch: 2 crops per step" "$dir/stdout" && grep -q "^batch 2$" "$dir/b2.snc.ckpt.data" &&
    ! cmp -s "$dir/d1.snc" "$dir/b2.snc"; then ok; else bad "train --batch 2: $(cat "$dir/stdout")"; fi
 expect_error "train --batch 0" 2 "$dir/b0.snc" -- "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/b0.snc" --batch 0
+# the occupancy weight: another model, kept by --resume, changed by --resume --bce-weight
+"$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/w.snc" --cache "$dir/tcache" --steps 2 --res 64 --val none --bce-weight 0.5 >/dev/null 2>&1
+if [ -s "$dir/w.snc" ] && ! cmp -s "$dir/d1.snc" "$dir/w.snc" && grep -q "^occupancy BCE weight: 0.5 " "$dir/w.txt" &&
+   grep -q "^occupancy BCE weight: 0.01 " "$dir/d1.txt"; then ok; else bad "train --bce-weight 0.5: $(cat "$dir/w.txt")"; fi
+if "$sirvdb" train --data "$dir/tdata" --out "$dir/w.snc" --cache "$dir/tcache" --steps 3 --res 64 --val none --resume >"$dir/stdout" 2>&1 &&
+   grep -q "^occupancy BCE weight: 0.5 " "$dir/w.txt" && ! grep -q "BCE weight" "$dir/stdout" &&
+   "$sirvdb" train --data "$dir/tdata" --out "$dir/w.snc" --cache "$dir/tcache" --steps 4 --res 64 --val none --resume \
+     --bce-weight 0.05 >"$dir/stdout" 2>&1 && grep -q "^note: occupancy BCE weight 0.05 (the checkpoint's 0.5)" "$dir/stdout" &&
+   grep -q "^occupancy BCE weight: 0.05 " "$dir/w.txt"; then ok; else bad "train --resume --bce-weight: $(cat "$dir/stdout")"; fi
+expect_error "train --bce-weight -1" 2 "$dir/w0.snc" -- "$sirvdb" train --data "$dir/tdata" --lambda 0.01 --out "$dir/w0.snc" --bce-weight -1
 # a checkpoint reproduces the next step's loss bit for bit
 if "$sirvdb" train --data "$dir/tdata" --out "$t" --steps 5 --res 64 --val none --check-resume >"$dir/stdout" 2>&1 &&
    grep -q "bit-exact" "$dir/stdout"; then ok; else bad "train --check-resume: $(cat "$dir/stdout")"; fi

@@ -84,6 +84,9 @@ static const char train_help[] =
     "  --lr LR        peak Adam learning rate (default 1e-4): linear warm-up over the first\n"
     "                 200 steps (a tenth of the run if shorter), then cosine decay to 0.1x\n"
     "                 at the last step\n"
+    "  --bce-weight W  weight of the occupancy loss (each level's mean BCE in bits, summed;\n"
+    "                 default 0.01 as the reference; with --resume, the checkpoint's unless\n"
+    "                 given, and kept in the checkpoints written from then on)\n"
     "  --init MODEL   start from this model (.snc, or `default`): fine-tuning on your own\n"
     "                 data; without it a random He-normal init from the seed\n"
     "  --check-resume  load MODEL.snc.ckpt, evaluate the next step and compare its loss\n"
@@ -122,12 +125,13 @@ typedef struct train_args {
     const char *data, *out, *init, *device, *val, *cache;
     int res[MAX_RES], nres;
     double lambda, lambda_hi, lr; /* lambda: the reference's lambda_kb (lowest of a range) */
+    double bce_weight;            /* the occupancy BCE's weight (the trainer's, after a resume) */
     int nrates;                   /* rate rows of a variable-rate model (0: one rate) */
     int per_voxel;                /* --lambda-voxel: lambda per input voxel, as before */
     long steps, val_every, val_count, val_res, val_samples, log_every, threads, batch;
     double ckpt_min;
     uint64_t seed;
-    int resume, have_lambda, have_seed, profile, check_resume, res_given, lr_given, batch_given;
+    int resume, have_lambda, have_seed, profile, check_resume, res_given, lr_given, batch_given, bce_given;
     int val_default; /* --val not given */
 } train_args;
 
@@ -189,7 +193,7 @@ static int parse_args(int argc, char **argv, train_args *a)
         static const char *const valued[] = {"--data", "--out", "--init", "--device", "--val", "--cache",
                                              "--res", "--lambda", "--lambda-voxel", "--rates", "--lr", "--steps", "--val-every",
                                              "--val-count", "--val-res", "--val-samples", "--log-every",
-                                             "--threads", "--checkpoint-minutes", "--seed", "--batch"};
+                                             "--threads", "--checkpoint-minutes", "--seed", "--batch", "--bce-weight"};
         int known = 0;
         for (size_t k = 0; k < sizeof valued / sizeof *valued; k++) known |= strcmp(o, valued[k]) == 0;
         if (!known) return cli_usage_error(cmd, "unknown option '%s'", o);
@@ -222,6 +226,9 @@ static int parse_args(int argc, char **argv, train_args *a)
         } else if (!strcmp(o, "--lr")) {
             if (cli_double(cmd, o, v, 1e-9, 1.0, &a->lr)) return 2;
             a->lr_given = 1;
+        } else if (!strcmp(o, "--bce-weight")) {
+            if (cli_double(cmd, o, v, 0.0, 100.0, &a->bce_weight)) return 2;
+            a->bce_given = 1;
         } else if (!strcmp(o, "--checkpoint-minutes")) {
             if (cli_double(cmd, o, v, 0.0, 1e6, &a->ckpt_min)) return 2;
         } else if (!strcmp(o, "--seed")) {
@@ -675,6 +682,7 @@ static int write_record(const char *path, int argc, char **argv, const train_arg
         fprintf(f, "lambda: %.6g %s\n", a->lambda, sc->per_voxel ? "per input voxel" : "per 8192 bits of a mesh's whole band");
     fprintf(f, "learning rate: Adam, peak %.3g, linear warm-up over %ld steps, cosine decay to %.3g at step %ld\n", a->lr,
             a->steps / 10 < WARMUP_STEPS ? a->steps / 10 : WARMUP_STEPS, a->lr * FINAL_LR, a->steps);
+    fprintf(f, "occupancy BCE weight: %g (each level's mean BCE in bits, summed)\n", a->bce_weight);
     fprintf(f, "init: %s\n", a->init ? a->init : "random (He-normal, the seed)");
     fprintf(f, "steps: %" PRIu64 " (this session from step %ld)\n", sc->step, first);
     fprintf(f, "wall time: %s in all (%.1f s this session)\n", wall, session_s);
@@ -863,10 +871,18 @@ int cmd_train(int argc, char **argv)
         o.lambda = a.lambda;
         o.lr = a.lr;
         o.seed = sc.seed;
+        if (a.bce_given) o.bce_weight = a.bce_weight;
         rc = sv_trainer_create(&t, &init, &o, &bk.be);
     }
-    /* the trainer's options (lambda, seed) come back with its state */
+    /* the trainer's options (lambda, seed, the BCE weight) come back with its state */
     if (!rc && a.resume) rc = sv_trainer_load_state(t, ckpt);
+    if (!rc && a.resume && a.bce_given && !a.check_resume && a.bce_weight != sv_trainer_opts(t)->bce_weight) {
+        printf("note: occupancy BCE weight %g (the checkpoint's %g)\n", a.bce_weight, sv_trainer_opts(t)->bce_weight);
+        sv_train_opts so = *sv_trainer_opts(t);
+        so.bce_weight = a.bce_weight;
+        rc = sv_trainer_set_opts(t, &so);
+    }
+    if (!rc) a.bce_weight = sv_trainer_opts(t)->bce_weight;
     if (rc) goto done;
 
     if (a.check_resume) { /* the next step's loss against the one recorded with the checkpoint */
