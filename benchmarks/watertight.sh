@@ -69,7 +69,7 @@ for f in "${files[@]}"; do
     band=$("$sirvdb" info "$work/b.ply" | awk '$1 == "boundary" && $2 == "edges" {print $3}')
   fi
   if "$sirvdb" compress "$m" "$work/c.sirz" --res "$res" --model "$model" --effort "$effort" --quiet &&
-     "$sirvdb" decompress "$work/c.sirz" "$work/d.ply" --quiet; then
+     "$sirvdb" decompress "$work/c.sirz" "$work/d.ply" --model "$model" --quiet; then
     row=$(measure "$m" "$work/d.ply")
     "$sirvdb" info "$work/c.sirz" >"$work/info.txt"
     face=0 six=0
@@ -81,7 +81,7 @@ for f in "${files[@]}"; do
       k1=$(sed -n '1s/.*stride 1: *\([0-9.]*\)%.*/\1/p' "$work/kept.txt"); k2=$(sed -n '1s/.*stride 2: *\([0-9.]*\)%.*/\1/p' "$work/kept.txt")
     fi
     if grep -q 'format version *5' "$work/info.txt"; then
-      if without_flags "$work/c.sirz" "$work/c4.sirz" && "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --quiet; then
+      if without_flags "$work/c.sirz" "$work/c4.sirz" && "$sirvdb" decompress "$work/c4.sirz" "$work/d4.ply" --model "$model" --quiet; then
         rest="$face	$(measure "$m" "$work/d4.ply")"
       else
         rest="$face	NA	NA	NA"
